@@ -100,3 +100,64 @@ def math_to_nav_deg(theta_rad):
 def nav_deg_to_math(angle_nav_deg):
     """SUMO navigational angle (deg) -> maths heading (rad) in [-pi, pi)."""
     return wrap_angle(np.radians(90.0 - np.asarray(angle_nav_deg, dtype=float)))
+
+
+# --- SUMO pose conversions and whole-fleet overlap check (used by portsim.sumo_bridge) ---
+
+
+def rear_axle_to_front_bumper(x_m, y_m, theta_rad, wheelbase_m, front_overhang_m):
+    """Rear-axle pose (kinematic-model reference) -> SUMO pose (front-bumper centre, nav degrees).
+
+    The front bumper lies `wheelbase_m + front_overhang_m` ahead of the rear-axle centre along
+    the heading. Returns (x_front_m, y_front_m, angle_nav_deg).
+    """
+    theta = np.asarray(theta_rad, dtype=float)
+    xf, yf = offset_along_heading(
+        np.asarray(x_m, dtype=float), np.asarray(y_m, dtype=float), theta,
+        np.asarray(wheelbase_m, dtype=float) + np.asarray(front_overhang_m, dtype=float),
+    )
+    return xf, yf, math_to_nav_deg(theta)
+
+
+def front_bumper_to_rear_axle(x_front_m, y_front_m, angle_nav_deg, wheelbase_m, front_overhang_m):
+    """Inverse of `rear_axle_to_front_bumper`: SUMO pose -> (x_m, y_m, theta_rad) of the rear axle."""
+    theta = nav_deg_to_math(angle_nav_deg)
+    x, y = offset_along_heading(
+        np.asarray(x_front_m, dtype=float), np.asarray(y_front_m, dtype=float), theta,
+        -(np.asarray(wheelbase_m, dtype=float) + np.asarray(front_overhang_m, dtype=float)),
+    )
+    return x, y, theta
+
+
+def body_overlaps(x_front_m, y_front_m, heading_rad, lengths_m, widths_m, pairs_exempt=()):
+    """Every pair (i, j, clearance_m), i < j, whose rectangular outlines overlap (clearance < 0).
+
+    Poses are SUMO's: front-bumper centre and heading (maths radians); the body reaches
+    `lengths_m` behind the bumper. `pairs_exempt` lists (i, j) pairs to skip in either order
+    (e.g. the two halves of a mechanically coupled pair). Touching (clearance == 0) is not an
+    overlap. All pairs are prefiltered by bounding circles, then the survivors go through
+    `polygon_clearance` in one vectorised call.
+    """
+    x = np.atleast_1d(np.asarray(x_front_m, dtype=float))
+    y = np.atleast_1d(np.asarray(y_front_m, dtype=float))
+    th = np.atleast_1d(np.asarray(heading_rad, dtype=float))
+    n = x.shape[0]
+    length = np.broadcast_to(np.asarray(lengths_m, dtype=float), (n,))
+    width = np.broadcast_to(np.asarray(widths_m, dtype=float), (n,))
+    if n < 2:
+        return []
+    # bounding circle: centred on the body centre, radius = half the diagonal
+    cx, cy = offset_along_heading(x, y, th, -0.5 * length)
+    radius = 0.5 * np.hypot(length, width)
+    ii, jj = np.triu_indices(n, k=1)
+    close = np.hypot(cx[ii] - cx[jj], cy[ii] - cy[jj]) < radius[ii] + radius[jj]
+    if pairs_exempt:
+        exempt = {(min(int(a), int(b)), max(int(a), int(b))) for a, b in pairs_exempt}
+        close &= np.array([(int(a), int(b)) not in exempt for a, b in zip(ii, jj)], dtype=bool)
+    ii, jj = ii[close], jj[close]
+    if ii.size == 0:
+        return []
+    corners = body_corners(x, y, th, length, 0.0, width)  # (n, 4, 2), front bumper = reference
+    clearance = polygon_clearance(corners[ii], corners[jj])
+    hit = clearance < 0.0
+    return [(int(i), int(j), float(c)) for i, j, c in zip(ii[hit], jj[hit], clearance[hit])]
