@@ -125,6 +125,7 @@ class SumoBridge:
         lateral_resolution_m: float | None = None,
         sumo_warnings: bool = False,
         extra_options: Mapping[str, Any] | None = None,
+        use_traci: bool | None = None,
     ) -> None:
         """
         net_file: a SUMO .net.xml. out_dir: when given, gets `portsim.sumocfg` (the options of
@@ -134,6 +135,8 @@ class SumoBridge:
         sumo_warnings: SUMO prints a warning per collision/emergency brake; off by default, the
         collisions are read through `collisions()` anyway.
         extra_options: more SUMO options, {"name": value} without the leading dashes.
+        use_traci: talk to SUMO over a traci socket instead of libsumo (default: only with
+        gui). Slower per call, but several traci runs can live in one process.
         """
         self.net_file = Path(net_file)
         self.step_length_s = float(step_length_s)  # [s]
@@ -144,6 +147,9 @@ class SumoBridge:
         self.lateral_resolution_m = lateral_resolution_m
         self.sumo_warnings = bool(sumo_warnings)
         self.extra_options = dict(extra_options or {})
+        self.use_traci = self.gui if use_traci is None else bool(use_traci)
+        if self.gui and not self.use_traci:
+            raise ValueError("sumo-gui needs traci: libsumo has no GUI")
         self._sumo: Any = None  # the libsumo or traci module while running
         self._label: str | None = None  # traci connection label
         self._controlled: set[str] = set()
@@ -210,7 +216,7 @@ class SumoBridge:
         cmd = [binary]
         for name, value in opts.items():
             cmd += [f"--{name}", value]
-        if self.gui:
+        if self.use_traci:
             import traci  # socket client, same API as libsumo
 
             self._label = f"portsim-{id(self)}"

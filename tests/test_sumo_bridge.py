@@ -3,6 +3,7 @@ from __future__ import annotations
 
 import math
 import subprocess
+import sys
 import xml.etree.ElementTree as ET
 from pathlib import Path
 
@@ -267,6 +268,18 @@ def test_outputs_written(straight_net, tmp_path):
     np.testing.assert_allclose(xs, [20.0, 20.25, 20.5, 20.75], atol=1e-2)  # FCD has 2 decimals
 
 
+def test_traci_backend_same_results(straight_net):
+    """The traci path (used for sumo-gui) gives the same poses; it may run beside a libsumo run."""
+    with SumoBridge(straight_net) as lib, SumoBridge(straight_net, use_traci=True) as tra:
+        for b in (lib, tra):
+            b.add_vehicle("v", SMALL_AGV.type_id, ["ab", "bc"])
+            for k in range(3):
+                b.place(["v"], [30.0 + 0.5 * k], [-1.2], [0.05])
+                b.step()
+        np.testing.assert_allclose(np.array(lib.positions(["v"])), np.array(tra.positions(["v"])), atol=1e-9)
+    assert not tra.running
+
+
 def test_starts_without_sumo_home(straight_net, monkeypatch):
     monkeypatch.delenv("SUMO_HOME", raising=False)
     with SumoBridge(straight_net) as b:
@@ -283,3 +296,9 @@ def test_missing_net_is_input_error(tmp_path):
 
 def test_nav_angle_helper_consistent():
     assert float(nav_deg_to_math(90.0)) == pytest.approx(0.0, abs=1e-12)
+
+
+def test_import_does_not_load_sumo():
+    code = ("import sys, portsim, portsim.sumo_bridge, portsim.geometry; "
+            "assert not {'libsumo', 'traci'} & set(sys.modules), sorted(sys.modules)")
+    subprocess.run([sys.executable, "-c", code], check=True)
