@@ -96,6 +96,13 @@ def _ensure_sumo_home() -> str:
 
 
 def _binary(name: str) -> str:
+    """Path of a SUMO program; portsim.network.sumo_binary when present."""
+    try:
+        from portsim.network import sumo_binary
+    except ImportError:
+        sumo_binary = None
+    if sumo_binary is not None:
+        return str(sumo_binary(name))
     home = _ensure_sumo_home()
     exe = Path(home) / "bin" / name
     if exe.exists():

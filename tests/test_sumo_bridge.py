@@ -280,8 +280,11 @@ def test_traci_backend_same_results(straight_net):
     assert not tra.running
 
 
-def test_starts_without_sumo_home(straight_net, monkeypatch):
+@pytest.mark.parametrize("network_helper", [True, False])
+def test_starts_without_sumo_home(straight_net, monkeypatch, network_helper):
     monkeypatch.delenv("SUMO_HOME", raising=False)
+    if not network_helper:  # the bridge's own fallback, as if portsim.network were absent
+        monkeypatch.setitem(sys.modules, "portsim.network", None)
     with SumoBridge(straight_net) as b:
         b.step()
         assert b.time_s == pytest.approx(0.1, abs=1e-9)
