@@ -156,6 +156,32 @@ def test_place_round_trip_on_curve(turn_net):
     assert abs(math.degrees(th_s[0] - th)) < ANGLE_TOL_DEG
 
 
+FIXTURE_TURN90 = Path(__file__).parent / "fixtures" / "networks" / "turn90" / "turn90.net.xml"
+
+
+@pytest.mark.skipif(not FIXTURE_TURN90.is_file(), reason="shared turn90 fixture not present")
+def test_place_round_trip_along_fixture_turn90():
+    """Rear-axle poses along the whole r = 20 m bend of the shared fixture -> SUMO -> back."""
+    with SumoBridge(FIXTURE_TURN90) as b:
+        shape = np.array(b.api.lane.getShape("turn_0"))
+        mid = 0.5 * (shape[1:] + shape[:-1])
+        heading = np.arctan2(*(shape[1:] - shape[:-1]).T[::-1])
+        bend = np.flatnonzero(np.abs(np.degrees(heading) - 45.0) < 44.0)  # strictly inside the arc
+        assert bend.size >= 10
+        ids = [f"v{k}" for k in range(bend.size)]
+        for vid in ids:
+            b.add_vehicle(vid, SMALL_AGV.type_id, ["approach", "turn"])
+        xf, yf, th = mid[bend, 0], mid[bend, 1], heading[bend]
+        for _ in range(2):
+            b.place(ids, xf, yf, th)
+            b.step()
+        x_s, y_s, th_s = b.positions(ids)
+        lanes = {b.lane_of(v) for v in ids}
+    assert lanes == {"turn_0"}
+    np.testing.assert_array_less(np.hypot(x_s - xf, y_s - yf), POS_TOL_M)
+    np.testing.assert_array_less(np.degrees(np.abs(np.angle(np.exp(1j * (th_s - th))))), ANGLE_TOL_DEG)
+
+
 def test_speed_follows_motion(straight_net):
     with SumoBridge(straight_net) as b:
         b.add_vehicle("v", SMALL_AGV.type_id, ["ab", "bc"])
