@@ -117,6 +117,9 @@ def build_network(src_dir: Path, out_file: Path | None = None) -> Path:
         raise PortsimInputError(f"{src_dir}: needs *.nod.xml and *.edg.xml sources")
     out_file = Path(out_file) if out_file is not None else net_file_of(src_dir)
     out_file.parent.mkdir(parents=True, exist_ok=True)
+    # Build next to the target, then replace it only if the content changed: rebuilding an
+    # unchanged network leaves the committed file (and its dated header) untouched.
+    tmp_file = out_file.with_name(f".{out_file.name}.building")
     cmd: list[str] = [str(sumo_binary("netconvert"))]
     cmd += ["--node-files", ",".join(str(p) for p in nodes)]
     cmd += ["--edge-files", ",".join(str(p) for p in edges)]
@@ -127,15 +130,21 @@ def build_network(src_dir: Path, out_file: Path | None = None) -> Path:
     if types:
         cmd += ["--type-files", ",".join(str(p) for p in types)]
     cmd += list(NETCONVERT_OPTIONS)
-    cmd += ["--output-file", str(out_file)]
+    cmd += ["--output-file", str(tmp_file)]
     try:
         result = subprocess.run(cmd, capture_output=True, text=True, timeout=120, check=False)
     except (OSError, subprocess.TimeoutExpired) as exc:
+        tmp_file.unlink(missing_ok=True)
         raise PortsimInputError(f"{src_dir}: netconvert could not run ({exc})") from exc
-    if result.returncode != 0 or not out_file.is_file():
+    if result.returncode != 0 or not tmp_file.is_file():
+        tmp_file.unlink(missing_ok=True)
         errors = [ln.strip() for ln in result.stderr.splitlines() if ln.strip().startswith("Error")]
         detail = errors[0] if errors else (result.stderr.strip().splitlines() or ["no output"])[-1]
         raise PortsimInputError(f"{src_dir}: netconvert failed: {detail}")
+    if out_file.is_file() and nets_equal(tmp_file, out_file):
+        tmp_file.unlink()
+    else:
+        tmp_file.replace(out_file)
     return out_file
 
 
