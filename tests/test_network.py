@@ -304,3 +304,17 @@ def test_build_errors(tmp_path: Path):
     assert str(broken) in str(info.value)
     with pytest.raises(PortsimInputError, match="not found"):
         load_net(tmp_path / "none.net.xml")
+
+
+def test_map_and_cli(tmp_path: Path):
+    from portsim.cli import main
+    from portsim.netmap import plot_network
+
+    net = load_net(net_file_of(TERMINAL_A))
+    values = {lane.getID(): 0.1 * k for k, lane in enumerate(e.getLane(0) for e in net.getEdges(withInternal=False))}
+    out = plot_network(net_file_of(TERMINAL_A), load_handover_points(TERMINAL_A, net=net), tmp_path / "occ.png",
+                       lane_values=values, title="occupancy")
+    assert out.stat().st_size > 20_000 and out.read_bytes()[:4] == b"\x89PNG"
+    assert main(["net", "map", str(TERMINAL_A), "--out", str(tmp_path / "cli.png")]) == 0
+    assert (tmp_path / "cli.png").stat().st_size > 20_000
+    assert main(["net", "build", str(tmp_path / "no_such_network")]) == 2
