@@ -126,7 +126,11 @@ class PairSimulation:
         self.latched_stop = np.zeros(n_pairs, dtype=bool)
         self.mode = np.zeros(n_pairs, dtype=np.int8)
         self.k = 0
-        self.errors = None  # (leader_err, follower_err) at the current time
+        # the plan depends on time only: tabulate it once per step (and one past the end)
+        n = int(round(c.duration_s / c.dt_s)) + 2
+        t_grid = np.arange(n + 1) * c.dt_s
+        self._plan_speed = c.plan.speed_at(t_grid)
+        self._plan_omega = c.plan.omega_at(t_grid)
 
     @property
     def t_s(self) -> float:
@@ -154,10 +158,10 @@ class PairSimulation:
         err_f = tracking_error(xvf, yvf, thvf, F.x_m, F.y_m, F.theta_rad)
         frozen_l, frozen_f, reported = self._faults(t)
 
-        plan_v = c.plan.speed_at(t)
+        k = min(self.k, len(self._plan_speed) - 2)
         accel_vl, omega_vl, self.mode, self.latched_stop = supervise(
-            c.supervisor, err_f.x_e, err_f.y_e, err_f.theta_e, VL.speed_mps, plan_v, c.plan.speed_at(t + dt),
-            c.plan.omega_at(t), reported, self.latched_stop, dt)
+            c.supervisor, err_f.x_e, err_f.y_e, err_f.theta_e, VL.speed_mps, self._plan_speed[k], self._plan_speed[k + 1],
+            self._plan_omega[k], reported, self.latched_stop, dt)
         speed_vl = VL.speed_mps + 0.5 * accel_vl * dt  # midpoint: exact for constant acceleration
 
         v_cmd, w_cmd = self.leader_ctrl.command(err_l, speed_vl, omega_vl, dt)
@@ -180,9 +184,10 @@ class PairSimulation:
             "vl_v_mps": speed_vl, "vl_omega_radps": omega_vl, "mode": self.mode,
             "v_ref_follower_mps": v_l,
         }
-        self.leader = AgvState(*integrate_pose(L.x_m, L.y_m, L.theta_rad, v_l, w_l, dt), v_l, w_l)
-        self.follower = AgvState(*integrate_pose(F.x_m, F.y_m, F.theta_rad, v_f, w_f, dt), v_f, w_f)
-        self.vl = AgvState(*integrate_pose(VL.x_m, VL.y_m, VL.theta_rad, speed_vl, omega_vl, dt), VL.speed_mps + accel_vl * dt, omega_vl)
+        self.leader = AgvState.raw(*integrate_pose(L.x_m, L.y_m, L.theta_rad, v_l, w_l, dt), v_l, w_l)
+        self.follower = AgvState.raw(*integrate_pose(F.x_m, F.y_m, F.theta_rad, v_f, w_f, dt), v_f, w_f)
+        self.vl = AgvState.raw(*integrate_pose(VL.x_m, VL.y_m, VL.theta_rad, speed_vl, omega_vl, dt),
+                               VL.speed_mps + accel_vl * dt, np.broadcast_to(omega_vl, VL.x_m.shape))
         self.k += 1
         return held
 

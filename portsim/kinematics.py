@@ -73,6 +73,13 @@ class AgvState:
         self.speed_mps = np.zeros(n) if self.speed_mps is None else np.broadcast_to(np.asarray(self.speed_mps, float), n).copy()
         self.omega_radps = np.zeros(n) if self.omega_radps is None else np.broadcast_to(np.asarray(self.omega_radps, float), n).copy()
 
+    @classmethod
+    def raw(cls, x_m, y_m, theta_rad, speed_mps, omega_radps) -> "AgvState":
+        """Wrap arrays of matching shape without copying or checks (hot loops)."""
+        obj = cls.__new__(cls)
+        obj.x_m, obj.y_m, obj.theta_rad, obj.speed_mps, obj.omega_radps = x_m, y_m, theta_rad, speed_mps, omega_radps
+        return obj
+
     @property
     def n(self) -> int:
         return self.x_m.shape[0]
@@ -103,13 +110,15 @@ def limit_commands(speed_cmd_mps, omega_cmd_radps, speed_prev_mps, omega_prev_ra
     braking shrinks the bound faster than the angular-acceleration limit allows, the steering
     bound wins (|omega| only ever shrinks in that case).
     """
-    speed_target = np.clip(speed_cmd_mps, limits.speed_min_mps, limits.speed_max_mps)
-    speed = speed_prev_mps + np.clip(speed_target - speed_prev_mps, limits.accel_min_mps2 * dt_s, limits.accel_max_mps2 * dt_s)
-    omega_bound = np.minimum(np.abs(speed) * limits.curvature_max_per_m, limits.omega_max_radps)
-    omega_target = np.clip(omega_cmd_radps, -omega_bound, omega_bound)
+    # np.minimum/np.maximum rather than np.clip: same result, a fraction of the call overhead
+    mn, mx = np.minimum, np.maximum
+    speed_target = mn(mx(speed_cmd_mps, limits.speed_min_mps), limits.speed_max_mps)
+    speed = speed_prev_mps + mn(mx(speed_target - speed_prev_mps, limits.accel_min_mps2 * dt_s), limits.accel_max_mps2 * dt_s)
+    omega_bound = mn(np.abs(speed) * limits.curvature_max_per_m, limits.omega_max_radps)
+    omega_target = mn(mx(omega_cmd_radps, -omega_bound), omega_bound)
     step = limits.ang_accel_max_radps2 * dt_s
-    omega = omega_prev_radps + np.clip(omega_target - omega_prev_radps, -step, step)
-    omega = np.clip(omega, -omega_bound, omega_bound)
+    omega = omega_prev_radps + mn(mx(omega_target - omega_prev_radps, -step), step)
+    omega = mn(mx(omega, -omega_bound), omega_bound)
     return speed, omega
 
 
@@ -120,7 +129,7 @@ def step(state: AgvState, speed_cmd_mps, omega_cmd_radps, limits: ActuatorLimits
         speed = np.where(frozen, state.speed_mps, speed)
         omega = np.where(frozen, state.omega_radps, omega)
     x, y, th = integrate_pose(state.x_m, state.y_m, state.theta_rad, speed, omega, dt_s)
-    return AgvState(x, y, th, speed, omega)
+    return AgvState.raw(x, y, th, speed, omega)
 
 
 def front_axle(x_rear_m, y_rear_m, theta_rad, wheelbase_m):
