@@ -147,8 +147,8 @@ class IncrementalPidController:
         if not self._primed:  # no derivative kick from the zero history at start
             self._e_v = [e_v.copy(), e_v.copy()]
             self._e_w = [e_w.copy(), e_w.copy()]
-            self._u_v = g.kp_long * e_v
-            self._u_w = g.kp_lat * e_w
+            self._u_v = (g.kp_long + g.ki_long * dt_s) * e_v
+            self._u_w = (g.kp_lat + g.ki_lat * dt_s) * e_w
             self._primed = True
         else:
             self._u_v = self._u_v + self._increment(e_v, self._e_v, g.kp_long, g.ki_long, g.kd_long, dt_s)

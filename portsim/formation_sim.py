@@ -149,6 +149,21 @@ class PairSimulation:
                 reported[:] |= f.reported
         return frozen_l, frozen_f, reported
 
+    def _apply_faults(self, frozen, state: AgvState, speed_mps, omega_radps):
+        """Frozen actuators hold their rates. Once a fault is reported (latched stop), both AGVs
+        brake at the supervisor's stop deceleration along their current path curvature: the
+        healthy one on command, the faulty one by its own fail-safe brake."""
+        speed = np.where(frozen, state.speed_mps, speed_mps)
+        omega = np.where(frozen, state.omega_radps, omega_radps)
+        stop = self.latched_stop
+        if stop.any():
+            braked = np.maximum(state.speed_mps - self.cfg.supervisor.stop_decel_mps2 * self.cfg.dt_s, 0.0)
+            moving = state.speed_mps > 1e-12
+            curvature = np.where(moving, state.omega_radps / np.where(moving, state.speed_mps, 1.0), 0.0)
+            speed = np.where(stop, braked, speed)
+            omega = np.where(stop, braked * curvature, omega)
+        return speed, omega
+
     def step(self) -> dict[str, np.ndarray]:
         """Advance one control period; returns what held over it (for logging)."""
         c, dt, t = self.cfg, self.cfg.dt_s, self.t_s
@@ -166,13 +181,11 @@ class PairSimulation:
 
         v_cmd, w_cmd = self.leader_ctrl.command(err_l, speed_vl, omega_vl, dt)
         v_l, w_l = limit_commands(v_cmd, w_cmd, L.speed_mps, L.omega_radps, c.leader_limits, dt)
-        v_l = np.where(frozen_l, L.speed_mps, v_l)
-        w_l = np.where(frozen_l, L.omega_radps, w_l)
+        v_l, w_l = self._apply_faults(frozen_l, L, v_l, w_l)
 
         v_cmd, w_cmd = self.follower_ctrl.command(err_f, v_l, w_l, dt)
         v_f, w_f = limit_commands(v_cmd, w_cmd, F.speed_mps, F.omega_radps, c.follower_limits, dt)
-        v_f = np.where(frozen_f, F.speed_mps, v_f)
-        w_f = np.where(frozen_f, F.omega_radps, w_f)
+        v_f, w_f = self._apply_faults(frozen_f, F, v_f, w_f)
 
         held = {
             "x_e_m": err_f.x_e, "y_e_m": err_f.y_e, "theta_e_rad": err_f.theta_e,
@@ -188,6 +201,11 @@ class PairSimulation:
         self.follower = AgvState.raw(*integrate_pose(F.x_m, F.y_m, F.theta_rad, v_f, w_f, dt), v_f, w_f)
         self.vl = AgvState.raw(*integrate_pose(VL.x_m, VL.y_m, VL.theta_rad, speed_vl, omega_vl, dt),
                                VL.speed_mps + accel_vl * dt, np.broadcast_to(omega_vl, VL.x_m.shape))
+        if self.latched_stop.any():
+            # after a reported fault the pair parks where the leader stops: its reference sits on it
+            stop = self.latched_stop
+            for name in ("x_m", "y_m", "theta_rad", "speed_mps", "omega_radps"):
+                setattr(self.vl, name, np.where(stop, getattr(self.leader, name), getattr(self.vl, name)))
         self.k += 1
         return held
 

@@ -158,9 +158,6 @@ def _pid_case():
     return ex, ey, PidGains(), DT
 
 
-@pytest.mark.xfail(strict=True, reason="controllers.py IncrementalPidController.command: the priming step sets "
-                   "u_0 = Kp e_0 and drops the integral term Ki T e_0, so every later output is offset by "
-                   "-Ki T e_0 from the positional PID")
 def test_incremental_pid_equals_positional_pid():
     ex, ey, g, T = _pid_case()
     uv, uw = _pid_outputs(ex, ey, g, T)
@@ -169,24 +166,14 @@ def test_incremental_pid_equals_positional_pid():
     np.testing.assert_allclose(uw, _positional_pid(ey, g.kp_lat, g.ki_lat, g.kd_lat, T), atol=1e-9)
 
 
-def test_incremental_pid_differs_from_positional_only_by_the_dropped_first_integral_term():
-    ex, ey, g, T = _pid_case()
-    uv, uw = _pid_outputs(ex, ey, g, T)
-    # the difference is the constant Ki T e_0 (the first integral term the priming step omits);
-    # 1e-9 as above: accumulated rounding of the incremental sum
-    np.testing.assert_allclose(_positional_pid(ex, g.kp_long, g.ki_long, g.kd_long, T) - uv,
-                               g.ki_long * T * ex[0], atol=1e-9)
-    np.testing.assert_allclose(_positional_pid(ey, g.kp_lat, g.ki_lat, g.kd_lat, T) - uw,
-                               g.ki_lat * T * ey[0], atol=1e-9)
-
-
 def test_pid_lateral_error_uses_preview_point():
     g = PidGains(preview_m=5.0)
     ctrl = IncrementalPidController(g)
     ctrl.reset(1)
     _, w = ctrl.command(TrackingError(np.array([0.0]), np.array([0.1]), np.array([0.02])), 0.0, 0.3, DT)
-    # first output is Kp_lat (y_e + d sin theta_e) on top of the reference yaw rate (rounding only)
-    assert w[0] == pytest.approx(0.3 + g.kp_lat * (0.1 + 5.0 * math.sin(0.02)), abs=1e-15)
+    # first output is (Kp_lat + Ki_lat T)(y_e + d sin theta_e) on top of the reference yaw rate
+    # (a positional PID's first step, no derivative kick; rounding only)
+    assert w[0] == pytest.approx(0.3 + (g.kp_lat + g.ki_lat * DT) * (0.1 + 5.0 * math.sin(0.02)), abs=1e-15)
 
 
 def test_make_controller_rejects_bad_names_and_gains():

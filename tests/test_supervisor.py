@@ -156,13 +156,7 @@ def test_s1_nofeedback_leader_follows_plan_and_follower_overshoots(s1_nofeedback
     assert r.clearance_m()[:, 0].min() < 0.0
 
 
-@pytest.mark.parametrize("agent", [
-    "follower",
-    pytest.param("leader", marks=pytest.mark.xfail(strict=True, reason=(
-        "formation_sim.py/supervisor.py: the virtual leader decelerates at stop_decel_mps2 from the plan "
-        "speed while the faulty leader is frozen; on recovery the leader is ahead of its reference and "
-        "its SMC brakes at the 6 m/s^2 actuator limit instead of stop_decel_mps2 (1.0)"))),
-])
+@pytest.mark.parametrize("agent", ["follower", "leader"])
 def test_reported_fault_stops_both_smoothly(s1_feedback, agent):
     s, _ = s1_feedback
     # formed at rest (no start fault), then a 0.5 s reported fault at cruise (7 m/s at t = 12 s)
@@ -184,10 +178,6 @@ def test_reported_fault_stops_both_smoothly(s1_feedback, agent):
     assert r.clearance_m()[:, 0].min() > 0.0
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    "formation_sim.py PairSimulation._faults/step: a frozen AGV holds its last speed, so a reported fault "
-    "that lasts to the end of the run never stops the faulty AGV: the follower keeps 7 m/s and drives "
-    "into the stopped leader (clearance -2.5 m)"))
 def test_reported_lasting_follower_fault_stops_both(s1_feedback):
     s, _ = s1_feedback
     faults = (Fault("follower", 12.0, 40.0, reported=True),)
