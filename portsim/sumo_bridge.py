@@ -202,6 +202,8 @@ class SumoBridge:
             " written by portsim.sumo_bridge; vehicle types and vehicles are added through the "
             "API at run time, so rerunning this file shows the network and options only "))
         for name, value in opts.items():
+            if name.endswith("-output") and Path(value).parent == self.out_dir.resolve():
+                value = Path(value).name  # SUMO reads paths in a .sumocfg relative to the file
             ET.SubElement(root, name, value=value)
         ET.indent(root)
         path = self.out_dir / "portsim.sumocfg"

@@ -1,0 +1,111 @@
+"""How controller-driven units yield: a gap along their own path, and reserved junctions.
+
+1. **Gap ahead.** Every other vehicle's body is sampled along its centre line; a sample inside
+   the unit's corridor (half its width + half the other's + a margin) ahead of its front on its
+   own path is an obstacle. The unit's speed is capped at sqrt(2 b (gap - standstill gap)), so it
+   can always stop behind the obstacle at deceleration b.
+2. **Reserved junctions.** Where lanes merge or cross (`routes.conflict_junctions`) a unit must
+   hold the junction before its front enters it. It asks for every conflict junction it will
+   enter within `request_distance_m`, all at once (chained junctions a pair spans are taken
+   together), gets them only if none is held by another unit, and releases each once its rear has
+   left it. Until granted, the junction entry acts as a stop line.
+
+Pure numpy and Python; positions come in as arrays.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class YieldSettings:
+    lookahead_m: float = 45.0  # [m] how far ahead on its path a unit looks
+    sample_step_m: float = 1.0  # [m] resolution of the look-ahead
+    standstill_gap_m: float = 3.0  # [m] kept to an obstacle when stopped
+    brake_mps2: float = 1.0  # [m/s^2] deceleration the cap is built on
+    corridor_margin_m: float = 0.5  # [m] lateral margin added to the half widths
+    request_distance_m: float = 30.0  # [m] ask for a junction this far before its entry
+    stop_line_m: float = 1.0  # [m] wait this far before an unreserved junction's entry
+
+
+def body_samples(x_front_m, y_front_m, heading_rad, length_m, spacing_m: float = 1.5):
+    """Points along each body's centre line from front bumper to rear bumper: (x, y, owner)."""
+    xs, ys, owner = [], [], []
+    for i, (x, y, h, ln) in enumerate(zip(x_front_m, y_front_m, heading_rad, length_m)):
+        n = max(int(np.ceil(ln / spacing_m)), 1)
+        d = np.linspace(0.0, ln, n + 1)
+        xs.append(x - d * np.cos(h))
+        ys.append(y - d * np.sin(h))
+        owner.append(np.full(n + 1, i))
+    if not xs:
+        return np.zeros(0), np.zeros(0), np.zeros(0, dtype=int)
+    return np.concatenate(xs), np.concatenate(ys), np.concatenate(owner)
+
+
+def gap_ahead(bank_lookup, s_front_m, half_width_m, obstacle_x, obstacle_y, obstacle_half_width_m,
+              obstacle_owner_unit, settings: YieldSettings, active=None):
+    """Free distance [m] ahead of each unit's front along its path (inf when clear).
+
+    bank_lookup(s) -> (x, y, ...) for all units at once; s_front_m (N,); obstacles (K,) with the
+    unit index that owns each (-1 for vehicles of no unit); a unit ignores its own samples.
+    """
+    n = len(s_front_m)
+    steps = np.arange(1, int(settings.lookahead_m / settings.sample_step_m) + 1) * settings.sample_step_m
+    gap = np.full(n, np.inf)
+    if obstacle_x.size == 0:
+        return gap
+    ahead = np.asarray(s_front_m)[:, None] + steps[None, :]  # (N, W)
+    wx = np.empty_like(ahead)
+    wy = np.empty_like(ahead)
+    for j in range(ahead.shape[1]):  # W look-ups, each vectorised over units
+        wx[:, j], wy[:, j] = bank_lookup(ahead[:, j])[:2]
+    # (N, W, K) squared distances from path samples to obstacle samples
+    d2 = (wx[:, :, None] - obstacle_x[None, None, :]) ** 2 + (wy[:, :, None] - obstacle_y[None, None, :]) ** 2
+    corridor = np.asarray(half_width_m)[:, None, None] + obstacle_half_width_m[None, None, :] + settings.corridor_margin_m
+    hit = d2 < corridor ** 2
+    hit &= obstacle_owner_unit[None, None, :] != np.arange(n)[:, None, None]
+    if active is not None:
+        hit &= np.asarray(active)[:, None, None]
+    any_hit = hit.any(axis=2)  # (N, W)
+    first = np.argmax(any_hit, axis=1)
+    has = any_hit.any(axis=1)
+    gap[has] = steps[first[has]] - settings.sample_step_m  # conservative: the sample before
+    return gap
+
+
+def speed_cap_from_gap(gap_m, settings: YieldSettings):
+    """Speed [m/s] from which the unit can stop `standstill_gap_m` short of the obstacle."""
+    free = np.maximum(np.asarray(gap_m, dtype=float) - settings.standstill_gap_m, 0.0)
+    return np.sqrt(2.0 * settings.brake_mps2 * free)
+
+
+@dataclass
+class JunctionReservations:
+    """Which unit holds which conflict junction."""
+
+    holder: dict[str, int] = field(default_factory=dict)
+
+    def update(self, unit: int, spans, s_front_m: float, s_rear_m: float, settings: YieldSettings) -> float:
+        """Release what the unit has left, request what it approaches; return the stop distance
+        from its front to the first junction it may not enter (inf if none)."""
+        for junction, _s_in, s_out in spans:
+            if self.holder.get(junction) == unit and s_rear_m > s_out:
+                del self.holder[junction]
+        wanted = [(j, s_in) for j, s_in, s_out in spans
+                  if s_out > s_rear_m and s_in - s_front_m <= settings.request_distance_m and s_in > s_front_m - 1e-9
+                  or (s_in <= s_front_m < s_out)]
+        if not wanted:
+            return np.inf
+        blocked = [(j, s_in) for j, s_in in wanted if self.holder.get(j, unit) != unit]
+        if not blocked:
+            for j, _ in wanted:
+                self.holder[j] = unit
+            return np.inf
+        first_in = min(s_in for _, s_in in blocked)
+        return first_in - settings.stop_line_m - s_front_m
+
+    def release_all(self, unit: int) -> None:
+        for j in [j for j, u in self.holder.items() if u == unit]:
+            del self.holder[j]
