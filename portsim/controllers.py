@@ -158,14 +158,18 @@ class IncrementalPidController:
         return speed_ref_mps + self._u_v, omega_ref_radps + self._u_w
 
 
-def make_controller(name: str, gains: dict | None = None) -> TrackingController:
-    """Controller by scenario name."""
+def make_controller(name: str, gains: dict | None = None, limits=None) -> TrackingController:
+    """Controller by scenario name. `limits` (ActuatorLimits) is used by controllers that plan
+    with the actuator limits (the rate-aware "rac"); the paper's SMC and PID ignore it."""
     gains = gains or {}
     if name == "smc":
         return SlidingModeController(SmcGains(**gains))
     if name == "pid":
         return IncrementalPidController(PidGains(**gains))
-    raise ValueError(f"unknown controller {name!r} (known: smc, pid)")
+    if name == "rac":
+        from portsim.rate_aware import RacGains, RateAwareController
+        return RateAwareController(RacGains(**gains), limits)
+    raise ValueError(f"unknown controller {name!r} (known: {', '.join(CONTROLLER_NAMES)})")
 
 
-CONTROLLER_NAMES = ("smc", "pid")
+CONTROLLER_NAMES = ("smc", "pid", "rac")

@@ -18,6 +18,7 @@ import numpy as np
 import pandas as pd
 
 from portsim.fleet import FleetFormation, FleetSettings
+from portsim.errors import PortsimInputError
 from portsim.geometry import body_overlaps, wrap_angle
 from portsim.kinematics import AgvState
 from portsim.network import HandoverPoint, lane_pose_at
@@ -31,7 +32,7 @@ DOCKING_COLUMNS = ["docking_id", "fleet", "time_s", "point_id", "approach", "lea
                    "follower_heading_err_rad", "gap_m", "gap_err_m", "within_tol"]
 COLLISION_COLUMNS = ["time_s", "vehicle_a", "vehicle_b", "source", "detail"]
 TURNING_HEADING_CHANGE_RAD = 0.5  # [rad] over the last `APPROACH_WINDOW_M`: a turning approach
-APPROACH_WINDOW_M = 50.0  # [m] before the leader's stop
+APPROACH_WINDOW_M = 60.0  # [m] before the container centre's target
 
 
 @dataclass(frozen=True)
@@ -82,6 +83,7 @@ class CosimConfig:
     control_substeps: int = 10
     seed: int = 1
     lane_interval_s: float = 10.0
+    fcd_period_s: float = 1.0  # [s] SUMO FCD output interval
     geometry: AgvGeometry = AgvGeometry()
     fleet: FleetSettings = FleetSettings()
     driving: DrivingSettings = DrivingSettings()
@@ -103,7 +105,7 @@ class CosimResult:
 class _Unit:
     spec: UnitSpec
     index: int
-    state: str = "idle"  # idle | driving | settling | dwelling
+    state: str = "idle"  # idle | driving | settling | dwelling | finished
     edge: str = ""
     pos_m: float = 0.0  # leader's front axle on `edge`
     mission_k: int = 0
@@ -174,10 +176,15 @@ class Cosimulation:
         else:
             best = None
             for nxt in self.net.getEdge(unit.edge).getOutgoing():
-                cand = [unit.edge] + shortest_route(self.net, nxt.getID(), point.edge_id)
+                try:
+                    cand = [unit.edge] + shortest_route(self.net, nxt.getID(), point.edge_id)
+                except PortsimInputError:
+                    continue
                 length = sum(self.net.getEdge(e).getLength() for e in cand)
                 if best is None or length < best[0]:
                     best = (length, cand)
+            if best is None:
+                return None
             edges = best[1]
         rp = route_path(self.net, edges, conflicts=self.conflicts, extend_m=20.0)
         s_start = unit.pos_m
@@ -191,7 +198,12 @@ class Cosimulation:
             return
         point = self.cfg.points[spec.missions[unit.mission_k % len(spec.missions)]]
         unit.mission_k += 1
-        rp, s_start, s_stop = self._route_to(unit, point)
+        routed = None if (unit.target is point) else self._route_to(unit, point)
+        if routed is None:  # already there, or no way on (a dead end): the unit is done
+            unit.state = "finished"
+            self.fleet.release(unit.index)
+            return
+        rp, s_start, s_stop = routed
         d = self.cfg.driving
         limits = self.cfg.fleet.limits
         profile = speed_profile(rp.path, s_stop, min(d.cruise_speed_mps, limits.speed_max_mps), d.accel_mps2,
@@ -199,11 +211,10 @@ class Cosimulation:
         self.fleet.assign_path(unit.index, rp.path, profile, s_start, s_stop)
         unit.route, unit.target, unit.s_stop_m = rp, point, s_stop
         unit.state, unit.t_state_s = "driving", t_s
-        h0 = np.interp(max(s_stop - APPROACH_WINDOW_M, 0.0), rp.path.s_m, rp.path.heading_rad)
-        h1 = np.interp(s_stop, rp.path.s_m, rp.path.heading_rad)
-        lo = max(s_stop - APPROACH_WINDOW_M, 0.0)
-        w = (rp.path.s_m >= lo) & (rp.path.s_m <= s_stop)
-        swing = float(np.ptp(rp.path.heading_rad[w])) if w.any() else abs(h1 - h0)
+        # the approach: how much the path turns over the last APPROACH_WINDOW_M before the box's centre
+        s_box = s_stop - _leader_stop_offset(spec.paired, self.cfg.geometry, self.cfg.fleet.spacing_m)
+        w = (rp.path.s_m >= max(s_box - APPROACH_WINDOW_M, 0.0)) & (rp.path.s_m <= s_box)
+        swing = float(np.ptp(rp.path.heading_rad[w])) if w.sum() > 1 else 0.0
         unit.approach = "turning" if swing > TURNING_HEADING_CHANGE_RAD else "straight"
 
     # ------------------------------------------------------------------ docking
@@ -217,7 +228,7 @@ class Cosimulation:
         tgt_lx = p.x_m + offset * math.cos(p.heading_rad)
         tgt_ly = p.y_m + offset * math.sin(p.heading_rad)
         lx, ly, lth = float(L.x_m[i]), float(L.y_m[i]), float(L.theta_rad[i])
-        row = {"docking_id": len(self.docking_rows) + 1, "fleet": "dual" if unit.spec.paired else "single",
+        row = {"docking_id": len(self.docking_rows) + 1, "fleet": "dual",  # the small-AGV fleet (pairs and lone AGVs)
                "time_s": round(t_s, 3), "point_id": p.point_id, "approach": unit.approach, "leader_id": self.leader_ids[i],
                "leader_pos_err_m": math.hypot(lx - tgt_lx, ly - tgt_ly),
                "leader_heading_err_rad": float(wrap_angle(lth - p.heading_rad))}

@@ -77,6 +77,9 @@ class FleetSettings:
     supervisor: SupervisorConfig = SupervisorConfig(feedback=True, x_e_upper_m=1.0, x_e_lower_m=-0.5, feedback_accel_mps2=1.0)
     spacing_m: float = 12.2  # [m] L_lvf
     dt_s: float = 0.01  # [s] control period
+    cap_brake_mps2: float = 3.0  # [m/s^2] strongest reference braking to obey the traffic cap
+    pair_min_gap_m: float = 0.3  # [m] the follower keeps at least this to its leader's body
+    body_reach_m: float = 11.2  # [m] leader rear reach + follower front reach from the control points
 
 
 class FleetFormation:
@@ -102,6 +105,7 @@ class FleetFormation:
         self.follower_ctrl: TrackingController = make_controller(settings.controller, gains)
         self.leader_ctrl.reset(n)
         self.follower_ctrl.reset(len(self.pair_units))
+        self._pair_body_reach_m = settings.body_reach_m
         self.mode = np.zeros(n, dtype=np.int8)
         self.x_e = np.zeros(n)  # follower errors per unit (0 for lone AGVs)
         self.y_e = np.zeros(n)
@@ -133,6 +137,10 @@ class FleetFormation:
         accel, _omega, self.mode, self.latched_stop = supervise(
             c.supervisor, self.x_e, self.y_e, self.theta_e, self.v_vl, target, target, 0.0,
             np.zeros(self.n, dtype=bool), self.latched_stop, dt)
+        # safety over formation: never faster than the traffic cap (the supervisor's "speed the
+        # leader up" rule included), braking towards it at up to `cap_brake_mps2`
+        over_cap = (self.speed_cap - self.v_vl) / dt
+        accel = np.where(self.v_vl + accel * dt > self.speed_cap, np.maximum(over_cap, -c.cap_brake_mps2), accel)
         v_new = np.maximum(self.v_vl + accel * dt, 0.0)
         v_mid = 0.5 * (self.v_vl + v_new)
         remaining = np.maximum(self.s_stop - self.s_vl, 0.0)
@@ -145,6 +153,10 @@ class FleetFormation:
         v_l, w_l = limit_commands(v_cmd, w_cmd, L.speed_mps, L.omega_radps, c.limits, dt)
         # follower tracks P_vf with the leader's rates of this period as reference rates
         v_cmd, w_cmd = self.follower_ctrl.command(err_f, v_l[P], w_l[P], dt)
+        # guard (not in the paper): the follower never closes on its own leader faster than it can
+        # stop short of `pair_min_gap_m`; the SMC's y_e * omega_f term can ask for that in transients
+        body_gap = c.spacing_m - self._pair_body_reach_m + err_f.x_e
+        v_cmd = np.minimum(v_cmd, v_l[P] + np.sqrt(2.0 * c.cap_brake_mps2 * np.maximum(body_gap - c.pair_min_gap_m, 0.0)))
         v_f, w_f = limit_commands(v_cmd, w_cmd, F.speed_mps, F.omega_radps, c.limits, dt)
         self.leader = AgvState.raw(*integrate_pose(L.x_m, L.y_m, L.theta_rad, v_l, w_l, dt), v_l, w_l)
         self.follower = AgvState.raw(*integrate_pose(F.x_m, F.y_m, F.theta_rad, v_f, w_f, dt), v_f, w_f)

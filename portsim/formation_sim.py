@@ -11,7 +11,7 @@ No SUMO here; `run()` returns a `FormationResult` of arrays, `to_frame()` gives 
 """
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 import pandas as pd
@@ -19,7 +19,9 @@ import pandas as pd
 from portsim.controllers import TrackingController, make_controller, sliding_surfaces
 from portsim.formation import tracking_error, virtual_follower
 from portsim.geometry import body_corners, polygon_clearance
+from portsim.geometry import wrap_angle
 from portsim.kinematics import ActuatorLimits, AgvState, integrate_pose, limit_commands
+from portsim.path_follow import PathBuffer, path_reference
 from portsim.plans import LeaderPlan
 from portsim.supervisor import Mode, SupervisorConfig, supervise
 
@@ -71,6 +73,37 @@ class PairConfig:
     faults: tuple[Fault, ...] = ()
     dt_s: float = 0.01
     duration_s: float = 30.0
+    # beyond the paper (defaults reproduce the paper's setting exactly)
+    formation_mode: str = "rigid"  # "rigid": P_vf of Eq. 7; "path": the leader's travelled path (portsim.path_follow)
+    dock_blend_m: float | None = None  # [m] path mode: leader distance over which the reference blends to rigid for docking (None: L_lvf / 2)
+    position_noise_m: float = 0.0  # [m] std of Gaussian noise on each measured x, y (both AGVs)
+    heading_noise_rad: float = 0.0  # [rad] std of Gaussian noise on each measured heading
+    noise_seed: int = 0  # numpy default_rng seed; pair i of M draws its own stream
+    actuator_delay_s: float = 0.0  # [s] commands reach the actuators this late (FIFO, multiple of dt_s)
+
+    def __post_init__(self):
+        if self.formation_mode not in FORMATION_MODES:
+            raise ValueError(f"formation_mode must be one of {FORMATION_MODES} (got {self.formation_mode!r})")
+
+
+FORMATION_MODES = ("rigid", "path")
+
+
+def docking_start_s(plan: LeaderPlan) -> float:
+    """Start of the plan's final deceleration to rest (inf when the plan does not end at rest)."""
+    starts, speeds = plan._edges()
+    if abs(speeds[-1]) > 1e-9:
+        return np.inf
+    for i in range(len(plan.segments) - 1, -1, -1):
+        if plan.segments[i].accel_mps2 < 0:
+            return float(starts[i])
+    return np.inf
+
+
+def smoothstep(u):
+    """3u^2 - 2u^3 on [0, 1] and its derivative."""
+    u = np.clip(u, 0.0, 1.0)
+    return u * u * (3.0 - 2.0 * u), 6.0 * u * (1.0 - u)
 
 
 @dataclass
@@ -119,10 +152,25 @@ class PairSimulation:
             np.full(n_pairs, c.follower_speed_mps))
         # the virtual leader starts where the leader is, at the plan's initial speed
         self.vl = AgvState(self.leader.x_m, self.leader.y_m, self.leader.theta_rad, np.full(n_pairs, c.plan.initial_speed_mps))
-        self.leader_ctrl: TrackingController = make_controller(c.controller, c.gains)
-        self.follower_ctrl: TrackingController = make_controller(c.controller, c.gains)
+        self.leader_ctrl: TrackingController = make_controller(c.controller, c.gains, c.leader_limits)
+        self.follower_ctrl: TrackingController = make_controller(c.controller, c.gains, c.follower_limits)
+        for ctrl in (self.leader_ctrl, self.follower_ctrl):
+            if getattr(ctrl, "uses_context", False) and c.actuator_delay_s > 0 and "delay_s" not in c.gains:
+                ctrl.gains = replace(ctrl.gains, delay_s=c.actuator_delay_s)  # a controller may know its actuators
         self.leader_ctrl.reset(n_pairs)
         self.follower_ctrl.reset(n_pairs)
+        # beyond the paper: path mode, docking blend, sensor noise, actuator delay
+        self.leader_s = np.zeros(n_pairs)  # [m] arc length of the leader's control point
+        self.path = PathBuffer(int(round(c.duration_s / c.dt_s)) + 2, n_pairs) if c.formation_mode == "path" else None
+        self._t_dock = docking_start_s(c.plan)
+        self._vl_accel = np.zeros(n_pairs)  # the virtual leader's acceleration of the previous step
+        self._dock_len = c.dock_blend_m if c.dock_blend_m is not None else 0.25 * c.spacing_m
+        self._docked = np.zeros(n_pairs, dtype=bool)
+        self._noisy = c.position_noise_m > 0 or c.heading_noise_rad > 0
+        self._rngs = [np.random.default_rng([c.noise_seed, i]) for i in range(n_pairs)] if self._noisy else None
+        n_delay = int(round(c.actuator_delay_s / c.dt_s))
+        self._fifo_l = [(self.leader.speed_mps.copy(), self.leader.omega_radps.copy())] * n_delay
+        self._fifo_f = [(self.follower.speed_mps.copy(), self.follower.omega_radps.copy())] * n_delay
         self.latched_stop = np.zeros(n_pairs, dtype=bool)
         self.mode = np.zeros(n_pairs, dtype=np.int8)
         self.k = 0
@@ -164,13 +212,59 @@ class PairSimulation:
             omega = np.where(stop, braked * curvature, omega)
         return speed, omega
 
+    def _measured(self, state: AgvState) -> AgvState:
+        """The pose the controllers see: the true one plus Gaussian sensor noise (rates exact)."""
+        if not self._noisy:
+            return state
+        c = self.cfg
+        draw = np.array([r.standard_normal(3) for r in self._rngs])  # (M, 3), one stream per pair
+        return AgvState.raw(state.x_m + c.position_noise_m * draw[:, 0], state.y_m + c.position_noise_m * draw[:, 1],
+                            state.theta_rad + c.heading_noise_rad * draw[:, 2], state.speed_mps, state.omega_radps)
+
+    def _delayed(self, fifo: list, v_cmd, w_cmd):
+        """Actuator delay: the command issued now acts len(fifo) steps later."""
+        if not fifo:
+            return v_cmd, w_cmd
+        fifo.append((np.asarray(v_cmd, float).copy(), np.asarray(w_cmd, float).copy()))
+        return fifo.pop(0)
+
+    def _dock_weight(self, t_s: float, vl_speed_mps, vl_accel_mps2):
+        """Path mode: weight of the rigid geometry in the follower's reference (0: on the leader's path,
+        1: docked) and its time derivative. In the plan's final deceleration to rest (or a reported-fault
+        stop) the virtual leader's distance to go is d = v^2 / (2 |a|); the weight rises smoothly as d
+        falls from `dock_blend_m` to 0. Late on purpose: while the leader is still near a turn the rigid
+        point is far inside the path (2.9 m at S3's turn exit); over the last metres it is within
+        centimetres of the path point, so the blend asks for a feasible correction."""
+        if self.path is None:
+            return 0.0, 0.0
+        docking = (t_s >= self._t_dock - 1e-9) | self.latched_stop
+        v = np.maximum(np.asarray(vl_speed_mps, float), 0.0)
+        braking = np.asarray(vl_accel_mps2, float) < -1e-9
+        d_go = np.where(braking, v * v / (2.0 * np.abs(np.where(braking, vl_accel_mps2, -1.0))), np.where(v < 1e-9, 0.0, np.inf))
+        self._docked = getattr(self, "_docked", np.zeros(self.m, bool)) | (docking & (d_go <= 1e-9))
+        u = np.where(docking, 1.0 - d_go / self._dock_len, 0.0)
+        u = np.where(self._docked, 1.0, u)
+        w, dw_du = smoothstep(u)
+        return w, np.where(docking & (u < 1.0), dw_du * v / self._dock_len, 0.0)
+
     def step(self) -> dict[str, np.ndarray]:
         """Advance one control period; returns what held over it (for logging)."""
         c, dt, t = self.cfg, self.cfg.dt_s, self.t_s
         L, F, VL = self.leader, self.follower, self.vl
-        xvf, yvf, thvf = virtual_follower(L.x_m, L.y_m, L.theta_rad, c.spacing_m)
-        err_l = tracking_error(VL.x_m, VL.y_m, VL.theta_rad, L.x_m, L.y_m, L.theta_rad)
-        err_f = tracking_error(xvf, yvf, thvf, F.x_m, F.y_m, F.theta_rad)
+        Lm, Fm = self._measured(L), self._measured(F)
+        xvf, yvf, thvf = virtual_follower(Lm.x_m, Lm.y_m, Lm.theta_rad, c.spacing_m)
+        err_l = tracking_error(VL.x_m, VL.y_m, VL.theta_rad, Lm.x_m, Lm.y_m, Lm.theta_rad)
+        dock_w, dock_dw = self._dock_weight(t, VL.speed_mps, self._vl_accel)
+        if self.path is not None:
+            if self.path.n == 0:  # no leader history yet: the straight line behind the leader
+                xp, yp, thp, kp = xvf, yvf, thvf, np.zeros(self.m)
+            else:
+                xp, yp, thp, kp = path_reference(self.path, self.leader_s, c.spacing_m)
+            dth = wrap_angle(thvf - thp)
+            xref, yref, thref = xp + dock_w * (xvf - xp), yp + dock_w * (yvf - yp), thp + dock_w * dth
+        else:
+            xref, yref, thref = xvf, yvf, thvf
+        err_f = tracking_error(xref, yref, thref, Fm.x_m, Fm.y_m, Fm.theta_rad)
         frozen_l, frozen_f, reported = self._faults(t)
 
         k = min(self.k, len(self._plan_speed) - 2)
@@ -178,15 +272,50 @@ class PairSimulation:
             c.supervisor, err_f.x_e, err_f.y_e, err_f.theta_e, VL.speed_mps, self._plan_speed[k], self._plan_speed[k + 1],
             self._plan_omega[k], reported, self.latched_stop, dt)
         speed_vl = VL.speed_mps + 0.5 * accel_vl * dt  # midpoint: exact for constant acceleration
+        self._vl_accel = np.broadcast_to(np.asarray(accel_vl, float), (self.m,)).copy()
 
-        v_cmd, w_cmd = self.leader_ctrl.command(err_l, speed_vl, omega_vl, dt)
+        if getattr(self.leader_ctrl, "uses_context", False):
+            v_cmd, w_cmd = self.leader_ctrl.command(err_l, speed_vl, omega_vl, dt, speed_mps=L.speed_mps, omega_radps=L.omega_radps)
+        else:
+            v_cmd, w_cmd = self.leader_ctrl.command(err_l, speed_vl, omega_vl, dt)
+        v_cmd, w_cmd = self._delayed(self._fifo_l, v_cmd, w_cmd)
         v_l, w_l = limit_commands(v_cmd, w_cmd, L.speed_mps, L.omega_radps, c.leader_limits, dt)
         v_l, w_l = self._apply_faults(frozen_l, L, v_l, w_l)
 
-        v_cmd, w_cmd = self.follower_ctrl.command(err_f, v_l, w_l, dt)
+        # reference rates: P_vf is rigid with the leader (velocity (v_l, -L_lvf omega_l) in the leader's
+        # frame); on the path the point moves along its heading at v_l with yaw rate v_l kappa
+        cl, sl = np.cos(thvf), np.sin(thvf)
+        vrx, vry = v_l * cl + c.spacing_m * w_l * sl, v_l * sl - c.spacing_m * w_l * cl
+        if self.path is not None:
+            u = dock_dw  # d(weight)/dt
+            vx = (1 - dock_w) * v_l * np.cos(thp) + dock_w * vrx + u * (xvf - xp)
+            vy = (1 - dock_w) * v_l * np.sin(thp) + dock_w * vry + u * (yvf - yp)
+            w_ref = (1 - dock_w) * v_l * kp + dock_w * w_l + u * dth
+        else:
+            vx, vy, w_ref = vrx, vry, w_l
+        speed_course = np.hypot(vx, vy)
+        course_offset = np.where(speed_course > 1e-9, wrap_angle(np.arctan2(vy, vx) - thref), 0.0)
+        if getattr(self.follower_ctrl, "uses_context", False):
+            v_cmd, w_cmd = self.follower_ctrl.command(
+                err_f, v_l, w_ref, dt, speed_mps=F.speed_mps, omega_radps=F.omega_radps,
+                course_offset_rad=course_offset, course_speed_mps=speed_course)
+        else:
+            v_cmd, w_cmd = self.follower_ctrl.command(err_f, v_l, w_ref, dt)
+        v_cmd, w_cmd = self._delayed(self._fifo_f, v_cmd, w_cmd)
         v_f, w_f = limit_commands(v_cmd, w_cmd, F.speed_mps, F.omega_radps, c.follower_limits, dt)
         v_f, w_f = self._apply_faults(frozen_f, F, v_f, w_f)
+        if self.path is not None:
+            self.path.append(self.leader_s, Lm.x_m, Lm.y_m, Lm.theta_rad, v_l, w_l)
+        self.leader_s = self.leader_s + v_l * dt
 
+        if self._noisy:  # log the true errors, not the measured ones
+            if self.path is None:
+                xref, yref, thref = virtual_follower(L.x_m, L.y_m, L.theta_rad, c.spacing_m)
+            else:
+                xr, yr, thr = virtual_follower(L.x_m, L.y_m, L.theta_rad, c.spacing_m)
+                xref, yref, thref = xp + dock_w * (xr - xp), yp + dock_w * (yr - yp), thp + dock_w * wrap_angle(thr - thp)
+            err_f = tracking_error(xref, yref, thref, F.x_m, F.y_m, F.theta_rad)
+            err_l = tracking_error(VL.x_m, VL.y_m, VL.theta_rad, L.x_m, L.y_m, L.theta_rad)
         held = {
             "x_e_m": err_f.x_e, "y_e_m": err_f.y_e, "theta_e_rad": err_f.theta_e,
             "leader_x_e_m": err_l.x_e, "leader_y_e_m": err_l.y_e, "leader_theta_e_rad": err_l.theta_e,
@@ -196,6 +325,7 @@ class PairSimulation:
             "leader_v_mps": v_l, "leader_omega_radps": w_l, "follower_v_mps": v_f, "follower_omega_radps": w_f,
             "vl_v_mps": speed_vl, "vl_omega_radps": omega_vl, "mode": self.mode,
             "v_ref_follower_mps": v_l,
+            "ref_x_m": xref, "ref_y_m": yref, "ref_theta_rad": thref, "dock_weight": np.broadcast_to(dock_w, (self.m,)),
         }
         self.leader = AgvState.raw(*integrate_pose(L.x_m, L.y_m, L.theta_rad, v_l, w_l, dt), v_l, w_l)
         self.follower = AgvState.raw(*integrate_pose(F.x_m, F.y_m, F.theta_rad, v_f, w_f, dt), v_f, w_f)
@@ -220,6 +350,10 @@ class PairSimulation:
         last = dict(rows[-1])
         L, F, VL = self.leader, self.follower, self.vl
         xvf, yvf, thvf = virtual_follower(L.x_m, L.y_m, L.theta_rad, self.cfg.spacing_m)
+        if self.path is not None and not np.all(self._docked):  # final sample: the reference of that moment
+            xp, yp, thp, _ = path_reference(self.path, self.leader_s, self.cfg.spacing_m)
+            w, _ = self._dock_weight(self.t_s, VL.speed_mps, self._vl_accel)
+            xvf, yvf, thvf = xp + w * (xvf - xp), yp + w * (yvf - yp), thp + w * wrap_angle(thvf - thp)
         err_f = tracking_error(xvf, yvf, thvf, F.x_m, F.y_m, F.theta_rad)
         err_l = tracking_error(VL.x_m, VL.y_m, VL.theta_rad, L.x_m, L.y_m, L.theta_rad)
         last.update({

@@ -4,6 +4,7 @@ from __future__ import annotations
 import numpy as np
 
 from portsim.formation_sim import FormationResult
+from portsim.path_follow import distance_to_polyline
 
 THETA_BAND_RAD = 0.01  # [rad] "theta_e converged to 0" in the paper's figures, read as |theta_e| < 0.01
 
@@ -50,6 +51,7 @@ def formation_metrics(result: FormationResult, band_m: float, turn_window_s=None
         put("max_abs_x_e_turn", np.abs(x_e[w]).max(), "m")
         put("max_abs_y_e_turn", np.abs(y_e[w]).max(), "m")
         put("max_abs_theta_e_turn", np.abs(th_e[w]).max(), "rad")
+        put("max_lateral_dev_from_leader_path", lateral_dev_from_leader_path(r, pair)[w].max(), "m")
     put("stop_pos_err", np.hypot(x_e[-1], y_e[-1]), "m")
     lx, ly, lth = r["leader_x_m"][-1, pair], r["leader_y_m"][-1, pair], r["leader_theta_rad"][-1, pair]
     fx, fy, fth = r["follower_x_m"][-1, pair], r["follower_y_m"][-1, pair], r["follower_theta_rad"][-1, pair]
@@ -69,3 +71,27 @@ def formation_metrics(result: FormationResult, band_m: float, turn_window_s=None
     put("t_parked", None if k is None else t[k], "s")
     put("follower_distance", follower_dist[-1], "m")
     return out
+
+
+def lateral_dev_from_leader_path(result: FormationResult, pair: int = 0) -> np.ndarray:
+    """Distance of the follower's control point to the leader's travelled path (its control-point
+    polyline, extended backwards from the start along the leader's initial heading), per sample."""
+    r = result
+    lx, ly, lth = r["leader_x_m"][:, pair], r["leader_y_m"][:, pair], r["leader_theta_rad"][0, pair]
+    back = 1e3  # [m] the straight line behind the start
+    lx = np.concatenate([[lx[0] - back * np.cos(lth)], lx])
+    ly = np.concatenate([[ly[0] - back * np.sin(lth)], ly])
+    return distance_to_polyline(r["follower_x_m"][:, pair], r["follower_y_m"][:, pair], lx, ly)
+
+
+def docking_spread(result: FormationResult, pos_tol_m: float, heading_tol_rad: float) -> dict[str, tuple[float, str]]:
+    """Over all M pairs of a run (e.g. noise seeds): the share that docks within the tolerances and
+    the 95th percentiles of the final position and heading errors."""
+    pos = np.hypot(result["x_e_m"][-1], result["y_e_m"][-1])
+    th = np.abs(result["theta_e_rad"][-1])
+    return {
+        "within_tol_fraction": (float(np.mean((pos <= pos_tol_m) & (th <= heading_tol_rad))), "1"),
+        "p95_pos_err": (float(np.percentile(pos, 95)), "m"),
+        "p95_heading_err": (float(np.percentile(th, 95)), "rad"),
+        "n_runs": (float(pos.size), "1"),
+    }

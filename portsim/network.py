@@ -179,8 +179,9 @@ def load_net(path: Path | str):
 
 @dataclass(frozen=True)
 class HandoverPoint:
-    """Where an AGV (single) or a pair docks. `pos_m` locates the front control point of the
-    pair / the front of the single AGV along the lane, from the lane start."""
+    """Where a container is handed over: `pos_m` locates the container's centre (the spreader's
+    set-down point) along the lane, from the lane start. The co-simulation derives each vehicle's
+    stop from it (a pair's leader stops half the 12.2 m span ahead of it)."""
 
     point_id: str
     kind: str  # "crane" or "block"

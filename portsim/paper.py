@@ -9,8 +9,8 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from portsim.formation_sim import FormationResult, simulate_pair
-from portsim.metrics import formation_metrics
+from portsim.formation_sim import FormationResult, PairSimulation, simulate_pair
+from portsim.metrics import docking_spread, formation_metrics
 from portsim.output import atomic_output_dir, write_csv
 from portsim.progress import progress
 from portsim.scenario import PAPER_SCENARIO_DIR, PaperScenario, load_paper_scenarios
@@ -74,9 +74,11 @@ def run_paper(scenarios: list[PaperScenario], quiet: bool = False):
                 alpha, _ = sweeps[s.scenario_id]
                 config = with_alpha(config, alpha)
                 extra["ang_accel_max_radps2"] = (alpha, "rad/s^2")
-            result = simulate_pair(config)
+            result = PairSimulation(config, s.n_pairs).run()
             results[(s.scenario_id, c)] = result
             metrics = {**extra, **formation_metrics(result, s.formed_band_m, s.turn_window_s)}
+            if s.n_pairs > 1:  # several seeds in one run: the spread of the docking
+                metrics.update(docking_spread(result, DOCK_POS_TOL_M, DOCK_HEADING_TOL_RAD))
             paper = s.paper.get(c, {})
             for name, (value, unit) in metrics.items():
                 table_rows.append({"scenario": s.scenario_id, "controller": c, "metric": name, "unit": unit,

@@ -15,8 +15,9 @@ from pathlib import Path
 import numpy as np
 
 from portsim.controllers import CONTROLLER_NAMES, PidGains, SmcGains
+from portsim.rate_aware import RacGains
 from portsim.errors import PortsimInputError
-from portsim.formation_sim import BodyGeometry, Fault, PairConfig
+from portsim.formation_sim import FORMATION_MODES, BodyGeometry, Fault, PairConfig
 from portsim.kinematics import ActuatorLimits
 from portsim.plans import LeaderPlan, Segment
 from portsim.supervisor import SupervisorConfig
@@ -38,10 +39,13 @@ class PaperScenario:
     formed_band_m: float
     turn_window_s: tuple[float, float] | None
     paper: dict[str, dict[str, float]] = field(default_factory=dict)  # controller -> metric -> value
+    n_pairs: int = 1  # [simulation] pairs: independent runs (noise seeds) in one vectorised simulation
+    modes: dict[str, str] = field(default_factory=dict)  # controller -> formation mode when not the scenario's
 
     def config_for(self, controller: str, **overrides) -> PairConfig:
         from dataclasses import replace
-        return replace(self.config, controller=controller, gains=self.controllers[controller], **overrides)
+        mode = self.modes.get(controller, self.config.formation_mode)
+        return replace(self.config, controller=controller, gains=self.controllers[controller], formation_mode=mode, **overrides)
 
 
 class _Table:
@@ -135,6 +139,7 @@ def load_paper_scenario(path: Path) -> PaperScenario:
     sim = top.sub("simulation")
     dt_s = sim.get("dt_s", float, 0.01, *POSITIVE)
     duration_s = sim.get("duration_s", float, check=POSITIVE[0], what="> 0")
+    n_pairs = sim.get("pairs", int, 1, lambda v: 1 <= v <= 1000, "in 1..1000")
     sim.done()
     if duration_s < 10 * dt_s:
         raise sim.err("duration_s", f"must be at least 10 steps of dt_s={dt_s}")
@@ -168,7 +173,20 @@ def load_paper_scenario(path: Path) -> PaperScenario:
 
     form = top.sub("formation", {})
     spacing_m = form.get("spacing_m", float, 12.2, *POSITIVE)
+    mode = form.get("mode", str, "rigid", lambda v: v in FORMATION_MODES, " or ".join(map(repr, FORMATION_MODES)))
+    dock_blend_m = form.get("dock_blend_m", float, None, *POSITIVE) if "dock_blend_m" in form.data else None
     form.done()
+
+    sens = top.sub("sensors", {})
+    position_noise_m = sens.get("position_noise_m", float, 0.0, *NON_NEG)
+    heading_noise_rad = math.radians(sens.get("heading_noise_deg", float, 0.0, *NON_NEG))
+    noise_seed = sens.get("seed", int, 0, lambda v: v >= 0, ">= 0")
+    sens.done()
+    act = top.sub("actuators", {})
+    delay_s = act.get("delay_s", float, 0.0, *NON_NEG)
+    act.done()
+    if abs(delay_s / dt_s - round(delay_s / dt_s)) > 1e-9:
+        raise act.err("delay_s", f"must be a multiple of [simulation] dt_s ({dt_s})")
 
     poses = {}
     for who in ("leader", "follower"):
@@ -226,17 +244,26 @@ def load_paper_scenario(path: Path) -> PaperScenario:
 
     ctrl = top.sub("controllers")
     controllers = {}
+    modes = {}
     for name in list(ctrl.data):
         if name not in CONTROLLER_NAMES:
             raise ctrl.err(name, f"unknown controller (known: {', '.join(CONTROLLER_NAMES)})")
         g = ctrl.sub(name)
-        gains_cls = SmcGains if name == "smc" else PidGains
+        gains_cls = {"smc": SmcGains, "pid": PidGains, "rac": RacGains}[name]
         gains = {}
         for f in gains_cls.__dataclass_fields__:
             if f in g.data:
                 gains[f] = g.get(f, float, check=(lambda v: v > 0) if name == "smc" else (lambda v: v >= 0),
                                  what="> 0" if name == "smc" else ">= 0")
+        if "formation_mode" in g.data:  # how this controller's follower is referenced, if not the scenario's mode
+            modes[name] = g.get("formation_mode", str, check=lambda v: v in FORMATION_MODES,
+                                what=" or ".join(map(repr, FORMATION_MODES)))
         g.done()
+        if name == "rac":
+            try:
+                RacGains(**gains)
+            except ValueError as exc:
+                raise g.err(next(iter(gains), "rac"), str(exc)) from None
         controllers[name] = gains
     ctrl.done()
     if not controllers:
@@ -268,9 +295,12 @@ def load_paper_scenario(path: Path) -> PaperScenario:
         leader_pose=poses["leader"][0], follower_pose=poses["follower"][0], plan=plan, spacing_m=spacing_m,
         leader_speed_mps=poses["leader"][1], follower_speed_mps=poses["follower"][1],
         leader_limits=limits, follower_limits=limits, body=body, supervisor=supervisor, faults=tuple(faults),
-        dt_s=dt_s, duration_s=duration_s,
+        dt_s=dt_s, duration_s=duration_s, formation_mode=mode, dock_blend_m=dock_blend_m,
+        position_noise_m=position_noise_m, heading_noise_rad=heading_noise_rad, noise_seed=noise_seed,
+        actuator_delay_s=delay_s,
     )
-    return PaperScenario(scenario_id, description, path, config, controllers, implied, band, top_window, paper)
+    return PaperScenario(scenario_id, description, path, config, controllers, implied, band, top_window, paper,
+                         n_pairs, modes)
 
 
 def load_paper_scenarios(directory: Path = PAPER_SCENARIO_DIR) -> list[PaperScenario]:
