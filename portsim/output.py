@@ -13,6 +13,7 @@ def atomic_output_dir(out_dir: Path):
     out_dir = Path(out_dir).resolve()
     out_dir.parent.mkdir(parents=True, exist_ok=True)
     tmp = Path(tempfile.mkdtemp(prefix=f".{out_dir.name}.tmp-", dir=out_dir.parent))
+    tmp.chmod(0o755)  # mkdtemp makes it private; an output folder is not
     try:
         yield tmp
     except BaseException:

@@ -53,9 +53,8 @@ def gap_ahead(bank_lookup, s_front_m, half_width_m, obstacle_x, obstacle_y, obst
     """
     n = len(s_front_m)
     steps = np.arange(1, int(settings.lookahead_m / settings.sample_step_m) + 1) * settings.sample_step_m
-    gap = np.full(n, np.inf)
     if obstacle_x.size == 0:
-        return gap
+        return np.full(n, np.inf)
     ahead = np.asarray(s_front_m)[:, None] + steps[None, :]  # (N, W)
     wx = np.empty_like(ahead)
     wy = np.empty_like(ahead)
@@ -63,15 +62,17 @@ def gap_ahead(bank_lookup, s_front_m, half_width_m, obstacle_x, obstacle_y, obst
         wx[:, j], wy[:, j] = bank_lookup(ahead[:, j])[:2]
     # (N, W, K) squared distances from path samples to obstacle samples
     d2 = (wx[:, :, None] - obstacle_x[None, None, :]) ** 2 + (wy[:, :, None] - obstacle_y[None, None, :]) ** 2
-    corridor = np.asarray(half_width_m)[:, None, None] + obstacle_half_width_m[None, None, :] + settings.corridor_margin_m
-    hit = d2 < corridor ** 2
-    hit &= obstacle_owner_unit[None, None, :] != np.arange(n)[:, None, None]
+    # each obstacle sample sits where the path passes closest to it; it blocks when that is
+    # within the corridor (the half widths plus a margin)
+    j_near = np.argmin(d2, axis=1)  # (N, K)
+    d2_near = np.take_along_axis(d2, j_near[:, None, :], axis=1)[:, 0, :]
+    corridor = np.asarray(half_width_m)[:, None] + obstacle_half_width_m[None, :] + settings.corridor_margin_m
+    hit = d2_near < corridor ** 2
+    hit &= obstacle_owner_unit[None, :] != np.arange(n)[:, None]
     if active is not None:
-        hit &= np.asarray(active)[:, None, None]
-    any_hit = hit.any(axis=2)  # (N, W)
-    first = np.argmax(any_hit, axis=1)
-    has = any_hit.any(axis=1)
-    gap[has] = steps[first[has]] - settings.sample_step_m  # conservative: the sample before
+        hit &= np.asarray(active)[:, None]
+    along = np.where(hit, steps[j_near], np.inf)
+    gap = along.min(axis=1) - 0.5 * settings.sample_step_m  # half a sample: the resolution
     return gap
 
 
