@@ -16,7 +16,7 @@ from portsim.controllers import TrackingController, make_controller
 from portsim.formation import tracking_error, virtual_follower
 from portsim.kinematics import ActuatorLimits, AgvState, integrate_pose, limit_commands
 from portsim.paths import Path
-from portsim.supervisor import SupervisorConfig, supervise
+from portsim.supervisor import SupervisorConfig
 
 PROFILE_LOOKAHEAD_M = 0.5  # [m]
 PATH_GAP_M = 1.0e6  # [m] arc-length offset between units' paths in the bank (keeps it monotonic)
@@ -37,36 +37,39 @@ class PathBank:
         self._dirty = True
 
     def _build(self):
-        s, x, y, h, k, v = [], [], [], [], [], []
+        s, fields = [], []
         for u in range(self.n):
             p = self.paths[u]
-            if p is None:  # placeholder: a 1 m stub far away
+            if p is None:  # placeholder: a 1 m stub
                 s.append(u * PATH_GAP_M + np.array([0.0, 1.0]))
-                for a in (x, y, h, k, v):
-                    a.append(np.zeros(2))
+                fields.append(np.zeros((5, 2)))
                 continue
             s.append(u * PATH_GAP_M + p.s_m)
-            x.append(p.x_m)
-            y.append(p.y_m)
-            h.append(p.heading_rad)
-            k.append(p.curvature_per_m)
-            v.append(self.profiles[u])
-        self.s, self.x, self.y, self.h, self.k, self.v = (np.concatenate(a) for a in (s, x, y, h, k, v))
+            fields.append(np.vstack([p.x_m, p.y_m, p.heading_rad, p.curvature_per_m, self.profiles[u]]))
+        self.s = np.concatenate(s)
+        self.table = np.concatenate(fields, axis=1)  # rows: x, y, heading, curvature, profile speed
         self.offset = np.arange(self.n) * PATH_GAP_M
         self._dirty = False
 
-    def profile_speed(self, s_m):
+    def _interp(self, s_m, rows):
+        """Linear interpolation of table rows at every unit's s (one search for all rows)."""
         if self._dirty:
             self._build()
-        return np.interp(self.offset + s_m, self.s, self.v)
+        s_m = np.asarray(s_m, dtype=float)
+        g = self.offset.reshape((-1,) + (1,) * (s_m.ndim - 1)) + s_m  # s may be (N,) or (N, W)
+        # np.minimum/np.maximum: np.clip's call overhead dominates at these sizes
+        i = np.minimum(np.maximum(np.searchsorted(self.s, g, side="right") - 1, 0), len(self.s) - 2)
+        s0, s1 = self.s[i], self.s[i + 1]
+        w = np.minimum(np.maximum((g - s0) / (s1 - s0), 0.0), 1.0)
+        tab = self.table[rows]
+        return tab[..., i] + w * (tab[..., i + 1] - tab[..., i])
+
+    def profile_speed(self, s_m):
+        return self._interp(s_m, 4)
 
     def lookup(self, s_m):
         """(x, y, heading, curvature, profile speed) of every unit at its arc length s."""
-        if self._dirty:
-            self._build()
-        g = self.offset + s_m
-        return (np.interp(g, self.s, self.x), np.interp(g, self.s, self.y), np.interp(g, self.s, self.h),
-                np.interp(g, self.s, self.k), np.interp(g, self.s, self.v))
+        return tuple(self._interp(s_m, slice(None)))
 
 
 @dataclass(frozen=True)
@@ -99,14 +102,12 @@ class FleetFormation:
         self.s_stop = np.zeros(n)  # [m] where the virtual leader stops
         self.active = np.zeros(n, dtype=bool)  # units with a path (others hold still)
         self.speed_cap = np.full(n, np.inf)  # [m/s] from the traffic layer
-        self.latched_stop = np.zeros(n, dtype=bool)
         gains = dict(settings.gains)
         self.leader_ctrl: TrackingController = make_controller(settings.controller, gains)
         self.follower_ctrl: TrackingController = make_controller(settings.controller, gains)
         self.leader_ctrl.reset(n)
         self.follower_ctrl.reset(len(self.pair_units))
         self._pair_body_reach_m = settings.body_reach_m
-        self.mode = np.zeros(n, dtype=np.int8)
         self.x_e = np.zeros(n)  # follower errors per unit (0 for lone AGVs)
         self.y_e = np.zeros(n)
         self.theta_e = np.zeros(n)
@@ -134,9 +135,14 @@ class FleetFormation:
         # little ahead too, since it is 0 at a standing start
         v_prof = np.maximum(v_prof, self.bank.profile_speed(self.s_vl + PROFILE_LOOKAHEAD_M))
         target = np.where(self.active, np.minimum(v_prof, self.speed_cap), 0.0)
-        accel, _omega, self.mode, self.latched_stop = supervise(
-            c.supervisor, self.x_e, self.y_e, self.theta_e, self.v_vl, target, target, 0.0,
-            np.zeros(self.n, dtype=bool), self.latched_stop, dt)
+        # the supervisor's longitudinal rules (as portsim.supervisor.supervise, without its posture
+        # and fault branches, which need a time plan): back to the target at most at the feedback
+        # rate, slower while the follower lags, faster while it is too close
+        sup = c.supervisor
+        a_fb = sup.feedback_accel_mps2
+        accel = np.minimum(np.maximum((target - self.v_vl) / dt, -a_fb), a_fb)
+        if sup.feedback:
+            accel = np.where(self.x_e > sup.x_e_upper_m, -a_fb, np.where(self.x_e < sup.x_e_lower_m, a_fb, accel))
         # safety over formation: never faster than the traffic cap (the supervisor's "speed the
         # leader up" rule included), braking towards it at up to `cap_brake_mps2`
         over_cap = (self.speed_cap - self.v_vl) / dt

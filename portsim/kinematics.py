@@ -91,8 +91,14 @@ class AgvState:
 def integrate_pose(x_m, y_m, theta_rad, speed_mps, omega_radps, dt_s):
     """Exact pose after dt at constant speed and yaw rate (arc; straight line when omega = 0)."""
     half_turn = 0.5 * omega_radps * dt_s
-    # chord length of the arc = v dt sinc(omega dt / 2); np.sinc is sin(pi x) / (pi x)
-    chord = speed_mps * dt_s * np.sinc(half_turn / np.pi)
+    # chord length of the arc = v dt sin(h) / h, h = omega dt / 2; for |h| < 0.05 (every control
+    # step in practice) its series to h^4 is exact to 3e-12 relative and cheaper than np.sinc
+    h2 = np.asarray(half_turn * half_turn)
+    if h2.size == 0 or np.max(h2) < 0.0025:
+        sinc = 1.0 - h2 * (1.0 / 6.0 - h2 * (1.0 / 120.0))
+    else:
+        sinc = np.sinc(half_turn / np.pi)  # np.sinc is sin(pi x) / (pi x)
+    chord = speed_mps * dt_s * sinc
     mid_heading = theta_rad + half_turn
     return (
         x_m + chord * np.cos(mid_heading),

@@ -27,8 +27,10 @@ from portsim.geometry import math_to_nav_deg, nav_deg_to_math
 # path, so SUMO must neither snap the vehicle onto a lane centre line (keepRoute=1/0 do) nor
 # refuse a pose a little off its route. Same choice as SUMO's CARLA co-simulation.
 KEEP_ROUTE_EXACT = 2
-# Search radius [m] moveToXY uses to find a lane for the pose (SUMO's default is 100).
-MATCH_THRESHOLD_M = 100.0
+# Search radius [m] moveToXY uses to find a lane for the pose (SUMO's default is 100). The cost
+# of a call grows with the lanes inside it: on terminal_a 17 us at 100 m, 6.6 us at 20 m
+# (measured). AGVs never stray 20 m from a lane centre line (4 m lanes).
+MATCH_THRESHOLD_M = 20.0
 
 # speedMode 0: ignore safe speed, max accel/decel, right of way and red lights. The pose comes
 # from our controller every step; SUMO's own checks would otherwise brake or hold the vehicle

@@ -31,24 +31,26 @@ class YieldSettings:
 
 
 def body_samples(x_front_m, y_front_m, heading_rad, length_m, spacing_m: float = 1.5):
-    """Points along each body's centre line from front bumper to rear bumper: (x, y, owner)."""
-    xs, ys, owner = [], [], []
-    for i, (x, y, h, ln) in enumerate(zip(x_front_m, y_front_m, heading_rad, length_m)):
-        n = max(int(np.ceil(ln / spacing_m)), 1)
-        d = np.linspace(0.0, ln, n + 1)
-        xs.append(x - d * np.cos(h))
-        ys.append(y - d * np.sin(h))
-        owner.append(np.full(n + 1, i))
-    if not xs:
+    """Points along each body's centre line from front bumper to rear bumper, at most
+    `spacing_m` apart: flat arrays (x, y, owner index)."""
+    x = np.asarray(x_front_m, dtype=float)
+    if x.size == 0:
         return np.zeros(0), np.zeros(0), np.zeros(0, dtype=int)
-    return np.concatenate(xs), np.concatenate(ys), np.concatenate(owner)
+    length = np.broadcast_to(np.asarray(length_m, dtype=float), x.shape)
+    n = max(int(np.ceil(length.max() / spacing_m)), 1)
+    d = length[:, None] * (np.arange(n + 1) / n)[None, :]  # (V, n+1) distances behind the front
+    h = np.asarray(heading_rad, dtype=float)[:, None]
+    xs = x[:, None] - d * np.cos(h)
+    ys = np.asarray(y_front_m, dtype=float)[:, None] - d * np.sin(h)
+    owner = np.repeat(np.arange(x.size), n + 1)
+    return xs.ravel(), ys.ravel(), owner
 
 
 def gap_ahead(bank_lookup, s_front_m, half_width_m, obstacle_x, obstacle_y, obstacle_half_width_m,
               obstacle_owner_unit, settings: YieldSettings, active=None):
     """Free distance [m] ahead of each unit's front along its path (inf when clear).
 
-    bank_lookup(s) -> (x, y, ...) for all units at once; s_front_m (N,); obstacles (K,) with the
+    bank_lookup(s) -> (x, y, ...) for all units at once, s of shape (N, W); s_front_m (N,); obstacles (K,) with the
     unit index that owns each (-1 for vehicles of no unit); a unit ignores its own samples.
     """
     n = len(s_front_m)
@@ -56,10 +58,7 @@ def gap_ahead(bank_lookup, s_front_m, half_width_m, obstacle_x, obstacle_y, obst
     if obstacle_x.size == 0:
         return np.full(n, np.inf)
     ahead = np.asarray(s_front_m)[:, None] + steps[None, :]  # (N, W)
-    wx = np.empty_like(ahead)
-    wy = np.empty_like(ahead)
-    for j in range(ahead.shape[1]):  # W look-ups, each vectorised over units
-        wx[:, j], wy[:, j] = bank_lookup(ahead[:, j])[:2]
+    wx, wy = bank_lookup(ahead)[:2]  # (N, W) each
     # (N, W, K) squared distances from path samples to obstacle samples
     d2 = (wx[:, :, None] - obstacle_x[None, None, :]) ** 2 + (wy[:, :, None] - obstacle_y[None, None, :]) ** 2
     # each obstacle sample sits where the path passes closest to it; it blocks when that is
