@@ -179,7 +179,7 @@ def test_pid_lateral_error_uses_preview_point():
 def test_make_controller_rejects_bad_names_and_gains():
     assert make_controller("smc").name == "smc"
     assert make_controller("pid", {"kp_long": 0.0}).name == "pid"  # zero PID gain is allowed (>= 0)
-    with pytest.raises(ValueError, match=r"unknown controller 'lqr' \(known: smc, pid\)"):
+    with pytest.raises(ValueError, match=r"unknown controller 'lqr' \(known: smc, pid, rac\)"):
         make_controller("lqr")
     with pytest.raises(ValueError, match=r"SMC gain k1 must be > 0"):
         make_controller("smc", {"k1": -1.0})

@@ -37,9 +37,10 @@ def ours(table, scenario, metric, controller="smc") -> float:
 
 def test_table_shape(table):
     assert list(table.columns) == ["scenario", "controller", "metric", "unit", "paper", "ours"]
-    expected = {"S1-feedback", "S1-nofeedback", "S2a", "S2b", "S3", "S3-literal", "E1-feedback", "E1-nofeedback", "E2"}
+    expected = {"S1-feedback", "S1-nofeedback", "S2a", "S2b", "S3", "S3-literal", "E1-feedback", "E1-nofeedback", "E2",
+                "S3-noisy", "T1-path"}  # the last two and the "rac" rows: beyond the paper (tests/test_rate_aware.py)
     assert set(table.scenario) == expected
-    assert set(table[table.scenario.isin(["S3", "S3-literal"])].controller) == {"smc", "pid"}
+    assert set(table[table.scenario.isin(["S3", "S3-literal"])].controller) == {"smc", "pid", "rac"}
     required = {"final_x_e", "final_y_e", "final_theta_e", "max_abs_x_e", "max_abs_y_e", "max_abs_theta_e",
                 "min_x_e", "min_clearance", "t_formed", "dist_formed"}
     for (sid, c), group in table.groupby(["scenario", "controller"]):

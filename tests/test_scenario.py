@@ -15,14 +15,14 @@ S1 = PAPER_SCENARIO_DIR / "S1-feedback.toml"
 
 
 def test_paper_folder_is_where_expected():
-    assert len(PAPER_FILES) == 9
+    assert len(PAPER_FILES) == 11  # the paper's nine + S3-noisy, T1-path (issue 5)
 
 
 @pytest.mark.parametrize("path", PAPER_FILES, ids=[p.stem for p in PAPER_FILES])
 def test_every_paper_file_loads(path):
     s = load_paper_scenario(path)
     assert s.scenario_id == path.stem
-    assert s.controllers and set(s.controllers) <= {"smc", "pid"}
+    assert s.controllers and set(s.controllers) <= {"smc", "pid", "rac"}
     c = s.config
     # the plan's final speed is reachable and never negative (the loader's own check, re-done here;
     # 1e-9 = rounding of summing a few accel * duration products)
@@ -72,7 +72,7 @@ CASES = [
     ("plan-negative-speed", "duration_s = 10.0\naccel_mps2 = -0.7", "duration_s = 10.0\naccel_mps2 = -0.8",
      "[plan.2] accel_mps2", "drives the planned speed negative (-1.000 m/s at the segment end)"),
     ("unknown-controller", "[controllers.smc]", "[controllers.lqr]", "[controllers] lqr",
-     "unknown controller (known: smc, pid)"),
+     "unknown controller (known: smc, pid, rac)"),
     ("bad-angle-pose", "pose = [0.0, 0.0, 0.0]", 'pose = [0.0, 0.0, "pi/x"]', "[leader] pose",
      "expected an angle in rad or like 'pi/4', got 'pi/x'"),
     ("bad-angle-plan", "duration_s = 5.0\n", 'duration_s = 5.0\nomega_radps = "quarter turn"\n',

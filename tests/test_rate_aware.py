@@ -1,0 +1,129 @@
+"""The rate-aware controller ("rac", portsim/rate_aware.py) and the path-following formation mode
+(portsim/path_follow.py): issue 5's figures read from `portsim paper` output, limits never exceeded,
+the path reference as a pure function."""
+from __future__ import annotations
+
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from portsim.cli import main
+from portsim.formation_sim import PairSimulation
+from portsim.kinematics import integrate_pose
+from portsim.path_follow import PathBuffer, distance_to_polyline, path_reference
+from portsim.rate_aware import RacGains, RateAwareController
+from portsim.scenario import PAPER_SCENARIO_DIR, load_paper_scenario
+
+S2_BOUND_S = 41.4  # [s] minimum time to formation under the limits (spec section 8)
+
+
+@pytest.fixture(scope="module")
+def table(tmp_path_factory) -> pd.DataFrame:
+    out = tmp_path_factory.mktemp("rac") / "out"
+    assert main(["paper", "--out", str(out), "--quiet", "--only", "S2a", "S3-literal", "S3-noisy", "E2", "T1-path"]) == 0
+    return pd.read_csv(out / "paper_table.csv")
+
+
+def ours(table, scenario, metric, controller="rac") -> float:
+    row = table[(table.scenario == scenario) & (table.controller == controller) & (table.metric == metric)]
+    assert len(row) == 1, (scenario, controller, metric)
+    return float(row.ours.iloc[0])
+
+
+def test_s3_literal_docks_under_the_literal_limits(table):
+    # item 1: 0.25 rad/s^2, -6..+1 m/s^2, 35 deg steering, 100 Hz
+    assert ours(table, "S3-literal", "stop_pos_err") <= 0.005
+    assert abs(ours(table, "S3-literal", "final_theta_e")) <= 0.005
+    assert ours(table, "S3-literal", "stop_pos_err", "smc") > 1.0  # the paper's law diverges there
+
+
+def test_e2_parks_at_rig_scale(table):
+    assert abs(ours(table, "E2", "final_separation") - 1.0) <= 0.02
+    assert abs(ours(table, "E2", "final_heading_diff")) <= 0.01
+
+
+def test_s2a_forms_near_the_minimum_time_without_closing_in(table):
+    t = ours(table, "S2a", "t_formed")
+    assert S2_BOUND_S <= t <= 43.5  # within 5% of the bound, and not faster than it
+    assert ours(table, "S2a", "min_x_e") >= -0.1
+    assert ours(table, "S2a", "min_clearance") > 0.9
+
+
+def test_path_mode_keeps_the_follower_in_lane_through_turns(table):
+    # item 3: R = 15 m and R = 20 m bends at 4 m/s, follower's control point within 0.1 m of the leader's path
+    assert ours(table, "T1-path", "max_lateral_dev_from_leader_path") <= 0.1
+    assert ours(table, "T1-path", "stop_pos_err") <= 0.02  # and it docks in the rigid geometry at the stop
+    # the rigid geometry cuts inside (the paper's S3 under its implied limit: metres off the leader's path)
+
+
+def test_noisy_docking_spread(table):
+    # item 4: 50 seeds, 1 cm / 0.2 deg noise, 50 ms delay
+    assert ours(table, "S3-noisy", "n_runs") == 50
+    assert ours(table, "S3-noisy", "within_tol_fraction") >= 0.95
+    assert ours(table, "S3-noisy", "p95_pos_err") <= 0.02
+    assert ours(table, "S3-noisy", "within_tol_fraction", "smc") < 0.95
+
+
+@pytest.mark.parametrize("sid", ["S3-literal", "S2a", "E2", "T1-path"])
+def test_commands_never_outside_the_limits(sid):
+    """The rac's raw commands (before the actuator model) stay inside the speed and steering bounds,
+    and the rates it produces never need the actuator's rate clamps (linear and angular acceleration)."""
+    s = load_paper_scenario(PAPER_SCENARIO_DIR / f"{sid}.toml")
+    cfg = replace(s.config_for("rac"), duration_s=min(s.config.duration_s, 60.0))
+    sim = PairSimulation(cfg)
+    seen = []
+    for ctrl, lim in ((sim.leader_ctrl, cfg.leader_limits), (sim.follower_ctrl, cfg.follower_limits)):
+        orig = ctrl.command
+
+        def spy(*a, _orig=orig, _lim=lim, **k):
+            v, w = _orig(*a, **k)
+            seen.append((v.copy(), w.copy(), k.get("speed_mps"), _lim))
+            return v, w
+        ctrl.command = spy
+    r = sim.run()
+    for v, w, v_own, lim in seen:
+        assert np.all(v >= lim.speed_min_mps) and np.all(v <= lim.speed_max_mps)
+        assert np.all(np.abs(w) <= np.abs(v_own) * lim.curvature_max_per_m + 1e-9)
+    dt = cfg.dt_s
+    lim = cfg.follower_limits
+    for who in ("leader", "follower"):
+        a = np.diff(r[f"{who}_v_mps"][:-1, 0]) / dt
+        alpha = np.diff(r[f"{who}_omega_radps"][:-1, 0]) / dt
+        assert a.min() >= lim.accel_min_mps2 - 1e-6 and a.max() <= lim.accel_max_mps2 + 1e-6
+        assert np.abs(alpha).max() <= lim.ang_accel_max_radps2 + 1e-6
+
+
+def test_path_reference_on_a_recorded_circle():
+    # a leader on a circle of radius 20 m: the reference 12.2 m of arc behind lies on the same circle
+    n, dt, v, w = 1000, 0.01, 4.0, 0.2
+    buf = PathBuffer(10, 2)  # grows as needed
+    x, y, th, s = np.zeros(2), np.array([0.0, 5.0]), np.zeros(2), np.zeros(2)
+    for _ in range(n):
+        buf.append(s, x, y, th, np.full(2, v), np.full(2, w))
+        x, y, th = integrate_pose(x, y, th, np.full(2, v), np.full(2, w), dt)
+        s = s + v * dt
+    xr, yr, thr, kappa = path_reference(buf, s, 12.2)
+    centre_y = np.array([0.0, 5.0]) + v / w
+    assert np.allclose(np.hypot(xr, yr - centre_y), v / w, atol=1e-9)
+    assert np.allclose(thr, (s - 12.2) / (v / w), atol=1e-9)
+    assert np.allclose(kappa, w / v)
+    # before the buffer: the straight line behind the first pose
+    xr, yr, thr, kappa = path_reference(buf, np.array([3.0, 3.0]), 12.2)
+    assert np.allclose(xr, -9.2) and np.allclose(yr, [0.0, 5.0]) and np.allclose(kappa, 0.0)
+
+
+def test_distance_to_polyline():
+    lx, ly = np.array([0.0, 10.0, 10.0]), np.array([0.0, 0.0, 10.0])
+    d = distance_to_polyline(np.array([5.0, 12.0, 5.0]), np.array([1.0, 5.0, -2.0]), lx, ly)
+    assert np.allclose(d, [1.0, 2.0, 2.0])
+
+
+def test_rac_gains_validated():
+    with pytest.raises(ValueError):
+        RacGains(lookahead_m=0.0)
+    with pytest.raises(ValueError):
+        RacGains(brake_frac=1.5)
+    assert RateAwareController().name == "rac"
