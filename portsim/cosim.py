@@ -321,7 +321,9 @@ class Cosimulation:
                 self.collision_rows.append({"time_s": round(t_s, 3), "vehicle_a": ids[i], "vehicle_b": ids[j],
                                             "source": "outline", "detail": f"overlap {-clearance:.3f} m"})
 
-    def run(self, progress=None) -> CosimResult:
+    def run(self, progress=None, record_poses: list | None = None) -> CosimResult:
+        """Run to the configured duration. `record_poses`, if a list, gets (x, y, heading, speed)
+        arrays of every placement (the benchmark replays them without control)."""
         import time
 
         c = self.cfg
@@ -340,6 +342,8 @@ class Cosimulation:
                 self.fleet.step()
             ids, xf, yf, hf, vf = self.front_bumpers()
             self.bridge.place(ids, xf, yf, hf, speed_mps=vf)
+            if record_poses is not None:
+                record_poses.append((xf, yf, hf, vf))
             self.bridge.step()
             t_s = (k + 1) * c.sumo_step_s
             self._check_collisions(t_s, ids, xf, yf, hf)
