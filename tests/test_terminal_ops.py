@@ -1,0 +1,188 @@
+"""Terminal operations: crane cycle and waiting, dispatch order, pairing, 2 x 20 ft on one 15 m AGV."""
+from __future__ import annotations
+
+import math
+
+import pytest
+
+from portsim.terminal_ops import FirstIdle, Leg, NearestFirst, TerminalOps
+from portsim.workload import BlockSpec, CraneSpec, Job
+
+BLOCKS = [BlockSpec("block_0", 10.0), BlockSpec("block_1", 10.0)]
+
+
+def dist_table(table):
+    return lambda carrier, point: table[carrier][point]
+
+
+def test_dual_dispatch_order_and_pairing():
+    cranes = [CraneSpec("crane_0", 36.0, 10.0), CraneSpec("crane_1", 36.0, 10.0)]  # cycle 100 s
+    jobs = [Job("J1", "discharge", 40, "crane_0", "block_0"), Job("J2", "discharge", 20, "crane_1", "block_1"),
+            Job("J3", "load", 20, "crane_0", "block_1")]
+    d = {"A": {"crane_0": 300, "crane_1": 10, "block_1": 50}, "B": {"crane_0": 100, "crane_1": 90, "block_1": 60},
+         "C": {"crane_0": 200, "crane_1": 20, "block_1": 70}, "D": {"crane_0": 50, "crane_1": 80, "block_1": 80}}
+    ops = TerminalOps(jobs, cranes, BLOCKS, "dual", ["A", "B", "C", "D"])
+    tasks = ops.dispatch(0.0, ["A", "B", "C", "D"], dist_table(d))
+    # J1 (crane_0, ready 0) before J2 (crane_1, ready 0: tie, crane order) before J3 (crane_0, one move ahead: 100 s)
+    assert [(t.task_id, t.carrier_ids, t.leader_id) for t in tasks] == [
+        ("T0001", ("D", "B"), "D"),  # the two nearest to crane_0; D (50 m) is nearer: leader
+        ("T0002", ("A",), "A"),  # nearest to crane_1 among A, C
+        ("T0003", ("C",), "C"),
+    ]
+    assert tasks[0].legs == (Leg("crane_0", "pickup", ("J1",)), Leg("block_0", "dropoff", ("J1",)))
+    assert tasks[2].legs == (Leg("block_1", "pickup", ("J3",)), Leg("crane_0", "dropoff", ("J3",)))
+    assert tasks[0].follower_id == "B" and ops.pending() == ()
+    assert ops.dispatch(1.0, ["A", "B", "C", "D"], dist_table(d)) == []  # all busy
+
+
+def test_dual_strict_priority_waits_for_a_second_carrier():
+    cranes = [CraneSpec("crane_0", 36.0, 10.0), CraneSpec("crane_1", 36.0, 10.0)]
+    jobs = [Job("J1", "discharge", 20, "crane_0", "block_0"), Job("J2", "discharge", 40, "crane_1", "block_0"),
+            Job("J3", "discharge", 20, "crane_0", "block_1")]
+    ops = TerminalOps(jobs, cranes, BLOCKS, "dual", ["A", "B"], policy=FirstIdle())
+    tasks = ops.dispatch(0.0, ["A", "B"], lambda c, p: 0.0)
+    assert [(t.carrier_ids, t.job_ids) for t in tasks] == [(("A",), ("J1",))]  # J2 needs two: J3 does not jump it
+    assert ops.pending() == ("J2", "J3")
+
+
+def test_single_fleet_two_20ft_share_a_15m_agv():
+    cranes = [CraneSpec("crane_0", 36.0, 10.0)]
+    jobs = [Job("J1", "discharge", 20, "crane_0", "block_0"), Job("J2", "discharge", 20, "crane_0", "block_1"),
+            Job("J3", "load", 20, "crane_0", "block_0"), Job("J4", "load", 40, "crane_0", "block_1"),
+            Job("J5", "load", 20, "crane_0", "block_1"), Job("J6", "load", 20, "crane_0", "block_0")]
+    pd = {("crane_0", "block_0"): 300.0, ("crane_0", "block_1"): 200.0, ("block_1", "block_0"): 100.0,
+          ("block_0", "block_1"): 500.0, ("block_0", "crane_0"): 250.0, ("block_1", "crane_0"): 350.0}
+    ops = TerminalOps(jobs, cranes, BLOCKS, "single", ["S1", "S2", "S3", "S4"],
+                      point_distance_fn=lambda a, b: pd[(a, b)])
+    tasks = ops.dispatch(0.0, ["S1", "S2", "S3", "S4"], lambda c, p: {"block_0": 10.0, "block_1": 10.0}.get(p, 0.0))
+    assert [t.job_ids for t in tasks] == [("J1", "J2"), ("J3",), ("J4",), ("J5", "J6")]
+    # discharge pair: one crane pick-up, then block_1 (200 + 100 m) before block_0 (300 + 500 m)
+    assert tasks[0].legs == (Leg("crane_0", "pickup", ("J1", "J2")), Leg("block_1", "dropoff", ("J2",)),
+                             Leg("block_0", "dropoff", ("J1",)))
+    # load pair: block_1 -> block_0 -> crane (10 + 100 + 250) beats block_0 -> block_1 -> crane (10 + 500 + 350)
+    assert tasks[3].legs == (Leg("block_1", "pickup", ("J5",)), Leg("block_0", "pickup", ("J6",)),
+                             Leg("crane_0", "dropoff", ("J5", "J6")))
+    # without a point distance: job order
+    ops2 = TerminalOps(jobs[:2], cranes, BLOCKS, "single", ["S1"])
+    (t,) = ops2.dispatch(0.0, ["S1"], lambda c, p: 0.0)
+    assert t.legs == (Leg("crane_0", "pickup", ("J1", "J2")), Leg("block_0", "dropoff", ("J1",)),
+                      Leg("block_1", "dropoff", ("J2",)))
+    # the crane handles both boxes while the AGV stands docked: 20..30, then ready 30 + 90, 120..130
+    ops2.carrier_docked(20.0, t.task_id, "crane_0")
+    assert not ops2.leg_done(125.0, t.task_id)
+    assert ops2.leg_done(130.0, t.task_id) and not ops2.leg_done(130.0, t.task_id)
+    j = ops2.jobs_frame().set_index("job_id")
+    assert list(j.crane_start_s) == [20.0, 120.0] and list(j.crane_done_s) == [30.0, 130.0]
+    assert list(j.crane_seq) == [0, 1] and list(j.carrier_ids) == ["S1", "S1"]
+    c = ops2.crane_frame(130.0).iloc[0]
+    assert c.moves == 2 and c.wait_s == 20.0  # ready at 0, docked at 20; the second move waited 0
+
+
+def test_crane_waits_when_no_agv_is_there():
+    cranes = [CraneSpec("crane_0", 30.0, 15.0)]  # cycle 120 s: ready 105 s after a handover ends
+    jobs = [Job("J1", "discharge", 40, "crane_0", "block_0"), Job("J2", "discharge", 40, "crane_0", "block_0")]
+    ops = TerminalOps(jobs, cranes, BLOCKS, "single", ["S1", "S2"])
+    t1, t2 = ops.dispatch(0.0, ["S1", "S2"], lambda c, p: 0.0)
+    for t in range(0, 50):
+        ops.step(float(t))
+    ops.carrier_docked(50.0, t1.task_id, "crane_0")  # handover 50..65
+    assert not ops.leg_done(64.9, t1.task_id) and ops.leg_done(65.0, t1.task_id)
+    ops.carrier_docked(300.0, t2.task_id, "crane_0")  # J2 ready at 65 + 105 = 170, carrier at 300
+    assert ops.leg_done(315.0, t2.task_id)
+    c = ops.crane_frame(500.0).iloc[0]
+    assert c.moves == 2 and c.wait_s == pytest.approx(50.0 + 130.0)
+    assert c.busy_s == pytest.approx(120.0 + 120.0)  # 50..170 and 300..420
+    assert c.idle_s == pytest.approx(500.0 - 240.0 - 180.0) and c.work_end_s == pytest.approx(420.0)
+    j = ops.jobs_frame().set_index("job_id")
+    assert j.loc["J2", "crane_ready_s"] == pytest.approx(170.0) and j.loc["J2", "pickup_done_s"] == pytest.approx(315.0)
+    # at t = 250 the crane has been waiting 80 s for J2
+    assert ops.crane_frame(250.0).iloc[0].wait_s == pytest.approx(50.0 + 80.0)
+
+
+def test_crane_cycle_is_3600_over_rate_when_it_never_waits():
+    cranes = [CraneSpec("crane_0", 40.0, 20.0)]  # cycle 90 s
+    jobs = [Job(f"J{i}", "discharge", 40, "crane_0", "block_0") for i in range(4)]
+    ops = TerminalOps(jobs, cranes, BLOCKS, "single", ["S0", "S1", "S2", "S3"])
+    tasks = ops.dispatch(0.0, ["S0", "S1", "S2", "S3"], lambda c, p: 0.0)
+    for t in tasks:
+        ops.carrier_docked(0.0, t.task_id, "crane_0")
+    for k in range(0, 4000):
+        ops.step(k * 0.1)
+    j = ops.jobs_frame()
+    assert list(j.crane_start_s) == pytest.approx([0.0, 90.0, 180.0, 270.0])
+    c = ops.crane_frame(400.0).iloc[0]
+    assert c.moves == 4 and c.wait_s == 0.0 and c.work_end_s == pytest.approx(360.0)
+    assert c.moves / ((c.work_end_s - c.work_start_s) / 3600.0) == pytest.approx(40.0)
+
+
+def test_block_handover_and_full_task_states():
+    cranes = [CraneSpec("crane_0", 36.0, 10.0)]
+    jobs = [Job("J1", "load", 40, "crane_0", "block_1")]
+    ops = TerminalOps(jobs, cranes, BLOCKS, "dual", ["A", "B"])
+    (t,) = ops.dispatch(5.0, ["B", "A"], lambda c, p: {"A": 40.0, "B": 40.0}[c])
+    assert t.carrier_ids == ("B", "A")  # tie: the idle list's order
+    ops.carrier_state(20.0, "B", "docking")
+    ops.carrier_state(20.0, "A", "docking")
+    ops.carrier_docked(25.0, t.task_id, "block_1")  # block handover 25..35 at once
+    assert not ops.leg_done(34.0, t.task_id) and ops.leg_done(35.0, t.task_id)
+    assert ops.current_leg(t.task_id) == Leg("crane_0", "dropoff", ("J1",))
+    ops.carrier_docked(80.0, t.task_id, "crane_0")  # crane ready since 0: handover 80..90
+    assert ops.leg_done(90.0, t.task_id) and ops.current_leg(t.task_id) is None
+    assert not ops.all_done()
+    ops.task_done(92.0, t.task_id)
+    assert ops.all_done()
+    cf = ops.carrier_frame(100.0)
+    b = cf[cf.carrier_id == "B"]
+    assert list(zip(b.state, b.start_s, b.end_s)) == [
+        ("idle", 0.0, 5.0), ("empty", 5.0, 20.0), ("docking", 20.0, 25.0), ("handover", 25.0, 35.0),
+        ("loaded", 35.0, 80.0), ("handover", 80.0, 90.0), ("empty", 90.0, 92.0), ("idle", 92.0, 100.0)]
+    j = ops.jobs_frame().iloc[0]
+    assert (j.fleet, j.carrier_ids, j.assigned_s, j.pickup_docked_s, j.pickup_done_s, j.dropoff_docked_s,
+            j.dropoff_done_s) == ("dual", "B A", 5.0, 25.0, 35.0, 80.0, 90.0)
+    q = ops.queue_frame()
+    assert list(zip(q.time_s, q.point_id, q.queue)) == [(20.0, "block_1", 1), (25.0, "block_1", 0),
+                                                            (80.0, "crane_0", 1), (80.0, "crane_0", 0)]
+    tf = ops.tasks_frame().iloc[0]
+    assert (tf.carrier_ids, tf.leader_id, tf.job_ids, tf.assigned_s, tf.done_s) == ("B A", "B", "J1", 5.0, 92.0)
+
+
+def test_out_of_order_arrivals_do_not_deadlock_the_crane():
+    cranes = [CraneSpec("crane_0", 36.0, 10.0)]
+    # same category (discharge 40): the later job's carrier is served at once
+    jobs = [Job("J1", "discharge", 40, "crane_0", "block_0"), Job("J2", "discharge", 40, "crane_0", "block_0")]
+    ops = TerminalOps(jobs, cranes, BLOCKS, "single", ["X", "Y"], policy=FirstIdle())
+    tx, ty = ops.dispatch(0.0, ["X", "Y"], lambda c, p: 0.0)
+    ops.carrier_docked(10.0, ty.task_id, "crane_0")
+    assert ops.leg_done(20.0, ty.task_id)
+    c = ops.crane_frame(20.0).iloc[0]
+    assert c.resequenced == 1 and c.out_of_sequence == 0
+    assert ops.jobs_frame().set_index("job_id").loc["J2", "crane_seq"] == 0
+    # other category (load behind discharge): served after resequence_after_s of waiting with it docked
+    jobs = [Job("J1", "discharge", 40, "crane_0", "block_0"), Job("J2", "load", 40, "crane_0", "block_0")]
+    ops = TerminalOps(jobs, cranes, BLOCKS, "single", ["X", "Y"], policy=FirstIdle(), resequence_after_s=60.0)
+    tx, ty = ops.dispatch(0.0, ["X", "Y"], lambda c, p: 0.0)
+    ops.carrier_docked(3.0, ty.task_id, "block_0")
+    assert ops.leg_done(13.0, ty.task_id)
+    ops.carrier_docked(30.0, ty.task_id, "crane_0")
+    ops.step(89.9)
+    assert math.isnan(ops.jobs_frame().set_index("job_id").loc["J2", "crane_start_s"])
+    ops.step(90.0)
+    assert ops.jobs_frame().set_index("job_id").loc["J2", "crane_start_s"] == 90.0
+    assert ops.crane_frame(100.0).iloc[0].out_of_sequence == 1
+
+
+def test_bad_events_raise():
+    cranes = [CraneSpec("crane_0", 36.0, 10.0)]
+    jobs = [Job("J1", "discharge", 20, "crane_0", "block_0")]
+    ops = TerminalOps(jobs, cranes, BLOCKS, "dual", ["A"], policy=NearestFirst())
+    (t,) = ops.dispatch(0.0, ["A"], lambda c, p: 1.0)
+    with pytest.raises(ValueError, match="current leg is 'crane_0'"):
+        ops.carrier_docked(1.0, t.task_id, "block_0")
+    with pytest.raises(ValueError, match="legs not done"):
+        ops.task_done(1.0, t.task_id)
+    with pytest.raises(ValueError, match="unknown carrier"):
+        ops.dispatch(1.0, ["Z"], lambda c, p: 1.0)
+    with pytest.raises(ValueError, match="needs a pair"):
+        TerminalOps([Job("J1", "discharge", 40, "crane_0", "block_0")], cranes, BLOCKS, "dual", ["A"])
+    with pytest.raises(ValueError, match="at least one carrier"):
+        TerminalOps(jobs, cranes, BLOCKS, "single", [])
