@@ -103,7 +103,9 @@ class JunctionReservations:
             for j, _ in wanted:
                 self.holder[j] = unit
             return np.inf
-        first_in = min(s_in for _, s_in in blocked)
+        # wait before the first junction not already ours: entering a free one and stopping in it
+        # for the next, held one would block the free one too
+        first_in = min(s_in for j, s_in in wanted if self.holder.get(j) != unit)
         return first_in - settings.stop_line_m - s_front_m
 
     def release_all(self, unit: int) -> None:

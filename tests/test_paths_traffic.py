@@ -1,0 +1,120 @@
+"""Reference paths, speed profiles, routes on a fixture network, and the yielding rules."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from portsim.network import FIXTURE_NETWORKS_DIR, load_net
+from portsim.paths import path_from_polyline, speed_profile
+from portsim.routes import conflict_junctions, route_path, shortest_route
+from portsim.traffic import JunctionReservations, YieldSettings, body_samples, gap_ahead, speed_cap_from_gap
+
+
+def arc_polyline(radius_m=20.0, n=200):
+    th = np.linspace(0, np.pi / 2, n)
+    arc = np.c_[radius_m * np.sin(th), radius_m - radius_m * np.cos(th)]
+    return np.vstack([[[-50.0, 0.0]], arc, [[radius_m, radius_m + 50.0]]])
+
+
+def test_arc_length_heading_and_curvature():
+    p = path_from_polyline(arc_polyline())
+    # arc length: 50 + 10 pi + 50; the 200-point chord polygon is shorter by ~R th^3/24 per chord
+    assert p.length_m == pytest.approx(100 + 10 * np.pi, abs=1e-3)
+    mid = np.searchsorted(p.s_m, 50 + 5 * np.pi)
+    assert p.curvature_per_m[mid] == pytest.approx(1 / 20.0, rel=0.01)  # smoothing window well inside the arc
+    assert p.heading_rad[-1] == pytest.approx(np.pi / 2, abs=1e-9)
+    assert abs(p.curvature_per_m[10]) < 1e-9  # straight run before the arc
+
+
+def test_project_returns_arc_length_and_signed_offset():
+    p = path_from_polyline([[0, 0], [100, 0]])
+    s, lat = p.project(np.array([30.0, 70.0]), np.array([2.0, -1.5]))
+    np.testing.assert_allclose(s, [30.0, 70.0], atol=1e-9)
+    np.testing.assert_allclose(lat, [2.0, -1.5], atol=1e-9)  # + = left of the direction of travel
+
+
+def test_speed_profile_closed_forms_on_a_straight():
+    p = path_from_polyline([[0, 0], [200, 0]], spacing_m=0.25)
+    v = speed_profile(p, s_stop_m=150.0, speed_max_mps=6.0, accel_mps2=1.0, decel_mps2=0.5, lateral_accel_mps2=1.0)
+    s = p.s_m
+    # accelerating from rest: v = sqrt(2 a s) until cruise; braking: v = sqrt(2 b (s_stop - s)); 0 after
+    acc = s < 18.0 - 1e-9
+    np.testing.assert_allclose(v[acc], np.sqrt(2 * 1.0 * s[acc]), rtol=1e-12)
+    brake = (s > 150 - 36.0 + 1e-9) & (s <= 150.0)
+    np.testing.assert_allclose(v[brake], np.sqrt(2 * 0.5 * (150.0 - s[brake])), rtol=1e-12, atol=1e-12)
+    assert np.all(v[(s >= 18.0) & (s <= 114.0)] == 6.0) and np.all(v[s >= 150.0] == 0.0)
+
+
+def test_speed_profile_respects_lateral_acceleration_in_the_arc():
+    p = path_from_polyline(arc_polyline())
+    v = speed_profile(p, 140.0, 10.0, 1.0, 0.5, lateral_accel_mps2=1.0)
+    inside = (p.s_m > 55) & (p.s_m < 60)
+    assert np.all(v[inside] ** 2 * np.abs(p.curvature_per_m[inside]) <= 1.0 + 1e-9)
+    assert v[inside].max() == pytest.approx(np.sqrt(20.0), rel=0.02)
+
+
+def test_route_path_follows_the_junction_and_marks_conflicts():
+    net = load_net(FIXTURE_NETWORKS_DIR / "merge" / "merge.net.xml")
+    assert conflict_junctions(net) == {"join"}
+    edges = shortest_route(net, "north_in", "out")
+    rp = route_path(net, edges)
+    assert rp.edges == ("north_in", "out")
+    assert len(rp.junctions) == 1 and rp.junctions[0][0] == "join"
+    j, s_in, s_out = rp.junctions[0]
+    assert s_in == pytest.approx(net.getEdge("north_in").getLength(), abs=0.5)  # netconvert's lengths vs polyline
+    assert rp.edge_start_s_m[1] == pytest.approx(s_out, abs=1e-9)
+    assert rp.path.length_m == pytest.approx(s_out + net.getEdge("out").getLength(), abs=0.5)
+
+
+def straight_bank(n_units, length_m=200.0):
+    p = path_from_polyline([[0, 0], [length_m, 0]])
+
+    def lookup(s):
+        s = np.asarray(s, dtype=float)
+        return np.interp(s, p.s_m, p.x_m), np.interp(s, p.s_m, p.y_m)
+    return lookup
+
+
+def test_gap_ahead_sees_a_vehicle_on_the_path_not_one_beside_it():
+    cfg = YieldSettings(sample_step_m=0.5)
+    lookup = straight_bank(1)
+    # an obstacle body from x = 40 (front) to 33.8 (rear) on the path; another one 5 m to the side
+    xs, ys, owner = body_samples(np.array([40.0, 60.0]), np.array([0.0, 5.0]), np.array([0.0, 0.0]), 6.2)
+    gap = gap_ahead(lookup, np.array([20.0]), np.array([1.25]), xs, ys, np.full(xs.size, 1.25), np.full(xs.size, -1), cfg)
+    # the rear bumper is 13.8 m ahead; the look-ahead resolves to half a sample
+    assert gap[0] == pytest.approx(13.8, abs=cfg.sample_step_m)
+    cap = speed_cap_from_gap(gap, cfg)
+    assert cap[0] == pytest.approx(np.sqrt(2 * cfg.brake_mps2 * (gap[0] - cfg.standstill_gap_m)))
+    far = gap_ahead(lookup, np.array([20.0]), np.array([1.25]), xs[owner == 1], ys[owner == 1], np.full((owner == 1).sum(), 1.25),
+                    np.full((owner == 1).sum(), -1), cfg)
+    assert np.isinf(far[0])  # 5 m to the side: outside the 3 m corridor
+
+
+def test_own_body_is_not_an_obstacle():
+    cfg = YieldSettings()
+    xs, ys, _ = body_samples(np.array([30.0]), np.array([0.0]), np.array([0.0]), 6.2)
+    gap = gap_ahead(straight_bank(1), np.array([25.0]), np.array([1.25]), xs, ys, np.full(xs.size, 1.25), np.zeros(xs.size, dtype=int), cfg)
+    assert np.isinf(gap[0])
+
+
+def test_junction_reservations_grant_deny_release():
+    cfg = YieldSettings(request_distance_m=30.0, stop_line_m=1.0)
+    r = JunctionReservations()
+    spans_a = [("J", 100.0, 120.0)]
+    spans_b = [("J", 50.0, 70.0)]
+    assert np.isinf(r.update(0, spans_a, s_front_m=80.0, s_rear_m=66.6, settings=cfg))  # 20 m before: granted
+    assert r.holder == {"J": 0}
+    stop = r.update(1, spans_b, s_front_m=30.0, s_rear_m=16.6, settings=cfg)
+    assert stop == pytest.approx(50.0 - 1.0 - 30.0)  # wait at the stop line
+    # A's rear leaves the junction: released, B gets it
+    assert np.isinf(r.update(0, spans_a, s_front_m=135.0, s_rear_m=121.6, settings=cfg))
+    assert "J" not in r.holder
+    assert np.isinf(r.update(1, spans_b, s_front_m=30.0, s_rear_m=16.6, settings=cfg)) and r.holder == {"J": 1}
+
+
+def test_chained_junctions_are_taken_all_or_nothing():
+    cfg = YieldSettings(request_distance_m=30.0)
+    r = JunctionReservations(holder={"J2": 7})
+    stop = r.update(0, [("J1", 100.0, 110.0), ("J2", 116.0, 126.0)], s_front_m=90.0, s_rear_m=76.6, settings=cfg)
+    assert "J1" not in r.holder  # not taken while J2, which it must enter next, is held
+    assert stop == pytest.approx(100.0 - cfg.stop_line_m - 90.0)  # waits before J1, not inside it
