@@ -62,7 +62,10 @@ def supervise(cfg: SupervisorConfig, x_e, y_e, theta_e, vl_speed_mps, plan_speed
     mode = np.full(x_e.shape, Mode.NOMINAL, dtype=np.int8)
     a_fb = cfg.feedback_accel_mps2
     # nominal: back to (or along) the plan, never faster than the feedback rate
-    accel = np.clip((plan_speed_next_mps - vl_speed_mps) / dt_s, -a_fb, a_fb)
+    # nominal: along (or back to) the plan, at no more than the feedback rate or the plan's own
+    # acceleration, whichever is larger (on the plan the reference follows it exactly)
+    a_track = np.maximum(a_fb, np.abs(plan_speed_next_mps - plan_speed_mps) / dt_s)
+    accel = np.clip((plan_speed_next_mps - vl_speed_mps) / dt_s, -a_track, a_track)
     accel = np.where(np.abs(plan_speed_next_mps - vl_speed_mps) < 1e-12, 0.0, accel)
     if cfg.feedback:
         lag = x_e > cfg.x_e_upper_m
