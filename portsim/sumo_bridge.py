@@ -412,3 +412,55 @@ class SumoBridge:
         """SUMO's collisions of the last step: (time_s, collider, victim, type)."""
         t = self.time_s
         return [(t, c.collider, c.victim, c.type) for c in self.api.simulation.getCollisions()]
+
+    # ----- SUMO-driven vehicles (the 15 m AGV baseline) ----------------------------------------
+    # Appended for portsim.baseline: vehicles SUMO drives itself (controlled=False), routed with
+    # explicit edge lists and held at handover points by SUMO stops that the caller ends.
+    def set_route(self, veh_id: str, route_edges: Sequence[str]) -> None:
+        """Replace the vehicle's route; the first edge must be the one it is on."""
+        self.api.vehicle.setRoute(veh_id, list(route_edges))
+
+    def set_stop(self, veh_id: str, edge_id: str, end_pos_m: float, lane_index: int = 0,
+                 duration_s: float | None = None, parking: bool = False, start_pos_m: float | None = None,
+                 until_s: float | None = None) -> None:
+        """Add a stop with the vehicle's front at `end_pos_m` on lane `lane_index` of `edge_id`
+        (reached anywhere in [start_pos_m, end_pos_m]). parking=True: SUMO's parking flag, the
+        vehicle leaves the lane while it stands (others pass). Without duration/until the stop
+        lasts until `resume`."""
+        kwargs: dict[str, Any] = {"pos": float(end_pos_m), "laneIndex": int(lane_index), "flags": 1 if parking else 0,
+                                  "duration": 1e9 if duration_s is None and until_s is None else
+                                  (float(duration_s) if duration_s is not None else -1.0)}
+        if start_pos_m is not None:
+            kwargs["startPos"] = float(start_pos_m)
+        if until_s is not None:
+            kwargs["until"] = float(until_s)
+        self.api.vehicle.setStop(veh_id, edge_id, **kwargs)
+
+    def clear_next_stop(self, veh_id: str) -> None:
+        """Drop the vehicle's next (not yet reached) stop, if any."""
+        if self.api.vehicle.getStops(veh_id, 1):
+            self.api.vehicle.replaceStop(veh_id, 0, "")
+
+    def resume(self, veh_id: str) -> None:
+        """End the stop the vehicle stands at."""
+        self.api.vehicle.resume(veh_id)
+
+    def is_stopped(self, veh_id: str) -> bool:
+        return bool(self.api.vehicle.isStopped(veh_id))
+
+    def is_stopped_parking(self, veh_id: str) -> bool:
+        return bool(self.api.vehicle.isStoppedParking(veh_id))
+
+    def stop_state(self, veh_id: str) -> int:
+        """SUMO's stop state bits (1 stopped, 2 parking, 4 triggered, ...)."""
+        return int(self.api.vehicle.getStopState(veh_id))
+
+    def vehicle_lane_position(self, veh_id: str) -> tuple[str, int, float]:
+        """(road id, lane index, front position along the lane [m]); road ids of junction-internal
+        lanes start with ':'."""
+        v = self.api.vehicle
+        return str(v.getRoadID(veh_id)), int(v.getLaneIndex(veh_id)), float(v.getLanePosition(veh_id))
+
+    def emergency_stopping_ids(self) -> list[str]:
+        """Vehicles that braked harder than their decel in the last step (SUMO's emergency braking)."""
+        return list(self.api.simulation.getEmergencyStoppingVehiclesIDList())
