@@ -66,8 +66,8 @@ def run_cosim(config, net):
         t0 = time.perf_counter()
         result = sim.run(record_poses=poses)
         wall = time.perf_counter() - t0
-        ids = sim.leader_ids + sim.follower_ids
-        starts = [u.start_edge for u in config.units] * 2
+        ids = list(sim.ids)
+        starts = list(sim.start_edges)
     return wall, ids, starts, poses, result
 
 

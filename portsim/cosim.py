@@ -3,8 +3,10 @@
 Per SUMO step (0.1 s by default): `control_substeps` formation-control steps in numpy
 (100 Hz by default, `portsim.fleet`), every AGV placed in SUMO with moveToXY at its front-bumper
 pose (`portsim.sumo_bridge`), one SUMO step, then SUMO's collision list and our own body-outline
-overlap check, the traffic layer (gap ahead, junction reservations: `portsim.traffic`), and the
-units' state machine (drive -> settle at the handover point -> dwell -> next mission).
+overlap check, the traffic layer (gap ahead, junction reservations: `portsim.traffic`), and a
+*director* that decides where the AGVs go: `MissionDirector` (fixed units cycling through
+handover points, this module) or the terminal-operations director (`portsim.dual_ops`: jobs,
+dispatch, pairing).
 
 Everything SUMO-specific goes through `SumoBridge`; this module never imports libsumo.
 """
@@ -17,7 +19,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from portsim.fleet import FleetFormation, FleetSettings
+from portsim.fleet import AgvFleet, FleetSettings
 from portsim.errors import PortsimInputError
 from portsim.geometry import body_overlaps, wrap_angle
 from portsim.kinematics import AgvState
@@ -77,7 +79,7 @@ class UnitSpec:
 class CosimConfig:
     net_file: Path
     points: dict[str, HandoverPoint]
-    units: tuple[UnitSpec, ...]
+    units: tuple[UnitSpec, ...] = ()  # fixed units (mission mode)
     duration_s: float = 600.0
     sumo_step_s: float = 0.1
     control_substeps: int = 10
@@ -102,82 +104,81 @@ class CosimResult:
 
 
 @dataclass
-class _Unit:
-    spec: UnitSpec
-    index: int
-    state: str = "idle"  # idle | driving | settling | dwelling | finished
-    edge: str = ""
-    pos_m: float = 0.0  # leader's front axle on `edge`
-    mission_k: int = 0
-    route: RoutePath | None = None
-    target: HandoverPoint | None = None
-    s_stop_m: float = 0.0
-    t_state_s: float = 0.0  # when the current state began
-    approach: str = ""
+class Drive:
+    """A driver AGV's current trip."""
+
+    route: RoutePath
+    point: HandoverPoint | None
+    s_stop_m: float
+    approach: str
+    t_start_s: float
 
 
-def _leader_stop_offset(paired: bool, g: AgvGeometry, spacing_m: float) -> float:
+def leader_stop_offset(paired: bool, g: AgvGeometry, spacing_m: float) -> float:
     """Leader front axle ahead of the container centre: half the 40 ft span for a pair, half the
     wheelbase for a lone AGV (20 ft centred on its body)."""
     return 0.5 * spacing_m if paired else 0.5 * g.wheelbase_m
 
 
 class Cosimulation:
-    def __init__(self, config: CosimConfig, net, bridge: SumoBridge):
+    """Small AGVs in SUMO. `agv_starts`: (vehicle id, edge, front-axle pos) per AGV; `couples`:
+    (leader index, follower index) pairs formed at the start (the follower standing L_lvf behind
+    its leader on the same lane)."""
+
+    def __init__(self, config: CosimConfig, net, bridge: SumoBridge, director=None, agv_starts=None, couples=()):
         self.cfg = config
         self.net = net
         self.bridge = bridge
         self.conflicts = conflict_junctions(net)
-        self.units = [_Unit(spec, i, edge=spec.start_edge, pos_m=spec.start_pos_m) for i, spec in enumerate(config.units)]
         g = config.geometry
-        paired = np.array([u.paired for u in config.units], dtype=bool)
-        lead, foll = [], []
         spacing = config.fleet.spacing_m
-        for spec in config.units:
-            lane = net.getEdge(spec.start_edge).getLane(0)
-            x, y, h = lane_pose_at(lane, spec.start_pos_m)
-            lead.append((x, y, h))
-            if spec.paired:
-                foll.append(lane_pose_at(lane, spec.start_pos_m - spacing))
-        la = np.array(lead, dtype=float).reshape(-1, 3)
-        fa = np.array(foll, dtype=float).reshape(-1, 3)
-        self.fleet = FleetFormation(config.fleet, paired, AgvState(la[:, 0], la[:, 1], la[:, 2]),
-                                    AgvState(fa[:, 0], fa[:, 1], fa[:, 2]))
+        if director is None:
+            director = MissionDirector(config.units)
+        self.director = director
+        if agv_starts is None:
+            agv_starts, couples = director.agv_layout(spacing, config.fleet.limits.wheelbase_m)
+        self.ids = [a[0] for a in agv_starts]
+        self.index = {vid: i for i, vid in enumerate(self.ids)}
+        poses = []
+        for _vid, edge, pos in agv_starts:
+            poses.append(lane_pose_at(net.getEdge(edge).getLane(0), pos))
+        pa = np.array(poses, dtype=float).reshape(-1, 3)
+        self.fleet = AgvFleet(config.fleet, AgvState(pa[:, 0], pa[:, 1], pa[:, 2]))
+        self.where = {i: (edge, pos) for i, (_v, edge, pos) in enumerate(agv_starts)}  # drivers at rest
+        self.start_edges = [edge for _v, edge, _p in agv_starts]
+        for leader, follower in couples:
+            self.fleet.couple(leader, follower)
+        self.drives: dict[int, Drive] = {}
         self.reservations = JunctionReservations()
-        # SUMO vehicle ids: leaders (or lone AGVs) then followers
-        self.leader_ids = [f"{u.unit_id}.L" if u.paired else u.unit_id for u in config.units]
-        self.follower_ids = [f"{u.unit_id}.F" for u in config.units if u.paired]
         self.docking_rows: list[dict] = []
         self.lane_rows: list[dict] = []
         self.collision_rows: list[dict] = []
         self._seen_collisions: set[tuple] = set()
         self.lane_ids = [lane.getID() for e in net.getEdges(withInternal=False) for lane in e.getLanes()]
+        self.extra_cap = np.full(len(self.ids), np.inf)  # [m/s] the director's own speed limits
+        self.t_s = 0.0
 
     # ------------------------------------------------------------------ poses
     def front_bumpers(self):
-        """(ids, x, y, heading) of every AGV's front bumper."""
+        """(ids, x, y, heading, speed) of every AGV's front bumper."""
         g = self.cfg.geometry
-        L, F = self.fleet.leader, self.fleet.follower
-        xl = L.x_m + g.front_overhang_m * np.cos(L.theta_rad)
-        yl = L.y_m + g.front_overhang_m * np.sin(L.theta_rad)
-        reach = g.wheelbase_m + g.front_overhang_m
-        xf = F.x_m + reach * np.cos(F.theta_rad)
-        yf = F.y_m + reach * np.sin(F.theta_rad)
-        return (self.leader_ids + self.follower_ids, np.concatenate([xl, xf]), np.concatenate([yl, yf]),
-                np.concatenate([L.theta_rad, F.theta_rad]), np.concatenate([L.speed_mps, F.speed_mps]))
+        st = self.fleet.state
+        reach = np.where(self.fleet.leader_of >= 0, g.wheelbase_m + g.front_overhang_m, g.front_overhang_m)
+        return (self.ids, st.x_m + reach * np.cos(st.theta_rad), st.y_m + reach * np.sin(st.theta_rad),
+                st.theta_rad, st.speed_mps)
 
-    # ------------------------------------------------------------------ missions
-    def _route_to(self, unit: _Unit, point: HandoverPoint) -> tuple[RoutePath, float, float]:
-        """Route from the unit's edge to the point; (route, s_start, s_stop) of the leader."""
-        offset = _leader_stop_offset(unit.spec.paired, self.cfg.geometry, self.cfg.fleet.spacing_m)
-        stop_pos = point.pos_m + offset
-        if unit.edge == point.edge_id and stop_pos > unit.pos_m + 1.0:
-            edges = [unit.edge]
+    # ------------------------------------------------------------------ trips
+    def route_to(self, agv: int, edge_id: str, stop_pos_m: float):
+        """Route from the driver's resting place to `stop_pos_m` on `edge_id`: (route, s_start, s_stop)
+        of its front axle, or None when there is no way."""
+        edge, pos = self.where[agv]
+        if edge == edge_id and stop_pos_m > pos + 1.0:
+            edges = [edge]
         else:
             best = None
-            for nxt in self.net.getEdge(unit.edge).getOutgoing():
+            for nxt in self.net.getEdge(edge).getOutgoing():
                 try:
-                    cand = [unit.edge] + shortest_route(self.net, nxt.getID(), point.edge_id)
+                    cand = [edge] + shortest_route(self.net, nxt.getID(), edge_id)
                 except PortsimInputError:
                     continue
                 length = sum(self.net.getEdge(e).getLength() for e in cand)
@@ -187,126 +188,122 @@ class Cosimulation:
                 return None
             edges = best[1]
         rp = route_path(self.net, edges, conflicts=self.conflicts, extend_m=20.0)
-        s_start = unit.pos_m
-        s_stop = rp.edge_start_s_m[len(edges) - 1] + stop_pos
-        return rp, s_start, s_stop
+        return rp, pos, rp.edge_start_s_m[len(edges) - 1] + stop_pos_m
 
-    def _start_mission(self, unit: _Unit, t_s: float) -> None:
-        spec = unit.spec
-        if not spec.missions:
-            unit.state = "idle"
-            return
-        point = self.cfg.points[spec.missions[unit.mission_k % len(spec.missions)]]
-        unit.mission_k += 1
-        routed = None if (unit.target is point) else self._route_to(unit, point)
-        if routed is None:  # already there, or no way on (a dead end): the unit is done
-            unit.state = "finished"
-            self.fleet.release(unit.index)
-            return
+    def drive(self, agv: int, point: HandoverPoint | None, stop_offset_m: float, t_s: float,
+              edge_id: str | None = None, pos_m: float | None = None) -> bool:
+        """Send a driver (and its follower) to stop with its front axle `stop_offset_m` past the
+        container centre of `point` (or at `pos_m` on `edge_id`). False when unreachable."""
+        edge_id = point.edge_id if point is not None else edge_id
+        stop_pos = (point.pos_m if point is not None else pos_m) + stop_offset_m
+        routed = self.route_to(agv, edge_id, stop_pos)
+        if routed is None:
+            return False
         rp, s_start, s_stop = routed
         d = self.cfg.driving
         limits = self.cfg.fleet.limits
         profile = speed_profile(rp.path, s_stop, min(d.cruise_speed_mps, limits.speed_max_mps), d.accel_mps2,
                                 d.decel_mps2, d.lateral_accel_mps2, speed_start_mps=0.0, s_start_m=s_start)
-        self.fleet.assign_path(unit.index, rp.path, profile, s_start, s_stop)
-        unit.route, unit.target, unit.s_stop_m = rp, point, s_stop
-        unit.state, unit.t_state_s = "driving", t_s
+        self.fleet.assign_path(agv, rp.path, profile, s_start, s_stop)
         # the approach: how much the path turns over the last APPROACH_WINDOW_M before the box's centre
-        s_box = s_stop - _leader_stop_offset(spec.paired, self.cfg.geometry, self.cfg.fleet.spacing_m)
+        s_box = s_stop - stop_offset_m
         w = (rp.path.s_m >= max(s_box - APPROACH_WINDOW_M, 0.0)) & (rp.path.s_m <= s_box)
         swing = float(np.ptp(rp.path.heading_rad[w])) if w.sum() > 1 else 0.0
-        unit.approach = "turning" if swing > TURNING_HEADING_CHANGE_RAD else "straight"
+        approach = "turning" if swing > TURNING_HEADING_CHANGE_RAD else "straight"
+        self.drives[agv] = Drive(rp, point, s_stop, approach, t_s)
+        return True
+
+    def arrived(self, agv: int) -> bool:
+        """The driver's reference has reached its stop (the AGVs may still be settling)."""
+        f = self.fleet
+        return agv in self.drives and f.s_vl[agv] >= self.drives[agv].s_stop_m - 1e-6 and f.v_vl[agv] == 0.0
+
+    def settled(self, agv: int, since_s: float, t_s: float) -> bool:
+        dk = self.cfg.docking
+        return self.fleet.stopped(agv, dk.settle_speed_mps) or t_s - since_s >= dk.settle_timeout_s
+
+    def park_here(self, agv: int) -> None:
+        """End the driver's trip: it rests at its stop (and its follower behind it)."""
+        drv = self.drives.pop(agv, None)
+        if drv is not None:
+            self.where[agv] = self._edge_pos(drv.route, drv.s_stop_m)
+        self.reservations.release_all(agv)
+        self.fleet.release(agv)
+
+    @staticmethod
+    def _edge_pos(route: RoutePath, s_m: float) -> tuple[str, float]:
+        k = max(int(np.searchsorted(np.asarray(route.edge_start_s_m), s_m, side="right")) - 1, 0)
+        return route.edges[k], s_m - route.edge_start_s_m[k]
+
+    def place_follower_after_uncouple(self, leader: int, follower: int) -> None:
+        """Where a follower rests once uncoupled: L_lvf - L behind its leader's front axle."""
+        drv_edge, drv_pos = self.where[leader]
+        back = self.cfg.fleet.spacing_m - self.cfg.fleet.limits.wheelbase_m
+        route = self._last_route.get(leader)
+        if route is not None:
+            s_leader = route.edge_start_s_m[route.edges.index(drv_edge)] + drv_pos
+            self.where[follower] = self._edge_pos(route, s_leader - back)
+        else:
+            self.where[follower] = (drv_edge, max(drv_pos - back, 0.0))
 
     # ------------------------------------------------------------------ docking
-    def _log_docking(self, unit: _Unit, t_s: float) -> None:
+    def log_docking(self, agv: int, point: HandoverPoint, approach: str, t_s: float) -> dict:
         g, c = self.cfg.geometry, self.cfg
-        p = unit.target
-        i = unit.index
-        L = self.fleet.leader
+        st = self.fleet.state
+        follower = self.fleet.follower_of(agv)
         spacing = c.fleet.spacing_m
-        offset = _leader_stop_offset(unit.spec.paired, g, spacing)
-        tgt_lx = p.x_m + offset * math.cos(p.heading_rad)
-        tgt_ly = p.y_m + offset * math.sin(p.heading_rad)
-        lx, ly, lth = float(L.x_m[i]), float(L.y_m[i]), float(L.theta_rad[i])
+        offset = leader_stop_offset(follower is not None, g, spacing)
+        tgt_lx = point.x_m + offset * math.cos(point.heading_rad)
+        tgt_ly = point.y_m + offset * math.sin(point.heading_rad)
+        lx, ly, lth = float(st.x_m[agv]), float(st.y_m[agv]), float(st.theta_rad[agv])
         row = {"docking_id": len(self.docking_rows) + 1, "fleet": "dual",  # the small-AGV fleet (pairs and lone AGVs)
-               "time_s": round(t_s, 3), "point_id": p.point_id, "approach": unit.approach, "leader_id": self.leader_ids[i],
+               "time_s": round(t_s, 3), "point_id": point.point_id, "approach": approach, "leader_id": self.ids[agv],
                "leader_pos_err_m": math.hypot(lx - tgt_lx, ly - tgt_ly),
-               "leader_heading_err_rad": float(wrap_angle(lth - p.heading_rad))}
-        if unit.spec.paired:
-            k = int(np.flatnonzero(self.fleet.pair_units == i)[0])
-            F = self.fleet.follower
-            fx, fy, fth = float(F.x_m[k]), float(F.y_m[k]), float(F.theta_rad[k])
-            tgt_fx = p.x_m - (spacing - offset) * math.cos(p.heading_rad)
-            tgt_fy = p.y_m - (spacing - offset) * math.sin(p.heading_rad)
+               "leader_heading_err_rad": float(wrap_angle(lth - point.heading_rad))}
+        if follower is not None:
+            fx, fy, fth = float(st.x_m[follower]), float(st.y_m[follower]), float(st.theta_rad[follower])
+            tgt_fx = point.x_m - (spacing - offset) * math.cos(point.heading_rad)
+            tgt_fy = point.y_m - (spacing - offset) * math.sin(point.heading_rad)
             cx, cy = 0.5 * (lx + fx), 0.5 * (ly + fy)  # container centre: midway between the axles it rests on
             ch = math.atan2(ly - fy, lx - fx)
-            dist = math.hypot(lx - fx, ly - fy)
-            gap = dist - 2.0 * (g.wheelbase_m + g.rear_overhang_m)  # between the bodies
+            gap = math.hypot(lx - fx, ly - fy) - 2.0 * (g.wheelbase_m + g.rear_overhang_m)  # between the bodies
             gap_nominal = spacing - 2.0 * (g.wheelbase_m + g.rear_overhang_m)
-            row.update({"follower_id": self.follower_ids[k], "follower_pos_err_m": math.hypot(fx - tgt_fx, fy - tgt_fy),
-                        "follower_heading_err_rad": float(wrap_angle(fth - p.heading_rad)), "gap_m": gap,
+            row.update({"follower_id": self.ids[follower], "follower_pos_err_m": math.hypot(fx - tgt_fx, fy - tgt_fy),
+                        "follower_heading_err_rad": float(wrap_angle(fth - point.heading_rad)), "gap_m": gap,
                         "gap_err_m": gap - gap_nominal})
         else:
-            cx = lx - offset * math.cos(lth)
-            cy = ly - offset * math.sin(lth)
-            ch = lth
+            cx, cy, ch = lx - offset * math.cos(lth), ly - offset * math.sin(lth), lth
             row.update({"follower_id": "", "follower_pos_err_m": math.nan, "follower_heading_err_rad": math.nan,
                         "gap_m": math.nan, "gap_err_m": math.nan})
-        row["pos_err_m"] = math.hypot(cx - p.x_m, cy - p.y_m)
-        row["heading_err_rad"] = float(wrap_angle(ch - p.heading_rad))
+        row["pos_err_m"] = math.hypot(cx - point.x_m, cy - point.y_m)
+        row["heading_err_rad"] = float(wrap_angle(ch - point.heading_rad))
         row["within_tol"] = bool(row["pos_err_m"] <= c.docking.pos_tol_m and abs(row["heading_err_rad"]) <= c.docking.heading_tol_rad)
         self.docking_rows.append(row)
-
-    def _update_units(self, t_s: float) -> None:
-        f = self.fleet
-        for unit in self.units:
-            i = unit.index
-            if unit.state == "idle":
-                self._start_mission(unit, t_s)
-            elif unit.state == "driving":
-                if f.s_vl[i] >= unit.s_stop_m - 1e-6 and f.v_vl[i] == 0.0:
-                    unit.state, unit.t_state_s = "settling", t_s
-            elif unit.state == "settling":
-                speeds = [abs(f.leader.speed_mps[i])]
-                if unit.spec.paired:
-                    k = int(np.flatnonzero(f.pair_units == i)[0])
-                    speeds.append(abs(f.follower.speed_mps[k]))
-                if max(speeds) < self.cfg.docking.settle_speed_mps or t_s - unit.t_state_s >= self.cfg.docking.settle_timeout_s:
-                    self._log_docking(unit, t_s)
-                    unit.state, unit.t_state_s = "dwelling", t_s
-            elif unit.state == "dwelling":
-                if t_s - unit.t_state_s >= self.cfg.docking.dwell_s[unit.target.kind]:
-                    # the leader now stands on the target edge at its stop position
-                    unit.edge = unit.route.edges[-1]
-                    unit.pos_m = unit.s_stop_m - unit.route.edge_start_s_m[-1]
-                    unit.state = "idle"
-                    self._start_mission(unit, t_s)
+        return row
 
     # ------------------------------------------------------------------ traffic
-    def _update_traffic(self, ids, xf, yf, hf) -> None:
+    def _update_traffic(self, xf, yf, hf) -> None:
         c, g, f = self.cfg, self.cfg.geometry, self.fleet
-        n_lead = len(self.leader_ids)
-        owner = np.concatenate([np.arange(n_lead), f.pair_units])  # unit of each vehicle
-        lengths = np.full(len(ids), g.length_m)
-        sx, sy, sv = body_samples(xf, yf, hf, lengths)
+        n = len(self.ids)
+        owner = np.where(f.leader_of >= 0, f.leader_of, np.arange(n))  # the driver each body belongs to
+        sx, sy, sv = body_samples(xf, yf, hf, np.full(n, g.length_m))
         s_owner = owner[sv]
-        half_w = np.full(f.n, 0.5 * g.width_m)
         s_front = f.s_vl + g.front_overhang_m
-        gap = gap_ahead(f.bank.lookup, s_front, half_w, sx, sy, np.full(sx.size, 0.5 * g.width_m), s_owner,
-                        c.yielding, active=f.active)
-        # front bumper of the leader to the rear bumper of the follower (or of the lone AGV)
-        unit_len = np.where(f.paired, c.fleet.spacing_m + g.front_overhang_m + g.rear_overhang_m, g.length_m)
-        for unit in self.units:
-            i = unit.index
-            if unit.route is None or not f.active[i]:
+        drivers = f.leader_of < 0
+        gap = gap_ahead(f.bank.lookup, s_front, np.full(n, 0.5 * g.width_m), sx, sy, np.full(sx.size, 0.5 * g.width_m),
+                        s_owner, c.yielding, active=f.active & drivers)
+        pair_len = c.fleet.spacing_m + g.front_overhang_m + g.rear_overhang_m
+        for i, drv in self.drives.items():
+            if not f.active[i]:
                 continue
-            s_rear = s_front[i] - unit_len[i]
-            stop = self.reservations.update(i, unit.route.junctions, s_front[i], s_rear, c.yielding)
+            unit_len = pair_len if f.follower_of(i) is not None else g.length_m
+            stop = self.reservations.update(i, drv.route.junctions, s_front[i], s_front[i] - unit_len, c.yielding)
             gap[i] = min(gap[i], stop + c.yielding.standstill_gap_m)
-        f.speed_cap = speed_cap_from_gap(gap, c.yielding)
+        f.speed_cap = np.minimum(speed_cap_from_gap(gap, c.yielding), self.extra_cap)
 
     # ------------------------------------------------------------------ main loop
-    def _check_collisions(self, t_s: float, ids, xf, yf, hf) -> None:
+    def _check_collisions(self, t_s: float, xf, yf, hf) -> None:
+        ids = self.ids
         for (_t, a, b, kind) in self.bridge.collisions():
             key = ("sumo", *sorted((a, b)))
             if key not in self._seen_collisions:
@@ -327,16 +324,17 @@ class Cosimulation:
         import time
 
         c = self.cfg
+        self._last_route: dict[int, RoutePath] = {}
         wall0 = time.perf_counter()
         ids, xf, yf, hf, vf = self.front_bumpers()
-        for vid, spec_edge in zip(ids, [u.start_edge for u in c.units] + [u.start_edge for u in c.units if u.paired]):
-            self.bridge.add_vehicle(vid, SMALL_AGV.type_id, [spec_edge], controlled=True)
+        for vid, edge in zip(ids, self.start_edges):
+            self.bridge.add_vehicle(vid, SMALL_AGV.type_id, [edge], controlled=True)
         self.bridge.place(ids, xf, yf, hf, speed_mps=vf)
         self.bridge.step()
-        t_s = 0.0
         n_steps = int(round(c.duration_s / c.sumo_step_s))
         next_lane_t = 0.0
-        self._update_units(t_s)
+        self.t_s = 0.0
+        self.director.update(self, 0.0)
         for k in range(n_steps):
             for _ in range(c.control_substeps):
                 self.fleet.step()
@@ -345,10 +343,10 @@ class Cosimulation:
             if record_poses is not None:
                 record_poses.append((xf, yf, hf, vf))
             self.bridge.step()
-            t_s = (k + 1) * c.sumo_step_s
-            self._check_collisions(t_s, ids, xf, yf, hf)
-            self._update_traffic(ids, xf, yf, hf)
-            self._update_units(t_s)
+            t_s = self.t_s = (k + 1) * c.sumo_step_s
+            self._check_collisions(t_s, xf, yf, hf)
+            self._update_traffic(xf, yf, hf)
+            self.director.update(self, t_s)
             if t_s + 1e-9 >= next_lane_t:
                 occ = self.bridge.lane_occupancy(self.lane_ids)
                 for lane_id in self.lane_ids:
@@ -359,4 +357,70 @@ class Cosimulation:
         wall = time.perf_counter() - wall0
         return CosimResult(pd.DataFrame(self.docking_rows, columns=DOCKING_COLUMNS),
                            pd.DataFrame(self.lane_rows, columns=["time_s", "lane_id", "occupancy"]),
-                           pd.DataFrame(self.collision_rows, columns=COLLISION_COLUMNS), wall, t_s)
+                           pd.DataFrame(self.collision_rows, columns=COLLISION_COLUMNS), wall, self.t_s,
+                           stats=self.director.stats() if hasattr(self.director, "stats") else {})
+
+
+@dataclass
+class _Unit:
+    spec: UnitSpec
+    agv: int  # its driver AGV
+    state: str = "idle"  # idle | driving | settling | dwelling | finished
+    mission_k: int = 0
+    target: HandoverPoint | None = None
+    t_state_s: float = 0.0
+
+
+class MissionDirector:
+    """Fixed units (lone AGVs and pairs coupled at the start) cycling through their handover
+    points: drive, settle and log the docking, dwell for the handover time, next point."""
+
+    def __init__(self, units):
+        self.specs = tuple(units)
+        self.units: list[_Unit] = []
+
+    def agv_layout(self, spacing_m: float, wheelbase_m: float = 5.0):
+        starts, couples = [], []
+        for spec in self.specs:
+            lead = len(starts)
+            starts.append((f"{spec.unit_id}.L" if spec.paired else spec.unit_id, spec.start_edge, spec.start_pos_m))
+            self.units.append(_Unit(spec, lead))
+            if spec.paired:
+                # the follower's front axle L_lvf - L behind the leader's; coupling moves its
+                # control point to its rear axle, L_lvf behind the leader's front axle
+                starts.append((f"{spec.unit_id}.F", spec.start_edge, spec.start_pos_m - spacing_m + wheelbase_m))
+                couples.append((lead, len(starts) - 1))
+        return starts, couples
+
+    def _start(self, sim: Cosimulation, unit: _Unit, t_s: float) -> None:
+        spec = unit.spec
+        if not spec.missions:
+            unit.state = "finished"
+            return
+        point = sim.cfg.points[spec.missions[unit.mission_k % len(spec.missions)]]
+        unit.mission_k += 1
+        paired = sim.fleet.follower_of(unit.agv) is not None
+        offset = leader_stop_offset(paired, sim.cfg.geometry, sim.cfg.fleet.spacing_m)
+        if unit.target is point or not sim.drive(unit.agv, point, offset, t_s):
+            unit.state = "finished"  # already there, or no way on (a dead end)
+            sim.fleet.release(unit.agv)
+            return
+        unit.target = point
+        unit.state, unit.t_state_s = "driving", t_s
+
+    def update(self, sim: Cosimulation, t_s: float) -> None:
+        for unit in self.units:
+            if unit.state == "idle":
+                self._start(sim, unit, t_s)
+            elif unit.state == "driving":
+                if sim.arrived(unit.agv):
+                    unit.state, unit.t_state_s = "settling", t_s
+            elif unit.state == "settling":
+                if sim.settled(unit.agv, unit.t_state_s, t_s):
+                    sim.log_docking(unit.agv, unit.target, sim.drives[unit.agv].approach, t_s)
+                    unit.state, unit.t_state_s = "dwelling", t_s
+            elif unit.state == "dwelling":
+                if t_s - unit.t_state_s >= sim.cfg.docking.dwell_s[unit.target.kind]:
+                    sim._last_route[unit.agv] = sim.drives[unit.agv].route
+                    sim.park_here(unit.agv)
+                    self._start(sim, unit, t_s)

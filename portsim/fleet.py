@@ -1,10 +1,15 @@
-"""Path-driven formation control of a whole fleet, vectorised over units (pure numpy, no SUMO).
+"""Path-driven formation control of a fleet of small AGVs, vectorised over AGVs (pure numpy).
 
-A *unit* is a lone small AGV or a leader-follower pair. Every unit has a virtual leader that
-runs along the unit's reference path (`PathBank`) at a speed bounded by the path's speed profile,
-by the traffic layer's cap (yielding) and by the supervisor; the leader (front-axle control
-point) tracks the virtual leader, the follower (rear-axle control point) tracks the virtual
-follower P_vf of Eq. 7, with the same controllers and limits as `portsim.formation_sim`.
+Every AGV is either a *driver* (alone, or the leader of a pair) or a *follower* coupled to a
+driver. A driver's control point is its front axle; it tracks a virtual leader that runs along
+its reference path (`PathBank`) at a speed bounded by the path's speed profile, the traffic
+layer's cap (yielding) and the supervisor. A follower's control point is its rear axle; it tracks
+the virtual follower P_vf of Eq. 7 built from its leader's pose. Pairs are coupled and uncoupled
+at rest (`couple`, `uncouple`), which moves the follower's control point between its axles.
+
+One controller call serves all AGVs per step; a follower's reference rates are its leader's rates
+of the previous period (what a 100 Hz link delivers). Same controllers and limits as
+`portsim.formation_sim`.
 """
 from __future__ import annotations
 
@@ -85,85 +90,131 @@ class FleetSettings:
     body_reach_m: float = 11.2  # [m] leader rear reach + follower front reach from the control points
 
 
-class FleetFormation:
-    """State and one control step of N units (P of them pairs)."""
+class AgvFleet:
+    """State and one control step of N small AGVs."""
 
-    def __init__(self, settings: FleetSettings, paired: np.ndarray, leader0: AgvState, follower0: AgvState):
+    def __init__(self, settings: FleetSettings, state0: AgvState):
         self.cfg = settings
-        self.paired = np.asarray(paired, dtype=bool)  # (N,)
-        self.pair_units = np.flatnonzero(self.paired)  # unit index of each follower (P,)
-        n = len(self.paired)
+        n = state0.n
         self.n = n
-        self.leader = leader0.copy()
-        self.follower = follower0.copy()  # (P,)
+        self.state = state0.copy()  # control-point poses (front axle for drivers, rear for followers)
+        self.leader_of = np.full(n, -1, dtype=int)  # -1: drives itself
         self.bank = PathBank(n)
-        self.s_vl = np.zeros(n)  # [m] virtual leader arc length
+        self.s_vl = np.zeros(n)  # [m] virtual leader arc length (drivers)
         self.v_vl = np.zeros(n)  # [m/s]
         self.s_stop = np.zeros(n)  # [m] where the virtual leader stops
-        self.active = np.zeros(n, dtype=bool)  # units with a path (others hold still)
+        self.active = np.zeros(n, dtype=bool)  # drivers with somewhere to go
+        self.has_path = np.zeros(n, dtype=bool)  # drivers whose reference is on a path (else: hold)
         self.speed_cap = np.full(n, np.inf)  # [m/s] from the traffic layer
-        gains = dict(settings.gains)
-        self.leader_ctrl: TrackingController = make_controller(settings.controller, gains)
-        self.follower_ctrl: TrackingController = make_controller(settings.controller, gains)
-        self.leader_ctrl.reset(n)
-        self.follower_ctrl.reset(len(self.pair_units))
-        self._pair_body_reach_m = settings.body_reach_m
-        self.x_e = np.zeros(n)  # follower errors per unit (0 for lone AGVs)
+        self.hold = self.state.copy()  # where pathless drivers hold
+        self.ctrl: TrackingController = make_controller(settings.controller, dict(settings.gains))
+        self.ctrl.reset(n)
+        self.x_e = np.zeros(n)  # a driver's follower's errors (0 without follower)
         self.y_e = np.zeros(n)
         self.theta_e = np.zeros(n)
+        self.distance_m = np.zeros(n)  # [m] odometer of every AGV
 
-    def assign_path(self, unit: int, path: Path, profile_mps: np.ndarray, s_start_m: float, s_stop_m: float) -> None:
-        self.bank.set(unit, path, profile_mps)
-        self.s_vl[unit] = s_start_m
-        self.s_stop[unit] = s_stop_m
-        self.active[unit] = True
+    # ------------------------------------------------------------------ roles
+    @property
+    def followers(self) -> np.ndarray:
+        return np.flatnonzero(self.leader_of >= 0)
 
-    def release(self, unit: int) -> None:
-        """The unit holds still (docked, waiting for work)."""
-        self.active[unit] = False
-        self.v_vl[unit] = 0.0
+    def follower_of(self, leader: int) -> int | None:
+        f = np.flatnonzero(self.leader_of == leader)
+        return int(f[0]) if f.size else None
 
+    def _move_control_point(self, i: int, to_rear: bool) -> None:
+        L = self.cfg.limits.wheelbase_m * (-1.0 if to_rear else 1.0)
+        st = self.state
+        st.x_m[i] += L * np.cos(st.theta_rad[i])
+        st.y_m[i] += L * np.sin(st.theta_rad[i])
+
+    def couple(self, leader: int, follower: int) -> None:
+        """`follower` follows `leader` from now on (both at rest, both drivers)."""
+        if self.leader_of[leader] >= 0 or self.leader_of[follower] >= 0 or self.follower_of(leader) is not None:
+            raise ValueError(f"cannot couple {follower} behind {leader}")
+        self._move_control_point(follower, to_rear=True)
+        self.leader_of[follower] = leader
+        self.active[follower] = False
+        self.has_path[follower] = False
+
+    def uncouple(self, follower: int) -> None:
+        """The follower drives itself again, holding where it stands."""
+        self.leader_of[follower] = -1
+        self._move_control_point(follower, to_rear=False)
+        self.release(follower)
+
+    # ------------------------------------------------------------------ references
+    def assign_path(self, agv: int, path: Path, profile_mps: np.ndarray, s_start_m: float, s_stop_m: float) -> None:
+        self.bank.set(agv, path, profile_mps)
+        self.s_vl[agv] = s_start_m
+        self.v_vl[agv] = 0.0
+        self.s_stop[agv] = s_stop_m
+        self.active[agv] = True
+        self.has_path[agv] = True
+
+    def release(self, agv: int) -> None:
+        """The driver holds still where it is (docked, parked, waiting for work)."""
+        self.active[agv] = False
+        self.has_path[agv] = False
+        self.v_vl[agv] = 0.0
+        for name in ("x_m", "y_m", "theta_rad"):
+            getattr(self.hold, name)[agv] = getattr(self.state, name)[agv]
+
+    def stopped(self, agv: int, speed_mps: float) -> bool:
+        """The AGV and its follower (if any) move slower than `speed_mps`."""
+        f = self.follower_of(agv)
+        v = abs(self.state.speed_mps[agv])
+        return v < speed_mps and (f is None or abs(self.state.speed_mps[f]) < speed_mps)
+
+    # ------------------------------------------------------------------ control step
     def step(self) -> None:
         c, dt = self.cfg, self.cfg.dt_s
-        L, F, P = self.leader, self.follower, self.pair_units
+        A = self.state
+        fol = np.flatnonzero(self.leader_of >= 0)
+        led = self.leader_of[fol]
         x_vl, y_vl, h_vl, k_vl, v_prof = self.bank.lookup(self.s_vl)
-        # follower errors against the rigid virtual follower (Eq. 7, 9)
-        xvf, yvf, thvf = virtual_follower(L.x_m[P], L.y_m[P], L.theta_rad[P], c.spacing_m)
-        err_f = tracking_error(xvf, yvf, thvf, F.x_m, F.y_m, F.theta_rad)
-        self.x_e[P], self.y_e[P], self.theta_e[P] = err_f.x_e, err_f.y_e, err_f.theta_e
-        # supervisor on the profile speed (as the plan) and the traffic cap; the profile is read a
-        # little ahead too, since it is 0 at a standing start
+        hp = self.has_path
+        ref_x = np.where(hp, x_vl, self.hold.x_m)
+        ref_y = np.where(hp, y_vl, self.hold.y_m)
+        ref_h = np.where(hp, h_vl, self.hold.theta_rad)
+        # followers: the rigid virtual follower of their leader (Eq. 7)
+        ref_x[fol], ref_y[fol], ref_h[fol] = virtual_follower(A.x_m[led], A.y_m[led], A.theta_rad[led], c.spacing_m)
+        err = tracking_error(ref_x, ref_y, ref_h, A.x_m, A.y_m, A.theta_rad)  # Eq. 9, all AGVs
+        self.x_e[:] = 0.0
+        self.y_e[:] = 0.0
+        self.theta_e[:] = 0.0
+        self.x_e[led], self.y_e[led], self.theta_e[led] = err.x_e[fol], err.y_e[fol], err.theta_e[fol]
+        # drivers' virtual leaders: profile speed (read a little ahead: it is 0 at a standing
+        # start) under the traffic cap, with the supervisor's longitudinal rules (as
+        # portsim.supervisor.supervise, without its posture and fault branches, which need a plan)
         v_prof = np.maximum(v_prof, self.bank.profile_speed(self.s_vl + PROFILE_LOOKAHEAD_M))
         target = np.where(self.active, np.minimum(v_prof, self.speed_cap), 0.0)
-        # the supervisor's longitudinal rules (as portsim.supervisor.supervise, without its posture
-        # and fault branches, which need a time plan): back to the target at most at the feedback
-        # rate, slower while the follower lags, faster while it is too close
         sup = c.supervisor
         a_fb = sup.feedback_accel_mps2
         accel = np.minimum(np.maximum((target - self.v_vl) / dt, -a_fb), a_fb)
         if sup.feedback:
             accel = np.where(self.x_e > sup.x_e_upper_m, -a_fb, np.where(self.x_e < sup.x_e_lower_m, a_fb, accel))
-        # safety over formation: never faster than the traffic cap (the supervisor's "speed the
-        # leader up" rule included), braking towards it at up to `cap_brake_mps2`
+        # safety over formation: never faster than the traffic cap (the "speed the leader up" rule
+        # included), braking towards it at up to `cap_brake_mps2`
         over_cap = (self.speed_cap - self.v_vl) / dt
         accel = np.where(self.v_vl + accel * dt > self.speed_cap, np.maximum(over_cap, -c.cap_brake_mps2), accel)
         v_new = np.maximum(self.v_vl + accel * dt, 0.0)
         v_mid = 0.5 * (self.v_vl + v_new)
         remaining = np.maximum(self.s_stop - self.s_vl, 0.0)
-        v_mid = np.minimum(v_mid, remaining / dt)  # never past the stop
-        self.v_vl = np.where(remaining <= 1e-9, 0.0, v_new)
-        omega_vl = v_mid * k_vl
-        # leader tracks the virtual leader
-        err_l = tracking_error(x_vl, y_vl, h_vl, L.x_m, L.y_m, L.theta_rad)
-        v_cmd, w_cmd = self.leader_ctrl.command(err_l, v_mid, omega_vl, dt)
-        v_l, w_l = limit_commands(v_cmd, w_cmd, L.speed_mps, L.omega_radps, c.limits, dt)
-        # follower tracks P_vf with the leader's rates of this period as reference rates
-        v_cmd, w_cmd = self.follower_ctrl.command(err_f, v_l[P], w_l[P], dt)
-        # guard (not in the paper): the follower never closes on its own leader faster than it can
+        v_mid = np.where(self.active, np.minimum(v_mid, remaining / dt), 0.0)  # never past the stop
+        self.v_vl = np.where(self.active & (remaining > 1e-9), v_new, 0.0)
+        ref_v = v_mid
+        ref_w = v_mid * k_vl
+        ref_v[fol] = A.speed_mps[led]
+        ref_w[fol] = A.omega_radps[led]
+        v_cmd, w_cmd = self.ctrl.command(err, ref_v, ref_w, dt)
+        # guard (not in the paper): a follower never closes on its own leader faster than it can
         # stop short of `pair_min_gap_m`; the SMC's y_e * omega_f term can ask for that in transients
-        body_gap = c.spacing_m - self._pair_body_reach_m + err_f.x_e
-        v_cmd = np.minimum(v_cmd, v_l[P] + np.sqrt(2.0 * c.cap_brake_mps2 * np.maximum(body_gap - c.pair_min_gap_m, 0.0)))
-        v_f, w_f = limit_commands(v_cmd, w_cmd, F.speed_mps, F.omega_radps, c.limits, dt)
-        self.leader = AgvState.raw(*integrate_pose(L.x_m, L.y_m, L.theta_rad, v_l, w_l, dt), v_l, w_l)
-        self.follower = AgvState.raw(*integrate_pose(F.x_m, F.y_m, F.theta_rad, v_f, w_f, dt), v_f, w_f)
+        body_gap = c.spacing_m - c.body_reach_m + err.x_e[fol]
+        v_cmd[fol] = np.minimum(v_cmd[fol], A.speed_mps[led] + np.sqrt(
+            2.0 * c.cap_brake_mps2 * np.maximum(body_gap - c.pair_min_gap_m, 0.0)))
+        v, w = limit_commands(v_cmd, w_cmd, A.speed_mps, A.omega_radps, c.limits, dt)
+        self.state = AgvState.raw(*integrate_pose(A.x_m, A.y_m, A.theta_rad, v, w, dt), v, w)
+        self.distance_m += np.abs(v) * dt
         self.s_vl = self.s_vl + v_mid * dt

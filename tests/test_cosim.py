@@ -72,15 +72,13 @@ def test_merge_pairs_take_turns_at_the_junction():
     d = result.dockings
     assert list(d.leader_id) == ["N.L"] and bool(d.within_tol.iloc[0])
     # S waits behind N's follower, at least the standstill gap minus the look-ahead resolution
-    f = sim.fleet
-    s_unit = [u for u in sim.units if u.spec.unit_id == "S"][0].index
-    n_foll = int(np.flatnonzero(f.pair_units == [u for u in sim.units if u.spec.unit_id == "N"][0].index)[0])
-    g = config.geometry
-    s_front = np.array([f.leader.x_m[s_unit] + g.front_overhang_m * np.cos(f.leader.theta_rad[s_unit])])
-    n_rear = f.follower.x_m[n_foll] - g.rear_overhang_m * np.cos(f.follower.theta_rad[n_foll])
-    gap = n_rear - s_front[0]  # both on the eastbound `out` road
+    st, g = sim.fleet.state, config.geometry
+    s_lead, n_foll = sim.index["S.L"], sim.index["N.F"]
+    s_front = st.x_m[s_lead] + g.front_overhang_m * np.cos(st.theta_rad[s_lead])
+    n_rear = st.x_m[n_foll] - g.rear_overhang_m * np.cos(st.theta_rad[n_foll])  # control point: rear axle
+    gap = n_rear - s_front  # both on the eastbound `out` road
     assert config.yielding.standstill_gap_m - config.yielding.sample_step_m <= gap <= config.yielding.standstill_gap_m + 2.0
-    assert abs(f.leader.speed_mps[s_unit]) < 1e-6
+    assert abs(st.speed_mps[s_lead]) < 1e-6
 
 
 def test_deliberate_overlap_is_a_collision(tmp_path):
