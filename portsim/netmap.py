@@ -8,7 +8,9 @@ from typing import Iterable, Mapping
 
 from portsim.network import HandoverPoint, load_net
 
-POINT_STYLE = {"crane": ("s", "tab:blue"), "block": ("^", "tab:green")}
+POINT_STYLE = {"crane": ("s", "tab:blue"), "block": ("^", "tab:green"), "parking": ("o", "tab:orange")}
+# legend label per kind; crane and block entries are always drawn, others only when present
+POINT_LABEL = {"crane": "crane handover point", "block": "block handover point", "parking": "parking spot"}
 
 
 def lane_polygon(shape: list[tuple[float, float]], width_m: float) -> list[tuple[float, float]]:
@@ -54,6 +56,7 @@ def plot_network(
     from matplotlib.collections import PatchCollection
     from matplotlib.patches import Polygon
 
+    handover_points = list(handover_points)  # drawn, then read again for the legend
     net = load_net(net_file)
     out_png = Path(out_png)
     out_png.parent.mkdir(parents=True, exist_ok=True)
@@ -110,9 +113,11 @@ def plot_network(
                 markeredgecolor="black", linestyle="none")
         ax.annotate(point.point_id, (point.x_m, point.y_m), xytext=(4, 4), textcoords="offset points",
                     fontsize=7, zorder=6)
+    kinds_drawn = {point.kind for point in handover_points}
     for kind, (marker, colour) in POINT_STYLE.items():
-        ax.plot([], [], marker=marker, color=colour, markeredgecolor="black", linestyle="none",
-                label=f"{kind} handover point")
+        if kind in ("crane", "block") or kind in kinds_drawn:
+            ax.plot([], [], marker=marker, color=colour, markeredgecolor="black", linestyle="none",
+                    label=POINT_LABEL.get(kind, f"{kind} point"))
 
     margin_m = 10.0  # [m]; extent from the drawn lanes (the net's boundary may be stale)
     if xs:

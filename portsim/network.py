@@ -23,7 +23,7 @@ PACKAGE_DIR = Path(__file__).resolve().parent
 NETWORKS_DIR = PACKAGE_DIR.parent / "networks"
 FIXTURE_NETWORKS_DIR = PACKAGE_DIR.parent / "tests" / "fixtures" / "networks"
 HANDOVER_FILE_NAME = "handover_points.toml"
-HANDOVER_KINDS = ("crane", "block")
+HANDOVER_KINDS = ("crane", "block", "parking")  # parking: a spot where an idle AGV waits
 
 DEFAULT_LANE_WIDTH_M = 4.0  # [m] AGV lane; sources normally set width per edge anyway
 DEFAULT_JUNCTION_RADIUS_M = 15.0  # [m] corner radius where a node does not set its own
@@ -184,7 +184,7 @@ class HandoverPoint:
     stop from it (a pair's leader stops half the 12.2 m span ahead of it)."""
 
     point_id: str
-    kind: str  # "crane" or "block"
+    kind: str  # "crane", "block" or "parking" (an idle AGV's waiting spot; pos_m as for the others)
     edge_id: str
     lane_index: int
     pos_m: float  # [m] along the lane from its start

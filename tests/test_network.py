@@ -293,6 +293,19 @@ def test_point_validation_messages(tmp_path: Path, body: str, key: str):
     assert str(toml_file) in str(info.value) and key in str(info.value)
 
 
+def test_parking_kind_loads_and_is_drawn(tmp_path: Path):
+    """"parking" is a point kind: validated like the others, drawn with its own marker."""
+    from portsim.netmap import POINT_STYLE, plot_network
+
+    net_dir = _copy_fixture(tmp_path)
+    _write_point(net_dir, 'point_id = "park_0"\nkind = "parking"\nedge_id = "road_1"\npos_m = 20.0\n')
+    (spot,) = load_handover_points(net_dir)
+    assert (spot.point_id, spot.kind, spot.pos_m) == ("park_0", "parking", 20.0)
+    assert POINT_STYLE["parking"] not in (POINT_STYLE["crane"], POINT_STYLE["block"])
+    out = plot_network(net_file_of(net_dir), iter([spot]), tmp_path / "park.png")
+    assert out.read_bytes()[:4] == b"\x89PNG"
+
+
 def test_build_errors(tmp_path: Path):
     with pytest.raises(PortsimInputError, match="missing_dir"):
         build_network(tmp_path / "missing_dir")
