@@ -91,6 +91,9 @@ class CosimConfig:
     driving: DrivingSettings = DrivingSettings()
     yielding: YieldSettings = YieldSettings()
     docking: DockingSettings = DockingSettings()
+    workload: object = None  # portsim.workload.Workload: terminal operations instead of missions
+    n_small_agvs: int = 0  # fleet sizes of the terminal-operations run
+    n_single_agvs: int = 0
 
 
 @dataclass
@@ -101,6 +104,8 @@ class CosimResult:
     wall_time_s: float = math.nan
     sim_time_s: float = math.nan
     stats: dict = field(default_factory=dict)
+    emergency_stops: pd.DataFrame = field(default_factory=lambda: pd.DataFrame(columns=["time_s", "vehicle_id"]))
+    road_area_m2s: float = 0.0  # [m^2 s] footprint of the AGVs on the road, integrated over time
 
 
 @dataclass
@@ -156,7 +161,15 @@ class Cosimulation:
         self._seen_collisions: set[tuple] = set()
         self.lane_ids = [lane.getID() for e in net.getEdges(withInternal=False) for lane in e.getLanes()]
         self.extra_cap = np.full(len(self.ids), np.inf)  # [m/s] the director's own speed limits
+        self.partner = np.full(len(self.ids), -1, dtype=int)  # joining follower -> its leader (not an obstacle)
+        self.parked = np.zeros(len(self.ids), dtype=bool)  # off the road, out of SUMO
+        for i in getattr(director, "parked_at_start", lambda: [])():
+            self.parked[i] = True
+        self._last_route: dict[int, RoutePath] = {}
         self.t_s = 0.0
+        self.road_area_m2s = 0.0
+        self.emergency_rows: list[dict] = []
+        self._braking_hard = np.zeros(len(self.ids), dtype=bool)
 
     # ------------------------------------------------------------------ poses
     def front_bumpers(self):
@@ -235,6 +248,23 @@ class Cosimulation:
         k = max(int(np.searchsorted(np.asarray(route.edge_start_s_m), s_m, side="right")) - 1, 0)
         return route.edges[k], s_m - route.edge_start_s_m[k]
 
+    def remember_route(self, agv: int) -> None:
+        """Keep the driver's current route (to place its follower when they split)."""
+        if agv in self.drives:
+            self._last_route[agv] = self.drives[agv].route
+
+    def park(self, agv: int) -> None:
+        """Take a resting AGV off the road: out of SUMO and of the traffic checks."""
+        if not self.parked[agv]:
+            self.bridge.remove_vehicle(self.ids[agv])
+            self.parked[agv] = True
+
+    def unpark(self, agv: int) -> None:
+        """Put a parked AGV back on its lane (placed at its pose from the next step)."""
+        if self.parked[agv]:
+            self.bridge.add_vehicle(self.ids[agv], SMALL_AGV.type_id, [self.where[agv][0]], controlled=True)
+            self.parked[agv] = False
+
     def place_follower_after_uncouple(self, leader: int, follower: int) -> None:
         """Where a follower rests once uncoupled: L_lvf - L behind its leader's front axle."""
         drv_edge, drv_pos = self.where[leader]
@@ -286,12 +316,14 @@ class Cosimulation:
         c, g, f = self.cfg, self.cfg.geometry, self.fleet
         n = len(self.ids)
         owner = np.where(f.leader_of >= 0, f.leader_of, np.arange(n))  # the driver each body belongs to
-        sx, sy, sv = body_samples(xf, yf, hf, np.full(n, g.length_m))
-        s_owner = owner[sv]
+        owner = np.where(self.partner >= 0, self.partner, owner)  # a joining follower and its leader
+        on_road = ~self.parked
+        sx, sy, sv = body_samples(xf[on_road], yf[on_road], hf[on_road], np.full(int(on_road.sum()), g.length_m))
+        s_owner = owner[np.flatnonzero(on_road)[sv]] if sv.size else sv
         s_front = f.s_vl + g.front_overhang_m
         drivers = f.leader_of < 0
         gap = gap_ahead(f.bank.lookup, s_front, np.full(n, 0.5 * g.width_m), sx, sy, np.full(sx.size, 0.5 * g.width_m),
-                        s_owner, c.yielding, active=f.active & drivers)
+                        s_owner, c.yielding, active=f.active & drivers & on_road, row_owner=owner)
         pair_len = c.fleet.spacing_m + g.front_overhang_m + g.rear_overhang_m
         for i, drv in self.drives.items():
             if not f.active[i]:
@@ -310,13 +342,23 @@ class Cosimulation:
                 self._seen_collisions.add(key)
                 self.collision_rows.append({"time_s": round(t_s, 3), "vehicle_a": a, "vehicle_b": b, "source": "sumo", "detail": kind})
         g = self.cfg.geometry
-        n = len(ids)
-        for i, j, clearance in body_overlaps(xf, yf, hf, np.full(n, g.length_m), np.full(n, g.width_m)):
+        on = np.flatnonzero(~self.parked)
+        n = len(on)
+        for a, b, clearance in body_overlaps(xf[on], yf[on], hf[on], np.full(n, g.length_m), np.full(n, g.width_m)):
+            i, j = on[a], on[b]
             key = ("outline", *sorted((ids[i], ids[j])))
             if key not in self._seen_collisions:
                 self._seen_collisions.add(key)
                 self.collision_rows.append({"time_s": round(t_s, 3), "vehicle_a": ids[i], "vehicle_b": ids[j],
                                             "source": "outline", "detail": f"overlap {-clearance:.3f} m"})
+
+    def _place(self, xf, yf, hf, vf) -> None:
+        if self.parked.any():
+            on = np.flatnonzero(~self.parked)
+            if on.size:
+                self.bridge.place([self.ids[i] for i in on], xf[on], yf[on], hf[on], speed_mps=vf[on])
+        else:
+            self.bridge.place(self.ids, xf, yf, hf, speed_mps=vf)
 
     def run(self, progress=None, record_poses: list | None = None) -> CosimResult:
         """Run to the configured duration. `record_poses`, if a list, gets (x, y, heading, speed)
@@ -324,12 +366,12 @@ class Cosimulation:
         import time
 
         c = self.cfg
-        self._last_route: dict[int, RoutePath] = {}
         wall0 = time.perf_counter()
         ids, xf, yf, hf, vf = self.front_bumpers()
-        for vid, edge in zip(ids, self.start_edges):
-            self.bridge.add_vehicle(vid, SMALL_AGV.type_id, [edge], controlled=True)
-        self.bridge.place(ids, xf, yf, hf, speed_mps=vf)
+        for k, (vid, edge) in enumerate(zip(ids, self.start_edges)):
+            if not self.parked[k]:
+                self.bridge.add_vehicle(vid, SMALL_AGV.type_id, [edge], controlled=True)
+        self._place(xf, yf, hf, vf)
         self.bridge.step()
         n_steps = int(round(c.duration_s / c.sumo_step_s))
         next_lane_t = 0.0
@@ -339,11 +381,18 @@ class Cosimulation:
             for _ in range(c.control_substeps):
                 self.fleet.step()
             ids, xf, yf, hf, vf = self.front_bumpers()
-            self.bridge.place(ids, xf, yf, hf, speed_mps=vf)
+            self._place(xf, yf, hf, vf)
             if record_poses is not None:
                 record_poses.append((xf, yf, hf, vf))
             self.bridge.step()
             t_s = self.t_s = (k + 1) * c.sumo_step_s
+            on_road = ~self.parked
+            self.road_area_m2s += float(on_road.sum()) * c.geometry.length_m * c.geometry.width_m * c.sumo_step_s
+            hard = self.fleet.hard_brake.copy()  # one event per episode of hard braking for traffic
+            for i in np.flatnonzero(hard & ~self._braking_hard):
+                self.emergency_rows.append({"time_s": round(t_s, 3), "vehicle_id": self.ids[i]})
+            self._braking_hard = hard
+            self.fleet.hard_brake[:] = False
             self._check_collisions(t_s, xf, yf, hf)
             self._update_traffic(xf, yf, hf)
             self.director.update(self, t_s)
@@ -358,7 +407,9 @@ class Cosimulation:
         return CosimResult(pd.DataFrame(self.docking_rows, columns=DOCKING_COLUMNS),
                            pd.DataFrame(self.lane_rows, columns=["time_s", "lane_id", "occupancy"]),
                            pd.DataFrame(self.collision_rows, columns=COLLISION_COLUMNS), wall, self.t_s,
-                           stats=self.director.stats() if hasattr(self.director, "stats") else {})
+                           stats=self.director.stats() if hasattr(self.director, "stats") else {},
+                           emergency_stops=pd.DataFrame(self.emergency_rows, columns=["time_s", "vehicle_id"]),
+                           road_area_m2s=self.road_area_m2s)
 
 
 @dataclass
@@ -421,6 +472,6 @@ class MissionDirector:
                     unit.state, unit.t_state_s = "dwelling", t_s
             elif unit.state == "dwelling":
                 if t_s - unit.t_state_s >= sim.cfg.docking.dwell_s[unit.target.kind]:
-                    sim._last_route[unit.agv] = sim.drives[unit.agv].route
+                    sim.remember_route(unit.agv)
                     sim.park_here(unit.agv)
                     self._start(sim, unit, t_s)

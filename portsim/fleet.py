@@ -24,6 +24,7 @@ from portsim.paths import Path
 from portsim.supervisor import SupervisorConfig
 
 PROFILE_LOOKAHEAD_M = 0.5  # [m]
+CAP_EXCESS_HARD_MPS = 0.5  # [m/s] above the traffic cap by more than this: brake at cap_brake_mps2
 PATH_GAP_M = 1.0e6  # [m] arc-length offset between units' paths in the bank (keeps it monotonic)
 
 
@@ -86,6 +87,7 @@ class FleetSettings:
     spacing_m: float = 12.2  # [m] L_lvf
     dt_s: float = 0.01  # [s] control period
     cap_brake_mps2: float = 3.0  # [m/s^2] strongest reference braking to obey the traffic cap
+    cap_soft_brake_mps2: float = 1.2  # [m/s^2] braking to follow a cap that fell a little
     pair_min_gap_m: float = 0.3  # [m] the follower keeps at least this to its leader's body
     body_reach_m: float = 11.2  # [m] leader rear reach + follower front reach from the control points
 
@@ -113,6 +115,7 @@ class AgvFleet:
         self.y_e = np.zeros(n)
         self.theta_e = np.zeros(n)
         self.distance_m = np.zeros(n)  # [m] odometer of every AGV
+        self.hard_brake = np.zeros(n, dtype=bool)  # a driver braked hard for traffic since the last reset
 
     # ------------------------------------------------------------------ roles
     @property
@@ -197,8 +200,13 @@ class AgvFleet:
             accel = np.where(self.x_e > sup.x_e_upper_m, -a_fb, np.where(self.x_e < sup.x_e_lower_m, a_fb, accel))
         # safety over formation: never faster than the traffic cap (the "speed the leader up" rule
         # included), braking towards it at up to `cap_brake_mps2`
+        # (the cap comes in steps at the traffic layer's rate: small excesses are shed gently, only
+        # a large one, an obstacle that appeared close, brakes hard)
         over_cap = (self.speed_cap - self.v_vl) / dt
-        accel = np.where(self.v_vl + accel * dt > self.speed_cap, np.maximum(over_cap, -c.cap_brake_mps2), accel)
+        hard = self.v_vl - self.speed_cap > CAP_EXCESS_HARD_MPS
+        self.hard_brake |= hard  # an emergency stop: traffic forced braking beyond the gentle rate
+        brake = np.where(hard, c.cap_brake_mps2, c.cap_soft_brake_mps2)
+        accel = np.where(self.v_vl + accel * dt > self.speed_cap, np.maximum(over_cap, -brake), accel)
         v_new = np.maximum(self.v_vl + accel * dt, 0.0)
         v_mid = 0.5 * (self.v_vl + v_new)
         remaining = np.maximum(self.s_stop - self.s_vl, 0.0)

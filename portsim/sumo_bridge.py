@@ -324,7 +324,8 @@ class SumoBridge:
         if not route_edges:
             raise PortsimInputError(f"vehicle '{veh_id}': empty route")
         api = self.api
-        route_id = f"route_{veh_id}"
+        self._n_routes = getattr(self, "_n_routes", 0) + 1
+        route_id = f"route_{veh_id}_{self._n_routes}"  # unique: a vehicle may leave and come back
         api.route.add(route_id, list(route_edges))
         api.vehicle.add(veh_id, route_id, typeID=type_id, depart="now",
                         departPos=repr(float(depart_pos_m)), departLane=str(depart_lane), departSpeed="0")

@@ -130,10 +130,20 @@ def load_terminal_scenario(path: Path, duration_s: float | None = None, seed: in
                               {"crane": dk.get("crane_dwell_s", float, 15.0, *NON_NEG), "block": dk.get("block_dwell_s", float, 10.0, *NON_NEG)})
     dk.done()
 
+    workload = None
+    n_single = n_small = 0
+    if "workload" in raw:
+        from portsim.workload import WORKLOAD_TOP_KEYS, parse_workload
+        workload = parse_workload(path, raw, points)
+        top.seen.update(WORKLOAD_TOP_KEYS)
+        fl = top.sub("fleets", {})
+        n_single = fl.get("single_agvs", int, 8, lambda v: v >= 1, ">= 1 (a fleet of zero cannot work)")
+        n_small = fl.get("small_agvs", int, 2 * n_single, lambda v: v >= 2, ">= 2 (40 ft jobs need a pair)")
+        fl.done()
     top.seen.add("units")
-    rows = raw.get("units")
-    if not isinstance(rows, list) or not rows:
-        raise top.err("units", "expected one or more [[units]] tables")
+    rows = raw.get("units", [])
+    if workload is None and (not isinstance(rows, list) or not rows):
+        raise top.err("units", "expected one or more [[units]] tables (or a [workload])")
     units = []
     seen = set()
     for i, row in enumerate(rows):
@@ -173,5 +183,5 @@ def load_terminal_scenario(path: Path, duration_s: float | None = None, seed: in
                          duration_s=dur if duration_s is None else float(duration_s),
                          sumo_step_s=sumo_step, control_substeps=int(round(substeps)), seed=sd if seed is None else int(seed),
                          lane_interval_s=lane_interval, fcd_period_s=fcd_period, geometry=geom, fleet=fleet, driving=driving, yielding=yielding,
-                         docking=docking)
+                         docking=docking, workload=workload, n_small_agvs=n_small, n_single_agvs=n_single)
     return config, net, scenario_id

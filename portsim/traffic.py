@@ -47,11 +47,12 @@ def body_samples(x_front_m, y_front_m, heading_rad, length_m, spacing_m: float =
 
 
 def gap_ahead(bank_lookup, s_front_m, half_width_m, obstacle_x, obstacle_y, obstacle_half_width_m,
-              obstacle_owner_unit, settings: YieldSettings, active=None):
+              obstacle_owner_unit, settings: YieldSettings, active=None, row_owner=None):
     """Free distance [m] ahead of each unit's front along its path (inf when clear).
 
     bank_lookup(s) -> (x, y, ...) for all units at once, s of shape (N, W); s_front_m (N,); obstacles (K,) with the
-    unit index that owns each (-1 for vehicles of no unit); a unit ignores its own samples.
+    unit index that owns each (-1 for vehicles of no unit); a unit ignores samples of its own owner
+    (`row_owner[i]`, default i: a pair's two bodies share one owner).
     """
     n = len(s_front_m)
     steps = np.arange(1, int(settings.lookahead_m / settings.sample_step_m) + 1) * settings.sample_step_m
@@ -67,7 +68,8 @@ def gap_ahead(bank_lookup, s_front_m, half_width_m, obstacle_x, obstacle_y, obst
     d2_near = np.take_along_axis(d2, j_near[:, None, :], axis=1)[:, 0, :]
     corridor = np.asarray(half_width_m)[:, None] + obstacle_half_width_m[None, :] + settings.corridor_margin_m
     hit = d2_near < corridor ** 2
-    hit &= obstacle_owner_unit[None, :] != np.arange(n)[:, None]
+    me = np.arange(n) if row_owner is None else np.asarray(row_owner)
+    hit &= obstacle_owner_unit[None, :] != me[:, None]
     if active is not None:
         hit &= np.asarray(active)[:, None]
     along = np.where(hit, steps[j_near], np.inf)

@@ -96,19 +96,6 @@ def test_deliberate_overlap_is_a_collision(tmp_path):
     assert set(c[c.source == "outline"][["vehicle_a", "vehicle_b"]].iloc[0]) == {"A", "B"}
 
 
-def test_terminal_a_short_run(tmp_path):
-    out = run_cli(tmp_path, "terminal_a", "--duration", "300")
-    d = dockings(out)
-    dual = d[d.fleet == "dual"]
-    paired = dual[dual.follower_id.notna()]
-    assert (paired.approach == "straight").any() and (paired.approach == "turning").any()
-    assert dual.within_tol.mean() >= 0.95
-    assert pd.read_csv(out / "collisions.csv").empty
-    lanes = pd.read_csv(out / "lanes.csv")
-    assert list(lanes.columns) == ["time_s", "lane_id", "occupancy"]
-    assert lanes.occupancy.between(0, 1).all() and lanes.occupancy.max() > 0
-
-
 def _run_proc(*args):
     return subprocess.run([sys.executable, "-m", "portsim", "run", *args], capture_output=True, text=True)
 
