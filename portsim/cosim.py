@@ -329,7 +329,7 @@ class Cosimulation:
             if not f.active[i]:
                 continue
             unit_len = pair_len if f.follower_of(i) is not None else g.length_m
-            stop = self.reservations.update(i, drv.route.junctions, s_front[i], s_front[i] - unit_len, c.yielding)
+            stop = self.reservations.update(i, drv.route.junctions, s_front[i], s_front[i] - unit_len, c.yielding, gap[i])
             gap[i] = min(gap[i], stop + c.yielding.standstill_gap_m)
         f.speed_cap = np.minimum(speed_cap_from_gap(gap, c.yielding), self.extra_cap)
 

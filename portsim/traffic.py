@@ -89,15 +89,18 @@ class JunctionReservations:
 
     holder: dict[str, int] = field(default_factory=dict)
 
-    def update(self, unit: int, spans, s_front_m: float, s_rear_m: float, settings: YieldSettings) -> float:
+    def update(self, unit: int, spans, s_front_m: float, s_rear_m: float, settings: YieldSettings,
+               gap_m: float = np.inf) -> float:
         """Release what the unit has left, request what it approaches; return the stop distance
-        from its front to the first junction it may not enter (inf if none)."""
+        from its front to the first junction it may not enter (inf if none). `gap_m`: free
+        distance ahead; a junction with a vehicle before its entry is not requested (first in
+        line asks first: otherwise the one behind could hold it while the one ahead waits)."""
         for junction, _s_in, s_out in spans:
             if self.holder.get(junction) == unit and s_rear_m > s_out:
                 del self.holder[junction]
         wanted = [(j, s_in) for j, s_in, s_out in spans
-                  if s_out > s_rear_m and s_in - s_front_m <= settings.request_distance_m and s_in > s_front_m - 1e-9
-                  or (s_in <= s_front_m < s_out)]
+                  if s_out > s_rear_m and s_in - s_front_m <= min(settings.request_distance_m, gap_m)
+                  and s_in > s_front_m - 1e-9 or (s_in <= s_front_m < s_out)]
         if not wanted:
             return np.inf
         blocked = [(j, s_in) for j, s_in in wanted if self.holder.get(j, unit) != unit]
