@@ -60,20 +60,26 @@ def gap_ahead(bank_lookup, s_front_m, half_width_m, obstacle_x, obstacle_y, obst
         return np.full(n, np.inf)
     ahead = np.asarray(s_front_m)[:, None] + steps[None, :]  # (N, W)
     wx, wy = bank_lookup(ahead)[:2]  # (N, W) each
-    # (N, W, K) squared distances from path samples to obstacle samples
-    d2 = (wx[:, :, None] - obstacle_x[None, None, :]) ** 2 + (wy[:, :, None] - obstacle_y[None, None, :]) ** 2
+    me = np.arange(n) if row_owner is None else np.asarray(row_owner)
+    # only (unit, sample) pairs within reach of the look-ahead window: all units against all
+    # samples at once would grow with the square of the fleet
+    reach = settings.lookahead_m + 2.0 * settings.sample_step_m
+    near = (wx[:, :1] - obstacle_x[None, :]) ** 2 + (wy[:, :1] - obstacle_y[None, :]) ** 2 < reach ** 2
+    near &= obstacle_owner_unit[None, :] != me[:, None]
+    if active is not None:
+        near &= np.asarray(active)[:, None]
+    rows, cols = np.nonzero(near)
+    gap = np.full(n, np.inf)
+    if rows.size == 0:
+        return gap
     # each obstacle sample sits where the path passes closest to it; it blocks when that is
     # within the corridor (the half widths plus a margin)
-    j_near = np.argmin(d2, axis=1)  # (N, K)
-    d2_near = np.take_along_axis(d2, j_near[:, None, :], axis=1)[:, 0, :]
-    corridor = np.asarray(half_width_m)[:, None] + obstacle_half_width_m[None, :] + settings.corridor_margin_m
+    d2 = (wx[rows] - obstacle_x[cols, None]) ** 2 + (wy[rows] - obstacle_y[cols, None]) ** 2  # (P, W)
+    j_near = np.argmin(d2, axis=1)
+    d2_near = d2[np.arange(rows.size), j_near]
+    corridor = np.asarray(half_width_m)[rows] + obstacle_half_width_m[cols] + settings.corridor_margin_m
     hit = d2_near < corridor ** 2
-    me = np.arange(n) if row_owner is None else np.asarray(row_owner)
-    hit &= obstacle_owner_unit[None, :] != me[:, None]
-    if active is not None:
-        hit &= np.asarray(active)[:, None]
-    along = np.where(hit, steps[j_near], np.inf)
-    gap = along.min(axis=1) - 0.5 * settings.sample_step_m  # half a sample: the resolution
+    np.minimum.at(gap, rows[hit], steps[j_near[hit]] - 0.5 * settings.sample_step_m)  # half a sample: resolution
     return gap
 
 
