@@ -88,6 +88,7 @@ class FleetSettings:
     dt_s: float = 0.01  # [s] control period
     cap_brake_mps2: float = 3.0  # [m/s^2] strongest reference braking to obey the traffic cap
     cap_soft_brake_mps2: float = 1.2  # [m/s^2] braking to follow a cap that fell a little
+    lag_creep_mps: float = 0.5  # [m/s] the slowest a lagging follower makes its leader go
     pair_min_gap_m: float = 0.3  # [m] the follower keeps at least this to its leader's body
     body_reach_m: float = 11.2  # [m] leader rear reach + follower front reach from the control points
 
@@ -208,6 +209,11 @@ class AgvFleet:
         brake = np.where(hard, c.cap_brake_mps2, c.cap_soft_brake_mps2)
         accel = np.where(self.v_vl + accel * dt > self.speed_cap, np.maximum(over_cap, -brake), accel)
         v_new = np.maximum(self.v_vl + accel * dt, 0.0)
+        if sup.feedback:
+            # a lagging follower slows its leader, but not to a standstill: at v_vf = 0 the
+            # follower has no lateral authority left (s1 = theta_e) and the pair would wait forever
+            lag = self.x_e > sup.x_e_upper_m
+            v_new = np.where(lag, np.maximum(v_new, np.minimum(c.lag_creep_mps, target)), v_new)
         v_mid = 0.5 * (self.v_vl + v_new)
         remaining = np.maximum(self.s_stop - self.s_vl, 0.0)
         v_mid = np.where(self.active, np.minimum(v_mid, remaining / dt), 0.0)  # never past the stop

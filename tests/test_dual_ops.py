@@ -1,0 +1,72 @@
+"""The small-AGV fleet on jobs (dispatch, pairing, formation, split) on the loop fixture."""
+from __future__ import annotations
+
+import pytest
+
+from portsim.baseline import depot_slots
+from portsim.cosim import CosimConfig, Cosimulation
+from portsim.dual_ops import OpsDirector, slot_front_axle
+from portsim.fleet import FleetSettings
+from portsim.kinematics import ActuatorLimits
+from portsim.network import FIXTURE_NETWORKS_DIR, load_handover_points, load_net, net_file_of
+from portsim.sumo_bridge import SMALL_AGV, SumoBridge
+from portsim.terminal_ops import TerminalOps
+from portsim.workload import BlockSpec, CraneSpec, Job
+
+LOOP = FIXTURE_NETWORKS_DIR / "loop"
+GAINS = (("eps1", 0.01), ("eps2", 0.01), ("xi1", 0.001), ("xi2", 0.01), ("k1", 1.5), ("k2", 1.5))
+
+
+@pytest.fixture(scope="module")
+def run():
+    net = load_net(net_file_of(LOOP))
+    points = {p.point_id: p for p in load_handover_points(LOOP, net)}
+    jobs = [Job("J1", "discharge", 40, "crane_0", "block_0"), Job("J2", "load", 20, "crane_0", "block_0"),
+            Job("J3", "discharge", 40, "crane_0", "block_0")]
+    ids = ["A01", "A02", "A03", "A04"]
+    ops = TerminalOps(jobs, [CraneSpec("crane_0", 36.0, 15.0)], [BlockSpec("block_0", 10.0)], "dual", ids)
+    slots = depot_slots(net, points, len(ids), SMALL_AGV.length_m)
+    config = CosimConfig(net_file_of(LOOP), points, duration_s=900.0,
+                         fleet=FleetSettings(controller="smc", gains=GAINS, limits=ActuatorLimits(ang_accel_max_radps2=5.0)))
+    director = OpsDirector(ops, slot_front_axle(slots, config.geometry.front_overhang_m))
+    with SumoBridge(config.net_file, step_length_s=config.sumo_step_s, seed=1) as bridge:
+        result = Cosimulation(config, net, bridge, director=director).run()
+    return ops, director, result, slots
+
+
+def test_depot_layout(run):
+    # two equal point-free edges, taken round-robin, ties by id: east, west, east, west
+    *_, slots = run
+    assert [e for e, _ in slots] == ["east", "west", "east", "west"]
+
+
+def test_assignments_and_order(run):
+    ops, _, _, _ = run
+    t = ops.tasks_frame().set_index("task_id")
+    # J1 (40 ft, pick-up at crane_0 on the quay): the two west-lane AGVs are nearest (the west lane
+    # runs south into the quay lane); A04 stands further down it, so it is nearer and leads
+    assert t.loc["T0001", "job_ids"] == "J1" and t.loc["T0001", "carrier_ids"] == "A04 A02"
+    assert t.loc["T0001", "leader_id"] == "A04"
+    # J2 (20 ft load, pick-up at block_0 on the yard lane): one of the east-lane AGVs, the one
+    # further up the east lane (A03) is nearer to the yard lane
+    assert t.loc["T0002", "job_ids"] == "J2" and t.loc["T0002", "carrier_ids"] == "A03"
+    # J3 (40 ft) needs two: it waits until two AGVs are back in the depot
+    assert t.loc["T0003", "job_ids"] == "J3" and t.loc["T0003", "assigned_s"] > t.loc["T0001", "done_s"] - 1e-9
+    assert len(t.loc["T0003", "carrier_ids"].split()) == 2
+
+
+def test_all_jobs_done_docked_and_formed(run):
+    ops, director, result, _ = run
+    assert ops.all_done()
+    assert result.collisions.empty
+    d = result.dockings
+    assert len(d) == 6 and d.within_tol.all()  # pick-up and drop-off of each job
+    pairs = d[d.follower_id != ""]
+    assert len(pairs) == 4  # J1 and J3 by pairs, J2 alone
+    assert (pairs.leader_id.iloc[0], pairs.follower_id.iloc[0]) == ("A04", "A02")
+    assert (d.gap_err_m.abs().dropna() <= 0.02).all()  # the 1.0 m between the bodies, to docking accuracy
+    f = director.formations_frame()
+    assert list(f.task_id) == ["T0001", "T0003"]
+    assert f.formed_s.notna().all() and (f.failed == "").all()
+    assert (f.start_s <= f.formed_s).all() and (f.formed_s <= f.docked_s).all()
+    assert (f.formed_distance_m > 0).all()
