@@ -89,6 +89,7 @@ class FleetSettings:
     cap_brake_mps2: float = 3.0  # [m/s^2] strongest reference braking to obey the traffic cap
     cap_soft_brake_mps2: float = 1.2  # [m/s^2] braking to follow a cap that fell a little
     lag_creep_mps: float = 0.5  # [m/s] the slowest a lagging follower makes its leader go
+    formation_mode: str = "rigid"  # "rigid" (Eq. 7) or "path" (the leader's path, L_lvf behind)
     pair_min_gap_m: float = 0.3  # [m] the follower keeps at least this to its leader's body
     body_reach_m: float = 11.2  # [m] leader rear reach + follower front reach from the control points
 
@@ -182,8 +183,20 @@ class AgvFleet:
         ref_x = np.where(hp, x_vl, self.hold.x_m)
         ref_y = np.where(hp, y_vl, self.hold.y_m)
         ref_h = np.where(hp, h_vl, self.hold.theta_rad)
-        # followers: the rigid virtual follower of their leader (Eq. 7)
+        # followers: the rigid virtual follower of their leader (Eq. 7), or in "path" mode the point
+        # of the leader's path L_lvf behind its virtual leader (stays in lane through turns; where
+        # the path's last L_lvf are straight, as before every handover point, both are the same)
         ref_x[fol], ref_y[fol], ref_h[fol] = virtual_follower(A.x_m[led], A.y_m[led], A.theta_rad[led], c.spacing_m)
+        k_fol = np.zeros(fol.size)
+        if c.formation_mode == "path" and fol.size:
+            s_q = self.s_vl.copy()
+            s_q[led] = self.s_vl[led] - c.spacing_m
+            px, py, ph, pk, _ = self.bank.lookup(s_q)
+            on_path = self.has_path[led] & (s_q[led] >= 0.0)
+            ref_x[fol] = np.where(on_path, px[led], ref_x[fol])
+            ref_y[fol] = np.where(on_path, py[led], ref_y[fol])
+            ref_h[fol] = np.where(on_path, ph[led], ref_h[fol])
+            k_fol = np.where(on_path, pk[led], np.nan)
         err = tracking_error(ref_x, ref_y, ref_h, A.x_m, A.y_m, A.theta_rad)  # Eq. 9, all AGVs
         self.x_e[:] = 0.0
         self.y_e[:] = 0.0
@@ -221,7 +234,8 @@ class AgvFleet:
         ref_v = v_mid
         ref_w = v_mid * k_vl
         ref_v[fol] = A.speed_mps[led]
-        ref_w[fol] = A.omega_radps[led]
+        # rigid: the leader's yaw rate; path: speed times the path's curvature at the follower's point
+        ref_w[fol] = np.where(np.isnan(k_fol), A.omega_radps[led], A.speed_mps[led] * np.nan_to_num(k_fol))
         v_cmd, w_cmd = self.ctrl.command(err, ref_v, ref_w, dt)
         # guard (not in the paper): a follower never closes on its own leader faster than it can
         # stop short of `pair_min_gap_m`; the SMC's y_e * omega_f term can ask for that in transients

@@ -101,6 +101,7 @@ def load_terminal_scenario(path: Path, duration_s: float | None = None, seed: in
 
     form = top.sub("formation", {})
     spacing = form.get("spacing_m", float, 12.2, *POSITIVE)
+    formation_mode = form.get("mode", str, "rigid", lambda v: v in ("rigid", "path"), "'rigid' or 'path'")
     form.done()
 
     sup = top.sub("supervisor", {})
@@ -178,7 +179,8 @@ def load_terminal_scenario(path: Path, duration_s: float | None = None, seed: in
     top.done()
 
     fleet = FleetSettings(controller=name, gains=gains, limits=limits, supervisor=supervisor, spacing_m=spacing, dt_s=control_step,
-                          body_reach_m=2.0 * geom.wheelbase_m + geom.front_overhang_m + geom.rear_overhang_m)
+                          body_reach_m=2.0 * geom.wheelbase_m + geom.front_overhang_m + geom.rear_overhang_m,
+                          formation_mode=formation_mode)
     config = CosimConfig(net_file=net_file, points=points, units=tuple(units),
                          duration_s=dur if duration_s is None else float(duration_s),
                          sumo_step_s=sumo_step, control_substeps=int(round(substeps)), seed=sd if seed is None else int(seed),

@@ -142,3 +142,33 @@ def test_mission_to_unknown_point(tmp_path):
     out = tmp_path / "out"
     _assert_one_line_exit_2(_run_proc(str(p), "--out", str(out)), "bad.toml", "missions", "crane_9")
     assert not out.exists()
+
+
+def _follower_lane_deviation(scenario_text: str, tmp_path: Path):
+    tmp_path.mkdir(parents=True, exist_ok=True)
+    p = tmp_path / "s.toml"
+    p.write_text(scenario_text.replace('"../networks/', f'"{FIXTURE_NETWORKS_DIR}/'))
+    config, net, _ = load_terminal_scenario(p)
+    poses = []
+    with SumoBridge(config.net_file, step_length_s=config.sumo_step_s, seed=config.seed) as bridge:
+        sim = Cosimulation(config, net, bridge)
+        result = sim.run(record_poses=poses)
+    lead, foll = sim.index["P1.L"], sim.index["P1.F"]
+    path = sim.fleet.bank.paths[lead]  # the leader's route path (its lane centre lines)
+    reach = config.geometry.wheelbase_m + config.geometry.front_overhang_m
+    x = np.array([q[0][foll] - reach * np.cos(q[2][foll]) for q in poses])  # follower rear axle
+    y = np.array([q[1][foll] - reach * np.sin(q[2][foll]) for q in poses])
+    _, lateral = path.project(x, y)
+    return float(np.abs(lateral).max()), result
+
+
+def test_path_mode_keeps_the_follower_in_lane(tmp_path):
+    # issue 5 item 3 on the network: the turn90 fixture's R = 20 m bend, taken at the profile's
+    # sqrt(a_lat R) = 4.5 m/s; the rigid follower cuts inside, the path-mode follower stays on it
+    base = (SCEN / "turn_pair.toml").read_text()
+    rigid_dev, _ = _follower_lane_deviation(base, tmp_path / "rigid")
+    path_dev, result = _follower_lane_deviation(base.replace("[docking]", '[formation]\nmode = "path"\n\n[docking]'),
+                                                tmp_path / "path")
+    assert path_dev <= 0.1  # measured 0.021 m
+    assert rigid_dev > 1.0  # measured 2.8 m: a lane is 4 m wide
+    assert bool(result.dockings.within_tol.iloc[0]) and result.collisions.empty
