@@ -64,13 +64,14 @@ class _TaskRun:
     t_phase_s: float
     formation_row: dict | None = None
     follower_odo0_m: float = 0.0
+    docking_reported: bool = False
 
 
 class OpsDirector:
     """Drives the small AGVs of one `TerminalOps` (fleet "dual") through `Cosimulation`."""
 
     def __init__(self, ops: TerminalOps, slots: list[tuple[str, float]], unpark_clearance_m: float = 25.0,
-                 formation_timeout_s: float = 900.0):
+                 formation_timeout_s: float = 900.0, approach_zone_m: float = 40.0):
         if ops.fleet != "dual":
             raise ValueError("OpsDirector drives the dual (small-AGV) fleet")
         if len(slots) != len(ops.carrier_ids):
@@ -79,6 +80,7 @@ class OpsDirector:
         self.slots = list(slots)
         self.unpark_clearance_m = unpark_clearance_m
         self.formation_timeout_s = formation_timeout_s
+        self.approach_zone_m = approach_zone_m  # [m] before the stop: "docking", as in the baseline
         self.carriers: dict[str, _Carrier] = {}
         self.runs: dict[str, _TaskRun] = {}
         self.formation_rows: list[dict] = []
@@ -215,8 +217,18 @@ class OpsDirector:
                 self._send(sim, run, t_s)
             return
         if run.phase in ("to_pick", "to_drop"):
-            if self.carriers[sim.ids[leader]].state == "driving" and sim.arrived(leader):
+            if self.carriers[sim.ids[leader]].state != "driving":
+                return
+            f = sim.fleet
+            if not run.docking_reported and f.s_stop[leader] - f.s_vl[leader] <= self.approach_zone_m:
+                # the final approach, as the baseline reports it (and the point's queue counts it)
+                for agv in (leader, follower):
+                    if agv is not None:
+                        ops.carrier_state(t_s, sim.ids[agv], "docking")
+                run.docking_reported = True
+            if sim.arrived(leader):
                 run.phase, run.t_phase_s = ("pick_settle" if run.phase == "to_pick" else "drop_settle"), t_s
+                run.docking_reported = False
             return
         if run.phase in ("pick_settle", "drop_settle"):
             if sim.settled(leader, run.t_phase_s, t_s):
