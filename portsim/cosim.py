@@ -135,7 +135,6 @@ class Cosimulation:
         self.net = net
         self.bridge = bridge
         self.conflicts = conflict_junctions(net)
-        g = config.geometry
         spacing = config.fleet.spacing_m
         if director is None:
             director = MissionDirector(config.units)

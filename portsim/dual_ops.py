@@ -39,7 +39,6 @@ import numpy as np
 import pandas as pd
 
 from portsim.cosim import Cosimulation, leader_stop_offset
-from portsim.network import lane_pose_at
 from portsim.terminal_ops import Task, TerminalOps
 
 FORMATION_COLUMNS = ["pairing_id", "task_id", "leader_id", "follower_id", "start_s", "formed_s", "formed_distance_m",
@@ -269,4 +268,4 @@ def slot_front_axle(slots, front_overhang_m: float) -> list[tuple[str, float]]:
     return [(edge, pos - front_overhang_m) for edge, pos in slots]
 
 
-__all__ = ["OpsDirector", "FORMATION_COLUMNS", "slot_front_axle", "lane_pose_at"]
+__all__ = ["OpsDirector", "FORMATION_COLUMNS", "slot_front_axle"]

@@ -1,8 +1,6 @@
 """`python -m portsim paper`: every scenario of the seed paper, the table and the figures."""
 from __future__ import annotations
 
-import argparse
-import sys
 from dataclasses import replace
 from pathlib import Path
 

@@ -6,11 +6,9 @@ One path for data: scenario -> `CosimConfig` (+ workload) -> two simulations -> 
 """
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 from pathlib import Path
 
-import numpy as np
 import pandas as pd
 
 from portsim.baseline import BaselineConfig, baseline_carrier_ids, depot_slots, run_baseline
@@ -18,7 +16,7 @@ from portsim.cosim import Cosimulation, CosimConfig
 from portsim.dual_ops import OpsDirector, slot_front_axle
 from portsim.kpis import DEFAULT_ZONES, comparison_frame, compute_kpis, zone_of
 from portsim.output import write_csv
-from portsim.sumo_bridge import SINGLE_AGV, SMALL_AGV, SumoBridge
+from portsim.sumo_bridge import SMALL_AGV, SumoBridge
 from portsim.terminal_ops import TerminalOps
 
 FLEETS = ("dual", "single")
@@ -146,4 +144,4 @@ def mean_lane_occupancy(lanes: pd.DataFrame) -> dict[str, float]:
     return lanes.groupby("lane_id").occupancy.mean().to_dict() if not lanes.empty else {}
 
 
-__all__ = ["run_dual", "run_single", "write_outputs", "FleetRun", "zone_series", "mean_lane_occupancy", "math", "np"]
+__all__ = ["run_dual", "run_single", "write_outputs", "FleetRun", "zone_series", "mean_lane_occupancy"]

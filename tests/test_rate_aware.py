@@ -4,7 +4,6 @@ the path reference as a pure function."""
 from __future__ import annotations
 
 from dataclasses import replace
-from pathlib import Path
 
 import numpy as np
 import pandas as pd
