@@ -11,6 +11,7 @@ No SUMO here; `run()` returns a `FormationResult` of arrays, `to_frame()` gives 
 """
 from __future__ import annotations
 
+import copy
 from dataclasses import dataclass, field, replace
 
 import numpy as np
@@ -75,7 +76,7 @@ class PairConfig:
     duration_s: float = 30.0
     # beyond the paper (defaults reproduce the paper's setting exactly)
     formation_mode: str = "rigid"  # "rigid": P_vf of Eq. 7; "path": the leader's travelled path (portsim.path_follow)
-    dock_blend_m: float | None = None  # [m] path mode: leader distance over which the reference blends to rigid for docking (None: L_lvf / 2)
+    dock_blend_m: float | None = None  # [m] path mode: virtual-leader distance to go over which the rigid geometry (with a planned docking path: the measured-minus-predicted leader term) is blended in (None: L_lvf / 4)
     position_noise_m: float = 0.0  # [m] std of Gaussian noise on each measured x, y (both AGVs)
     heading_noise_rad: float = 0.0  # [rad] std of Gaussian noise on each measured heading
     noise_seed: int = 0  # numpy default_rng seed; pair i of M draws its own stream
@@ -104,6 +105,81 @@ def smoothstep(u):
     """3u^2 - 2u^3 on [0, 1] and its derivative."""
     u = np.clip(u, 0.0, 1.0)
     return u * u * (3.0 - 2.0 * u), 6.0 * u * (1.0 - u)
+
+
+DOCK_PLAN_SPACINGS = 2.0  # the docking path is planned when the plan has this many L_lvf of travel left
+DOCK_STRAIGHT_SPACINGS = 0.1  # the planned transition ends with this many L_lvf of straight to go
+DOCK_GRID = 4000  # samples of the planned docking path
+DOCK_IRLS = 30  # reweighting passes (the first is least squares)
+DOCK_BASIS = 12  # curvature shapes of the transition (two fix its end, the rest minimise the yaw acceleration)
+
+
+def plan_docking_path(p0, kappa_base, dock_pose, sig_tr, v_tr, t_tr):
+    """Docking path from the pose p0 = (x, y, theta) onto the line through dock_pose = (x, y, theta)
+    along its heading, ending at dock_pose (one pair). kappa_base: the curvature of the leader's
+    path (recorded, then predicted) at the transition's samples.
+
+    The transition is sampled uniformly in time t_tr (the reference's arc length sig_tr and speed
+    v_tr there, from the predicted leader), with curvature
+        kappa(u) = kappa_base (1 - q(u)) + u^2 (1-u)^2 sum_i c_i T_i(2u - 1)   (Chebyshev T_i),   u = (t - t_0) / T,
+        q(u) = 10u^3 - 15u^4 + 6u^5,
+    so kappa and dkappa/dt are continuous at both ends (the yaw acceleration starts and ends at 0).
+    c minimises the peak (L^6, reweighted least squares) of the yaw acceleration d(v kappa)/dt the
+    transition adds to the leader path's own, d(v kappa_base)/dt, subject to the two
+    end conditions (on the docking line, parallel to it), by Newton on the linearised conditions
+    (equality-constrained weighted least squares per pass); then straight along the line to dock_pose.
+    Returns (sigma, x, y, theta, kappa, alpha) with alpha that added yaw acceleration."""
+    sig_tr, v_tr, t_tr, kappa0 = (np.asarray(a, float) for a in (sig_tr, v_tr, t_tr, kappa_base))
+    u = (t_tr - t_tr[0]) / (t_tr[-1] - t_tr[0])
+    h = np.diff(sig_tr)
+    xd, yd, thd = dock_pose
+    cd, sd = np.cos(thd), np.sin(thd)
+    q = u ** 3 * (10.0 - 15.0 * u + 6.0 * u * u)
+    basis = u[:, None] ** 2 * (1.0 - u[:, None]) ** 2 * np.polynomial.chebyshev.chebvander(2.0 * u - 1.0, DOCK_BASIS - 1)
+
+    def cumtrapz(f):
+        return np.concatenate([[0.0], np.cumsum(0.5 * (f[1:] + f[:-1]) * h)])
+
+    def curve(c):
+        kap = kappa0 * (1.0 - q) + basis @ c
+        th = p0[2] + cumtrapz(kap)
+        return p0[0] + cumtrapz(np.cos(th)), p0[1] + cumtrapz(np.sin(th)), th, kap
+
+    def resid(c):
+        x, y, th, _ = curve(c)
+        return np.array([-sd * (x[-1] - xd) + cd * (y[-1] - yd), wrap_angle(th[-1] - thd)])
+
+    def yaw_accel(kap):
+        return np.gradient(v_tr * kap, t_tr)
+
+    a_path = yaw_accel(kappa0)  # what following the leader's path would need
+    a0 = yaw_accel(kappa0 * (1.0 - q)) - a_path
+    amat = np.stack([yaw_accel(basis[:, i]) for i in range(DOCK_BASIS)], axis=1)
+    n = DOCK_BASIS
+    c = np.zeros(n)
+    wts = np.ones(len(u))
+    for it in range(DOCK_IRLS):
+        r = resid(c)
+        if it > 0:  # iteratively reweighted: from the least-squares shape towards the smallest peak (L^p, p = 6)
+            alpha = np.abs(a0 + amat @ c)
+            wts = 0.5 * wts + 0.5 * (alpha / alpha.max()) ** 4 + 1e-4
+        jac = np.empty((2, n))
+        for i in range(n):
+            dc = np.zeros(n)
+            dc[i] = 1e-7
+            jac[:, i] = (resid(c + dc) - r) / 1e-7
+        aw = amat * wts[:, None]
+        kkt = np.block([[2.0 * aw.T @ amat, jac.T], [jac, np.zeros((2, 2))]])
+        rhs = np.concatenate([-2.0 * aw.T @ a0, jac @ c - r])
+        c = np.linalg.solve(kkt, rhs)[:n]
+    x, y, th, kap = curve(c)
+    alpha = a0 + amat @ c  # the yaw acceleration the transition adds to the leader path's own
+    along = cd * (xd - x[-1]) + sd * (yd - y[-1])  # the straight on the docking line to the docking pose
+    sig = sig_tr
+    if along > 0:
+        sig, x, y = np.append(sig, sig_tr[-1] + along), np.append(x, xd), np.append(y, yd)
+        th, kap, alpha = np.append(th, th[-1]), np.append(kap, 0.0), np.append(alpha, 0.0)
+    return sig, x, y, th, kap, alpha
 
 
 @dataclass
@@ -166,6 +242,11 @@ class PairSimulation:
         self._vl_accel = np.zeros(n_pairs)  # the virtual leader's acceleration of the previous step
         self._dock_len = c.dock_blend_m if c.dock_blend_m is not None else 0.25 * c.spacing_m
         self._docked = np.zeros(n_pairs, dtype=bool)
+        # path mode: the docking path is planned once, when the plan has DOCK_PLAN_SPACINGS L_lvf of travel
+        # left, onto the leader's predicted final straight (needs a leader that does not depend on the follower)
+        self._dock_plan = None
+        self._can_plan = (self.path is not None and np.isfinite(self._t_dock) and not c.faults
+                          and not c.supervisor.feedback)
         self._noisy = c.position_noise_m > 0 or c.heading_noise_rad > 0
         self._rngs = [np.random.default_rng([c.noise_seed, i]) for i in range(n_pairs)] if self._noisy else None
         n_delay = int(round(c.actuator_delay_s / c.dt_s))
@@ -179,6 +260,9 @@ class PairSimulation:
         t_grid = np.arange(n + 1) * c.dt_s
         self._plan_speed = c.plan.speed_at(t_grid)
         self._plan_omega = c.plan.omega_at(t_grid)
+        step_m = 0.5 * (self._plan_speed[1:] + self._plan_speed[:-1]) * c.dt_s
+        n_end = int(round(c.duration_s / c.dt_s))
+        self._plan_left_m = np.concatenate([np.cumsum(step_m[:n_end][::-1])[::-1], np.zeros(len(t_grid) - n_end)])
 
     @property
     def t_s(self) -> float:
@@ -247,6 +331,63 @@ class PairSimulation:
         w, dw_du = smoothstep(u)
         return w, np.where(docking & (u < 1.0), dw_du * v / self._dock_len, 0.0)
 
+    def _plan_docking(self, xp, yp, thp, kp) -> None:
+        """Predict the leader to the end of the run (a noise-free copy of this simulation: the leader
+        tracks the time plan and does not depend on the follower) and plan, per pair, the follower's
+        docking path from its current path reference onto the backward extension of the leader's
+        predicted final straight, ending L_lvf behind the leader's predicted final pose."""
+        c = self.cfg
+        pred = copy.copy(self)
+        pred.leader, pred.follower, pred.vl = self.leader.copy(), self.follower.copy(), self.vl.copy()
+        pred.leader_ctrl, pred.follower_ctrl = copy.deepcopy(self.leader_ctrl), copy.deepcopy(self.follower_ctrl)
+        pred._fifo_l, pred._fifo_f = list(self._fifo_l), list(self._fifo_f)
+        pred.latched_stop, pred.mode = self.latched_stop.copy(), self.mode.copy()
+        pred._vl_accel = self._vl_accel.copy()
+        pred.path, pred._noisy, pred._can_plan = None, False, False
+        n_end = int(round(c.duration_s / c.dt_s))
+        rows = []
+        while pred.k < n_end:
+            held = pred.step()
+            rows.append((held["leader_x_m"], held["leader_y_m"], held["leader_theta_rad"],
+                         held["leader_v_mps"], held["leader_omega_radps"]))
+        L = pred.leader
+        rows.append((L.x_m, L.y_m, L.theta_rad, L.speed_mps, L.omega_radps))
+        lx, ly, lth, lv, lw = (np.stack(a) for a in zip(*rows))  # (steps to the end + 1, M)
+        dist = pred.leader_s - self.leader_s  # the leader's remaining travel
+        xd, yd, thd = virtual_follower(L.x_m, L.y_m, L.theta_rad, c.spacing_m)
+        paths = []
+        travelled = np.concatenate([np.zeros((1, self.m)), np.cumsum(lv[:-1] * c.dt_s, axis=0)])  # (steps + 1, M)
+        t_rel = np.arange(travelled.shape[0]) * c.dt_s
+        sb, _, _, _, vb, wb = self.path.view()
+        kb = np.where(vb > 1e-12, wb / np.where(vb > 1e-12, vb, 1.0), 0.0)  # recorded curvature
+        kl = np.where(lv > 1e-12, lw / np.where(lv > 1e-12, lv, 1.0), 0.0)  # predicted curvature
+        for i in range(self.m):
+            # the transition is uniform in time (the yaw acceleration is what is bounded), until the
+            # leader has DOCK_STRAIGHT_SPACINGS L_lvf left
+            t1 = np.interp(dist[i] - DOCK_STRAIGHT_SPACINGS * c.spacing_m, travelled[:, i], t_rel)
+            t_tr = np.linspace(0.0, t1, DOCK_GRID + 1)
+            sig_tr = np.interp(t_tr, t_rel, travelled[:, i])
+            v_tr = np.interp(t_tr, t_rel, lv[:, i])
+            # the leader's path ahead of the reference point: recorded up to the leader, then predicted
+            s_all = np.concatenate([sb[:, i], self.leader_s[i] + travelled[:, i]])
+            k_all = np.concatenate([kb[:, i], kl[:, i]])
+            k_tr = np.interp(self.leader_s[i] - c.spacing_m + sig_tr, s_all, k_all)
+            paths.append(plan_docking_path((xp[i], yp[i], thp[i]), k_tr, (xd[i], yd[i], thd[i]), sig_tr, v_tr, t_tr))
+        ratio = np.array([p[0][-1] for p in paths]) / np.maximum(dist, 1e-12)
+        self._dock_plan = dict(k0=self.k, s0=self.leader_s.copy(), ratio=ratio, paths=paths,
+                               lead=(lx, ly, lth, lv, lw))
+
+    def _plan_reference(self):
+        """Point of the planned docking path for the leader's progress since the plan (x, y, theta,
+        kappa, ratio) and the predicted leader of this step (x, y, theta, v, omega)."""
+        p = self._dock_plan
+        sig = (self.leader_s - p["s0"]) * p["ratio"]
+        out = np.empty((4, self.m))
+        for i, (s, x, y, th, kap, _) in enumerate(p["paths"]):
+            out[:, i] = [np.interp(sig[i], s, x), np.interp(sig[i], s, y), np.interp(sig[i], s, th), np.interp(sig[i], s, kap)]
+        j = min(self.k - p["k0"], p["lead"][0].shape[0] - 1)
+        return out, tuple(a[j] for a in p["lead"])
+
     def step(self) -> dict[str, np.ndarray]:
         """Advance one control period; returns what held over it (for logging)."""
         c, dt, t = self.cfg, self.cfg.dt_s, self.t_s
@@ -255,13 +396,25 @@ class PairSimulation:
         xvf, yvf, thvf = virtual_follower(Lm.x_m, Lm.y_m, Lm.theta_rad, c.spacing_m)
         err_l = tracking_error(VL.x_m, VL.y_m, VL.theta_rad, Lm.x_m, Lm.y_m, Lm.theta_rad)
         dock_w, dock_dw = self._dock_weight(t, VL.speed_mps, self._vl_accel)
+        pl = None  # the predicted leader of this step, when a docking path is planned
         if self.path is not None:
             if self.path.n == 0:  # no leader history yet: the straight line behind the leader
                 xp, yp, thp, kp = xvf, yvf, thvf, np.zeros(self.m)
             else:
                 xp, yp, thp, kp = path_reference(self.path, self.leader_s, c.spacing_m)
-            dth = wrap_angle(thvf - thp)
-            xref, yref, thref = xp + dock_w * (xvf - xp), yp + dock_w * (yvf - yp), thp + dock_w * dth
+            if self._can_plan and self._dock_plan is None and self._plan_left_m[self.k] <= DOCK_PLAN_SPACINGS * c.spacing_m:
+                self._plan_docking(xp, yp, thp, kp)
+            if self._dock_plan is not None:
+                # the planned docking path, plus (blended in as before) the real leader's rigid point
+                # minus the predicted leader's: zero when the prediction is exact (no noise)
+                (xp, yp, thp, kp), pl = self._plan_reference()
+                xvp, yvp, thvp = virtual_follower(pl[0], pl[1], pl[2], c.spacing_m)
+                xref = xp + dock_w * (xvf - xvp)
+                yref = yp + dock_w * (yvf - yvp)
+                thref = thp + dock_w * wrap_angle(thvf - thvp)
+            else:
+                dth = wrap_angle(thvf - thp)
+                xref, yref, thref = xp + dock_w * (xvf - xp), yp + dock_w * (yvf - yp), thp + dock_w * dth
         else:
             xref, yref, thref = xvf, yvf, thvf
         err_f = tracking_error(xref, yref, thref, Fm.x_m, Fm.y_m, Fm.theta_rad)
@@ -286,7 +439,14 @@ class PairSimulation:
         # frame); on the path the point moves along its heading at v_l with yaw rate v_l kappa
         cl, sl = np.cos(thvf), np.sin(thvf)
         vrx, vry = v_l * cl + c.spacing_m * w_l * sl, v_l * sl - c.spacing_m * w_l * cl
-        if self.path is not None:
+        if pl is not None:
+            u, r = dock_dw, self._dock_plan["ratio"]
+            cp, sp = np.cos(thvp), np.sin(thvp)
+            vpx, vpy = pl[3] * cp + c.spacing_m * pl[4] * sp, pl[3] * sp - c.spacing_m * pl[4] * cp
+            vx = r * v_l * np.cos(thp) + dock_w * (vrx - vpx) + u * (xvf - xvp)
+            vy = r * v_l * np.sin(thp) + dock_w * (vry - vpy) + u * (yvf - yvp)
+            w_ref = r * v_l * kp + dock_w * (w_l - pl[4]) + u * wrap_angle(thvf - thvp)
+        elif self.path is not None:
             u = dock_dw  # d(weight)/dt
             vx = (1 - dock_w) * v_l * np.cos(thp) + dock_w * vrx + u * (xvf - xp)
             vy = (1 - dock_w) * v_l * np.sin(thp) + dock_w * vry + u * (yvf - yp)
@@ -311,6 +471,9 @@ class PairSimulation:
         if self._noisy:  # log the true errors, not the measured ones
             if self.path is None:
                 xref, yref, thref = virtual_follower(L.x_m, L.y_m, L.theta_rad, c.spacing_m)
+            elif pl is not None:
+                xr, yr, thr = virtual_follower(L.x_m, L.y_m, L.theta_rad, c.spacing_m)
+                xref, yref, thref = xp + dock_w * (xr - xvp), yp + dock_w * (yr - yvp), thp + dock_w * wrap_angle(thr - thvp)
             else:
                 xr, yr, thr = virtual_follower(L.x_m, L.y_m, L.theta_rad, c.spacing_m)
                 xref, yref, thref = xp + dock_w * (xr - xp), yp + dock_w * (yr - yp), thp + dock_w * wrap_angle(thr - thp)
@@ -351,9 +514,14 @@ class PairSimulation:
         L, F, VL = self.leader, self.follower, self.vl
         xvf, yvf, thvf = virtual_follower(L.x_m, L.y_m, L.theta_rad, self.cfg.spacing_m)
         if self.path is not None and not np.all(self._docked):  # final sample: the reference of that moment
-            xp, yp, thp, _ = path_reference(self.path, self.leader_s, self.cfg.spacing_m)
             w, _ = self._dock_weight(self.t_s, VL.speed_mps, self._vl_accel)
-            xvf, yvf, thvf = xp + w * (xvf - xp), yp + w * (yvf - yp), thp + w * wrap_angle(thvf - thp)
+            if self._dock_plan is not None:
+                (xp, yp, thp, _), pl = self._plan_reference()
+                xvp, yvp, thvp = virtual_follower(pl[0], pl[1], pl[2], self.cfg.spacing_m)
+                xvf, yvf, thvf = xp + w * (xvf - xvp), yp + w * (yvf - yvp), thp + w * wrap_angle(thvf - thvp)
+            else:
+                xp, yp, thp, _ = path_reference(self.path, self.leader_s, self.cfg.spacing_m)
+                xvf, yvf, thvf = xp + w * (xvf - xp), yp + w * (yvf - yp), thp + w * wrap_angle(thvf - thp)
         err_f = tracking_error(xvf, yvf, thvf, F.x_m, F.y_m, F.theta_rad)
         err_l = tracking_error(VL.x_m, VL.y_m, VL.theta_rad, L.x_m, L.y_m, L.theta_rad)
         last.update({

@@ -32,13 +32,6 @@ def ours(table, scenario, metric, controller="rac") -> float:
     return float(row.ours.iloc[0])
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    "issue 5 item 1 not met with the supervisor following the plan's -0.8 m/s^2 stop: rac docks S3-literal "
-    "11.7 mm / 22.7 mrad off. The leader's final straight (10 m) is shorter than L_lvf (12.2 m), so the "
-    "follower's path reference is still on the leader's arc at the stop, 0.150 m / 71.5 mrad off the rigid "
-    "docking pose; the time blend path->rigid completes only at standstill (no steering left) and, started "
-    "earlier, asks for more than 0.25 rad/s^2. Needs a docking path planned for the limits (README, Beyond "
-    "the paper)"))
 def test_s3_literal_docks_under_the_literal_limits(table):
     # item 1: 0.25 rad/s^2, -6..+1 m/s^2, 35 deg steering, 100 Hz
     assert ours(table, "S3-literal", "stop_pos_err") <= 0.005
