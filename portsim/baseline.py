@@ -46,14 +46,13 @@ from functools import lru_cache
 from pathlib import Path
 from typing import Mapping, Sequence
 
-import numpy as np
 import pandas as pd
 
-from portsim.cosim import APPROACH_WINDOW_M, COLLISION_COLUMNS, DOCKING_COLUMNS, TURNING_HEADING_CHANGE_RAD
+from portsim.cosim import COLLISION_COLUMNS, DOCKING_COLUMNS
 from portsim.errors import PortsimInputError
 from portsim.geometry import wrap_angle
 from portsim.network import HandoverPoint, lane_pose_at
-from portsim.routes import conflict_junctions, route_path
+from portsim.routes import approach_of, conflict_junctions, route_path
 from portsim.sumo_bridge import SINGLE_AGV, SumoBridge, VehicleTypeSpec
 from portsim.terminal_ops import Task, TerminalOps
 
@@ -264,11 +263,7 @@ class Baseline:
 
     def _approach(self, edges: list[str], p: HandoverPoint) -> str:
         rp = route_path(self.net, edges, lane_index=p.lane_index, conflicts=self.conflicts)
-        s_box = rp.edge_start_s_m[len(edges) - 1] + p.pos_m
-        s = rp.path.s_m
-        w = (s >= max(s_box - APPROACH_WINDOW_M, 0.0)) & (s <= s_box)
-        swing = float(np.ptp(rp.path.heading_rad[w])) if w.sum() > 1 else 0.0
-        return "turning" if swing > TURNING_HEADING_CHANGE_RAD else "straight"
+        return approach_of(rp.path, rp.edge_start_s_m[len(edges) - 1] + p.pos_m)
 
     def _log_docking(self, t_s: float, agv: _Agv) -> None:
         p = agv.point

@@ -25,7 +25,7 @@ from portsim.geometry import body_overlaps, wrap_angle
 from portsim.kinematics import AgvState
 from portsim.network import HandoverPoint, lane_pose_at
 from portsim.paths import speed_profile
-from portsim.routes import RoutePath, conflict_junctions, route_path, shortest_route
+from portsim.routes import RoutePath, approach_of, conflict_junctions, route_path, shortest_route
 from portsim.sumo_bridge import SMALL_AGV, SumoBridge
 from portsim.traffic import JunctionReservations, YieldSettings, body_samples, gap_ahead, speed_cap_from_gap
 
@@ -33,8 +33,6 @@ DOCKING_COLUMNS = ["docking_id", "fleet", "time_s", "point_id", "approach", "lea
                    "heading_err_rad", "leader_pos_err_m", "leader_heading_err_rad", "follower_pos_err_m",
                    "follower_heading_err_rad", "gap_m", "gap_err_m", "within_tol"]
 COLLISION_COLUMNS = ["time_s", "vehicle_a", "vehicle_b", "source", "detail"]
-TURNING_HEADING_CHANGE_RAD = 0.5  # [rad] over the last `APPROACH_WINDOW_M`: a turning approach
-APPROACH_WINDOW_M = 60.0  # [m] before the container centre's target
 
 
 @dataclass(frozen=True)
@@ -217,11 +215,7 @@ class Cosimulation:
         profile = speed_profile(rp.path, s_stop, min(d.cruise_speed_mps, limits.speed_max_mps), d.accel_mps2,
                                 d.decel_mps2, d.lateral_accel_mps2, speed_start_mps=0.0, s_start_m=s_start)
         self.fleet.assign_path(agv, rp.path, profile, s_start, s_stop)
-        # the approach: how much the path turns over the last APPROACH_WINDOW_M before the box's centre
-        s_box = s_stop - stop_offset_m
-        w = (rp.path.s_m >= max(s_box - APPROACH_WINDOW_M, 0.0)) & (rp.path.s_m <= s_box)
-        swing = float(np.ptp(rp.path.heading_rad[w])) if w.sum() > 1 else 0.0
-        approach = "turning" if swing > TURNING_HEADING_CHANGE_RAD else "straight"
+        approach = approach_of(rp.path, s_stop - stop_offset_m)  # the box's centre stops offset behind
         self.drives[agv] = Drive(rp, point, s_stop, approach, t_s)
         return True
 

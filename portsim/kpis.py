@@ -85,29 +85,33 @@ def crane_kpis(cranes: pd.DataFrame) -> pd.DataFrame:
               "busy_s", "idle_s"]]
 
 
-def lane_occupancy_kpis(lanes: pd.DataFrame, lane_lengths: Mapping[str, float],
-                        zones: Mapping[str, Sequence[str]] = DEFAULT_ZONES) -> dict[str, dict[str, float]]:
-    """{zone or "overall": {"mean": ..., "p95": ...}} of the length-weighted occupancy series."""
-    out: dict[str, dict[str, float]] = {}
+def zone_occupancy_series(lanes: pd.DataFrame, lane_lengths: Mapping[str, float],
+                          zones: Mapping[str, Sequence[str]] = DEFAULT_ZONES) -> dict[str, pd.Series]:
+    """{"overall" and each zone: length-weighted occupancy per sample time} (occupied vehicle
+    metres / lane metres of the zone); an empty series where the zone has no samples."""
+    empty = pd.Series(dtype=float)
     if lanes.empty:
-        for z in ["overall", *zones]:
-            out[z] = {"mean": math.nan, "p95": math.nan}
-        return out
+        return {z: empty for z in ["overall", *zones]}
     df = lanes[["time_s", "lane_id", "occupancy"]].copy()
     df["length_m"] = df.lane_id.map(lambda l: float(lane_lengths[l]))
     df["zone"] = df.lane_id.map(lambda l: zone_of(l, zones))
     df["veh_m"] = df.occupancy * df.length_m
-    groups = {"overall": df}
-    for z in zones:
-        groups[z] = df[df.zone == z]
+    groups = {"overall": df, **{z: df[df.zone == z] for z in zones}}
+    out = {}
     for z, g in groups.items():
         if g.empty:
-            out[z] = {"mean": math.nan, "p95": math.nan}
+            out[z] = empty
             continue
         s = g.groupby("time_s", sort=True)[["veh_m", "length_m"]].sum()
-        series = s.veh_m / s.length_m
-        out[z] = {"mean": float(series.mean()), "p95": _q95(series)}
+        out[z] = s.veh_m / s.length_m
     return out
+
+
+def lane_occupancy_kpis(lanes: pd.DataFrame, lane_lengths: Mapping[str, float],
+                        zones: Mapping[str, Sequence[str]] = DEFAULT_ZONES) -> dict[str, dict[str, float]]:
+    """{zone or "overall": {"mean": ..., "p95": ...}} of the length-weighted occupancy series."""
+    return {z: ({"mean": math.nan, "p95": math.nan} if series.empty else {"mean": float(series.mean()), "p95": _q95(series)})
+            for z, series in zone_occupancy_series(lanes, lane_lengths, zones).items()}
 
 
 def road_area_from_lanes(lanes: pd.DataFrame, lane_lengths: Mapping[str, float], vehicle_width_m: float,

@@ -15,6 +15,19 @@ from portsim.errors import PortsimInputError
 from portsim.paths import Path, path_from_polyline
 
 
+TURNING_HEADING_CHANGE_RAD = 0.5  # [rad] over the last `APPROACH_WINDOW_M`: a turning approach
+APPROACH_WINDOW_M = 60.0  # [m] before the container centre's target
+
+
+def approach_of(path: Path, s_box_m: float) -> str:
+    """"turning" when the path's heading swings by more than TURNING_HEADING_CHANGE_RAD over the
+    last APPROACH_WINDOW_M before arc length `s_box_m` (where the container centre stops), else
+    "straight"."""
+    w = (path.s_m >= max(s_box_m - APPROACH_WINDOW_M, 0.0)) & (path.s_m <= s_box_m)
+    swing = float(np.ptp(path.heading_rad[w])) if w.sum() > 1 else 0.0
+    return "turning" if swing > TURNING_HEADING_CHANGE_RAD else "straight"
+
+
 @dataclass(frozen=True)
 class RoutePath:
     edges: tuple[str, ...]

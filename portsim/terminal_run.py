@@ -14,7 +14,7 @@ import pandas as pd
 from portsim.baseline import BaselineConfig, baseline_carrier_ids, depot_slots, run_baseline
 from portsim.cosim import Cosimulation, CosimConfig
 from portsim.dual_ops import OpsDirector, slot_front_axle
-from portsim.kpis import DEFAULT_ZONES, comparison_frame, compute_kpis, zone_of
+from portsim.kpis import DEFAULT_ZONES, comparison_frame, compute_kpis, zone_occupancy_series
 from portsim.output import write_csv
 from portsim.sumo_bridge import SMALL_AGV, SumoBridge
 from portsim.terminal_ops import TerminalOps
@@ -127,16 +127,10 @@ def write_outputs(out: Path, runs: dict[str, FleetRun], config: CosimConfig, net
 
 def zone_series(lanes: pd.DataFrame, lane_lengths: dict[str, float], zones=DEFAULT_ZONES) -> pd.DataFrame:
     """Length-weighted occupancy per zone and sample time: columns time_s, zone, occupancy."""
-    if lanes.empty:
+    parts = [pd.DataFrame({"time_s": series.index, "zone": zone, "occupancy": series.to_numpy()})
+             for zone, series in zone_occupancy_series(lanes, lane_lengths, zones).items() if not series.empty]
+    if not parts:
         return pd.DataFrame(columns=["time_s", "zone", "occupancy"])
-    df = lanes[["time_s", "lane_id", "occupancy"]].copy()
-    df["length_m"] = df.lane_id.map(lane_lengths)
-    df["zone"] = df.lane_id.map(lambda lid: zone_of(lid, zones))
-    df["veh_m"] = df.occupancy * df.length_m
-    parts = []
-    for zone, g in [("overall", df)] + [(z, df[df.zone == z]) for z in zones]:
-        s = g.groupby("time_s")[["veh_m", "length_m"]].sum()
-        parts.append(pd.DataFrame({"time_s": s.index, "zone": zone, "occupancy": (s.veh_m / s.length_m).to_numpy()}))
     return pd.concat(parts, ignore_index=True)
 
 
