@@ -1,7 +1,7 @@
 """Co-simulation cost on terminal_a for 8, 32 and 128 small AGVs (pairs), three runs each:
 
 1. co-simulation: the formation controller at 100 Hz, SUMO at 0.1 s, moveToXY every step,
-   yielding, docking bookkeeping (`portsim.cosim`);
+   yielding, docking bookkeeping (`portsim.cosim.loop`);
 2. placement floor: the same network, vehicles and moveToXY calls, poses replayed from run 1,
    no control;
 3. SUMO only: the same number of small-AGV vehicles driven by SUMO itself around the loop.
@@ -18,10 +18,10 @@ from dataclasses import replace
 
 import numpy as np
 
-from portsim.cosim import Cosimulation, UnitSpec
-from portsim.network import lane_pose_at
-from portsim.sumo_bridge import SMALL_AGV, SumoBridge
-from portsim.terminal_scenario import load_terminal_scenario, resolve_scenario
+from portsim.cosim.loop import Cosimulation, UnitSpec
+from portsim.network.net import lane_pose_at
+from portsim.sumo.bridge import SMALL_AGV, SumoBridge
+from portsim.terminal.scenario import load_terminal_scenario, resolve_scenario
 
 LOOP = ["quay_0", "quay_1", "quay_2", "east"] + [f"yard_{i}" for i in range(11)] + ["west"]
 START_EDGES = ["quay_1", "quay_2", "bypass_0", "bypass_2", "bypass_4", "quay_0", "west", "east",

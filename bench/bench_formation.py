@@ -10,9 +10,9 @@ import time
 
 import numpy as np
 
-from portsim.formation_sim import PairSimulation, simulate_pair
-from portsim.kinematics import AgvState
-from portsim.scenario import PAPER_SCENARIO_DIR, load_paper_scenario
+from portsim.paper.simulation import PairSimulation, simulate_pair
+from portsim.core.kinematics import AgvState
+from portsim.paper.scenario import PAPER_SCENARIO_DIR, load_paper_scenario
 
 
 def best_of(fn, repeats: int) -> float:

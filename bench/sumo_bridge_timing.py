@@ -12,7 +12,7 @@ from pathlib import Path
 
 import numpy as np
 
-from portsim.sumo_bridge import SMALL_AGV, SumoBridge, _binary
+from portsim.sumo.bridge import SMALL_AGV, SumoBridge, _binary
 
 N_VEH = 24
 N_STEPS = 2000

@@ -3,15 +3,16 @@ from __future__ import annotations
 
 import pytest
 
-from portsim.baseline import BaselineConfig, baseline_carrier_ids, depot_slots, run_baseline
-from portsim.cosim import DOCKING_COLUMNS
-from portsim.errors import PortsimInputError
-from portsim.kpis import compute_kpis
-from portsim.network import FIXTURE_NETWORKS_DIR, load_handover_points, load_net, net_file_of
-from portsim.output import write_csv
-from portsim.sumo_bridge import SumoBridge
-from portsim.terminal_ops import TerminalOps
-from portsim.workload import BlockSpec, CraneSpec, Job, generate_jobs
+from portsim.terminal.baseline import BaselineConfig, baseline_carrier_ids, depot_slots, run_baseline
+from portsim.cosim.loop import DOCKING_COLUMNS
+from portsim.util.errors import PortsimInputError
+from portsim.terminal.kpis import compute_kpis
+from fixture_paths import FIXTURE_NETWORKS_DIR
+from portsim.network.net import load_handover_points, load_net, net_file_of
+from portsim.util.output import write_csv
+from portsim.sumo.bridge import SumoBridge
+from portsim.terminal.ops import TerminalOps
+from portsim.terminal.workload import BlockSpec, CraneSpec, Job, generate_jobs
 
 LOOP = FIXTURE_NETWORKS_DIR / "loop"
 CRANES = [CraneSpec("crane_0", 36.0, 15.0)]

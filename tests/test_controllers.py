@@ -1,4 +1,4 @@
-"""SMC (Con1) and incremental PID (Con2) of portsim.controllers: convergence, Lyapunov decrease,
+"""SMC (Con1) and incremental PID (Con2) of portsim.core.controllers: convergence, Lyapunov decrease,
 reaching law, PID equivalence, factory validation."""
 import math
 from pathlib import Path
@@ -6,11 +6,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from portsim.controllers import (IncrementalPidController, PidGains, SlidingModeController, SmcGains,
+from portsim.core.controllers import (IncrementalPidController, PidGains, SlidingModeController, SmcGains,
                                  make_controller, sliding_surfaces)
-from portsim.formation import TrackingError, tracking_error
-from portsim.kinematics import ActuatorLimits, integrate_pose, limit_commands
-from portsim.scenario import load_paper_scenario
+from portsim.core.formation import TrackingError, tracking_error
+from portsim.core.kinematics import ActuatorLimits, integrate_pose, limit_commands
+from portsim.paper.scenario import load_paper_scenario
 
 ROOT = Path(__file__).resolve().parent.parent
 DT = 0.01  # [s] 100 Hz

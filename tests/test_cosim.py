@@ -11,10 +11,10 @@ import pandas as pd
 import pytest
 
 from portsim.cli import main
-from portsim.cosim import DOCKING_COLUMNS, Cosimulation
-from portsim.network import FIXTURE_NETWORKS_DIR
-from portsim.sumo_bridge import SumoBridge
-from portsim.terminal_scenario import load_terminal_scenario
+from portsim.cosim.loop import DOCKING_COLUMNS, Cosimulation
+from fixture_paths import FIXTURE_NETWORKS_DIR
+from portsim.sumo.bridge import SumoBridge
+from portsim.terminal.scenario import load_terminal_scenario
 
 SCEN = Path(__file__).parent / "fixtures" / "scenarios"
 POS_TOL_M = 0.02  # [m] port docking requirement

@@ -3,15 +3,16 @@ from __future__ import annotations
 
 import pytest
 
-from portsim.baseline import depot_slots
-from portsim.cosim import CosimConfig, Cosimulation
-from portsim.dual_ops import OpsDirector, slot_front_axle
-from portsim.fleet import FleetSettings
-from portsim.kinematics import ActuatorLimits
-from portsim.network import FIXTURE_NETWORKS_DIR, load_handover_points, load_net, net_file_of
-from portsim.sumo_bridge import SMALL_AGV, SumoBridge
-from portsim.terminal_ops import TerminalOps
-from portsim.workload import BlockSpec, CraneSpec, Job
+from portsim.terminal.baseline import depot_slots
+from portsim.cosim.loop import CosimConfig, Cosimulation
+from portsim.terminal.dual_fleet import OpsDirector, slot_front_axle
+from portsim.cosim.fleet import FleetSettings
+from portsim.core.kinematics import ActuatorLimits
+from fixture_paths import FIXTURE_NETWORKS_DIR
+from portsim.network.net import load_handover_points, load_net, net_file_of
+from portsim.sumo.bridge import SMALL_AGV, SumoBridge
+from portsim.terminal.ops import TerminalOps
+from portsim.terminal.workload import BlockSpec, CraneSpec, Job
 
 LOOP = FIXTURE_NETWORKS_DIR / "loop"
 GAINS = (("eps1", 0.01), ("eps2", 0.01), ("xi1", 0.001), ("xi2", 0.01), ("k1", 1.5), ("k2", 1.5))

@@ -1,11 +1,11 @@
-"""Formation geometry (portsim.formation, paper Eq. 7, 9, 10) against hand computations."""
+"""Formation geometry (portsim.core.formation, paper Eq. 7, 9, 10) against hand computations."""
 import math
 
 import numpy as np
 import pytest
 
-from portsim.formation import tracking_error, tracking_error_rates, virtual_follower
-from portsim.kinematics import integrate_pose
+from portsim.core.formation import tracking_error, tracking_error_rates, virtual_follower
+from portsim.core.kinematics import integrate_pose
 
 
 def test_error_transform_by_hand():

@@ -1,10 +1,10 @@
-"""Exact arc integration and actuator limits (portsim.kinematics) against closed forms."""
+"""Exact arc integration and actuator limits (portsim.core.kinematics) against closed forms."""
 import math
 
 import numpy as np
 import pytest
 
-from portsim.kinematics import (ActuatorLimits, AgvState, front_axle, integrate_pose, limit_commands, rear_axle,
+from portsim.core.kinematics import (ActuatorLimits, AgvState, front_axle, integrate_pose, limit_commands, rear_axle,
                                 step)
 
 DT = 0.01  # [s] the project's 100 Hz control period

@@ -7,9 +7,9 @@ import math
 import pandas as pd
 import pytest
 
-from portsim.kpis import (COMPARISON_COLUMNS, METRICS, comparison_frame, compute_kpis, kpis_json, queue_kpis,
+from portsim.terminal.kpis import (COMPARISON_COLUMNS, METRICS, comparison_frame, compute_kpis, kpis_json, queue_kpis,
                           zone_of)
-from portsim.terminal_ops import CARRIER_COLUMNS, CRANE_COLUMNS, QUEUE_COLUMNS, TASK_COLUMNS
+from portsim.terminal.ops import CARRIER_COLUMNS, CRANE_COLUMNS, QUEUE_COLUMNS, TASK_COLUMNS
 
 
 def frames():

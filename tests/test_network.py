@@ -8,16 +8,9 @@ from pathlib import Path
 
 import pytest
 
-from portsim.errors import PortsimInputError
-from portsim.network import (
-    FIXTURE_NETWORKS_DIR,
-    NETWORKS_DIR,
-    build_network,
-    load_handover_points,
-    load_net,
-    net_file_of,
-    nets_equal,
-)
+from portsim.util.errors import PortsimInputError
+from fixture_paths import FIXTURE_NETWORKS_DIR, NETWORKS_DIR
+from portsim.network.net import build_network, load_handover_points, load_net, net_file_of, nets_equal
 
 TERMINAL_A = NETWORKS_DIR / "terminal_a"
 NETWORK_DIRS = [TERMINAL_A] + [FIXTURE_NETWORKS_DIR / n for n in ("straight", "turn90", "merge")]
@@ -295,7 +288,7 @@ def test_point_validation_messages(tmp_path: Path, body: str, key: str):
 
 def test_parking_kind_loads_and_is_drawn(tmp_path: Path):
     """"parking" is a point kind: validated like the others, drawn with its own marker."""
-    from portsim.netmap import POINT_STYLE, plot_network
+    from portsim.network.netmap import POINT_STYLE, plot_network
 
     net_dir = _copy_fixture(tmp_path)
     _write_point(net_dir, 'point_id = "park_0"\nkind = "parking"\nedge_id = "road_1"\npos_m = 20.0\n')
@@ -321,7 +314,7 @@ def test_build_errors(tmp_path: Path):
 
 def test_map_and_cli(tmp_path: Path):
     from portsim.cli import main
-    from portsim.netmap import plot_network
+    from portsim.network.netmap import plot_network
 
     net = load_net(net_file_of(TERMINAL_A))
     values = {lane.getID(): 0.1 * k for k, lane in enumerate(e.getLane(0) for e in net.getEdges(withInternal=False))}

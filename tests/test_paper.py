@@ -11,7 +11,7 @@ import pandas as pd
 import pytest
 
 from portsim.cli import main
-from portsim.scenario import PAPER_SCENARIO_DIR
+from portsim.paper.scenario import PAPER_SCENARIO_DIR
 
 DOCK_POS_TOL_M = 0.02  # [m] port docking requirement (paper Sec. 5)
 DOCK_HEADING_TOL_RAD = 0.035  # [rad]

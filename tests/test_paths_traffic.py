@@ -4,10 +4,11 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from portsim.network import FIXTURE_NETWORKS_DIR, load_net
-from portsim.paths import path_from_polyline, speed_profile
-from portsim.routes import conflict_junctions, route_path, shortest_route
-from portsim.traffic import JunctionReservations, YieldSettings, body_samples, gap_ahead, speed_cap_from_gap
+from fixture_paths import FIXTURE_NETWORKS_DIR
+from portsim.network.net import load_net
+from portsim.core.paths import path_from_polyline, speed_profile
+from portsim.network.routes import conflict_junctions, route_path, shortest_route
+from portsim.cosim.traffic import JunctionReservations, YieldSettings, body_samples, gap_ahead, speed_cap_from_gap
 
 
 def arc_polyline(radius_m=20.0, n=200):

@@ -10,11 +10,11 @@ import pandas as pd
 import pytest
 
 from portsim.cli import main
-from portsim.formation_sim import PairSimulation
-from portsim.kinematics import integrate_pose
-from portsim.path_follow import PathBuffer, distance_to_polyline, path_reference
-from portsim.rate_aware import RacGains, RateAwareController
-from portsim.scenario import PAPER_SCENARIO_DIR, load_paper_scenario
+from portsim.paper.simulation import PairSimulation
+from portsim.core.kinematics import integrate_pose
+from portsim.core.path_follow import PathBuffer, distance_to_polyline, path_reference
+from portsim.core.controllers.rac import RacGains, RateAwareController
+from portsim.paper.scenario import PAPER_SCENARIO_DIR, load_paper_scenario
 
 S2_BOUND_S = 41.4  # [s] minimum time to formation under the limits (spec section 8)
 

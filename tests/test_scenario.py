@@ -1,4 +1,4 @@
-"""Paper scenario files (portsim.scenario): every shipped file loads; each validation error names
+"""Paper scenario files (portsim.paper.scenario): every shipped file loads; each validation error names
 the file and the key; angle strings parse to the right radians."""
 import math
 import re
@@ -7,8 +7,8 @@ import shutil
 import numpy as np
 import pytest
 
-from portsim.errors import PortsimInputError
-from portsim.scenario import PAPER_SCENARIO_DIR, load_paper_scenario, load_paper_scenarios
+from portsim.util.errors import PortsimInputError
+from portsim.paper.scenario import PAPER_SCENARIO_DIR, load_paper_scenario, load_paper_scenarios
 
 PAPER_FILES = sorted(PAPER_SCENARIO_DIR.glob("*.toml"))
 S1 = PAPER_SCENARIO_DIR / "S1-feedback.toml"

@@ -10,13 +10,13 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from portsim.geometry import (
+from portsim.core.geometry import (
     body_overlaps,
     front_bumper_to_rear_axle,
     nav_deg_to_math,
     rear_axle_to_front_bumper,
 )
-from portsim.sumo_bridge import SINGLE_AGV, SMALL_AGV, SumoBridge, _binary
+from portsim.sumo.bridge import SINGLE_AGV, SMALL_AGV, SumoBridge, _binary
 
 WHEELBASE_M = 5.0  # [m] small AGV
 FRONT_OVERHANG_M = 0.6  # [m]
@@ -309,15 +309,15 @@ def test_traci_backend_same_results(straight_net):
 @pytest.mark.parametrize("network_helper", [True, False])
 def test_starts_without_sumo_home(straight_net, monkeypatch, network_helper):
     monkeypatch.delenv("SUMO_HOME", raising=False)
-    if not network_helper:  # the bridge's own fallback, as if portsim.network were absent
-        monkeypatch.setitem(sys.modules, "portsim.network", None)
+    if not network_helper:  # the bridge's own fallback, as if portsim.network.net were absent
+        monkeypatch.setitem(sys.modules, "portsim.network.net", None)
     with SumoBridge(straight_net) as b:
         b.step()
         assert b.time_s == pytest.approx(0.1, abs=1e-9)
 
 
 def test_missing_net_is_input_error(tmp_path):
-    from portsim.errors import PortsimInputError
+    from portsim.util.errors import PortsimInputError
 
     with pytest.raises(PortsimInputError):
         SumoBridge(tmp_path / "nope.net.xml").start()
@@ -328,6 +328,6 @@ def test_nav_angle_helper_consistent():
 
 
 def test_import_does_not_load_sumo():
-    code = ("import sys, portsim, portsim.sumo_bridge, portsim.geometry; "
+    code = ("import sys, portsim, portsim.sumo.bridge, portsim.core.geometry; "
             "assert not {'libsumo', 'traci'} & set(sys.modules), sorted(sys.modules)")
     subprocess.run([sys.executable, "-c", code], check=True)

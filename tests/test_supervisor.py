@@ -1,4 +1,4 @@
-"""The formation feedback mechanism (portsim.supervisor, spec section 5): every branch of
+"""The formation feedback mechanism (portsim.core.supervisor, spec section 5): every branch of
 `supervise`, then closed-loop S1 runs with and without feedback and with a reported fault."""
 from dataclasses import replace
 from pathlib import Path
@@ -6,9 +6,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from portsim.formation_sim import Fault, simulate_pair
-from portsim.scenario import load_paper_scenario
-from portsim.supervisor import Mode, SupervisorConfig, supervise
+from portsim.paper.simulation import Fault, simulate_pair
+from portsim.paper.scenario import load_paper_scenario
+from portsim.core.supervisor import Mode, SupervisorConfig, supervise
 
 ROOT = Path(__file__).resolve().parent.parent
 DT = 0.01

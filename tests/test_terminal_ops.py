@@ -5,8 +5,8 @@ import math
 
 import pytest
 
-from portsim.terminal_ops import FirstIdle, Leg, NearestFirst, TerminalOps
-from portsim.workload import BlockSpec, CraneSpec, Job
+from portsim.terminal.ops import FirstIdle, Leg, NearestFirst, TerminalOps
+from portsim.terminal.workload import BlockSpec, CraneSpec, Job
 
 BLOCKS = [BlockSpec("block_0", 10.0), BlockSpec("block_1", 10.0)]
 

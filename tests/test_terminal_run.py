@@ -9,8 +9,8 @@ import pandas as pd
 import pytest
 
 from portsim.cli import main
-from portsim.kpis import METRICS
-from portsim.terminal_scenario import SCENARIO_DIR
+from portsim.terminal.kpis import METRICS
+from portsim.terminal.scenario import SCENARIO_DIR
 
 DURATION_S = "420"  # long enough for pairs to form and dock on straight and turning approaches
 

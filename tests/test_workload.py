@@ -6,9 +6,9 @@ from collections import Counter
 
 import pytest
 
-from portsim.errors import PortsimInputError
-from portsim.network import HandoverPoint
-from portsim.workload import (BlockSpec, CraneSpec, Job, generate_jobs, parse_workload, read_jobs_csv,
+from portsim.util.errors import PortsimInputError
+from portsim.network.net import HandoverPoint
+from portsim.terminal.workload import (BlockSpec, CraneSpec, Job, generate_jobs, parse_workload, read_jobs_csv,
                               write_jobs_csv)
 
 POINTS = {p.point_id: p for p in [HandoverPoint("crane_0", "crane", "quay", 0, 10.0),

@@ -1,0 +1,34 @@
+"""`python -m portsim paper`: every scenario of the seed paper, the table and the figures."""
+from __future__ import annotations
+
+from pathlib import Path
+
+from portsim.paper.reproduce import format_table, run_paper, write_paper_outputs
+from portsim.paper.scenario import PAPER_SCENARIO_DIR, load_paper_scenarios
+from portsim.util.errors import PortsimInputError
+
+
+def cmd_paper(args) -> int:
+    scenarios = load_paper_scenarios(Path(args.scenarios))  # all validated before anything runs
+    if args.only:
+        known = {s.scenario_id for s in scenarios}
+        for sid in args.only:
+            if sid not in known:
+                raise PortsimInputError(f"--only: unknown scenario {sid!r} (known: {', '.join(sorted(known))})")
+        scenarios = [s for s in scenarios if s.scenario_id in args.only]
+    table, results, sweeps = run_paper(scenarios, args.quiet)
+    write_paper_outputs(Path(args.out), table, results, sweeps, scenarios)
+    if not args.quiet:
+        print(format_table(table))
+        print(f"\nwrote {Path(args.out) / 'paper_table.csv'} ({len(table)} rows), timeseries/ and figures/")
+    return 0
+
+
+def add_parser(subparsers) -> None:
+    p = subparsers.add_parser("paper", help="reproduce every scenario of the seed paper",
+                              description="Run the seed paper's scenarios; write paper_table.csv, time series and figures.")
+    p.add_argument("--out", default="out/paper", help="output folder (replaced as a whole) [default: out/paper]")
+    p.add_argument("--scenarios", default=str(PAPER_SCENARIO_DIR), help="folder of scenario TOML files")
+    p.add_argument("--only", nargs="+", metavar="ID", help="run only these scenario ids")
+    p.add_argument("--quiet", action="store_true", help="no progress bar, no table")
+    p.set_defaults(func=cmd_paper)

@@ -1,0 +1,104 @@
+"""`python -m portsim run NAME`: a terminal scenario co-simulated with SUMO.
+
+With a `[workload]` the scenario is a terminal-operations run: the small-AGV fleet ("dual") and
+the single 15 m AGV baseline ("single") each work the same job list in their own SUMO run, and
+the comparison is written (`portsim.terminal.run`). Without one, fixed units cycle through
+handover points (`portsim.cosim.loop.MissionDirector`).
+"""
+from __future__ import annotations
+
+from pathlib import Path
+
+from portsim.util.errors import PortsimInputError
+from portsim.util.output import atomic_output_dir, write_csv
+from portsim.util.progress import progress
+
+
+def _print_dockings(d) -> None:
+    if not len(d):
+        print("dockings: 0")
+        return
+    paired = d[d.follower_id.fillna("").astype(str) != ""]
+    print(f"dockings: {len(d)} ({len(paired)} by pairs: {int((paired.approach == 'straight').sum())} straight, "
+          f"{int((paired.approach == 'turning').sum())} turning); within tolerance: {d.within_tol.mean() * 100:.1f}%")
+    print(d.groupby(["fleet", "approach"]).agg(n=("pos_err_m", "size"), pos_err_p95_m=("pos_err_m", lambda s: s.quantile(0.95)),
+                                               heading_err_max_rad=("heading_err_rad", lambda s: s.abs().max()))
+          .to_string(float_format=lambda v: f"{v:.4g}"))
+
+
+def _run_missions(args, config, net, scenario_id, out: Path) -> int:
+    from portsim.cosim.loop import Cosimulation
+    from portsim.sumo.bridge import SumoBridge
+
+    with atomic_output_dir(out) as tmp:
+        with SumoBridge(config.net_file, step_length_s=config.sumo_step_s, out_dir=tmp, seed=config.seed,
+                        gui=args.gui, extra_options={"device.fcd.period": config.fcd_period_s}) as bridge:
+            with progress(config.duration_s, f"{scenario_id} (simulated s)", args.quiet, unit="s") as bar:
+                result = Cosimulation(config, net, bridge).run(progress=bar)
+        write_csv(result.dockings, tmp / "dockings.csv")
+        write_csv(result.lanes, tmp / "lanes.csv")
+        write_csv(result.collisions, tmp / "collisions.csv")
+    if not args.quiet:
+        print(f"{scenario_id}: {config.duration_s:g} s simulated in {result.wall_time_s:.1f} s wall "
+              f"({config.duration_s / result.wall_time_s:.0f}x real time)")
+        _print_dockings(result.dockings)
+        print(f"collisions: {len(result.collisions)}")
+        print(f"wrote {out}/dockings.csv, lanes.csv, collisions.csv, portsim.sumocfg, fcd.xml")
+    return 0
+
+
+def _run_operations(args, config, net, scenario_id, out: Path) -> int:
+    from portsim.terminal.run import run_dual, run_single, write_outputs
+
+    fleets = ("dual", "single") if args.fleet == "both" else (args.fleet,)
+    runs = {}
+    with atomic_output_dir(out) as tmp:
+        for fleet in fleets:
+            sumo_dir = tmp / f"sumo_{fleet}"
+            run = run_dual if fleet == "dual" else run_single
+            with progress(config.duration_s, f"{scenario_id} {fleet} fleet (simulated s)", args.quiet, unit="s") as bar:
+                runs[fleet] = run(config, net, sumo_dir, gui=args.gui, progress=bar)
+        comparison = write_outputs(tmp, runs, config, net)
+    if not args.quiet:
+        for fleet, r in runs.items():
+            n = config.n_small_agvs if fleet == "dual" else config.n_single_agvs
+            print(f"{fleet:6s} fleet: {n} AGVs, {r.sim_time_s:g} s simulated in {r.wall_time_s:.1f} s wall, "
+                  f"{int(r.ops.jobs_frame().dropoff_done_s.notna().sum())} jobs done, {len(r.collisions)} collisions")
+        print(f"fleet sizes: {config.n_single_agvs} single 15 m AGVs against {config.n_small_agvs} small AGVs"
+              + (" (equal carrying capacity)" if config.n_small_agvs == 2 * config.n_single_agvs else ""))
+        if comparison is not None:
+            print(comparison.to_string(index=False, float_format=lambda v: f"{v:.4g}"))
+        import pandas as pd
+        _print_dockings(pd.concat([r.dockings.assign(fleet=f) for f, r in runs.items()], ignore_index=True))
+        print(f"wrote {out}: comparison.csv, kpis.json, jobs.csv, formations.csv, dockings.csv, lanes.csv, "
+              f"collisions.csv, emergency_stops.csv, figures/, sumo_<fleet>/ (.sumocfg, fcd.xml)")
+    return 0
+
+
+def cmd_run(args) -> int:
+    from portsim.terminal.scenario import load_terminal_scenario, resolve_scenario
+
+    if args.duration is not None and not args.duration > 0:
+        raise PortsimInputError(f"--duration: must be > 0 (got {args.duration})")
+    path = resolve_scenario(args.scenario)
+    config, net, scenario_id = load_terminal_scenario(path, duration_s=args.duration, seed=args.seed)
+    out = Path(args.out or f"out/{scenario_id}")
+    if config.workload is None:
+        if args.fleet != "both":
+            raise PortsimInputError(f"{path}: --fleet needs a [workload] in the scenario")
+        return _run_missions(args, config, net, scenario_id, out)
+    return _run_operations(args, config, net, scenario_id, out)
+
+
+def add_parser(subparsers) -> None:
+    p = subparsers.add_parser("run", help="co-simulate a terminal scenario with SUMO",
+                              description="Run scenarios/NAME.toml (or a .toml path) headless in SUMO and write the logs.")
+    p.add_argument("scenario", metavar="NAME", help="scenario name (scenarios/NAME.toml) or path to a .toml file")
+    p.add_argument("--out", help="output folder, replaced as a whole [default: out/NAME]")
+    p.add_argument("--duration", type=float, help="simulated seconds (overrides the scenario)")
+    p.add_argument("--seed", type=int, help="random seed (overrides the scenario)")
+    p.add_argument("--fleet", choices=("dual", "single", "both"), default="both",
+                   help="which fleet(s) to run on the job list [default: both]")
+    p.add_argument("--quiet", action="store_true", help="no progress bar, no summary")
+    p.add_argument("--gui", action="store_true", help="run the same through traci and sumo-gui")
+    p.set_defaults(func=cmd_run)

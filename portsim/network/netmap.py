@@ -1,0 +1,135 @@
+"""Network maps with matplotlib (Agg, files only): lanes as lane-width polygons, junction
+shapes, handover points, optional per-lane values (e.g. mean occupancy) as colours."""
+from __future__ import annotations
+
+import math
+from pathlib import Path
+from typing import Iterable, Mapping
+
+from portsim.network.net import HandoverPoint, load_net
+
+POINT_STYLE = {"crane": ("s", "tab:blue"), "block": ("^", "tab:green"), "parking": ("o", "tab:orange")}
+# legend label per kind; crane and block entries are always drawn, others only when present
+POINT_LABEL = {"crane": "crane handover point", "block": "block handover point", "parking": "parking spot"}
+
+
+def lane_polygon(shape: list[tuple[float, float]], width_m: float) -> list[tuple[float, float]]:
+    """Outline of a lane: its centre polyline offset by +-width/2 (mitred at the vertices)."""
+    half_m = 0.5 * width_m
+    normals = []
+    for (x0, y0), (x1, y1) in zip(shape[:-1], shape[1:]):
+        seg_m = math.hypot(x1 - x0, y1 - y0) or 1.0
+        normals.append((-(y1 - y0) / seg_m, (x1 - x0) / seg_m))
+    if not normals:
+        return []
+    left, right = [], []
+    for k, (x, y) in enumerate(shape):
+        n_prev = normals[max(k - 1, 0)]
+        n_next = normals[min(k, len(normals) - 1)]
+        nx, ny = n_prev[0] + n_next[0], n_prev[1] + n_next[1]
+        norm = math.hypot(nx, ny)
+        if norm < 1e-9:  # reversal: use the incoming normal
+            nx, ny, scale = n_prev[0], n_prev[1], half_m
+        else:
+            nx, ny = nx / norm, ny / norm
+            cos_half = max(nx * n_next[0] + ny * n_next[1], 0.25)  # cap the mitre at sharp corners
+            scale = half_m / cos_half
+        left.append((x + nx * scale, y + ny * scale))
+        right.append((x - nx * scale, y - ny * scale))
+    return left + right[::-1]
+
+
+def plot_network(
+    net_file: Path | str,
+    handover_points: Iterable[HandoverPoint] = (),
+    out_png: Path | str = "network.png",
+    lane_values: Mapping[str, float] | None = None,
+    title: str | None = None,
+    value_label: str = "value",
+) -> Path:
+    """Draw `net_file` to `out_png` and return its path. With `lane_values` ({lane_id: value})
+    lanes are coloured by value (viridis, colour bar); lanes without a value stay grey."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from matplotlib.collections import PatchCollection
+    from matplotlib.patches import Polygon
+
+    handover_points = list(handover_points)  # drawn, then read again for the legend
+    net = load_net(net_file)
+    out_png = Path(out_png)
+    out_png.parent.mkdir(parents=True, exist_ok=True)
+
+    fig, ax = plt.subplots(figsize=(12, 6), dpi=150)
+    junction_patches = []
+    for node in net.getNodes():
+        shape = node.getShape()
+        if len(shape) >= 3:
+            junction_patches.append(Polygon([(x, y) for x, y, *_ in shape], closed=True))
+    ax.add_collection(PatchCollection(junction_patches, facecolor="0.75", edgecolor="0.55", linewidth=0.3, zorder=1))
+
+    xs: list[float] = []
+    ys: list[float] = []
+    lane_patches, lane_colours_val = [], []
+    plain_patches = []
+    arrows = []
+    for edge in net.getEdges(withInternal=True):
+        for lane in edge.getLanes():
+            shape = [(x, y) for x, y, *_ in lane.getShape()]
+            poly = lane_polygon(shape, lane.getWidth())
+            if len(poly) < 3:
+                continue
+            xs += [x for x, _ in poly]
+            ys += [y for _, y in poly]
+            patch = Polygon(poly, closed=True)
+            if lane_values is not None and lane.getID() in lane_values:
+                lane_patches.append(patch)
+                lane_colours_val.append(float(lane_values[lane.getID()]))
+            else:
+                plain_patches.append(patch)
+            if not edge.isSpecial() and lane.getLength() > 20.0:
+                arrows.append(shape)
+    ax.add_collection(PatchCollection(plain_patches, facecolor="0.85", edgecolor="0.4", linewidth=0.3, zorder=2))
+    if lane_patches:
+        coll = PatchCollection(lane_patches, cmap="viridis", edgecolor="0.3", linewidth=0.3, zorder=3)
+        coll.set_array(lane_colours_val)
+        ax.add_collection(coll)
+        fig.colorbar(coll, ax=ax, label=value_label, shrink=0.8)
+
+    # Direction arrows at the middle of each normal lane (one-way lanes matter here).
+    from sumolib import geomhelper
+
+    for shape in arrows:
+        length_m = geomhelper.polyLength(shape)
+        x0, y0 = geomhelper.positionAtShapeOffset(shape, 0.5 * length_m - 2.0)
+        x1, y1 = geomhelper.positionAtShapeOffset(shape, 0.5 * length_m + 2.0)
+        ax.annotate("", xy=(x1, y1), xytext=(x0, y0), zorder=4,
+                    arrowprops=dict(arrowstyle="-|>", color="0.2", lw=0.8, mutation_scale=8))
+
+    for point in handover_points:
+        marker, colour = POINT_STYLE.get(point.kind, ("o", "tab:red"))
+        ax.plot(point.x_m, point.y_m, marker=marker, color=colour, markersize=7, zorder=5,
+                markeredgecolor="black", linestyle="none")
+        ax.annotate(point.point_id, (point.x_m, point.y_m), xytext=(4, 4), textcoords="offset points",
+                    fontsize=7, zorder=6)
+    kinds_drawn = {point.kind for point in handover_points}
+    for kind, (marker, colour) in POINT_STYLE.items():
+        if kind in ("crane", "block") or kind in kinds_drawn:
+            ax.plot([], [], marker=marker, color=colour, markeredgecolor="black", linestyle="none",
+                    label=POINT_LABEL.get(kind, f"{kind} point"))
+
+    margin_m = 10.0  # [m]; extent from the drawn lanes (the net's boundary may be stale)
+    if xs:
+        ax.set_xlim(min(xs) - margin_m, max(xs) + margin_m)
+        ax.set_ylim(min(ys) - margin_m, max(ys) + margin_m)
+    ax.set_aspect("equal")
+    ax.set_xlabel("x [m]")
+    ax.set_ylabel("y [m]")
+    ax.grid(True, linewidth=0.3, alpha=0.5)
+    ax.legend(loc="upper right", fontsize=7)
+    ax.set_title(title if title is not None else Path(net_file).name)
+    fig.tight_layout()
+    fig.savefig(out_png)
+    plt.close(fig)
+    return out_png

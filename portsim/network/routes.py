@@ -1,0 +1,122 @@
+"""Routes on a SUMO network (sumolib) turned into reference paths for the controllers.
+
+A route is a list of edge ids; its path runs along lane `lane_index` of each edge and through
+the junction-internal lanes SUMO built between them, so it follows the same curves a SUMO vehicle
+drives. Junctions where lanes merge or cross are returned as intervals of arc length: the
+traffic layer reserves them.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from portsim.util.errors import PortsimInputError
+from portsim.core.paths import Path, path_from_polyline
+
+
+TURNING_HEADING_CHANGE_RAD = 0.5  # [rad] over the last `APPROACH_WINDOW_M`: a turning approach
+APPROACH_WINDOW_M = 60.0  # [m] before the container centre's target
+
+
+def approach_of(path: Path, s_box_m: float) -> str:
+    """"turning" when the path's heading swings by more than TURNING_HEADING_CHANGE_RAD over the
+    last APPROACH_WINDOW_M before arc length `s_box_m` (where the container centre stops), else
+    "straight"."""
+    w = (path.s_m >= max(s_box_m - APPROACH_WINDOW_M, 0.0)) & (path.s_m <= s_box_m)
+    swing = float(np.ptp(path.heading_rad[w])) if w.sum() > 1 else 0.0
+    return "turning" if swing > TURNING_HEADING_CHANGE_RAD else "straight"
+
+
+@dataclass(frozen=True)
+class RoutePath:
+    edges: tuple[str, ...]
+    path: Path
+    edge_start_s_m: tuple[float, ...]  # arc length at which each edge's lane starts
+    junctions: tuple[tuple[str, float, float], ...]  # (junction id, s_in, s_out) of conflict junctions
+
+    def s_on_edge(self, edge_id: str, pos_m: float) -> float:
+        """Arc length of a lane position given on one of the route's edges (first occurrence)."""
+        return self.edge_start_s_m[self.edges.index(edge_id)] + pos_m
+
+
+def conflict_junctions(net) -> set[str]:
+    """Junctions where two or more incoming lanes meet (merges, crossings)."""
+    return {n.getID() for n in net.getNodes() if len(n.getIncoming()) >= 2}
+
+
+def shortest_route(net, from_edge: str, to_edge: str) -> list[str]:
+    """Edge ids from `from_edge` to `to_edge` inclusive; a loop round when they are the same edge."""
+    if from_edge == to_edge:
+        return [from_edge]
+    edges, _cost = net.getShortestPath(net.getEdge(from_edge), net.getEdge(to_edge))
+    if edges is None:
+        raise PortsimInputError(f"no route from edge {from_edge!r} to edge {to_edge!r}")
+    return [e.getID() for e in edges]
+
+
+def _internal_chain(net, edge, next_edge, lane_index: int):
+    """Internal lanes between two consecutive edges (SUMO may split a junction passage in two)."""
+    lane = edge.getLane(lane_index)
+    conns = [c for c in lane.getOutgoing() if c.getTo().getID() == next_edge.getID()]
+    if not conns:
+        conns = list(edge.getOutgoing().get(next_edge, []))
+    if not conns:
+        raise PortsimInputError(f"edge {edge.getID()!r} has no connection to {next_edge.getID()!r}")
+    chain = []
+    via = conns[0].getViaLaneID()
+    while via:
+        internal = net.getLane(via)
+        chain.append(internal)
+        nxt = [c for c in internal.getOutgoing() if c.getViaLaneID()]
+        via = nxt[0].getViaLaneID() if nxt else ""
+    return chain, conns[0].getToLane().getIndex()
+
+
+def route_path(net, edges: list[str], lane_index: int = 0, conflicts: set[str] | None = None,
+               extend_m: float = 0.0) -> RoutePath:
+    """The reference path of a route; `extend_m` appends a straight run past the last lane's end
+    (so look-ups just beyond a stop stay defined)."""
+    conflicts = conflict_junctions(net) if conflicts is None else conflicts
+    pieces: list[np.ndarray] = []
+    markers: list[tuple[str, str, int]] = []  # (kind, id, index of the piece's first point)
+    n_points = 0
+
+    def add(shape, kind: str, ident: str):
+        nonlocal n_points
+        pts = np.asarray(shape, dtype=float)[:, :2]
+        if pieces and np.hypot(*(pts[0] - pieces[-1][-1])) <= 1e-6:
+            pts = pts[1:]
+            start = n_points - 1  # shares the previous piece's last point
+        else:
+            start = n_points
+        markers.append((kind, ident, start))
+        pieces.append(pts)
+        n_points += len(pts)
+        return n_points - 1  # index of the piece's last point
+
+    idx = lane_index
+    junction_spans: list[tuple[str, int, int]] = []
+    for i, edge_id in enumerate(edges):
+        edge = net.getEdge(edge_id)
+        if idx >= len(edge.getLanes()):
+            idx = 0
+        add(edge.getLane(idx).getShape(), "edge", edge_id)
+        if i + 1 < len(edges):
+            chain, idx = _internal_chain(net, edge, net.getEdge(edges[i + 1]), idx)
+            first = last = n_points - 1
+            for lane in chain:
+                last = add(lane.getShape(), "internal", lane.getID())
+            junction_id = edge.getToNode().getID()
+            if junction_id in conflicts:
+                junction_spans.append((junction_id, first, last))
+    pts = np.vstack(pieces)
+    cum = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(pts, axis=0).T))])
+    edge_start = [float(cum[k]) for kind, _, k in markers if kind == "edge"]
+    junctions = [(j, float(cum[a]), float(cum[b])) for j, a, b in junction_spans]
+    if extend_m > 0:
+        d = pts[-1] - pts[-2]
+        d = d / np.hypot(*d)
+        pts = np.vstack([pts, pts[-1] + extend_m * d])
+    path = path_from_polyline(pts)  # resampling keeps the polyline's arc length
+    return RoutePath(tuple(edges), path, tuple(edge_start), tuple(junctions))

@@ -1,0 +1,243 @@
+"""Paper scenario files (TOML) -> validated `PaperScenario` objects.
+
+Strict: an unknown key, a wrong type, a negative or inconsistent value raises
+PortsimInputError with one line naming the file and the key. Angles may be written in radians
+or as "pi/4", "-pi/20", "0.5*pi".
+"""
+from __future__ import annotations
+
+import math
+import re
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from portsim.core.controllers import CONTROLLER_NAMES, PidGains, SmcGains
+from portsim.core.controllers.rac import RacGains
+from portsim.util.errors import PortsimInputError
+from portsim.util.resources import shipped_dir
+from portsim.config.tables import NON_NEG, POSITIVE, Table
+from portsim.paper.simulation import FORMATION_MODES, BodyGeometry, Fault, PairConfig
+from portsim.core.kinematics import ActuatorLimits
+from portsim.core.plans import LeaderPlan, Segment
+from portsim.core.supervisor import SupervisorConfig
+
+PAPER_SCENARIO_DIR = shipped_dir("scenarios") / "paper"
+IMPLIED = "implied"
+
+
+
+@dataclass(frozen=True)
+class PaperScenario:
+    scenario_id: str
+    description: str
+    source: Path
+    config: PairConfig  # controller / gains filled per run
+    controllers: dict[str, dict]  # name -> gains
+    ang_accel_implied: bool
+    formed_band_m: float
+    turn_window_s: tuple[float, float] | None
+    paper: dict[str, dict[str, float]] = field(default_factory=dict)  # controller -> metric -> value
+    n_pairs: int = 1  # [simulation] pairs: independent runs (noise seeds) in one vectorised simulation
+    modes: dict[str, str] = field(default_factory=dict)  # controller -> formation mode when not the scenario's
+
+    def config_for(self, controller: str, **overrides) -> PairConfig:
+        from dataclasses import replace
+        mode = self.modes.get(controller, self.config.formation_mode)
+        return replace(self.config, controller=controller, gains=self.controllers[controller], formation_mode=mode, **overrides)
+
+
+
+
+def load_paper_scenario(path: Path) -> PaperScenario:
+    path = Path(path)
+    if not path.is_file():
+        raise PortsimInputError(f"{path}: scenario file not found")
+    try:
+        with open(path, "rb") as fh:
+            raw = tomllib.load(fh)
+    except tomllib.TOMLDecodeError as exc:
+        raise PortsimInputError(f"{path}: not valid TOML: {exc}") from None
+    top = Table(path, raw, "")
+    scenario_id = top.get("id", str, check=lambda v: bool(re.fullmatch(r"[A-Za-z0-9_.-]+", v)), what="letters, digits, . _ -")
+    description = top.get("description", str, "")
+
+    sim = top.sub("simulation")
+    dt_s = sim.get("dt_s", float, 0.01, *POSITIVE)
+    duration_s = sim.get("duration_s", float, check=POSITIVE[0], what="> 0")
+    n_pairs = sim.get("pairs", int, 1, lambda v: 1 <= v <= 1000, "in 1..1000")
+    sim.done()
+    if duration_s < 10 * dt_s:
+        raise sim.err("duration_s", f"must be at least 10 steps of dt_s={dt_s}")
+
+    veh = top.sub("vehicle", {})
+    body = BodyGeometry(
+        wheelbase_m=veh.get("wheelbase_m", float, 5.0, *POSITIVE),
+        front_overhang_m=veh.get("front_overhang_m", float, 0.6, *NON_NEG),
+        rear_overhang_m=veh.get("rear_overhang_m", float, 0.6, *NON_NEG),
+        width_m=veh.get("width_m", float, 2.5, *POSITIVE),
+    )
+    veh.done()
+
+    lim = top.sub("limits", {})
+    v_min = lim.get("speed_min_mps", float, 0.0)
+    v_max = lim.get("speed_max_mps", float, 10.0, *POSITIVE)
+    if v_min > v_max:
+        raise lim.err("speed_min_mps", f"must be <= speed_max_mps ({v_max})")
+    steer_deg = lim.get("steer_max_deg", float, 35.0, lambda v: 0 < v < 90, "in (0, 90)")
+    a_min = lim.get("accel_min_mps2", float, -6.0, lambda v: v < 0, "< 0")
+    a_max = lim.get("accel_max_mps2", float, 1.0, *POSITIVE)
+    lim.seen.add("ang_accel_max_radps2")
+    alpha = lim.data.get("ang_accel_max_radps2", 0.25)
+    implied = alpha == IMPLIED
+    if implied:
+        alpha = np.inf  # filled in by `portsim paper` from the sweep
+    elif isinstance(alpha, bool) or not isinstance(alpha, (int, float)) or not alpha > 0:
+        raise lim.err("ang_accel_max_radps2", f"must be a number > 0 or \"{IMPLIED}\" (got {alpha!r})")
+    lim.done()
+    limits = ActuatorLimits(body.wheelbase_m, v_min, v_max, math.radians(steer_deg), np.inf, a_min, a_max, float(alpha))
+
+    form = top.sub("formation", {})
+    spacing_m = form.get("spacing_m", float, 12.2, *POSITIVE)
+    mode = form.get("mode", str, "rigid", lambda v: v in FORMATION_MODES, " or ".join(map(repr, FORMATION_MODES)))
+    dock_blend_m = form.get("dock_blend_m", float, None, *POSITIVE) if "dock_blend_m" in form.data else None
+    form.done()
+
+    sens = top.sub("sensors", {})
+    position_noise_m = sens.get("position_noise_m", float, 0.0, *NON_NEG)
+    heading_noise_rad = math.radians(sens.get("heading_noise_deg", float, 0.0, *NON_NEG))
+    noise_seed = sens.get("seed", int, 0, lambda v: v >= 0, ">= 0")
+    sens.done()
+    act = top.sub("actuators", {})
+    delay_s = act.get("delay_s", float, 0.0, *NON_NEG)
+    act.done()
+    if abs(delay_s / dt_s - round(delay_s / dt_s)) > 1e-9:
+        raise act.err("delay_s", f"must be a multiple of [simulation] dt_s ({dt_s})")
+
+    poses = {}
+    for who in ("leader", "follower"):
+        t = top.sub(who)
+        poses[who] = (t.pose("pose"), t.get("speed_mps", float, 0.0, *NON_NEG))
+        if poses[who][1] > v_max:
+            raise t.err("speed_mps", f"exceeds [limits] speed_max_mps ({v_max})")
+        t.done()
+
+    top.seen.add("plan")
+    plan_rows = raw.get("plan")
+    if not isinstance(plan_rows, list) or not plan_rows:
+        raise top.err("plan", "expected one or more [[plan]] segments")
+    segments = []
+    speed = poses["leader"][1]
+    for i, row in enumerate(plan_rows):
+        t = Table(path, row, f"plan.{i}")
+        seg = Segment(t.get("duration_s", float, check=POSITIVE[0], what="> 0"), t.get("accel_mps2", float, 0.0),
+                      t.get("omega_radps", "angle", 0.0))
+        t.done()
+        speed += seg.accel_mps2 * seg.duration_s
+        if speed < -1e-9:
+            raise t.err("accel_mps2", f"drives the planned speed negative ({speed:.3f} m/s at the segment end)")
+        if speed > v_max + 1e-9:
+            raise t.err("accel_mps2", f"plans {speed:.3f} m/s, above [limits] speed_max_mps ({v_max})")
+        segments.append(seg)
+    plan = LeaderPlan(poses["leader"][1], tuple(segments))
+
+    sup = top.sub("supervisor", {"feedback": False})
+    feedback = sup.get("feedback", bool)
+    upper = sup.get("x_e_upper_m", float, np.inf)
+    lower = sup.get("x_e_lower_m", float, -np.inf)
+    if not lower < upper:
+        raise sup.err("x_e_lower_m", f"must be < x_e_upper_m ({upper})")
+    supervisor = SupervisorConfig(
+        feedback=feedback, x_e_upper_m=upper, x_e_lower_m=lower,
+        lateral_threshold_m=sup.get("lateral_threshold_m", float, np.inf, *POSITIVE),
+        heading_threshold_rad=sup.get("heading_threshold_rad", float, np.inf, *POSITIVE),
+        feedback_accel_mps2=sup.get("feedback_accel_mps2", float, 0.7, *POSITIVE),
+        posture_omega_scale=sup.get("posture_omega_scale", float, 0.5, lambda v: 0 <= v <= 1, "in [0, 1]"),
+        stop_decel_mps2=sup.get("stop_decel_mps2", float, 1.0, *POSITIVE),
+        speed_max_mps=v_max,
+    )
+    sup.done()
+
+    faults = []
+    top.seen.add("faults")
+    for i, row in enumerate(raw.get("faults", [])):
+        t = Table(path, row, f"faults.{i}")
+        agent = t.get("agent", str, check=lambda v: v in ("leader", "follower"), what="'leader' or 'follower'")
+        start = t.get("start_s", float, 0.0, *NON_NEG)
+        end = t.get("end_s", float, check=lambda v: v > start, what=f"> start_s ({start})")
+        faults.append(Fault(agent, start, end, t.get("reported", bool, False)))
+        t.done()
+
+    ctrl = top.sub("controllers")
+    controllers = {}
+    modes = {}
+    for name in list(ctrl.data):
+        if name not in CONTROLLER_NAMES:
+            raise ctrl.err(name, f"unknown controller (known: {', '.join(CONTROLLER_NAMES)})")
+        g = ctrl.sub(name)
+        gains_cls = {"smc": SmcGains, "pid": PidGains, "rac": RacGains}[name]
+        gains = {}
+        for f in gains_cls.__dataclass_fields__:
+            if f in g.data:
+                gains[f] = g.get(f, float, check=(lambda v: v > 0) if name == "smc" else (lambda v: v >= 0),
+                                 what="> 0" if name == "smc" else ">= 0")
+        if "formation_mode" in g.data:  # how this controller's follower is referenced, if not the scenario's mode
+            modes[name] = g.get("formation_mode", str, check=lambda v: v in FORMATION_MODES,
+                                what=" or ".join(map(repr, FORMATION_MODES)))
+        g.done()
+        if name == "rac":
+            try:
+                RacGains(**gains)
+            except ValueError as exc:
+                raise g.err(next(iter(gains), "rac"), str(exc)) from None
+        controllers[name] = gains
+    ctrl.done()
+    if not controllers:
+        raise top.err("controllers", "name at least one controller")
+
+    met = top.sub("metrics", {})
+    band = met.get("formed_band_m", float, 0.02, *POSITIVE)
+    top_window = None
+    met.seen.add("turn_window_s")
+    if "turn_window_s" in met.data:
+        w = met.data["turn_window_s"]
+        if not (isinstance(w, list) and len(w) == 2 and all(isinstance(x, (int, float)) and not isinstance(x, bool) for x in w) and w[0] < w[1]):
+            raise met.err("turn_window_s", "expected [start_s, end_s] with start < end")
+        top_window = (float(w[0]), float(w[1]))
+    met.done()
+
+    paper = {}
+    pap = top.sub("paper", {})
+    for name in list(pap.data):
+        if name not in controllers:
+            raise pap.err(name, "names a controller not in [controllers]")
+        t = pap.sub(name)
+        paper[name] = {k: t.get(k, float) for k in list(t.data)}
+        t.done()
+    pap.done()
+    top.done()
+
+    config = PairConfig(
+        leader_pose=poses["leader"][0], follower_pose=poses["follower"][0], plan=plan, spacing_m=spacing_m,
+        leader_speed_mps=poses["leader"][1], follower_speed_mps=poses["follower"][1],
+        leader_limits=limits, follower_limits=limits, body=body, supervisor=supervisor, faults=tuple(faults),
+        dt_s=dt_s, duration_s=duration_s, formation_mode=mode, dock_blend_m=dock_blend_m,
+        position_noise_m=position_noise_m, heading_noise_rad=heading_noise_rad, noise_seed=noise_seed,
+        actuator_delay_s=delay_s,
+    )
+    return PaperScenario(scenario_id, description, path, config, controllers, implied, band, top_window, paper,
+                         n_pairs, modes)
+
+
+def load_paper_scenarios(directory: Path = PAPER_SCENARIO_DIR) -> list[PaperScenario]:
+    directory = Path(directory)
+    if not directory.is_dir():
+        raise PortsimInputError(f"{directory}: scenario folder not found")
+    out = [load_paper_scenario(p) for p in sorted(directory.glob("*.toml"))]
+    ids = [s.scenario_id for s in out]
+    dup = {i for i in ids if ids.count(i) > 1}
+    if dup:
+        raise PortsimInputError(f"{directory}: duplicate scenario id {sorted(dup)[0]!r}")
+    return out

@@ -1,0 +1,384 @@
+"""The baseline fleet: conventional single 15 m x 3 m AGVs driven by SUMO itself.
+
+Each AGV is a SUMO vehicle of type `SINGLE_AGV` added with `controlled=False`: SUMO's
+car-following model (Krauss), right of way and junction model drive it; portsim only gives it
+routes and stops. Jobs, crane timers and dispatch are `portsim.terminal.ops.TerminalOps` (fleet
+"single"), the same object the small-AGV co-simulation uses, on the same job list.
+
+Design choices
+--------------
+* **Routes.** A leg's route is the shortest edge path (sumolib) from the edge the AGV is on to
+  the leg's edge; when the point lies behind it on its own edge (or too close ahead to brake),
+  the AGV goes round the loop. Set with `vehicle.setRoute`.
+* **Handover stops.** A SUMO stop on the point's lane with the vehicle's front at
+  `pos_m + length/2`, so the AGV's centre, where its container's centre sits (one 40/45 ft, or
+  the common centre of two 20 ft), is at the point's `pos_m`; stop window 0.5 m
+  (`stop_window_m`), unlimited duration. Docked = `vehicle.isStopped`; the AGV is released with
+  `vehicle.resume` after `ops.leg_done`, with its next route and stop already set.
+* **Idle AGVs** park *off the road* with SUMO's parking flag (stop `parking=true` on a plain
+  lane, no parkingArea needed): they do not block the lane, do not collide and do not count in
+  lane occupancy while parked. Each AGV has a depot slot: slots are generated every
+  `slot_spacing_m` (20 m) along the longest edges that hold no handover point, round-robin over
+  those edges, deterministic (`depot_slots`). AGVs start parked at their slots; an AGV whose
+  task ends with no job to take drives back to its slot. Parked AGVs and AGVs on their way home
+  (on a normal edge) are offered to the dispatcher.
+* **Docking accuracy.** At the moment SUMO reports the stop reached: container centre = vehicle
+  centre (front bumper minus half the length along the heading) against the point; heading
+  against the lane's. Rows in `cosim.DOCKING_COLUMNS`, fleet "single", follower fields empty;
+  leader_* = the front bumper against its stop pose. Approach (straight / turning) as in the
+  co-simulation: heading swing of the route over the last 60 m before the point.
+* **Emergency stops.** `simulation.getEmergencyStoppingVehiclesIDList` (libsumo 1.28) each step;
+  one event per vehicle per episode (counted when it enters the list).
+* **Collisions** from `simulation.getCollisions` (bridge options: warn, junctions checked,
+  physical contact only), one row per vehicle pair as in the co-simulation.
+* **Road area** [m^2 s]: sum over steps of length x width x step of every AGV not parked (AGVs
+  parked off-road occupy no road).
+* **Carrier states**: the ops sets empty / loaded / waiting / handover / idle; the loop reports
+  "docking" when the AGV is within `approach_zone_m` of its stop on the stop's edge (queued
+  behind a docked AGV counts: that is the handover point's queue).
+"""
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+from functools import lru_cache
+from pathlib import Path
+from typing import Mapping, Sequence
+
+import pandas as pd
+
+from portsim.cosim.loop import COLLISION_COLUMNS, DOCKING_COLUMNS
+from portsim.util.errors import PortsimInputError
+from portsim.core.geometry import wrap_angle
+from portsim.network.net import HandoverPoint, lane_pose_at
+from portsim.network.routes import approach_of, conflict_junctions, route_path
+from portsim.sumo.bridge import SINGLE_AGV, SumoBridge, VehicleTypeSpec
+from portsim.terminal.ops import Task, TerminalOps
+
+LANE_COLUMNS = ["time_s", "lane_id", "occupancy"]
+EMERGENCY_COLUMNS = ["time_s", "vehicle_id"]
+
+
+@dataclass(frozen=True)
+class BaselineConfig:
+    net_file: Path
+    points: Mapping[str, HandoverPoint]
+    n_agvs: int
+    duration_s: float = 3600.0
+    sumo_step_s: float = 0.1
+    lane_interval_s: float = 10.0
+    vehicle: VehicleTypeSpec = SINGLE_AGV
+    id_prefix: str = "S"
+    pos_tol_m: float = 0.02  # docking tolerance, as for the small AGVs
+    heading_tol_rad: float = 0.035
+    stop_window_m: float = 0.5  # [m] SUMO stop reached anywhere in [end - window, end]
+    approach_zone_m: float = 40.0  # [m] before the stop: "docking" (and in the point's queue)
+    slot_spacing_m: float = 20.0  # [m] between depot slots
+    slot_margin_m: float = 10.0  # [m] free at both ends of a depot edge
+    depot_edges: tuple[str, ...] | None = None  # None: generated from the longest point-free edges
+    stop_when_done: bool = False  # end as soon as every job is done (default: run duration_s)
+
+
+@dataclass
+class BaselineResult:
+    dockings: pd.DataFrame
+    lanes: pd.DataFrame
+    collisions: pd.DataFrame
+    emergency_stops: pd.DataFrame
+    road_area_m2s: float
+    sim_time_s: float
+    wall_time_s: float
+    stats: dict = field(default_factory=dict)
+
+    @property
+    def n_emergency_stops(self) -> int:
+        return len(self.emergency_stops)
+
+
+def baseline_carrier_ids(n_agvs: int, prefix: str = "S") -> list[str]:
+    """The vehicle ids `run_baseline` uses: S01, S02, ... (build the TerminalOps with these)."""
+    if n_agvs < 1:
+        raise PortsimInputError(f"single fleet: n_agvs must be >= 1 (got {n_agvs})")
+    width = max(2, len(str(n_agvs)))
+    return [f"{prefix}{i + 1:0{width}d}" for i in range(n_agvs)]
+
+
+def depot_slots(net, points: Mapping[str, HandoverPoint], n: int, vehicle_length_m: float, spacing_m: float = 20.0,
+                margin_m: float = 10.0, edges: Sequence[str] | None = None) -> list[tuple[str, float]]:
+    """n parking slots (edge id, front position [m]): along `edges` (default: every normal edge
+    without a handover point, longest first, ties by id), every `spacing_m`, `margin_m` free at
+    both ends, taken round-robin over the edges so the fleet is spread out."""
+    if edges is None:
+        busy = {p.edge_id for p in points.values()}
+        cand = [e for e in net.getEdges(withInternal=False) if e.getID() not in busy]
+        cand.sort(key=lambda e: (-e.getLength(), e.getID()))
+        edges = [e.getID() for e in cand]
+    per_edge: list[list[tuple[str, float]]] = []
+    for eid in edges:
+        length = net.getEdge(eid).getLength()
+        pos = margin_m + vehicle_length_m
+        row = []
+        while pos <= length - margin_m + 1e-9:
+            row.append((eid, round(pos, 3)))
+            pos += spacing_m
+        if row:
+            per_edge.append(row)
+    slots: list[tuple[str, float]] = []
+    k = 0
+    while len(slots) < n and any(k < len(r) for r in per_edge):
+        slots += [r[k] for r in per_edge if k < len(r)]
+        k += 1
+    if len(slots) < n:
+        raise PortsimInputError(f"single fleet: {n} AGVs do not fit in the depot ({len(slots)} slots of "
+                                f"{spacing_m:g} m on {len(per_edge)} edges)")
+    return slots[:n]
+
+
+@dataclass
+class _Agv:
+    veh_id: str
+    home: tuple[str, float]
+    state: str = "to_depot"  # to_depot | parked | to_leg | docked | free
+    task_id: str | None = None
+    stop_edge: str = ""
+    stop_end_m: float = 0.0
+    point: HandoverPoint | None = None
+    approach: str = ""
+    docking_reported: bool = False
+
+
+class Baseline:
+    def __init__(self, config: BaselineConfig, net, ops: TerminalOps, bridge: SumoBridge):
+        self.cfg, self.net, self.ops, self.bridge = config, net, ops, bridge
+        ids = baseline_carrier_ids(config.n_agvs, config.id_prefix)
+        if tuple(ids) != tuple(ops.carrier_ids):
+            raise ValueError(f"TerminalOps carriers {ops.carrier_ids} are not the baseline's {tuple(ids)} "
+                             "(use baseline_carrier_ids)")
+        if ops.fleet != "single":
+            raise ValueError("the baseline runs the 'single' fleet")
+        L = config.vehicle.length_m
+        for p in config.points.values():
+            lane_len = net.getEdge(p.edge_id).getLane(p.lane_index).getLength()
+            if p.pos_m + 0.5 * L > lane_len or p.pos_m + 0.5 * L - config.stop_window_m < 0:
+                raise PortsimInputError(f"handover point {p.point_id!r}: a {L:g} m AGV centred at {p.pos_m:g} m "
+                                        f"does not fit on lane {p.lane_id} ({lane_len:.1f} m)")
+        slots = depot_slots(net, config.points, config.n_agvs, L, config.slot_spacing_m, config.slot_margin_m,
+                            config.depot_edges)
+        self.agvs = [_Agv(v, slot) for v, slot in zip(ids, slots)]
+        self.by_id = {a.veh_id: a for a in self.agvs}
+        self.conflicts = conflict_junctions(net)
+        self.lane_ids = [lane.getID() for e in net.getEdges(withInternal=False) for lane in e.getLanes()]
+        self.edge_len = {e.getID(): e.getLength() for e in net.getEdges(withInternal=False)}
+        self.docking_rows: list[dict] = []
+        self.lane_rows: list[dict] = []
+        self.collision_rows: list[dict] = []
+        self.emergency_rows: list[dict] = []
+        self._seen_collisions: set[tuple] = set()
+        self._emergency_prev: set[str] = set()
+        self.road_area_m2s = 0.0
+        self._path_cache = lru_cache(maxsize=None)(self._shortest)
+
+    # ------------------------------------------------------------------ routing
+    def _shortest(self, from_edge: str, to_edge: str) -> tuple[tuple[str, ...], float] | None:
+        """Edges from the end of `from_edge` to the start of `to_edge` (both excluded) and their
+        length; sumolib's shortest path over normal edges."""
+        edges, _ = self.net.getShortestPath(self.net.getEdge(from_edge), self.net.getEdge(to_edge))
+        if edges is None:
+            return None
+        mid = tuple(e.getID() for e in edges[1:-1])
+        return mid, float(sum(self.edge_len[e] for e in mid))
+
+    def _route(self, road: str, pos_m: float, speed_mps: float, to_edge: str, to_pos_m: float):
+        """(edge list from `road` to `to_edge`, route length [m]) for a vehicle at `pos_m` with
+        `speed_mps`: straight on when the target is far enough ahead on the same edge, else round."""
+        brake_m = speed_mps * speed_mps / (2.0 * self.cfg.vehicle.decel_mps2) + 1.0
+        if road == to_edge and to_pos_m >= pos_m + brake_m:
+            return [road], to_pos_m - pos_m
+        best = None
+        for nxt in self.net.getEdge(road).getOutgoing():
+            nid = nxt.getID()
+            if nid.startswith(":"):
+                continue
+            if nid == to_edge:
+                cand = ([road, nid], self.edge_len[road] - pos_m + to_pos_m)
+            else:
+                sp = self._path_cache(nid, to_edge)
+                if sp is None:
+                    continue
+                mid, length = sp
+                cand = ([road, nid, *mid, to_edge],
+                        self.edge_len[road] - pos_m + self.edge_len[nid] + length + to_pos_m)
+            if best is None or cand[1] < best[1]:
+                best = cand
+        if best is None:
+            raise PortsimInputError(f"no route from edge {road!r} to edge {to_edge!r}")
+        return best
+
+    def _stop_of(self, point: HandoverPoint) -> float:
+        return point.pos_m + 0.5 * self.cfg.vehicle.length_m
+
+    def distance(self, veh_id: str, point_id: str) -> float:
+        """Route length [m] from the AGV's front to its stop at the point (the dispatcher's metric)."""
+        road, _lane, pos = self.bridge.vehicle_lane_position(veh_id)
+        speed = float(self.bridge.speeds([veh_id])[0])
+        p = self.cfg.points[point_id]
+        return self._route(road, pos, speed, p.edge_id, self._stop_of(p))[1]
+
+    def point_distance(self, a: str, b: str) -> float:
+        """Route length [m] from one point's stop to another's (leg ordering of 2 x 20 ft)."""
+        pa, pb = self.cfg.points[a], self.cfg.points[b]
+        return self._route(pa.edge_id, self._stop_of(pa), 0.0, pb.edge_id, self._stop_of(pb))[1]
+
+    # ------------------------------------------------------------------ commands
+    def _send(self, agv: _Agv, edge: str, end_pos_m: float, parking: bool, lane_index: int = 0) -> list[str]:
+        b = self.bridge
+        road, _lane, pos = b.vehicle_lane_position(agv.veh_id)
+        speed = float(b.speeds([agv.veh_id])[0])
+        stopped = b.is_stopped(agv.veh_id)
+        if not stopped:
+            b.clear_next_stop(agv.veh_id)
+        edges, _ = self._route(road, pos, 0.0 if stopped else speed, edge, end_pos_m)
+        b.set_route(agv.veh_id, edges)
+        start = None if parking else end_pos_m - self.cfg.stop_window_m
+        b.set_stop(agv.veh_id, edge, end_pos_m, lane_index, parking=parking, start_pos_m=start)
+        if stopped:
+            b.resume(agv.veh_id)
+        return edges
+
+    def _send_to_leg(self, t_s: float, agv: _Agv, task: Task) -> None:
+        leg = self.ops.current_leg(task.task_id)
+        p = self.cfg.points[leg.point_id]
+        end = self._stop_of(p)
+        if agv.state in ("free", "docked") and agv.point is p:
+            # already standing at this point (e.g. a load drop-off then a discharge pick-up at the
+            # same crane): docked again at once, without moving and without a new docking row
+            agv.state, agv.task_id = "docked", task.task_id
+            self.ops.carrier_docked(t_s, task.task_id, p.point_id)
+            return
+        edges = self._send(agv, p.edge_id, end, parking=False, lane_index=p.lane_index)
+        agv.state, agv.task_id, agv.point = "to_leg", task.task_id, p
+        agv.stop_edge, agv.stop_end_m, agv.docking_reported = p.edge_id, end, False
+        agv.approach = self._approach(edges, p)
+
+    def _approach(self, edges: list[str], p: HandoverPoint) -> str:
+        rp = route_path(self.net, edges, lane_index=p.lane_index, conflicts=self.conflicts)
+        return approach_of(rp.path, rp.edge_start_s_m[len(edges) - 1] + p.pos_m)
+
+    def _log_docking(self, t_s: float, agv: _Agv) -> None:
+        p = agv.point
+        L = self.cfg.vehicle.length_m
+        fx, fy, fh = (float(a[0]) for a in self.bridge.positions([agv.veh_id]))
+        cx, cy = fx - 0.5 * L * math.cos(fh), fy - 0.5 * L * math.sin(fh)
+        tx, ty, th = lane_pose_at(self.net.getEdge(p.edge_id).getLane(p.lane_index), agv.stop_end_m)
+        pos_err = math.hypot(cx - p.x_m, cy - p.y_m)
+        head_err = float(wrap_angle(fh - p.heading_rad))
+        self.docking_rows.append({
+            "docking_id": len(self.docking_rows) + 1, "fleet": "single", "time_s": round(t_s, 3), "point_id": p.point_id,
+            "approach": agv.approach, "leader_id": agv.veh_id, "follower_id": "", "pos_err_m": pos_err,
+            "heading_err_rad": head_err, "leader_pos_err_m": math.hypot(fx - tx, fy - ty),
+            "leader_heading_err_rad": float(wrap_angle(fh - th)), "follower_pos_err_m": math.nan,
+            "follower_heading_err_rad": math.nan, "gap_m": math.nan, "gap_err_m": math.nan,
+            "within_tol": bool(pos_err <= self.cfg.pos_tol_m and abs(head_err) <= self.cfg.heading_tol_rad)})
+
+    # ------------------------------------------------------------------ per step
+    def _read_safety(self, t_s: float) -> None:
+        for (_t, a, b, kind) in self.bridge.collisions():
+            key = tuple(sorted((a, b)))
+            if key not in self._seen_collisions:
+                self._seen_collisions.add(key)
+                self.collision_rows.append({"time_s": round(t_s, 3), "vehicle_a": a, "vehicle_b": b, "source": "sumo",
+                                            "detail": kind})
+        now = set(self.bridge.emergency_stopping_ids())
+        for vid in sorted(now - self._emergency_prev):
+            self.emergency_rows.append({"time_s": round(t_s, 3), "vehicle_id": vid})
+        self._emergency_prev = now
+
+    def _update_agvs(self, t_s: float) -> None:
+        b, ops = self.bridge, self.ops
+        for agv in self.agvs:
+            vid = agv.veh_id
+            if agv.state == "to_leg":
+                if b.is_stopped(vid):
+                    agv.state = "docked"
+                    self._log_docking(t_s, agv)
+                    ops.carrier_docked(t_s, agv.task_id, agv.point.point_id)
+                elif not agv.docking_reported:
+                    road, _lane, pos = b.vehicle_lane_position(vid)
+                    if road == agv.stop_edge and 0.0 <= agv.stop_end_m - pos <= self.cfg.approach_zone_m:
+                        agv.docking_reported = True
+                        ops.carrier_state(t_s, vid, "docking")
+            elif agv.state == "docked":
+                if ops.leg_done(t_s, agv.task_id):
+                    task = ops.task(agv.task_id)
+                    if ops.current_leg(agv.task_id) is not None:
+                        self._send_to_leg(t_s, agv, task)
+                    else:
+                        ops.task_done(t_s, agv.task_id)
+                        agv.state, agv.task_id = "free", None
+            elif agv.state == "to_depot":
+                if b.is_stopped(vid):
+                    agv.state = "parked"
+
+    def _dispatch(self, t_s: float) -> None:
+        idle = []
+        for agv in self.agvs:
+            if agv.state in ("parked", "free"):
+                idle.append(agv.veh_id)
+            elif agv.state == "to_depot" and not self.bridge.vehicle_lane_position(agv.veh_id)[0].startswith(":"):
+                idle.append(agv.veh_id)
+        if idle and self.ops.pending():
+            for task in self.ops.dispatch(t_s, idle, self.distance):
+                self._send_to_leg(t_s, self.by_id[task.leader_id], task)
+        for agv in self.agvs:
+            if agv.state == "free":
+                self._send(agv, agv.home[0], agv.home[1], parking=True)
+                agv.state = "to_depot"
+
+    def run(self, progress=None) -> BaselineResult:
+        c, b = self.cfg, self.bridge
+        wall0 = time.perf_counter()
+        if self.ops.point_distance_fn is None:
+            self.ops.point_distance_fn = self.point_distance
+        for agv in self.agvs:
+            edge, pos = agv.home
+            b.add_vehicle(agv.veh_id, c.vehicle.type_id, [edge], depart_pos_m=pos, controlled=False)
+            b.set_stop(agv.veh_id, edge, pos, parking=True)
+        b.step()
+        footprint = c.vehicle.length_m * c.vehicle.width_m * c.sumo_step_s
+        n_steps = int(round(c.duration_s / c.sumo_step_s))
+        next_lane_t = 0.0
+        t_s = 0.0
+        self.ops.step(t_s)
+        self._dispatch(t_s)
+        for k in range(n_steps):
+            b.step()
+            t_s = (k + 1) * c.sumo_step_s
+            self._read_safety(t_s)
+            self.ops.step(t_s)
+            self._update_agvs(t_s)
+            self._dispatch(t_s)
+            self.road_area_m2s += footprint * sum(1 for a in self.agvs if a.state != "parked")
+            if t_s + 1e-9 >= next_lane_t:
+                occ = b.lane_occupancy(self.lane_ids)
+                for lane_id in self.lane_ids:
+                    self.lane_rows.append({"time_s": round(t_s, 3), "lane_id": lane_id, "occupancy": occ[lane_id]})
+                next_lane_t += c.lane_interval_s
+            if progress is not None:
+                progress.update(c.sumo_step_s)
+            if c.stop_when_done and self.ops.all_done():
+                break
+        return BaselineResult(
+            pd.DataFrame(self.docking_rows, columns=DOCKING_COLUMNS), pd.DataFrame(self.lane_rows, columns=LANE_COLUMNS),
+            pd.DataFrame(self.collision_rows, columns=COLLISION_COLUMNS),
+            pd.DataFrame(self.emergency_rows, columns=EMERGENCY_COLUMNS), self.road_area_m2s, t_s,
+            time.perf_counter() - wall0,
+            {"n_agvs": c.n_agvs, "depot": [list(a.home) for a in self.agvs], "all_done": self.ops.all_done()})
+
+
+def run_baseline(config: BaselineConfig, net, ops: TerminalOps, bridge: SumoBridge, progress=None) -> BaselineResult:
+    """Run the single 15 m AGV fleet on `ops`' jobs in a running `bridge` (its own SUMO run on
+    `config.net_file`; the bridge must know `config.vehicle`'s type, SINGLE_AGV by default).
+    `ops` must be a TerminalOps(fleet="single", carrier_ids=baseline_carrier_ids(n_agvs)); its
+    frames (jobs, cranes, carriers, queues) hold the job log afterwards."""
+    return Baseline(config, net, ops, bridge).run(progress=progress)

@@ -1,0 +1,271 @@
+"""The small-AGV fleet on terminal work: jobs from `TerminalOps`, lone AGVs and paired formations.
+
+A director for `portsim.cosim.loop.Cosimulation`. The same `TerminalOps` (fleet "dual") that the
+15 m baseline uses dispatches the jobs: a 20 ft job to one small AGV, a 40/45 ft job to two, the
+one nearer to the pick-up being the leader.
+
+Life of a pair task
+-------------------
+1. **Empty run and formation.** The leader (the AGV nearer to the pick-up) stays in its depot
+   slot; the follower leaves its own slot and drives to the pose right behind it (rear axle L_lvf
+   behind the leader's front axle). When it has settled there, the leader comes out onto the lane
+   in front of it and the two couple: the pair is *formed* (the follower's control point moves to
+   its rear axle and it tracks P_vf from then on). Forming at the leader's slot, not at the
+   pick-up, keeps other traffic from getting between the two on the one-lane apron.
+2. **To the pick-up, loaded run.** Coupled: the leader drives to the pick-up, then to the
+   drop-off; the follower by the formation controller, the supervisor active. Both dockings are
+   formation dockings.
+3. **Split.** After the drop-off handover both AGVs drive back to their depot slots.
+
+Lone AGVs (20 ft) leave their slot, drive to the pick-up, the drop-off, and home.
+
+Depot. Idle AGVs stand *off the road* in depot slots, as the baseline's 15 m AGVs do with SUMO's
+parking flag (`portsim.terminal.baseline.depot_slots`, the same slots): a parked small AGV is taken out of
+SUMO and out of the traffic checks, and put back on the lane when it leaves, once no other AGV is
+within `unpark_clearance_m` of its slot (a leader coming out in front of its waiting follower
+checks only ahead of it: the follower shields it from behind). Only parked AGVs are offered to
+the dispatcher, so every task starts from the depot.
+
+formations.csv: pairing_id, task_id, leader_id, follower_id, start_s (dispatch), formed_s,
+formed_distance_m (the follower's distance driven from dispatch to formed), docked_s (pick-up
+docking logged), failed (why, when it did not form within `formation_timeout_s`).
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+import pandas as pd
+
+from portsim.cosim.loop import Cosimulation, leader_stop_offset
+from portsim.terminal.ops import Task, TerminalOps
+
+FORMATION_COLUMNS = ["pairing_id", "task_id", "leader_id", "follower_id", "start_s", "formed_s", "formed_distance_m",
+                     "docked_s", "failed"]
+
+
+@dataclass
+class _Carrier:
+    agv: int
+    slot: tuple[str, float]  # depot slot: edge, front-axle position
+    state: str = "parked"  # parked | waiting | unparking | driving | coupled | home
+    task_id: str = ""
+    t_state_s: float = 0.0
+
+
+@dataclass
+class _TaskRun:
+    task: Task
+    phase: str  # join | leader_out | to_pick | pick_settle | pick_wait | to_drop | drop_settle | drop_wait
+    leader: int
+    follower: int | None
+    t_phase_s: float
+    formation_row: dict | None = None
+    follower_odo0_m: float = 0.0
+    docking_reported: bool = False
+
+
+class OpsDirector:
+    """Drives the small AGVs of one `TerminalOps` (fleet "dual") through `Cosimulation`."""
+
+    def __init__(self, ops: TerminalOps, slots: list[tuple[str, float]], unpark_clearance_m: float = 25.0,
+                 formation_timeout_s: float = 900.0, approach_zone_m: float = 40.0):
+        if ops.fleet != "dual":
+            raise ValueError("OpsDirector drives the dual (small-AGV) fleet")
+        if len(slots) != len(ops.carrier_ids):
+            raise ValueError(f"{len(ops.carrier_ids)} carriers but {len(slots)} depot slots")
+        self.ops = ops
+        self.slots = list(slots)
+        self.unpark_clearance_m = unpark_clearance_m
+        self.formation_timeout_s = formation_timeout_s
+        self.approach_zone_m = approach_zone_m  # [m] before the stop: "docking", as in the baseline
+        self.carriers: dict[str, _Carrier] = {}
+        self.runs: dict[str, _TaskRun] = {}
+        self.formation_rows: list[dict] = []
+        self._dist_cache: dict[tuple[str, float, str], float] = {}
+
+    # ------------------------------------------------------------------ layout
+    def agv_layout(self, spacing_m: float, wheelbase_m: float = 5.0):
+        starts = []
+        for k, (cid, (edge, pos)) in enumerate(zip(self.ops.carrier_ids, self.slots)):
+            starts.append((cid, edge, pos))
+            self.carriers[cid] = _Carrier(k, (edge, pos))
+        return starts, ()
+
+    def parked_at_start(self) -> list[int]:
+        return [c.agv for c in self.carriers.values()]
+
+    # ------------------------------------------------------------------ helpers
+    def _distance(self, sim: Cosimulation, cid: str, point_id: str) -> float:
+        """Route length from a carrier's resting place to a point (cached)."""
+        agv = self.carriers[cid].agv
+        edge, pos = sim.where[agv]
+        key = (edge, round(pos, 1), point_id)
+        if key not in self._dist_cache:
+            p = sim.cfg.points[point_id]
+            routed = sim.route_to(agv, p.edge_id, p.pos_m)
+            self._dist_cache[key] = math.inf if routed is None else routed[2] - routed[1]
+        return self._dist_cache[key]
+
+    def _clear_to_unpark(self, sim: Cosimulation, agv: int, shield: int | None = None) -> bool:
+        """No other on-road AGV within `unpark_clearance_m` of the slot; with a `shield` (the
+        follower waiting behind it) only AGVs ahead of the slot's rear count."""
+        st = sim.fleet.state
+        others = ~sim.parked
+        others[agv] = False
+        if shield is not None:
+            others[shield] = False
+        if not others.any():
+            return True
+        dx, dy = st.x_m[others] - st.x_m[agv], st.y_m[others] - st.y_m[agv]
+        near = np.hypot(dx, dy) < self.unpark_clearance_m
+        if shield is not None:
+            along = dx * np.cos(st.theta_rad[agv]) + dy * np.sin(st.theta_rad[agv])
+            near &= along > -sim.cfg.geometry.length_m
+        return not near.any()
+
+    def _send(self, sim: Cosimulation, run: _TaskRun, t_s: float) -> None:
+        """Send the task's driver (lone AGV or formed pair) to its current leg's point."""
+        leg = self.ops.current_leg(run.task.task_id)
+        point = sim.cfg.points[leg.point_id]
+        offset = leader_stop_offset(run.follower is not None, sim.cfg.geometry, sim.cfg.fleet.spacing_m)
+        if not sim.drive(run.leader, point, offset, t_s):
+            raise RuntimeError(f"task {run.task.task_id}: no route to {leg.point_id}")
+        self.carriers[sim.ids[run.leader]].state = "driving"
+
+    def _send_follower_to_join(self, sim: Cosimulation, run: _TaskRun, t_s: float) -> None:
+        edge, pos = self.carriers[sim.ids[run.leader]].slot
+        back = sim.cfg.fleet.spacing_m - sim.cfg.geometry.wheelbase_m  # front axle to front axle
+        if not sim.drive(run.follower, None, 0.0, t_s, edge_id=edge, pos_m=pos - back):
+            raise RuntimeError(f"task {run.task.task_id}: {sim.ids[run.follower]} cannot reach its leader")
+        sim.partner[run.follower] = run.leader
+        self.carriers[sim.ids[run.follower]].state = "driving"
+
+    def _send_home(self, sim: Cosimulation, agv: int, t_s: float) -> None:
+        c = self.carriers[sim.ids[agv]]
+        edge, pos = c.slot
+        if not sim.drive(agv, None, 0.0, t_s, edge_id=edge, pos_m=pos):
+            raise RuntimeError(f"{sim.ids[agv]}: no route home to {edge}")
+        c.state, c.t_state_s, c.task_id = "home", t_s, ""
+
+    # ------------------------------------------------------------------ per step
+    def update(self, sim: Cosimulation, t_s: float) -> None:
+        ops = self.ops
+        ops.step(t_s)
+        for c in self.carriers.values():  # AGVs with a task leave their slot when the lane is clear
+            if c.state == "unparking" and self._clear_to_unpark(sim, c.agv):
+                run = self.runs[c.task_id]
+                sim.unpark(c.agv)
+                if run.phase == "join":
+                    self._send_follower_to_join(sim, run, t_s)
+                else:
+                    self._send(sim, run, t_s)
+        for run in list(self.runs.values()):
+            self._advance(sim, run, t_s)
+        for c in self.carriers.values():  # AGVs back home park
+            if c.state == "home" and sim.arrived(c.agv) and sim.settled(c.agv, c.t_state_s, t_s):
+                sim.park_here(c.agv)
+                sim.park(c.agv)
+                c.state = "parked"
+        idle = [cid for cid, c in self.carriers.items() if c.state == "parked"]
+        if idle and ops.pending():
+            for task in ops.dispatch(t_s, idle, lambda cid, pid: self._distance(sim, cid, pid)):
+                self._start(sim, task, t_s)
+
+    def _start(self, sim: Cosimulation, task: Task, t_s: float) -> None:
+        leader = sim.index[task.leader_id]
+        follower = sim.index[task.follower_id] if task.follower_id else None
+        run = _TaskRun(task, "join" if follower is not None else "to_pick", leader, follower, t_s)
+        self.runs[task.task_id] = run
+        for agv in (leader, follower):
+            if agv is not None:
+                c = self.carriers[sim.ids[agv]]
+                c.task_id, c.state = task.task_id, "waiting"
+        mover = follower if follower is not None else leader  # the leader of a pair waits in its slot
+        self.carriers[sim.ids[mover]].state = "unparking"
+        if follower is not None:
+            run.follower_odo0_m = float(sim.fleet.distance_m[follower])
+            run.formation_row = {"pairing_id": f"F{len(self.formation_rows) + 1:04d}", "task_id": task.task_id,
+                                 "leader_id": task.leader_id, "follower_id": task.follower_id, "start_s": round(t_s, 3),
+                                 "formed_s": math.nan, "formed_distance_m": math.nan, "docked_s": math.nan, "failed": ""}
+            self.formation_rows.append(run.formation_row)
+
+    def _advance(self, sim: Cosimulation, run: _TaskRun, t_s: float) -> None:
+        ops, tid = self.ops, run.task.task_id
+        leader, follower = run.leader, run.follower
+        settle_v = sim.cfg.docking.settle_speed_mps
+        if run.phase == "join":
+            fc = self.carriers[sim.ids[follower]]
+            if fc.state == "driving" and sim.arrived(follower) and sim.fleet.stopped(follower, settle_v):
+                sim.park_here(follower)
+                run.phase, run.t_phase_s = "leader_out", t_s
+            elif t_s - run.t_phase_s > self.formation_timeout_s and not run.formation_row["failed"]:
+                run.formation_row["failed"] = f"follower did not reach its leader within {self.formation_timeout_s:g} s"
+            return
+        if run.phase == "leader_out":
+            if self._clear_to_unpark(sim, leader, shield=follower):
+                sim.unpark(leader)
+                sim.partner[follower] = -1
+                sim.fleet.couple(leader, follower)
+                row = run.formation_row
+                row["formed_s"] = round(t_s, 3)
+                row["formed_distance_m"] = float(sim.fleet.distance_m[follower]) - run.follower_odo0_m
+                self.carriers[sim.ids[follower]].state = "coupled"
+                run.phase, run.t_phase_s = "to_pick", t_s
+                self._send(sim, run, t_s)
+            return
+        if run.phase in ("to_pick", "to_drop"):
+            if self.carriers[sim.ids[leader]].state != "driving":
+                return
+            f = sim.fleet
+            if not run.docking_reported and f.s_stop[leader] - f.s_vl[leader] <= self.approach_zone_m:
+                # the final approach, as the baseline reports it (and the point's queue counts it)
+                for agv in (leader, follower):
+                    if agv is not None:
+                        ops.carrier_state(t_s, sim.ids[agv], "docking")
+                run.docking_reported = True
+            if sim.arrived(leader):
+                run.phase, run.t_phase_s = ("pick_settle" if run.phase == "to_pick" else "drop_settle"), t_s
+                run.docking_reported = False
+            return
+        if run.phase in ("pick_settle", "drop_settle"):
+            if sim.settled(leader, run.t_phase_s, t_s):
+                leg = ops.current_leg(tid)
+                sim.log_docking(leader, sim.cfg.points[leg.point_id], sim.drives[leader].approach, t_s)
+                if run.phase == "pick_settle" and run.formation_row is not None:
+                    run.formation_row["docked_s"] = round(t_s, 3)
+                ops.carrier_docked(t_s, tid, leg.point_id)
+                run.phase, run.t_phase_s = ("pick_wait" if run.phase == "pick_settle" else "drop_wait"), t_s
+            return
+        if run.phase in ("pick_wait", "drop_wait") and ops.leg_done(t_s, tid):
+            sim.remember_route(leader)
+            sim.park_here(leader)
+            if ops.current_leg(tid) is not None:
+                run.phase, run.t_phase_s = "to_drop", t_s
+                self._send(sim, run, t_s)
+                return
+            ops.task_done(t_s, tid)
+            if follower is not None:
+                sim.fleet.uncouple(follower)
+                sim.place_follower_after_uncouple(leader, follower)
+            for agv in (leader, follower):
+                if agv is not None:
+                    self._send_home(sim, agv, t_s)
+            del self.runs[tid]
+
+    def formations_frame(self) -> pd.DataFrame:
+        return pd.DataFrame(self.formation_rows, columns=FORMATION_COLUMNS)
+
+    def stats(self) -> dict:
+        return {"formations": len(self.formation_rows),
+                "formed": int(sum(not math.isnan(r["formed_s"]) for r in self.formation_rows))}
+
+
+def slot_front_axle(slots, front_overhang_m: float) -> list[tuple[str, float]]:
+    """Depot slots give the vehicle's front bumper position; the small AGV's control point is its
+    front axle."""
+    return [(edge, pos - front_overhang_m) for edge, pos in slots]
+
+
+__all__ = ["OpsDirector", "FORMATION_COLUMNS", "slot_front_axle"]

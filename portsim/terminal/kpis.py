@@ -1,0 +1,253 @@
+"""Fleet KPIs from the run logs (pure pandas) and the dual-vs-single comparison table.
+
+Inputs are the frames of `portsim.terminal.ops.TerminalOps` (jobs, cranes, carriers, tasks,
+queues) and the loop's logs (lanes: time_s, lane_id, occupancy; dockings in
+`cosim.DOCKING_COLUMNS`; collisions). Definitions:
+
+* **moves_per_hour / teu_per_hour** (terminal gross): crane moves (TEU) completed / hours of the
+  crane-working period, from the earliest crane start to the latest crane work end (a crane's
+  work ends with the cycle of its last move, or at the end of the run while moves remain).
+  Per crane the same over its own working period.
+* **qc_wait_s**: total crane time ready for a move with no carrier docked; qc_wait_per_move_s
+  = that / moves.
+* **agv_cycle_time_s**: mean task duration (assigned -> task done) over completed tasks.
+* **agv_utilization**: share of carrier time not idle (carrier_frame); split into loaded,
+  empty, waiting, docking and handover shares (with idle they sum to 1).
+* **lane occupancy**: per sample time and zone, sum(occupancy x lane length) / sum(lane length)
+  over the zone's lanes (vehicle length per road length); mean and p95 (linear interpolation)
+  over sample times; "overall" uses every lane. A lane's zone comes from its edge id
+  (`zone_of`, prefixes in `DEFAULT_ZONES`, a parameter); other lanes are zone "other".
+* **road_area_m2s**: sum over vehicles and time of length x width x dt of every vehicle on the
+  road (the loop computes it exactly each step and passes it). Fallback when not passed:
+  sum over samples and lanes of occupancy x lane length x vehicle width x sample interval.
+* **queues**: per handover point, the number of units (a pair counts once) docking or docked and
+  waiting there (ops queue_frame): max over positive-length intervals and time-weighted mean
+  over the run; queue_max / queue_mean over points (max of maxima, mean of means).
+* **collisions**: rows of the collisions log; **emergency_stops**: count passed in.
+* **docking** by approach: n, mean and p95 pos_err_m, max |heading_err_rad|, within_tol share.
+"""
+from __future__ import annotations
+
+import json
+import math
+from typing import Mapping, Sequence
+
+import numpy as np
+import pandas as pd
+
+DEFAULT_ZONES: dict[str, tuple[str, ...]] = {
+    "apron": ("quay_", "conn_", "bypass_", "west", "east"),
+    "yard": ("yard_", "block_", "cross_"),
+}
+BUSY_STATES = ("loaded", "empty", "waiting", "docking", "handover")
+
+# (metric, unit) in comparison.csv order
+METRICS: list[tuple[str, str]] = [
+    ("jobs_completed", "jobs"), ("teu_completed", "TEU"), ("moves_per_hour", "moves/h"), ("teu_per_hour", "TEU/h"),
+    ("crane_work_period_h", "h"), ("qc_wait_s", "s"), ("qc_wait_per_move_s", "s"), ("agv_count", "vehicles"),
+    ("agv_cycle_time_s", "s"), ("agv_utilization", "share"), ("agv_loaded_share", "share"),
+    ("agv_empty_share", "share"), ("agv_waiting_share", "share"), ("agv_docking_share", "share"),
+    ("agv_handover_share", "share"), ("mean_lane_occupancy", "fraction"), ("p95_lane_occupancy", "fraction"),
+    ("mean_lane_occupancy_apron", "fraction"), ("p95_lane_occupancy_apron", "fraction"),
+    ("mean_lane_occupancy_yard", "fraction"), ("p95_lane_occupancy_yard", "fraction"), ("road_area_m2s", "m^2 s"),
+    ("queue_max", "units"), ("queue_mean", "units"), ("collisions", "count"), ("emergency_stops", "count"),
+    ("docking_n", "count"), ("docking_pos_err_mean_m", "m"), ("docking_pos_err_p95_m", "m"),
+    ("docking_within_tol", "share"),
+]
+COMPARISON_COLUMNS = ["metric", "unit", "dual", "single", "ratio"]
+
+
+def zone_of(lane_id: str, zones: Mapping[str, Sequence[str]] = DEFAULT_ZONES) -> str:
+    """Zone of a lane from its edge id (lane id minus "_<index>"): the first zone with a prefix
+    the edge id starts with (a prefix "quay_" also matches the edge "quay"); else "other"."""
+    edge = lane_id.rsplit("_", 1)[0] if "_" in lane_id else lane_id
+    for zone, prefixes in zones.items():
+        for p in prefixes:
+            if edge.startswith(p) or edge == p.rstrip("_"):
+                return zone
+    return "other"
+
+
+def _q95(values) -> float:
+    v = np.asarray(values, dtype=float)
+    return float(np.quantile(v, 0.95)) if v.size else math.nan
+
+
+def crane_kpis(cranes: pd.DataFrame) -> pd.DataFrame:
+    """Per crane: moves, teu, working hours, moves/h, TEU/h, wait_s, wait per move."""
+    c = cranes.copy()
+    hours = (c.work_end_s - c.work_start_s) / 3600.0
+    c["work_h"] = hours
+    c["moves_per_hour"] = np.where(hours > 0, c.moves / hours.where(hours > 0, 1.0), np.nan)
+    c["teu_per_hour"] = np.where(hours > 0, c.teu / hours.where(hours > 0, 1.0), np.nan)
+    c["wait_per_move_s"] = np.where(c.moves > 0, c.wait_s / c.moves.where(c.moves > 0, 1), np.nan)
+    return c[["crane_id", "moves", "teu", "work_h", "moves_per_hour", "teu_per_hour", "wait_s", "wait_per_move_s",
+              "busy_s", "idle_s"]]
+
+
+def zone_occupancy_series(lanes: pd.DataFrame, lane_lengths: Mapping[str, float],
+                          zones: Mapping[str, Sequence[str]] = DEFAULT_ZONES) -> dict[str, pd.Series]:
+    """{"overall" and each zone: length-weighted occupancy per sample time} (occupied vehicle
+    metres / lane metres of the zone); an empty series where the zone has no samples."""
+    empty = pd.Series(dtype=float)
+    if lanes.empty:
+        return {z: empty for z in ["overall", *zones]}
+    df = lanes[["time_s", "lane_id", "occupancy"]].copy()
+    df["length_m"] = df.lane_id.map(lambda l: float(lane_lengths[l]))
+    df["zone"] = df.lane_id.map(lambda l: zone_of(l, zones))
+    df["veh_m"] = df.occupancy * df.length_m
+    groups = {"overall": df, **{z: df[df.zone == z] for z in zones}}
+    out = {}
+    for z, g in groups.items():
+        if g.empty:
+            out[z] = empty
+            continue
+        s = g.groupby("time_s", sort=True)[["veh_m", "length_m"]].sum()
+        out[z] = s.veh_m / s.length_m
+    return out
+
+
+def lane_occupancy_kpis(lanes: pd.DataFrame, lane_lengths: Mapping[str, float],
+                        zones: Mapping[str, Sequence[str]] = DEFAULT_ZONES) -> dict[str, dict[str, float]]:
+    """{zone or "overall": {"mean": ..., "p95": ...}} of the length-weighted occupancy series."""
+    return {z: ({"mean": math.nan, "p95": math.nan} if series.empty else {"mean": float(series.mean()), "p95": _q95(series)})
+            for z, series in zone_occupancy_series(lanes, lane_lengths, zones).items()}
+
+
+def road_area_from_lanes(lanes: pd.DataFrame, lane_lengths: Mapping[str, float], vehicle_width_m: float,
+                         interval_s: float) -> float:
+    """Fallback road area [m^2 s]: sum of occupancy x lane length x width x sample interval."""
+    if lanes.empty:
+        return 0.0
+    lengths = lanes.lane_id.map(lambda l: float(lane_lengths[l]))
+    return float((lanes.occupancy * lengths).sum() * vehicle_width_m * interval_s)
+
+
+def queue_kpis(queues: pd.DataFrame, start_s: float, end_s: float,
+               points: Sequence[str] | None = None) -> dict[str, dict[str, float]]:
+    """{point: {"max": ..., "mean": ...}} from the (time_s, point_id, queue) change log."""
+    ids = list(points) if points is not None else sorted(set(queues.point_id))
+    out = {}
+    span = end_s - start_s
+    for pid in ids:
+        rows = queues[queues.point_id == pid]
+        times = [start_s] + [float(t) for t in rows.time_s] + [end_s]
+        values = [0] + [int(q) for q in rows.queue]
+        area, mx = 0.0, 0
+        for k, v in enumerate(values):
+            a, b = max(times[k], start_s), min(times[k + 1], end_s)
+            if b > a:
+                area += v * (b - a)
+                mx = max(mx, v)
+        out[pid] = {"max": float(mx), "mean": area / span if span > 0 else math.nan}
+    return out
+
+
+def docking_kpis(dockings: pd.DataFrame) -> dict[str, dict[str, float]]:
+    """{approach or "all": {n, pos_err_mean_m, pos_err_p95_m, heading_err_max_rad, within_tol}}."""
+    out = {}
+    groups = [("all", dockings)] + [(str(a), g) for a, g in dockings.groupby("approach", sort=True)]
+    for name, g in groups:
+        n = len(g)
+        out[name] = {"n": float(n),
+                     "pos_err_mean_m": float(g.pos_err_m.mean()) if n else math.nan,
+                     "pos_err_p95_m": _q95(g.pos_err_m) if n else math.nan,
+                     "heading_err_max_rad": float(g.heading_err_rad.abs().max()) if n else math.nan,
+                     "within_tol": float(g.within_tol.astype(bool).mean()) if n else math.nan}
+    return out
+
+
+def compute_kpis(fleet: str, jobs: pd.DataFrame, cranes: pd.DataFrame, carriers: pd.DataFrame, tasks: pd.DataFrame,
+                 queues: pd.DataFrame, lanes: pd.DataFrame, lane_lengths: Mapping[str, float], dockings: pd.DataFrame,
+                 collisions: pd.DataFrame, duration_s: float, start_s: float = 0.0, emergency_stops: int = 0,
+                 road_area_m2s: float | None = None, vehicle_width_m: float | None = None,
+                 lane_interval_s: float | None = None, zones: Mapping[str, Sequence[str]] = DEFAULT_ZONES,
+                 points: Sequence[str] | None = None) -> dict:
+    """All KPIs of one fleet's run: {"fleet", "metrics" (flat, see METRICS), "cranes", "zones",
+    "queues", "docking"}. duration_s: simulated time of the run from start_s."""
+    end_s = start_s + duration_s
+    m: dict[str, float] = {}
+    done = jobs[jobs.dropoff_done_s.notna()]
+    m["jobs_completed"] = float(len(done))
+    m["teu_completed"] = float(done.teu.sum()) if "teu" in done else float((done.size_ft.map(lambda s: 1 if s == 20 else 2)).sum())
+    ck = crane_kpis(cranes)
+    moves, teu = float(cranes.moves.sum()), float(cranes.teu.sum())
+    period_h = (float(cranes.work_end_s.max()) - float(cranes.work_start_s.min())) / 3600.0 if len(cranes) else 0.0
+    m["crane_work_period_h"] = period_h
+    m["moves_per_hour"] = moves / period_h if period_h > 0 else math.nan
+    m["teu_per_hour"] = teu / period_h if period_h > 0 else math.nan
+    m["qc_wait_s"] = float(cranes.wait_s.sum())
+    m["qc_wait_per_move_s"] = m["qc_wait_s"] / moves if moves > 0 else math.nan
+    m["agv_count"] = float(carriers.carrier_id.nunique()) if len(carriers) else 0.0
+    finished = tasks[tasks.done_s.notna()]
+    m["agv_cycle_time_s"] = float((finished.done_s - finished.assigned_s).mean()) if len(finished) else math.nan
+    dur = carriers.end_s - carriers.start_s
+    total = float(dur.sum())
+    by_state = dur.groupby(carriers.state).sum()
+    m["agv_utilization"] = (total - float(by_state.get("idle", 0.0))) / total if total > 0 else math.nan
+    for s in BUSY_STATES:
+        m[f"agv_{s}_share"] = float(by_state.get(s, 0.0)) / total if total > 0 else math.nan
+    occ = lane_occupancy_kpis(lanes, lane_lengths, zones)
+    m["mean_lane_occupancy"], m["p95_lane_occupancy"] = occ["overall"]["mean"], occ["overall"]["p95"]
+    for z in zones:
+        m[f"mean_lane_occupancy_{z}"], m[f"p95_lane_occupancy_{z}"] = occ[z]["mean"], occ[z]["p95"]
+    if road_area_m2s is None:
+        if vehicle_width_m is None or lane_interval_s is None:
+            raise ValueError("road_area_m2s not given: pass vehicle_width_m and lane_interval_s for the fallback")
+        road_area_m2s = road_area_from_lanes(lanes, lane_lengths, vehicle_width_m, lane_interval_s)
+    m["road_area_m2s"] = float(road_area_m2s)
+    qk = queue_kpis(queues, start_s, end_s, points)
+    m["queue_max"] = max((v["max"] for v in qk.values()), default=0.0)
+    m["queue_mean"] = float(np.mean([v["mean"] for v in qk.values()])) if qk else 0.0
+    m["collisions"] = float(len(collisions))
+    m["emergency_stops"] = float(emergency_stops)
+    dk = docking_kpis(dockings)
+    m["docking_n"] = dk["all"]["n"]
+    m["docking_pos_err_mean_m"] = dk["all"]["pos_err_mean_m"]
+    m["docking_pos_err_p95_m"] = dk["all"]["pos_err_p95_m"]
+    m["docking_within_tol"] = dk["all"]["within_tol"]
+    return {"fleet": fleet, "metrics": m,
+            "cranes": {r.crane_id: {k: float(getattr(r, k)) for k in ck.columns if k != "crane_id"} for r in ck.itertuples()},
+            "zones": occ, "queues": qk, "docking": dk}
+
+
+def comparison_frame(kpis_dual: dict, kpis_single: dict) -> pd.DataFrame:
+    """metric,unit,dual,single,ratio (ratio = dual / single; NaN when single is 0 or NaN)."""
+    rows = []
+    for name, unit in METRICS:
+        d = float(kpis_dual["metrics"].get(name, math.nan))
+        s = float(kpis_single["metrics"].get(name, math.nan))
+        ratio = d / s if (s != 0 and not math.isnan(s) and not math.isnan(d)) else math.nan
+        rows.append([name, unit, d, s, ratio])
+    return pd.DataFrame(rows, columns=COMPARISON_COLUMNS)
+
+
+def _clean(obj):
+    if isinstance(obj, dict):
+        return {str(k): _clean(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [_clean(v) for v in obj]
+    if isinstance(obj, (float, np.floating)):
+        v = float(obj)
+        return None if not math.isfinite(v) else float(f"{v:.9g}")
+    if isinstance(obj, np.integer):
+        return int(obj)
+    return obj
+
+
+def kpis_json(kpis: dict) -> str:
+    """Deterministic JSON (NaN -> null, 9 significant digits, sorted keys, trailing newline)."""
+    return json.dumps(_clean(kpis), indent=2, sort_keys=True) + "\n"
+
+
+def zone_series(lanes: pd.DataFrame, lane_lengths: dict[str, float], zones=DEFAULT_ZONES) -> pd.DataFrame:
+    """Length-weighted occupancy per zone and sample time: columns time_s, zone, occupancy."""
+    parts = [pd.DataFrame({"time_s": series.index, "zone": zone, "occupancy": series.to_numpy()})
+             for zone, series in zone_occupancy_series(lanes, lane_lengths, zones).items() if not series.empty]
+    if not parts:
+        return pd.DataFrame(columns=["time_s", "zone", "occupancy"])
+    return pd.concat(parts, ignore_index=True)
+
+
+def mean_lane_occupancy(lanes: pd.DataFrame) -> dict[str, float]:
+    return lanes.groupby("lane_id").occupancy.mean().to_dict() if not lanes.empty else {}

@@ -1,0 +1,573 @@
+"""Terminal operations: quay cranes, yard blocks, dispatch and job bookkeeping (pure, no SUMO).
+
+Fleet-agnostic and event-driven: a simulation loop (the small-AGV co-simulation or the 15 m AGV
+baseline) calls it at its own rate and reports what its vehicles do. The loop owns vehicles and
+physics; `TerminalOps` owns jobs, crane timers, who carries what and every time stamp.
+
+Per loop step, in this order::
+
+    ops.step(t)                                   # crane timers
+    ops.carrier_state(t, cid, "docking")          # optional: a carrier begins its final approach
+    ops.carrier_docked(t, task_id, point_id)      # a task's carrier(s) stand at the leg's point
+    if ops.leg_done(t, task_id):                  # handover finished: the carrier may leave
+        leg = ops.current_leg(task_id)            # next leg, or None: then
+        ops.task_done(t, task_id)                 #   the task is over, its carriers are free
+    for task in ops.dispatch(t, idle_ids, distance_fn): ...   # drive task.carrier_ids to task.legs[0]
+
+Model
+-----
+* **Crane.** Each crane works its own queue (the job list filtered by crane, in list order).
+  Its cycle is `3600 / gross_rate_moves_per_h` from one handover start to the next, handover
+  (`handling_s`) included, so a crane that never waits does exactly its gross rate. Move m is
+  *ready* `cycle - handling_s` after move m-1's handover ended (move 0 at `start_s`); a
+  discharge move then waits for the carrier assigned to that box to be docked at the crane's
+  point, a load move for the carrier bringing that container. Handover starts at
+  max(ready, docked) and takes `handling_s`. Crane **waiting** time: ready, no carrier docked;
+  **busy**: handover start to next ready (the cycle); **idle**: the rest (its queue is done).
+* **Sequence.** Strictly in queue order, with two exceptions that keep a one-lane apron from
+  deadlocking when carriers arrive out of order (the carrier of a later move standing on the
+  point blocks the one behind it): (1) *category stowage*: a docked carrier whose job has the
+  same kind and size as the crane's next move is served in its place at once (counted as
+  `resequenced`; the two jobs swap queue positions, jobs keep their carriers and blocks);
+  (2) if only carriers of other categories are docked, the earliest of them in queue order is
+  served after the crane has waited `resequence_after_s` with it docked (`out_of_sequence`).
+  With in-order arrivals neither happens.
+* **Block.** Handover takes `handover_s` per container as soon as the carrier is docked; no
+  stacking-crane queueing model (blocks serve any number of carriers at once; the network's one
+  transfer lane per block serialises them physically).
+* **Dispatch.** Candidates are the next undispatched job of each crane, taken in order of the
+  crane's estimated ready time for that job (crane's next ready time + cycle x moves still ahead
+  of it in its queue; ties by crane order): earliest first, so cranes get carriers round-robin
+  by urgency. Strict priority: if the first candidate needs more idle carriers than there are,
+  dispatch stops for this step (a 40 ft job is not starved by 20 ft jobs).
+  - dual fleet (small AGVs): 20 ft -> one carrier; 40/45 ft -> two, chosen by the policy; the
+    one nearer to the pick-up point is the **leader** (it reaches the pick-up first; the other
+    forms up behind it during the empty run).
+  - single fleet (15 m AGVs): one carrier per task; a 20 ft job and the next job of the same
+    crane's queue ride together when that one is also 20 ft and of the same kind (two pick-ups at
+    blocks then one crane drop-off for loads; one crane pick-up then the block drop-offs for
+    discharges; one leg when both use the same block; two block legs are ordered by the shorter
+    route when `point_distance_fn` is given, else in job order).
+  - policy (`DispatchPolicy`): `NearestFirst` (default: smallest `distance_fn(carrier, point)`
+    to the pick-up, ties by the order of the idle list) or `FirstIdle` (the idle list's order).
+* **Carrier states** (carrier_frame): idle (no task), empty / loaded (driving with a task,
+  without / with a container), docking (final approach, reported by the loop), waiting (docked,
+  handover not started), handover (being served). The ops sets all but docking itself:
+  dispatch -> empty, carrier_docked -> waiting (handover when served at once), leg_done ->
+  loaded / empty, task_done -> idle. The loop may override any state with `carrier_state`.
+* **Queues** (queue_frame): per handover point, the number of tasks (a pair counts once) whose
+  current leg is that point and that are docking or docked-and-waiting (not yet served).
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Callable, Protocol, Sequence
+
+import pandas as pd
+
+from portsim.terminal.workload import BlockSpec, CraneSpec, Job
+
+FLEETS = ("dual", "single")
+CARRIER_STATES = ("idle", "empty", "loaded", "docking", "waiting", "handover")
+EPS_S = 1e-9
+JOB_COLUMNS = ["job_id", "kind", "size_ft", "teu", "crane_id", "block_id", "fleet", "task_id", "carrier_ids",
+               "assigned_s", "pickup_docked_s", "pickup_done_s", "dropoff_docked_s", "dropoff_done_s",
+               "crane_seq", "crane_ready_s", "crane_start_s", "crane_done_s"]
+CRANE_COLUMNS = ["crane_id", "moves", "teu", "work_start_s", "work_end_s", "busy_s", "wait_s", "idle_s",
+                 "resequenced", "out_of_sequence", "moves_left"]
+CARRIER_COLUMNS = ["carrier_id", "state", "start_s", "end_s"]
+TASK_COLUMNS = ["task_id", "carrier_ids", "leader_id", "job_ids", "n_legs", "assigned_s", "done_s"]
+QUEUE_COLUMNS = ["time_s", "point_id", "queue"]
+
+DistanceFn = Callable[[str, str], float]  # (carrier_id, point_id) -> route length [m]
+PointDistanceFn = Callable[[str, str], float]  # (from point_id, to point_id) -> route length [m]
+
+
+@dataclass(frozen=True)
+class Leg:
+    point_id: str
+    action: str  # "pickup" | "dropoff"
+    job_ids: tuple[str, ...]
+
+
+@dataclass(frozen=True)
+class Task:
+    task_id: str
+    carrier_ids: tuple[str, ...]  # leader first
+    leader_id: str
+    legs: tuple[Leg, ...]
+
+    @property
+    def follower_id(self) -> str | None:
+        return self.carrier_ids[1] if len(self.carrier_ids) > 1 else None
+
+    @property
+    def job_ids(self) -> tuple[str, ...]:
+        seen: list[str] = []
+        for leg in self.legs:
+            seen += [j for j in leg.job_ids if j not in seen]
+        return tuple(seen)
+
+
+class DispatchPolicy(Protocol):
+    name: str
+
+    def choose(self, point_id: str, n: int, idle: Sequence[str], distance_fn: DistanceFn) -> tuple[str, ...]:
+        """`n` distinct carriers out of `idle` (len(idle) >= n) for a task picking up at
+        `point_id`; the first is the leader."""
+
+
+class NearestFirst:
+    """The n idle carriers with the shortest route to the pick-up point, nearest first (ties:
+    the order of the idle list). For a pair, the nearer one leads."""
+
+    name = "nearest_first"
+
+    def choose(self, point_id, n, idle, distance_fn):
+        order = sorted(range(len(idle)), key=lambda i: (float(distance_fn(idle[i], point_id)), i))
+        return tuple(idle[i] for i in order[:n])
+
+
+class FirstIdle:
+    """The first n carriers of the idle list as the loop gives it (e.g. longest idle first)."""
+
+    name = "first_idle"
+
+    def choose(self, point_id, n, idle, distance_fn):
+        return tuple(idle[:n])
+
+
+POLICIES = {p.name: p for p in (NearestFirst, FirstIdle)}
+
+
+@dataclass
+class _JobRec:
+    job: Job
+    task_id: str = ""
+    carrier_ids: tuple[str, ...] = ()
+    assigned_s: float = math.nan
+    pickup_docked_s: float = math.nan
+    pickup_done_s: float = math.nan
+    dropoff_docked_s: float = math.nan
+    dropoff_done_s: float = math.nan
+    crane_seq: int = -1  # 0-based order in which the crane handled it
+    crane_ready_s: float = math.nan
+    crane_start_s: float = math.nan
+    crane_done_s: float = math.nan
+
+
+@dataclass
+class _CraneState:
+    spec: CraneSpec
+    order: int
+    jobs: list[str]  # original queue order
+    queue: list[str]  # not yet handled, current service order
+    next_dispatch: int = 0  # index into jobs
+    ready_s: float = 0.0
+    current: str | None = None
+    current_start_s: float = math.nan
+    current_end_s: float = math.nan
+    moves: list[tuple[float, float, float, float]] = field(default_factory=list)  # (ready, start, end, next_ready)
+    resequenced: int = 0
+    out_of_sequence: int = 0
+    docked: dict[str, float] = field(default_factory=dict)  # job id -> docked_s of carriers at the point
+
+    @property
+    def rest_s(self) -> float:
+        return self.spec.cycle_s - self.spec.handling_s
+
+
+@dataclass
+class _TaskState:
+    task: Task
+    assigned_s: float
+    leg_k: int = 0
+    status: str = "driving"  # driving | approach | waiting | handover | done
+    docked_s: float = math.nan
+    handover_end_s: float = math.nan  # block legs
+    done_s: float = math.nan
+
+
+class TerminalOps:
+    """Jobs, cranes, blocks and dispatch for one fleet. See the module docstring for the model.
+
+    fleet: "dual" (small AGVs: lone for 20 ft, pairs for 40/45 ft) or "single" (15 m AGVs).
+    carrier_ids: every carrier of the fleet (vehicle ids; all idle at `start_s`).
+    """
+
+    def __init__(self, jobs: Sequence[Job], cranes: Sequence[CraneSpec], blocks: Sequence[BlockSpec], fleet: str,
+                 carrier_ids: Sequence[str], policy: DispatchPolicy | None = None, start_s: float = 0.0,
+                 point_distance_fn: PointDistanceFn | None = None, resequence_after_s: float = 60.0,
+                 max_in_flight_per_crane: int | None = None):
+        if fleet not in FLEETS:
+            raise ValueError(f"fleet must be one of {FLEETS}, got {fleet!r}")
+        if not carrier_ids:
+            raise ValueError("a fleet needs at least one carrier")
+        if len(set(carrier_ids)) != len(carrier_ids):
+            raise ValueError("duplicate carrier ids")
+        self.fleet = fleet
+        self.policy = policy or NearestFirst()
+        self.start_s = float(start_s)
+        self.point_distance_fn = point_distance_fn
+        self.resequence_after_s = float(resequence_after_s)
+        self.max_in_flight_per_crane = max_in_flight_per_crane
+        self.carrier_ids = tuple(carrier_ids)
+        self.cranes: dict[str, _CraneState] = {}
+        for k, spec in enumerate(cranes):
+            mine = [j.job_id for j in jobs if j.crane_id == spec.point_id]
+            self.cranes[spec.point_id] = _CraneState(spec, k, mine, list(mine), ready_s=self.start_s)
+        self.blocks = {b.point_id: b for b in blocks}
+        self.jobs: dict[str, _JobRec] = {}
+        for j in jobs:
+            if j.job_id in self.jobs:
+                raise ValueError(f"duplicate job id {j.job_id!r}")
+            if j.crane_id not in self.cranes:
+                raise ValueError(f"job {j.job_id}: unknown crane {j.crane_id!r}")
+            if j.block_id not in self.blocks:
+                raise ValueError(f"job {j.job_id}: unknown block {j.block_id!r}")
+            if fleet == "dual" and len(carrier_ids) < 2 and j.size_ft != 20:
+                raise ValueError(f"job {j.job_id}: a {j.size_ft} ft job needs a pair, the fleet has one small AGV")
+            self.jobs[j.job_id] = _JobRec(j)
+        self.tasks: dict[str, _TaskState] = {}
+        self._carrier_task: dict[str, str] = {}
+        self._carrier_load: dict[str, int] = {c: 0 for c in self.carrier_ids}
+        self._carrier_state: dict[str, tuple[str, float]] = {c: ("idle", self.start_s) for c in self.carrier_ids}
+        self._carrier_rows: list[tuple[str, str, float, float]] = []
+        self._queue_len: dict[str, int] = {}
+        self._queue_rows: list[tuple[float, str, int]] = []
+        self._t_s = self.start_s
+
+    # ------------------------------------------------------------------ queries
+    def task(self, task_id: str) -> Task:
+        return self.tasks[task_id].task
+
+    def current_leg(self, task_id: str) -> Leg | None:
+        """The leg the task's carriers drive to / stand at; None when all legs are done."""
+        ts = self.tasks[task_id]
+        return ts.task.legs[ts.leg_k] if ts.leg_k < len(ts.task.legs) else None
+
+    def carrier_task(self, carrier_id: str) -> str | None:
+        return self._carrier_task.get(carrier_id)
+
+    def pending(self) -> tuple[str, ...]:
+        """Job ids not yet assigned to a task, in job-list order."""
+        return tuple(j for j, r in self.jobs.items() if not r.task_id)
+
+    def all_done(self) -> bool:
+        """Every job dropped off and every task reported done."""
+        return all(not math.isnan(r.dropoff_done_s) for r in self.jobs.values()) and \
+            all(ts.status == "done" for ts in self.tasks.values())
+
+    # ------------------------------------------------------------------ carrier states
+    def _set_carrier(self, t: float, cid: str, state: str) -> None:
+        old, since = self._carrier_state[cid]
+        if old == state:
+            return
+        if t > since:
+            self._carrier_rows.append((cid, old, since, t))
+        self._carrier_state[cid] = (state, max(t, since))
+
+    def carrier_state(self, t: float, carrier_id: str, state: str) -> None:
+        """The loop reports a state change (chiefly "docking": final approach to the leg's point)."""
+        if state not in CARRIER_STATES:
+            raise ValueError(f"carrier state must be one of {CARRIER_STATES}, got {state!r}")
+        if carrier_id not in self._carrier_state:
+            raise ValueError(f"unknown carrier {carrier_id!r}")
+        tid = self._carrier_task.get(carrier_id)
+        if state == "docking" and tid is not None and self.tasks[tid].status == "driving":
+            self._set_status(self.tasks[tid], "approach", t)
+        self._set_carrier(t, carrier_id, state)
+
+    def _set_status(self, ts: _TaskState, status: str, t: float) -> None:
+        leg = self.current_leg(ts.task.task_id)
+        before = ts.status in ("approach", "waiting")
+        ts.status = status
+        after = status in ("approach", "waiting")
+        if leg is not None and before != after:
+            n = self._queue_len.get(leg.point_id, 0) + (1 if after else -1)
+            self._queue_len[leg.point_id] = n
+            self._queue_rows.append((t, leg.point_id, n))
+
+    # ------------------------------------------------------------------ cranes
+    def step(self, t: float) -> None:
+        """Advance crane timers to time t [s] (non-decreasing; repeated calls are harmless)."""
+        self._t_s = max(self._t_s, t)
+        for crane in self.cranes.values():
+            self._advance_crane(crane, t)
+
+    def _advance_crane(self, c: _CraneState, t: float) -> None:
+        h = c.spec.handling_s
+        while True:
+            if c.current is not None:
+                if t + EPS_S < c.current_end_s:
+                    return
+                rec = self.jobs[c.current]
+                rec.crane_done_s = c.current_end_s
+                if rec.job.kind == "discharge":
+                    rec.pickup_done_s = c.current_end_s
+                else:
+                    rec.dropoff_done_s = c.current_end_s
+                next_ready = c.current_end_s + c.rest_s
+                c.moves.append((c.ready_s, c.current_start_s, c.current_end_s, next_ready))
+                c.docked.pop(c.current, None)
+                c.ready_s, c.current = next_ready, None
+            if not c.queue or t + EPS_S < c.ready_s:
+                return
+            picked = self._pick(c, t)
+            if picked is None:
+                return
+            jid, start = picked
+            rec = self.jobs[jid]
+            c.queue.remove(jid)
+            rec.crane_seq, rec.crane_ready_s, rec.crane_start_s = len(c.moves), c.ready_s, start
+            c.current, c.current_start_s, c.current_end_s = jid, start, start + h
+            ts = self.tasks[rec.task_id]
+            if ts.status != "handover":
+                self._set_status(ts, "handover", start)
+                for cid in ts.task.carrier_ids:
+                    self._set_carrier(start, cid, "handover")
+
+    def _pick(self, c: _CraneState, t: float) -> tuple[str, float] | None:
+        """(job, handover start) the crane serves next, or None (waiting for a carrier)."""
+        if not c.docked:
+            return None
+        head = c.queue[0]
+        if head in c.docked:
+            return head, max(c.ready_s, c.docked[head])
+        hj = self.jobs[head].job
+        for jid in c.queue[1:]:
+            if jid in c.docked:
+                j = self.jobs[jid].job
+                if (j.kind, j.size_ft) == (hj.kind, hj.size_ft):
+                    c.resequenced += 1
+                    return jid, max(c.ready_s, c.docked[jid])
+        first = next(j for j in c.queue if j in c.docked)
+        decide = max(c.ready_s, c.docked[first]) + self.resequence_after_s
+        if t + EPS_S >= decide:
+            c.out_of_sequence += 1
+            return first, decide
+        return None
+
+    # ------------------------------------------------------------------ loop events
+    def carrier_docked(self, t: float, task_id: str, point_id: str) -> None:
+        """The task's carrier(s) stand at `point_id`, the point of its current leg, ready for the
+        handover (a pair: both halves docked). Blocks start the handover at once; a crane when
+        its move is ready (now or later, see `step`)."""
+        ts = self.tasks[task_id]
+        leg = self.current_leg(task_id)
+        if leg is None or leg.point_id != point_id:
+            raise ValueError(f"task {task_id}: docked at {point_id!r}, its current leg is "
+                             f"{None if leg is None else leg.point_id!r}")
+        if ts.status not in ("driving", "approach"):
+            raise ValueError(f"task {task_id}: docked twice at {point_id!r}")
+        ts.docked_s = t
+        for jid in leg.job_ids:
+            rec = self.jobs[jid]
+            if leg.action == "pickup":
+                rec.pickup_docked_s = t
+            else:
+                rec.dropoff_docked_s = t
+        self._set_status(ts, "waiting", t)
+        for cid in ts.task.carrier_ids:
+            self._set_carrier(t, cid, "waiting")
+        if point_id in self.cranes:
+            crane = self.cranes[point_id]
+            for jid in leg.job_ids:
+                crane.docked[jid] = t
+            self._advance_crane(crane, t)
+        else:
+            block = self.blocks[point_id]
+            ts.handover_end_s = t + block.handover_s * len(leg.job_ids)
+            for k, jid in enumerate(leg.job_ids):
+                done = t + block.handover_s * (k + 1)
+                if leg.action == "pickup":
+                    self.jobs[jid].pickup_done_s = done
+                else:
+                    self.jobs[jid].dropoff_done_s = done
+            self._set_status(ts, "handover", t)
+            for cid in ts.task.carrier_ids:
+                self._set_carrier(t, cid, "handover")
+
+    def leg_done(self, t: float, task_id: str) -> bool:
+        """True, once per leg, when the current leg's handover has finished by time t: the leg is
+        then complete, `current_leg` moves to the next one and the carriers may leave."""
+        self.step(t)
+        ts = self.tasks[task_id]
+        leg = self.current_leg(task_id)
+        if leg is None or ts.status != "handover":
+            return False
+        if leg.point_id in self.cranes:
+            ends = [self.jobs[j].crane_done_s for j in leg.job_ids]
+            if any(math.isnan(e) for e in ends):
+                return False
+            end = max(ends)
+        else:
+            end = ts.handover_end_s
+        if t + EPS_S < end:
+            return False
+        delta = len(leg.job_ids) if leg.action == "pickup" else -len(leg.job_ids)
+        ts.leg_k += 1
+        ts.status = "driving"
+        for cid in ts.task.carrier_ids:
+            self._carrier_load[cid] += delta
+            self._set_carrier(end, cid, "loaded" if self._carrier_load[cid] > 0 else "empty")
+        return True
+
+    def task_done(self, t: float, task_id: str) -> None:
+        """All legs are done: the task ends and its carriers become idle."""
+        ts = self.tasks[task_id]
+        if ts.status == "done":
+            raise ValueError(f"task {task_id}: reported done twice")
+        if ts.leg_k < len(ts.task.legs):
+            raise ValueError(f"task {task_id}: {len(ts.task.legs) - ts.leg_k} legs not done")
+        ts.status, ts.done_s = "done", t
+        for cid in ts.task.carrier_ids:
+            self._carrier_task.pop(cid, None)
+            self._set_carrier(t, cid, "idle")
+
+    # ------------------------------------------------------------------ dispatch
+    def _in_flight(self, c: _CraneState) -> int:
+        return sum(1 for j in c.queue if self.jobs[j].task_id)
+
+    def _candidate(self) -> _CraneState | None:
+        best, best_key = None, None
+        for c in self.cranes.values():
+            if c.next_dispatch >= len(c.jobs):
+                continue
+            if self.max_in_flight_per_crane is not None and self._in_flight(c) >= self.max_in_flight_per_crane:
+                continue
+            jid = c.jobs[c.next_dispatch]
+            base = c.current_end_s + c.rest_s if c.current is not None else c.ready_s
+            ahead = c.queue.index(jid) if jid in c.queue else 0
+            key = (base + ahead * c.spec.cycle_s, c.order)
+            if best_key is None or key < best_key:
+                best, best_key = c, key
+        return best
+
+    def _jobs_of_next_task(self, c: _CraneState) -> list[Job]:
+        first = self.jobs[c.jobs[c.next_dispatch]].job
+        out = [first]
+        if self.fleet == "single" and first.size_ft == 20 and c.next_dispatch + 1 < len(c.jobs):
+            nxt = self.jobs[c.jobs[c.next_dispatch + 1]].job
+            if nxt.size_ft == 20 and nxt.kind == first.kind:
+                out.append(nxt)
+        return out
+
+    def _pd(self, a: str, b: str) -> float:
+        return 0.0 if a == b else float(self.point_distance_fn(a, b))
+
+    def _legs(self, jobs: list[Job], carrier: str, distance_fn: DistanceFn) -> tuple[Leg, ...]:
+        crane = jobs[0].crane_id
+        ids = tuple(j.job_id for j in jobs)
+        if len(jobs) == 1:
+            j = jobs[0]
+            return (Leg(j.pickup_point, "pickup", ids), Leg(j.dropoff_point, "dropoff", ids))
+        a, b = jobs
+        if a.block_id == b.block_id:
+            block_legs = [(a.block_id, ids)]
+        else:
+            first, second = (a, b), (b, a)
+            if self.point_distance_fn is not None:
+                if a.kind == "discharge":
+                    cost = lambda p, q: self._pd(crane, p.block_id) + self._pd(p.block_id, q.block_id)
+                else:
+                    cost = lambda p, q: (float(distance_fn(carrier, p.block_id)) + self._pd(p.block_id, q.block_id)
+                                         + self._pd(q.block_id, crane))
+                if cost(*second) < cost(*first):
+                    first = second
+            block_legs = [(first[0].block_id, (first[0].job_id,)), (first[1].block_id, (first[1].job_id,))]
+        if a.kind == "discharge":
+            return (Leg(crane, "pickup", ids),) + tuple(Leg(p, "dropoff", js) for p, js in block_legs)
+        return tuple(Leg(p, "pickup", js) for p, js in block_legs) + (Leg(crane, "dropoff", ids),)
+
+    def dispatch(self, t: float, idle_ids: Sequence[str], distance_fn: DistanceFn) -> list[Task]:
+        """Assign jobs to idle carriers. `idle_ids`: carriers the loop can send now, in a
+        deterministic order (carriers the ops knows to be busy are skipped). Returns the new
+        tasks, in dispatch order; each task's carriers are busy until `task_done`."""
+        self.step(t)
+        unknown = [c for c in idle_ids if c not in self._carrier_state]
+        if unknown:
+            raise ValueError(f"unknown carrier {unknown[0]!r}")
+        free = [c for c in idle_ids if c not in self._carrier_task]
+        out: list[Task] = []
+        while free:
+            crane = self._candidate()
+            if crane is None:
+                break
+            jobs = self._jobs_of_next_task(crane)
+            n = 2 if self.fleet == "dual" and jobs[0].size_ft != 20 else 1
+            if len(free) < n:
+                break
+            chosen = tuple(self.policy.choose(jobs[0].pickup_point, n, list(free), distance_fn))
+            if len(chosen) != n or len(set(chosen)) != n or any(c not in free for c in chosen):
+                raise ValueError(f"policy {self.policy.name!r} chose {chosen} out of {free} (needed {n})")
+            legs = self._legs(jobs, chosen[0], distance_fn)
+            task = Task(f"T{len(self.tasks) + 1:04d}", chosen, chosen[0], legs)
+            self.tasks[task.task_id] = _TaskState(task, t)
+            crane.next_dispatch += len(jobs)
+            for j in jobs:
+                rec = self.jobs[j.job_id]
+                rec.task_id, rec.carrier_ids, rec.assigned_s = task.task_id, chosen, t
+            for cid in chosen:
+                self._carrier_task[cid] = task.task_id
+                self._set_carrier(t, cid, "empty")
+                free.remove(cid)
+            out.append(task)
+        return out
+
+    # ------------------------------------------------------------------ logs
+    def jobs_frame(self) -> pd.DataFrame:
+        """One row per job, in job-list order (the same rows for every fleet on one job list)."""
+        rows = []
+        for r in self.jobs.values():
+            j = r.job
+            rows.append([j.job_id, j.kind, j.size_ft, j.teu, j.crane_id, j.block_id, self.fleet, r.task_id,
+                         " ".join(r.carrier_ids), r.assigned_s, r.pickup_docked_s, r.pickup_done_s, r.dropoff_docked_s,
+                         r.dropoff_done_s, r.crane_seq, r.crane_ready_s, r.crane_start_s, r.crane_done_s])
+        return pd.DataFrame(rows, columns=JOB_COLUMNS)
+
+    def crane_frame(self, t_end: float) -> pd.DataFrame:
+        """Per crane over [start_s, t_end]: moves and TEU handled, the working period (start to the
+        end of the last move's cycle, or t_end while moves remain), busy / wait / idle seconds."""
+        rows = []
+        t0 = self.start_s
+        for cid, c in self.cranes.items():
+            busy = wait = 0.0
+            teu = 0
+            for ready, start, end, next_ready in c.moves:
+                wait += max(0.0, min(start, t_end) - ready)
+                busy += max(0.0, min(next_ready, t_end) - start)
+            for jid in c.jobs:
+                if self.jobs[jid].crane_done_s <= t_end:
+                    teu += self.jobs[jid].job.teu
+            moves = sum(1 for m in c.moves if m[2] <= t_end + EPS_S)
+            if c.current is not None:
+                wait += max(0.0, min(c.current_start_s, t_end) - c.ready_s)
+                busy += max(0.0, t_end - c.current_start_s)
+            elif c.queue:
+                wait += max(0.0, t_end - c.ready_s)
+            left = len(c.jobs) - moves
+            work_end = t_end if left or not c.moves else min(t_end, c.moves[-1][3])
+            rows.append([cid, moves, teu, t0, work_end, busy, wait, max(0.0, (t_end - t0) - busy - wait),
+                         c.resequenced, c.out_of_sequence, left])
+        return pd.DataFrame(rows, columns=CRANE_COLUMNS)
+
+    def carrier_frame(self, t_end: float) -> pd.DataFrame:
+        """State intervals of every carrier, the open ones closed at t_end; by carrier, then time."""
+        rows = list(self._carrier_rows)
+        for cid, (state, since) in self._carrier_state.items():
+            if t_end > since:
+                rows.append((cid, state, since, t_end))
+        order = {c: k for k, c in enumerate(self.carrier_ids)}
+        rows.sort(key=lambda r: (order[r[0]], r[2]))
+        return pd.DataFrame(rows, columns=CARRIER_COLUMNS)
+
+    def tasks_frame(self) -> pd.DataFrame:
+        rows = [[ts.task.task_id, " ".join(ts.task.carrier_ids), ts.task.leader_id, " ".join(ts.task.job_ids),
+                 len(ts.task.legs), ts.assigned_s, ts.done_s] for ts in self.tasks.values()]
+        return pd.DataFrame(rows, columns=TASK_COLUMNS)
+
+    def queue_frame(self) -> pd.DataFrame:
+        """(time_s, point_id, queue) at every change of a point's queue length."""
+        return pd.DataFrame(self._queue_rows, columns=QUEUE_COLUMNS)

@@ -1,0 +1,128 @@
+"""Terminal operations run: the small-AGV fleet and the 15 m baseline on the same job list, each in
+its own SUMO simulation of the same terminal; KPIs, the comparison table and figures.
+
+One path for data: scenario -> `CosimConfig` (+ workload) -> two simulations -> frames ->
+`compute_kpis` -> comparison.csv / kpis.json / CSV logs -> figures (plotting reads the frames).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import pandas as pd
+
+from portsim.terminal.baseline import BaselineConfig, baseline_carrier_ids, depot_slots, run_baseline
+from portsim.cosim.loop import Cosimulation, CosimConfig
+from portsim.terminal.dual_fleet import OpsDirector, slot_front_axle
+from portsim.terminal.kpis import comparison_frame, compute_kpis
+from portsim.util.output import write_csv
+from portsim.sumo.bridge import SMALL_AGV, SumoBridge
+from portsim.terminal.ops import TerminalOps
+
+FLEETS = ("dual", "single")
+
+
+@dataclass
+class FleetRun:
+    fleet: str
+    ops: TerminalOps
+    dockings: pd.DataFrame
+    lanes: pd.DataFrame
+    collisions: pd.DataFrame
+    emergency_stops: pd.DataFrame
+    road_area_m2s: float
+    sim_time_s: float
+    wall_time_s: float
+    formations: pd.DataFrame | None = None
+    kpis: dict | None = None
+
+
+def small_agv_ids(n: int) -> list[str]:
+    width = max(2, len(str(n)))
+    return [f"A{i + 1:0{width}d}" for i in range(n)]
+
+
+def _cranes_blocks(config: CosimConfig):
+    wl = config.workload
+    return list(wl.cranes), list(wl.blocks)
+
+
+def run_dual(config: CosimConfig, net, sumo_dir: Path, gui: bool = False, progress=None) -> FleetRun:
+    cranes, blocks = _cranes_blocks(config)
+    ids = small_agv_ids(config.n_small_agvs)
+    ops = TerminalOps(config.workload.jobs, cranes, blocks, "dual", ids)
+    # the same depot edges and slot spacing as the baseline's (the slots hold a 15 m AGV, so a
+    # small one fits in each with room to spare)
+    slots = slot_front_axle(depot_slots(net, config.points, len(ids), SMALL_AGV.length_m), config.geometry.front_overhang_m)
+    director = OpsDirector(ops, slots)
+    with SumoBridge(config.net_file, step_length_s=config.sumo_step_s, out_dir=sumo_dir, seed=config.seed, gui=gui,
+                    extra_options={"device.fcd.period": config.fcd_period_s}) as bridge:
+        r = Cosimulation(config, net, bridge, director=director).run(progress=progress)
+    return FleetRun("dual", ops, r.dockings, r.lanes, r.collisions, r.emergency_stops, r.road_area_m2s, r.sim_time_s,
+                    r.wall_time_s, formations=director.formations_frame())
+
+
+def run_single(config: CosimConfig, net, sumo_dir: Path, gui: bool = False, progress=None) -> FleetRun:
+    cranes, blocks = _cranes_blocks(config)
+    ids = baseline_carrier_ids(config.n_single_agvs)
+    ops = TerminalOps(config.workload.jobs, cranes, blocks, "single", ids)
+    bc = BaselineConfig(config.net_file, config.points, config.n_single_agvs, duration_s=config.duration_s,
+                        sumo_step_s=config.sumo_step_s, lane_interval_s=config.lane_interval_s,
+                        pos_tol_m=config.docking.pos_tol_m, heading_tol_rad=config.docking.heading_tol_rad)
+    with SumoBridge(config.net_file, step_length_s=config.sumo_step_s, out_dir=sumo_dir, seed=config.seed, gui=gui,
+                    extra_options={"device.fcd.period": config.fcd_period_s}) as bridge:
+        r = run_baseline(bc, net, ops, bridge, progress=progress)
+    return FleetRun("single", ops, r.dockings, r.lanes, r.collisions, r.emergency_stops, r.road_area_m2s, r.sim_time_s,
+                    r.wall_time_s)
+
+
+def fleet_kpis(run: FleetRun, config: CosimConfig, lane_lengths: dict[str, float]) -> dict:
+    ops, t_end = run.ops, run.sim_time_s
+    return compute_kpis(run.fleet, ops.jobs_frame(), ops.crane_frame(t_end), ops.carrier_frame(t_end), ops.tasks_frame(),
+                        ops.queue_frame(), run.lanes, lane_lengths, run.dockings, run.collisions, t_end,
+                        emergency_stops=len(run.emergency_stops), road_area_m2s=run.road_area_m2s,
+                        points=sorted(p for p, hp in config.points.items() if hp.kind in ("crane", "block")))
+
+
+def _with_fleet(frame: pd.DataFrame, fleet: str) -> pd.DataFrame:
+    out = frame.copy()
+    if "fleet" in out.columns:
+        out["fleet"] = fleet
+        return out
+    out.insert(0, "fleet", fleet)
+    return out
+
+
+def write_outputs(out: Path, runs: dict[str, FleetRun], config: CosimConfig, net) -> pd.DataFrame | None:
+    """CSV logs, kpis.json, comparison.csv (both fleets) and figures into `out`."""
+    from portsim.terminal.kpis import kpis_json
+
+    lane_lengths = {lane.getID(): lane.getLength() for e in net.getEdges(withInternal=False) for lane in e.getLanes()}
+    for run in runs.values():
+        run.kpis = fleet_kpis(run, config, lane_lengths)
+    order = [f for f in FLEETS if f in runs]
+    write_csv(pd.concat([_with_fleet(runs[f].ops.jobs_frame(), f) for f in order], ignore_index=True), out / "jobs.csv")
+    write_csv(pd.concat([_with_fleet(runs[f].dockings, f) for f in order], ignore_index=True), out / "dockings.csv")
+    write_csv(pd.concat([_with_fleet(runs[f].lanes, f) for f in order], ignore_index=True), out / "lanes.csv")
+    write_csv(pd.concat([_with_fleet(runs[f].collisions, f) for f in order], ignore_index=True), out / "collisions.csv")
+    write_csv(pd.concat([_with_fleet(runs[f].emergency_stops, f) for f in order], ignore_index=True),
+              out / "emergency_stops.csv")
+    if "dual" in runs:
+        write_csv(runs["dual"].formations, out / "formations.csv")
+    note = (f"fleet sizes: {config.n_single_agvs} single 15 m AGVs against {config.n_small_agvs} small AGVs"
+            + (" (equal carrying capacity: N against 2N)" if config.n_small_agvs == 2 * config.n_single_agvs else ""))
+    kp = {"note": note, "workload": config.workload.source, "jobs": len(config.workload.jobs),
+          "duration_s": config.duration_s, **{f: runs[f].kpis for f in order}}
+    (out / "kpis.json").write_text(kpis_json(kp))
+    comparison = None
+    if len(order) == 2:
+        comparison = comparison_frame(runs["dual"].kpis, runs["single"].kpis)
+        write_csv(comparison, out / "comparison.csv")
+    from portsim.terminal.figures import terminal_figures
+
+    (out / "figures").mkdir(exist_ok=True)
+    terminal_figures(out / "figures", runs, config, lane_lengths, comparison)
+    return comparison
+
+
+__all__ = ["run_dual", "run_single", "write_outputs", "FleetRun"]

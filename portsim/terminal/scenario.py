@@ -1,0 +1,195 @@
+"""Terminal scenario files (`scenarios/<name>.toml`) -> a validated `CosimConfig`.
+
+Same strictness as the paper scenarios: an unknown key, a wrong type, a bad value, a network or
+handover point that does not exist -> PortsimInputError, one line naming the file and the key.
+"""
+from __future__ import annotations
+
+import math
+import tomllib
+from pathlib import Path
+
+import numpy as np
+
+from portsim.core.controllers import CONTROLLER_NAMES, PidGains, SmcGains
+from portsim.cosim.loop import AgvGeometry, CosimConfig, DockingSettings, DrivingSettings, UnitSpec
+from portsim.util.errors import PortsimInputError
+from portsim.util.resources import find, search_dirs, shipped_dir
+from portsim.cosim.fleet import FleetSettings
+from portsim.core.kinematics import ActuatorLimits
+from portsim.network.net import NETWORKS_DIR, load_handover_points, load_net, net_file_of
+from portsim.config.tables import NON_NEG, POSITIVE, Table
+from portsim.core.supervisor import SupervisorConfig
+from portsim.cosim.traffic import YieldSettings
+
+SCENARIO_DIR = shipped_dir("scenarios")  # the scenarios that ship with portsim
+
+
+def resolve_scenario(name_or_path: str) -> Path:
+    """`terminal_a` -> scenarios/terminal_a.toml; a path to a .toml file is taken as it is."""
+    p = Path(name_or_path)
+    if p.suffix == ".toml":
+        if not p.is_file():
+            raise PortsimInputError(f"{p}: scenario file not found")
+        return p
+    candidate = find("scenarios", str(name_or_path), ".toml")
+    if candidate is None or not candidate.is_file():
+        known = sorted({q.stem for d in search_dirs("scenarios") for q in d.glob("*.toml")})
+        raise PortsimInputError(f"unknown scenario {name_or_path!r} (no {name_or_path}.toml in "
+                                f"{', '.join(str(d) for d in search_dirs('scenarios'))}; known: {', '.join(known)})")
+    return candidate
+
+
+def load_terminal_scenario(path: Path, duration_s: float | None = None, seed: int | None = None):
+    """Returns (config, net, scenario_id)."""
+    path = Path(path)
+    try:
+        with open(path, "rb") as fh:
+            raw = tomllib.load(fh)
+    except FileNotFoundError:
+        raise PortsimInputError(f"{path}: scenario file not found") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise PortsimInputError(f"{path}: not valid TOML: {exc}") from None
+    top = Table(path, raw, "")
+    scenario_id = top.get("id", str)
+    top.get("description", str, "")
+    network = top.get("network", str)
+    # a bare name is looked up like `portsim net` does (working directory, then the shipped
+    # networks); anything with a slash is relative to the scenario file
+    if "/" in network:
+        net_dir = (path.parent / network).resolve()
+    else:
+        net_dir = find("networks", network) or NETWORKS_DIR / network
+    if not net_dir.is_dir():
+        raise top.err("network", f"network folder {net_dir} not found")
+    net_file = net_file_of(net_dir)
+    if not net_file.is_file():
+        raise top.err("network", f"{net_file} not found")
+    net = load_net(net_file)
+    points = {p.point_id: p for p in load_handover_points(net_dir, net)}
+
+    sim = top.sub("simulation")
+    dur = sim.get("duration_s", float, check=POSITIVE[0], what="> 0")
+    sumo_step = sim.get("sumo_step_s", float, 0.1, *POSITIVE)
+    control_step = sim.get("control_step_s", float, 0.01, *POSITIVE)
+    substeps = sumo_step / control_step
+    if abs(substeps - round(substeps)) > 1e-9 or round(substeps) < 1:
+        raise sim.err("control_step_s", f"must divide sumo_step_s ({sumo_step}) into whole steps")
+    sd = sim.get("seed", int, 1)
+    lane_interval = sim.get("lane_output_interval_s", float, 10.0, *POSITIVE)
+    fcd_period = sim.get("fcd_period_s", float, 1.0, *POSITIVE)
+    sim.done()
+
+    veh = top.sub("vehicle", {})
+    geom = AgvGeometry(veh.get("wheelbase_m", float, 5.0, *POSITIVE), veh.get("front_overhang_m", float, 0.6, *NON_NEG),
+                       veh.get("rear_overhang_m", float, 0.6, *NON_NEG), veh.get("width_m", float, 2.5, *POSITIVE))
+    veh.done()
+
+    lim = top.sub("limits", {})
+    limits = ActuatorLimits(
+        geom.wheelbase_m, lim.get("speed_min_mps", float, 0.0), lim.get("speed_max_mps", float, 10.0, *POSITIVE),
+        math.radians(lim.get("steer_max_deg", float, 35.0, lambda v: 0 < v < 90, "in (0, 90)")), np.inf,
+        lim.get("accel_min_mps2", float, -6.0, lambda v: v < 0, "< 0"), lim.get("accel_max_mps2", float, 1.0, *POSITIVE),
+        lim.get("ang_accel_max_radps2", float, 0.25, *POSITIVE))
+    lim.done()
+
+    ctrl = top.sub("controller")
+    name = ctrl.get("name", str, check=lambda v: v in CONTROLLER_NAMES, what=f"one of {', '.join(CONTROLLER_NAMES)}")
+    gcls = SmcGains if name == "smc" else PidGains
+    gt = ctrl.sub("gains", {})
+    gains = tuple((k, gt.get(k, float)) for k in list(gt.data) if k in gcls.__dataclass_fields__)
+    gt.done()
+    ctrl.done()
+    try:
+        gcls(**dict(gains))
+    except ValueError as exc:
+        raise ctrl.err("gains", str(exc)) from None
+
+    form = top.sub("formation", {})
+    spacing = form.get("spacing_m", float, 12.2, *POSITIVE)
+    formation_mode = form.get("mode", str, "rigid", lambda v: v in ("rigid", "path"), "'rigid' or 'path'")
+    form.done()
+
+    sup = top.sub("supervisor", {})
+    upper = sup.get("x_e_upper_m", float, 1.0)
+    lower = sup.get("x_e_lower_m", float, -0.5)
+    if not lower < upper:
+        raise sup.err("x_e_lower_m", f"must be < x_e_upper_m ({upper})")
+    supervisor = SupervisorConfig(feedback=sup.get("feedback", bool, True), x_e_upper_m=upper, x_e_lower_m=lower,
+                                  feedback_accel_mps2=sup.get("feedback_accel_mps2", float, 1.0, *POSITIVE),
+                                  speed_max_mps=limits.speed_max_mps)
+    sup.done()
+
+    drv = top.sub("driving", {})
+    driving = DrivingSettings(drv.get("cruise_speed_mps", float, 6.0, *POSITIVE), drv.get("accel_mps2", float, 1.0, *POSITIVE),
+                              drv.get("decel_mps2", float, 0.5, *POSITIVE), drv.get("lateral_accel_mps2", float, 1.0, *POSITIVE))
+    drv.done()
+    if driving.accel_mps2 > limits.accel_max_mps2:
+        raise drv.err("accel_mps2", f"exceeds [limits] accel_max_mps2 ({limits.accel_max_mps2})")
+
+    yl = top.sub("yielding", {})
+    yielding = YieldSettings(**{k: yl.get(k, float, getattr(YieldSettings(), k), *POSITIVE) for k in YieldSettings.__dataclass_fields__})
+    yl.done()
+
+    dk = top.sub("docking", {})
+    docking = DockingSettings(dk.get("pos_tol_m", float, 0.02, *POSITIVE), dk.get("heading_tol_rad", float, 0.035, *POSITIVE),
+                              dk.get("settle_speed_mps", float, 0.005, *POSITIVE), dk.get("settle_timeout_s", float, 20.0, *POSITIVE),
+                              {"crane": dk.get("crane_dwell_s", float, 15.0, *NON_NEG), "block": dk.get("block_dwell_s", float, 10.0, *NON_NEG)})
+    dk.done()
+
+    workload = None
+    n_single = n_small = 0
+    if "workload" in raw:
+        from portsim.terminal.workload import WORKLOAD_TOP_KEYS, parse_workload
+        workload = parse_workload(path, raw, points)
+        top.seen.update(WORKLOAD_TOP_KEYS)
+        fl = top.sub("fleets", {})
+        n_single = fl.get("single_agvs", int, 8, lambda v: v >= 1, ">= 1 (a fleet of zero cannot work)")
+        n_small = fl.get("small_agvs", int, 2 * n_single, lambda v: v >= 2, ">= 2 (40 ft jobs need a pair)")
+        fl.done()
+    top.seen.add("units")
+    rows = raw.get("units", [])
+    if workload is None and (not isinstance(rows, list) or not rows):
+        raise top.err("units", "expected one or more [[units]] tables (or a [workload])")
+    units = []
+    seen = set()
+    for i, row in enumerate(rows):
+        t = Table(path, row, f"units.{i}")
+        uid = t.get("id", str, check=lambda v: bool(v) and "." not in v, what="a non-empty id without '.'")
+        if uid in seen:
+            raise t.err("id", f"duplicate unit id {uid!r}")
+        seen.add(uid)
+        kind = t.get("kind", str, check=lambda v: v in ("pair", "lone"), what="'pair' or 'lone'")
+        edge = t.get("start_edge", str)
+        if not net.hasEdge(edge):
+            raise t.err("start_edge", f"edge {edge!r} is not in {net_file}")
+        pos = t.get("start_pos_m", float, check=NON_NEG[0], what=">= 0")
+        lane_len = net.getEdge(edge).getLength()
+        if pos > lane_len:
+            raise t.err("start_pos_m", f"beyond the end of {edge!r} ({lane_len:.1f} m)")
+        if kind == "pair" and pos < spacing:
+            raise t.err("start_pos_m", f"a pair needs start_pos_m >= spacing_m ({spacing}) so the follower starts on {edge!r}")
+        if kind == "pair":
+            from portsim.network.net import lane_pose_at
+            lane = net.getEdge(edge).getLane(0)
+            turn = abs(lane_pose_at(lane, pos)[2] - lane_pose_at(lane, pos - spacing)[2])
+            if min(turn, 2 * math.pi - turn) > 0.02:
+                raise t.err("start_pos_m", f"the pair would start on a bend of {edge!r} ({turn:.2f} rad between its AGVs); "
+                                           "start it on a straight stretch")
+        missions = t.get("missions", list)
+        for m in missions:
+            if m not in points:
+                raise t.err("missions", f"handover point {m!r} is not in {net_dir / 'handover_points.toml'}")
+        t.done()
+        units.append(UnitSpec(uid, kind == "pair", edge, pos, tuple(missions)))
+    top.done()
+
+    fleet = FleetSettings(controller=name, gains=gains, limits=limits, supervisor=supervisor, spacing_m=spacing, dt_s=control_step,
+                          body_reach_m=2.0 * geom.wheelbase_m + geom.front_overhang_m + geom.rear_overhang_m,
+                          formation_mode=formation_mode)
+    config = CosimConfig(net_file=net_file, points=points, units=tuple(units),
+                         duration_s=dur if duration_s is None else float(duration_s),
+                         sumo_step_s=sumo_step, control_substeps=int(round(substeps)), seed=sd if seed is None else int(seed),
+                         lane_interval_s=lane_interval, fcd_period_s=fcd_period, geometry=geom, fleet=fleet, driving=driving, yielding=yielding,
+                         docking=docking, workload=workload, n_small_agvs=n_small, n_single_agvs=n_single)
+    return config, net, scenario_id
