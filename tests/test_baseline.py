@@ -4,7 +4,7 @@ from __future__ import annotations
 import pytest
 
 from portsim.terminal.baseline import BaselineConfig, baseline_carrier_ids, depot_slots, run_baseline
-from portsim.cosim.loop import DOCKING_COLUMNS
+from portsim.cosim.recorder import DOCKING_COLUMNS
 from portsim.util.errors import PortsimInputError
 from portsim.terminal.kpis import compute_kpis
 from fixture_paths import FIXTURE_NETWORKS_DIR
@@ -37,7 +37,7 @@ def run(loop, jobs, n_agvs, duration_s=1500.0):
 def test_a_15m_agv_completes_a_job_without_collisions(loop):
     ops, r = run(loop, [Job("J1", "discharge", 40, "crane_0", "block_0")], 1)
     assert ops.all_done() and r.stats["all_done"]
-    assert r.collisions.empty and r.n_emergency_stops == 0
+    assert r.collisions.empty and len(r.emergency_stops) == 0
     j = ops.jobs_frame().iloc[0]
     assert j.carrier_ids == "S01" and j.fleet == "single"
     assert 0 < j.pickup_docked_s <= j.crane_start_s < j.pickup_done_s < j.dropoff_docked_s < j.dropoff_done_s
@@ -78,7 +78,7 @@ def test_same_seed_same_jobs_csv_bytes(loop, tmp_path):
     lengths = {lane.getID(): lane.getLength() for e in net.getEdges(withInternal=False) for lane in e.getLanes()}
     k = compute_kpis("single", ops.jobs_frame(), ops.crane_frame(r.sim_time_s), ops.carrier_frame(r.sim_time_s),
                      ops.tasks_frame(), ops.queue_frame(), r.lanes, lengths, r.dockings, r.collisions, r.sim_time_s,
-                     emergency_stops=r.n_emergency_stops, road_area_m2s=r.road_area_m2s)["metrics"]
+                     emergency_stops=len(r.emergency_stops), road_area_m2s=r.road_area_m2s)["metrics"]
     assert k["jobs_completed"] == 8 and k["collisions"] == 0 and k["moves_per_hour"] > 0
     assert 0 < k["agv_utilization"] <= 1 and k["docking_within_tol"] == 1.0
     assert (tmp_path / "dockings_0.csv").read_bytes() == (tmp_path / "dockings_1.csv").read_bytes()

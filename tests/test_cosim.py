@@ -11,7 +11,8 @@ import pandas as pd
 import pytest
 
 from portsim.cli import main
-from portsim.cosim.loop import DOCKING_COLUMNS, Cosimulation
+from portsim.cosim.loop import Cosimulation
+from portsim.cosim.recorder import DOCKING_COLUMNS
 from fixture_paths import FIXTURE_NETWORKS_DIR
 from portsim.sumo.bridge import SumoBridge
 from portsim.terminal.scenario import load_terminal_scenario

@@ -5,6 +5,8 @@ Pure numpy, vectorised over the leading axis. Angles in radians, maths conventio
 """
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 
 
@@ -161,3 +163,25 @@ def body_overlaps(x_front_m, y_front_m, heading_rad, lengths_m, widths_m, pairs_
     clearance = polygon_clearance(corners[ii], corners[jj])
     hit = clearance < 0.0
     return [(int(i), int(j), float(c)) for i, j, c in zip(ii[hit], jj[hit], clearance[hit])]
+
+
+@dataclass(frozen=True)
+class BodyGeometry:
+    """One small AGV's body about its axles (the paper simulation and the co-simulation)."""
+
+    wheelbase_m: float = 5.0  # [m]
+    front_overhang_m: float = 0.6  # [m]
+    rear_overhang_m: float = 0.6  # [m]
+    width_m: float = 2.5  # [m]
+
+    @property
+    def length_m(self) -> float:
+        return self.wheelbase_m + self.front_overhang_m + self.rear_overhang_m
+
+    def leader_extents(self):
+        """(rear, front) reach of the body from the leader's control point (front axle)."""
+        return self.wheelbase_m + self.rear_overhang_m, self.front_overhang_m
+
+    def follower_extents(self):
+        """(rear, front) reach of the body from the follower's control point (rear axle)."""
+        return self.rear_overhang_m, self.wheelbase_m + self.front_overhang_m

@@ -17,34 +17,19 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
-import pandas as pd
 
 from portsim.cosim.fleet import AgvFleet, FleetSettings
-from portsim.util.errors import PortsimInputError
-from portsim.core.geometry import body_overlaps, wrap_angle
+from portsim.core.docking import docking_errors, leader_stop_offset, within_tolerance
+from portsim.core.geometry import BodyGeometry, body_overlaps
 from portsim.core.kinematics import AgvState
 from portsim.network.net import HandoverPoint, lane_pose_at
 from portsim.core.paths import speed_profile
-from portsim.network.routes import RoutePath, approach_of, conflict_junctions, route_path, shortest_route
+from portsim.cosim.director import Director
+from portsim.cosim.recorder import FleetResult, Recorder
+from portsim.network.routes import Router, RoutePath, approach_of, conflict_junctions, route_path
 from portsim.sumo.bridge import SMALL_AGV, SumoBridge
 from portsim.cosim.traffic import JunctionReservations, YieldSettings, body_samples, gap_ahead, speed_cap_from_gap
 
-DOCKING_COLUMNS = ["docking_id", "fleet", "time_s", "point_id", "approach", "leader_id", "follower_id", "pos_err_m",
-                   "heading_err_rad", "leader_pos_err_m", "leader_heading_err_rad", "follower_pos_err_m",
-                   "follower_heading_err_rad", "gap_m", "gap_err_m", "within_tol"]
-COLLISION_COLUMNS = ["time_s", "vehicle_a", "vehicle_b", "source", "detail"]
-
-
-@dataclass(frozen=True)
-class AgvGeometry:
-    wheelbase_m: float = 5.0
-    front_overhang_m: float = 0.6
-    rear_overhang_m: float = 0.6
-    width_m: float = 2.5
-
-    @property
-    def length_m(self) -> float:
-        return self.wheelbase_m + self.front_overhang_m + self.rear_overhang_m
 
 
 @dataclass(frozen=True)
@@ -84,7 +69,7 @@ class CosimConfig:
     seed: int = 1
     lane_interval_s: float = 10.0
     fcd_period_s: float = 1.0  # [s] SUMO FCD output interval
-    geometry: AgvGeometry = AgvGeometry()
+    geometry: BodyGeometry = BodyGeometry()
     fleet: FleetSettings = FleetSettings()
     driving: DrivingSettings = DrivingSettings()
     yielding: YieldSettings = YieldSettings()
@@ -92,18 +77,6 @@ class CosimConfig:
     workload: object = None  # portsim.terminal.workload.Workload: terminal operations instead of missions
     n_small_agvs: int = 0  # fleet sizes of the terminal-operations run
     n_single_agvs: int = 0
-
-
-@dataclass
-class CosimResult:
-    dockings: pd.DataFrame
-    lanes: pd.DataFrame
-    collisions: pd.DataFrame
-    wall_time_s: float = math.nan
-    sim_time_s: float = math.nan
-    stats: dict = field(default_factory=dict)
-    emergency_stops: pd.DataFrame = field(default_factory=lambda: pd.DataFrame(columns=["time_s", "vehicle_id"]))
-    road_area_m2s: float = 0.0  # [m^2 s] footprint of the AGVs on the road, integrated over time
 
 
 @dataclass
@@ -117,10 +90,13 @@ class Drive:
     t_start_s: float
 
 
-def leader_stop_offset(paired: bool, g: AgvGeometry, spacing_m: float) -> float:
-    """Leader front axle ahead of the container centre: half the 40 ft span for a pair, half the
-    wheelbase for a lone AGV (20 ft centred on its body)."""
-    return 0.5 * spacing_m if paired else 0.5 * g.wheelbase_m
+ROUTE_MIN_AHEAD_M = 1.0  # [m] a target less than this ahead on the same edge is reached by going round
+
+
+def route_distance_m(router: Router, edge: str, pos_m: float, point: HandoverPoint, stop_offset_m: float) -> float:
+    """Dispatch distance of a resting small AGV's front axle to its stop at `point` [m]."""
+    routed = router.route(edge, pos_m, point.edge_id, point.pos_m + stop_offset_m, min_ahead_m=ROUTE_MIN_AHEAD_M)
+    return math.inf if routed is None else routed[1]
 
 
 class Cosimulation:
@@ -128,14 +104,16 @@ class Cosimulation:
     (leader index, follower index) pairs formed at the start (the follower standing L_lvf behind
     its leader on the same lane)."""
 
-    def __init__(self, config: CosimConfig, net, bridge: SumoBridge, director=None, agv_starts=None, couples=()):
+    def __init__(self, config: CosimConfig, net, bridge: SumoBridge, director: Director | None = None,
+                 agv_starts=None, couples=(), router: Router | None = None):
         self.cfg = config
         self.net = net
         self.bridge = bridge
         self.conflicts = conflict_junctions(net)
+        self.router = router if router is not None else Router(net)
         spacing = config.fleet.spacing_m
         if director is None:
-            director = MissionDirector(config.units)
+            director = MissionDirector(config.units, config.docking.dwell_s)
         self.director = director
         if agv_starts is None:
             agv_starts, couples = director.agv_layout(spacing, config.fleet.limits.wheelbase_m)
@@ -152,21 +130,79 @@ class Cosimulation:
             self.fleet.couple(leader, follower)
         self.drives: dict[int, Drive] = {}
         self.reservations = JunctionReservations()
-        self.docking_rows: list[dict] = []
-        self.lane_rows: list[dict] = []
-        self.collision_rows: list[dict] = []
-        self._seen_collisions: set[tuple] = set()
         self.lane_ids = [lane.getID() for e in net.getEdges(withInternal=False) for lane in e.getLanes()]
+        self.recorder = Recorder("dual", self.lane_ids, config.lane_interval_s)  # the small-AGV fleet
         self.extra_cap = np.full(len(self.ids), np.inf)  # [m/s] the director's own speed limits
         self.partner = np.full(len(self.ids), -1, dtype=int)  # joining follower -> its leader (not an obstacle)
         self.parked = np.zeros(len(self.ids), dtype=bool)  # off the road, out of SUMO
-        for i in getattr(director, "parked_at_start", lambda: [])():
+        for i in director.parked_at_start():
             self.parked[i] = True
         self._last_route: dict[int, RoutePath] = {}
+        self._dist_cache: dict[tuple[str, float, str], float] = {}
         self.t_s = 0.0
-        self.road_area_m2s = 0.0
-        self.emergency_rows: list[dict] = []
-        self._braking_hard = np.zeros(len(self.ids), dtype=bool)
+
+    # ------------------------------------------------------------------ the director's view (DirectorHost)
+    @property
+    def points(self) -> dict[str, HandoverPoint]:
+        return self.cfg.points
+
+    @property
+    def geometry(self) -> BodyGeometry:
+        return self.cfg.geometry
+
+    @property
+    def spacing_m(self) -> float:
+        return self.cfg.fleet.spacing_m
+
+    def dispatch_distance_m(self, agv: int, point_id: str) -> float:
+        """Route length from a resting driver's front axle to the point [m] (`Router`), cached."""
+        edge, pos = self.where[agv]
+        key = (edge, round(pos, 1), point_id)
+        if key not in self._dist_cache:
+            self._dist_cache[key] = route_distance_m(self.router, edge, pos, self.cfg.points[point_id], 0.0)
+        return self._dist_cache[key]
+
+    def stopped(self, agv: int) -> bool:
+        """The AGV (and its follower) slower than the docking settle speed."""
+        return self.fleet.stopped(agv, self.cfg.docking.settle_speed_mps)
+
+    def remaining_m(self, agv: int) -> float:
+        """Reference travel left to the driver's stop [m]."""
+        return float(self.fleet.s_stop[agv] - self.fleet.s_vl[agv])
+
+    def odometer_m(self, agv: int) -> float:
+        return float(self.fleet.distance_m[agv])
+
+    def clear_to_unpark(self, agv: int, radius_m: float, shield: int | None = None) -> bool:
+        """No other on-road AGV within `radius_m` of the AGV; with a `shield` (an AGV waiting
+        behind it) only AGVs ahead of its rear count."""
+        st = self.fleet.state
+        others = ~self.parked
+        others[agv] = False
+        if shield is not None:
+            others[shield] = False
+        if not others.any():
+            return True
+        dx, dy = st.x_m[others] - st.x_m[agv], st.y_m[others] - st.y_m[agv]
+        near = np.hypot(dx, dy) < radius_m
+        if shield is not None:
+            along = dx * np.cos(st.theta_rad[agv]) + dy * np.sin(st.theta_rad[agv])
+            near &= along > -self.cfg.geometry.length_m
+        return not near.any()
+
+    def join(self, follower: int, leader: int | None) -> None:
+        """A follower driving to its leader is not an obstacle to it (None: no longer joining)."""
+        self.partner[follower] = -1 if leader is None else leader
+
+    def couple(self, leader: int, follower: int) -> None:
+        """Form the pair (both at rest): the follower tracks its leader from now on."""
+        self.partner[follower] = -1
+        self.fleet.couple(leader, follower)
+
+    def split(self, leader: int, follower: int) -> None:
+        """Uncouple a pair at rest: the follower drives itself again from where it stands."""
+        self.fleet.uncouple(follower)
+        self.place_follower_after_uncouple(leader, follower)
 
     # ------------------------------------------------------------------ poses
     def front_bumpers(self):
@@ -182,21 +218,10 @@ class Cosimulation:
         """Route from the driver's resting place to `stop_pos_m` on `edge_id`: (route, s_start, s_stop)
         of its front axle, or None when there is no way."""
         edge, pos = self.where[agv]
-        if edge == edge_id and stop_pos_m > pos + 1.0:
-            edges = [edge]
-        else:
-            best = None
-            for nxt in self.net.getEdge(edge).getOutgoing():
-                try:
-                    cand = [edge] + shortest_route(self.net, nxt.getID(), edge_id)
-                except PortsimInputError:
-                    continue
-                length = sum(self.net.getEdge(e).getLength() for e in cand)
-                if best is None or length < best[0]:
-                    best = (length, cand)
-            if best is None:
-                return None
-            edges = best[1]
+        routed = self.router.route(edge, pos, edge_id, stop_pos_m, min_ahead_m=ROUTE_MIN_AHEAD_M)
+        if routed is None:
+            return None
+        edges = routed[0]
         rp = route_path(self.net, edges, conflicts=self.conflicts, extend_m=20.0)
         return rp, pos, rp.edge_start_s_m[len(edges) - 1] + stop_pos_m
 
@@ -232,6 +257,7 @@ class Cosimulation:
         """End the driver's trip: it rests at its stop (and its follower behind it)."""
         drv = self.drives.pop(agv, None)
         if drv is not None:
+            self._last_route[agv] = drv.route  # to place its follower when they split
             self.where[agv] = self._edge_pos(drv.route, drv.s_stop_m)
         self.reservations.release_all(agv)
         self.fleet.release(agv)
@@ -240,11 +266,6 @@ class Cosimulation:
     def _edge_pos(route: RoutePath, s_m: float) -> tuple[str, float]:
         k = max(int(np.searchsorted(np.asarray(route.edge_start_s_m), s_m, side="right")) - 1, 0)
         return route.edges[k], s_m - route.edge_start_s_m[k]
-
-    def remember_route(self, agv: int) -> None:
-        """Keep the driver's current route (to place its follower when they split)."""
-        if agv in self.drives:
-            self._last_route[agv] = self.drives[agv].route
 
     def park(self, agv: int) -> None:
         """Take a resting AGV off the road: out of SUMO and of the traffic checks."""
@@ -270,39 +291,18 @@ class Cosimulation:
             self.where[follower] = (drv_edge, max(drv_pos - back, 0.0))
 
     # ------------------------------------------------------------------ docking
-    def log_docking(self, agv: int, point: HandoverPoint, approach: str, t_s: float) -> dict:
-        g, c = self.cfg.geometry, self.cfg
+    def log_docking(self, agv: int, point: HandoverPoint, t_s: float) -> dict:
+        """Log the docking of the driver `agv` (and its follower) at `point` (`portsim.core.docking`)."""
         st = self.fleet.state
         follower = self.fleet.follower_of(agv)
-        spacing = c.fleet.spacing_m
-        offset = leader_stop_offset(follower is not None, g, spacing)
-        tgt_lx = point.x_m + offset * math.cos(point.heading_rad)
-        tgt_ly = point.y_m + offset * math.sin(point.heading_rad)
-        lx, ly, lth = float(st.x_m[agv]), float(st.y_m[agv]), float(st.theta_rad[agv])
-        row = {"docking_id": len(self.docking_rows) + 1, "fleet": "dual",  # the small-AGV fleet (pairs and lone AGVs)
-               "time_s": round(t_s, 3), "point_id": point.point_id, "approach": approach, "leader_id": self.ids[agv],
-               "leader_pos_err_m": math.hypot(lx - tgt_lx, ly - tgt_ly),
-               "leader_heading_err_rad": float(wrap_angle(lth - point.heading_rad))}
-        if follower is not None:
-            fx, fy, fth = float(st.x_m[follower]), float(st.y_m[follower]), float(st.theta_rad[follower])
-            tgt_fx = point.x_m - (spacing - offset) * math.cos(point.heading_rad)
-            tgt_fy = point.y_m - (spacing - offset) * math.sin(point.heading_rad)
-            cx, cy = 0.5 * (lx + fx), 0.5 * (ly + fy)  # container centre: midway between the axles it rests on
-            ch = math.atan2(ly - fy, lx - fx)
-            gap = math.hypot(lx - fx, ly - fy) - 2.0 * (g.wheelbase_m + g.rear_overhang_m)  # between the bodies
-            gap_nominal = spacing - 2.0 * (g.wheelbase_m + g.rear_overhang_m)
-            row.update({"follower_id": self.ids[follower], "follower_pos_err_m": math.hypot(fx - tgt_fx, fy - tgt_fy),
-                        "follower_heading_err_rad": float(wrap_angle(fth - point.heading_rad)), "gap_m": gap,
-                        "gap_err_m": gap - gap_nominal})
-        else:
-            cx, cy, ch = lx - offset * math.cos(lth), ly - offset * math.sin(lth), lth
-            row.update({"follower_id": "", "follower_pos_err_m": math.nan, "follower_heading_err_rad": math.nan,
-                        "gap_m": math.nan, "gap_err_m": math.nan})
-        row["pos_err_m"] = math.hypot(cx - point.x_m, cy - point.y_m)
-        row["heading_err_rad"] = float(wrap_angle(ch - point.heading_rad))
-        row["within_tol"] = bool(row["pos_err_m"] <= c.docking.pos_tol_m and abs(row["heading_err_rad"]) <= c.docking.heading_tol_rad)
-        self.docking_rows.append(row)
-        return row
+        pose = lambda i: (st.x_m[i], st.y_m[i], st.theta_rad[i])  # noqa: E731
+        row = docking_errors((point.x_m, point.y_m), point.heading_rad, pose(agv),
+                             None if follower is None else pose(follower), self.cfg.geometry, self.cfg.fleet.spacing_m)
+        row.update({"time_s": round(t_s, 3), "point_id": point.point_id, "approach": self.drives[agv].approach,
+                    "leader_id": self.ids[agv],
+                    "follower_id": "" if follower is None else self.ids[follower]})
+        row["within_tol"] = within_tolerance(row, self.cfg.docking.pos_tol_m, self.cfg.docking.heading_tol_rad)
+        return self.recorder.docking(row)
 
     # ------------------------------------------------------------------ traffic
     def _update_traffic(self, xf, yf, hf) -> None:
@@ -328,22 +328,14 @@ class Cosimulation:
 
     # ------------------------------------------------------------------ main loop
     def _check_collisions(self, t_s: float, xf, yf, hf) -> None:
-        ids = self.ids
-        for (_t, a, b, kind) in self.bridge.collisions():
-            key = ("sumo", *sorted((a, b)))
-            if key not in self._seen_collisions:
-                self._seen_collisions.add(key)
-                self.collision_rows.append({"time_s": round(t_s, 3), "vehicle_a": a, "vehicle_b": b, "source": "sumo", "detail": kind})
+        """SUMO's collision list and our own body-outline overlap check of the AGVs on the road."""
+        rec, ids = self.recorder, self.ids
+        rec.sumo_collisions(t_s, self.bridge.collisions())
         g = self.cfg.geometry
         on = np.flatnonzero(~self.parked)
         n = len(on)
         for a, b, clearance in body_overlaps(xf[on], yf[on], hf[on], np.full(n, g.length_m), np.full(n, g.width_m)):
-            i, j = on[a], on[b]
-            key = ("outline", *sorted((ids[i], ids[j])))
-            if key not in self._seen_collisions:
-                self._seen_collisions.add(key)
-                self.collision_rows.append({"time_s": round(t_s, 3), "vehicle_a": ids[i], "vehicle_b": ids[j],
-                                            "source": "outline", "detail": f"overlap {-clearance:.3f} m"})
+            rec.collision(t_s, ids[on[a]], ids[on[b]], "outline", f"overlap {-clearance:.3f} m")
 
     def _place(self, xf, yf, hf, vf) -> None:
         if self.parked.any():
@@ -353,7 +345,7 @@ class Cosimulation:
         else:
             self.bridge.place(self.ids, xf, yf, hf, speed_mps=vf)
 
-    def run(self, progress=None, record_poses: list | None = None) -> CosimResult:
+    def run(self, progress=None, record_poses: list | None = None) -> FleetResult:
         """Run to the configured duration. `record_poses`, if a list, gets (x, y, heading, speed)
         arrays of every placement (the benchmark replays them without control)."""
         import time
@@ -367,7 +359,8 @@ class Cosimulation:
         self._place(xf, yf, hf, vf)
         self.bridge.step()
         n_steps = int(round(c.duration_s / c.sumo_step_s))
-        next_lane_t = 0.0
+        rec = self.recorder
+        footprint_m2s = c.geometry.length_m * c.geometry.width_m * c.sumo_step_s
         self.t_s = 0.0
         self.director.update(self, 0.0)
         for k in range(n_steps):
@@ -379,30 +372,18 @@ class Cosimulation:
                 record_poses.append((xf, yf, hf, vf))
             self.bridge.step()
             t_s = self.t_s = (k + 1) * c.sumo_step_s
-            on_road = ~self.parked
-            self.road_area_m2s += float(on_road.sum()) * c.geometry.length_m * c.geometry.width_m * c.sumo_step_s
-            hard = self.fleet.hard_brake.copy()  # one event per episode of hard braking for traffic
-            for i in np.flatnonzero(hard & ~self._braking_hard):
-                self.emergency_rows.append({"time_s": round(t_s, 3), "vehicle_id": self.ids[i]})
-            self._braking_hard = hard
+            rec.road_area(int((~self.parked).sum()), footprint_m2s)
+            # hard braking for traffic since the last step, one event per episode
+            rec.emergency(t_s, [self.ids[i] for i in np.flatnonzero(self.fleet.hard_brake)])
             self.fleet.hard_brake[:] = False
             self._check_collisions(t_s, xf, yf, hf)
             self._update_traffic(xf, yf, hf)
             self.director.update(self, t_s)
-            if t_s + 1e-9 >= next_lane_t:
-                occ = self.bridge.lane_occupancy(self.lane_ids)
-                for lane_id in self.lane_ids:
-                    self.lane_rows.append({"time_s": round(t_s, 3), "lane_id": lane_id, "occupancy": occ[lane_id]})
-                next_lane_t += c.lane_interval_s
+            if rec.lanes_due(t_s):
+                rec.lanes(t_s, self.bridge.lane_occupancy(self.lane_ids))
             if progress is not None:
                 progress.update(c.sumo_step_s)
-        wall = time.perf_counter() - wall0
-        return CosimResult(pd.DataFrame(self.docking_rows, columns=DOCKING_COLUMNS),
-                           pd.DataFrame(self.lane_rows, columns=["time_s", "lane_id", "occupancy"]),
-                           pd.DataFrame(self.collision_rows, columns=COLLISION_COLUMNS), wall, self.t_s,
-                           stats=self.director.stats() if hasattr(self.director, "stats") else {},
-                           emergency_stops=pd.DataFrame(self.emergency_rows, columns=["time_s", "vehicle_id"]),
-                           road_area_m2s=self.road_area_m2s)
+        return rec.result(self.t_s, time.perf_counter() - wall0, self.director.stats())
 
 
 @dataclass
@@ -419,9 +400,17 @@ class MissionDirector:
     """Fixed units (lone AGVs and pairs coupled at the start) cycling through their handover
     points: drive, settle and log the docking, dwell for the handover time, next point."""
 
-    def __init__(self, units):
+    def __init__(self, units, dwell_s: dict[str, float] | None = None):
         self.specs = tuple(units)
         self.units: list[_Unit] = []
+        # handover time per point kind [s]; a kind without one (a parking spot) has none
+        self.dwell_s = dict(DockingSettings().dwell_s if dwell_s is None else dwell_s)
+
+    def parked_at_start(self) -> list[int]:
+        return []  # fixed units start on the road
+
+    def stats(self) -> dict:
+        return {"units": len(self.units), "finished": sum(u.state == "finished" for u in self.units)}
 
     def agv_layout(self, spacing_m: float, wheelbase_m: float = 5.0):
         starts, couples = [], []
@@ -441,13 +430,12 @@ class MissionDirector:
         if not spec.missions:
             unit.state = "finished"
             return
-        point = sim.cfg.points[spec.missions[unit.mission_k % len(spec.missions)]]
+        point = sim.points[spec.missions[unit.mission_k % len(spec.missions)]]
         unit.mission_k += 1
-        paired = sim.fleet.follower_of(unit.agv) is not None
-        offset = leader_stop_offset(paired, sim.cfg.geometry, sim.cfg.fleet.spacing_m)
+        offset = leader_stop_offset(spec.paired, sim.geometry, sim.spacing_m)
         if unit.target is point or not sim.drive(unit.agv, point, offset, t_s):
             unit.state = "finished"  # already there, or no way on (a dead end)
-            sim.fleet.release(unit.agv)
+            sim.park_here(unit.agv)
             return
         unit.target = point
         unit.state, unit.t_state_s = "driving", t_s
@@ -461,10 +449,9 @@ class MissionDirector:
                     unit.state, unit.t_state_s = "settling", t_s
             elif unit.state == "settling":
                 if sim.settled(unit.agv, unit.t_state_s, t_s):
-                    sim.log_docking(unit.agv, unit.target, sim.drives[unit.agv].approach, t_s)
+                    sim.log_docking(unit.agv, unit.target, t_s)
                     unit.state, unit.t_state_s = "dwelling", t_s
             elif unit.state == "dwelling":
-                if t_s - unit.t_state_s >= sim.cfg.docking.dwell_s[unit.target.kind]:
-                    sim.remember_route(unit.agv)
+                if t_s - unit.t_state_s >= self.dwell_s.get(unit.target.kind, 0.0):
                     sim.park_here(unit.agv)
                     self._start(sim, unit, t_s)

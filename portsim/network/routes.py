@@ -55,6 +55,69 @@ def shortest_route(net, from_edge: str, to_edge: str) -> list[str]:
     return [e.getID() for e in edges]
 
 
+class Router:
+    """Shortest routes between positions on a network's normal edges, for every fleet.
+
+    `route` picks, over the edges leaving the start edge, the shortest sumolib path to the target
+    edge (straight on when the target lies far enough ahead on the start edge, else round); its
+    length is what a vehicle drives: the rest of the start edge, every junction passage (internal
+    lanes) and edge between, and the target position. Both fleets' dispatchers use this length.
+    """
+
+    def __init__(self, net):
+        self.net = net
+        self.edge_len = {e.getID(): e.getLength() for e in net.getEdges(withInternal=False)}
+        self._between_cache: dict[tuple[str, str], tuple[tuple[str, ...], float] | None] = {}
+        self._passage_cache: dict[tuple[str, str], float] = {}
+
+    def passage_m(self, from_edge: str, to_edge: str) -> float:
+        """Length of the junction passage (internal lanes) from one edge to the next [m]."""
+        key = (from_edge, to_edge)
+        if key not in self._passage_cache:
+            chain, _ = _internal_chain(self.net, self.net.getEdge(from_edge), self.net.getEdge(to_edge), 0)
+            self._passage_cache[key] = float(sum(lane.getLength() for lane in chain))
+        return self._passage_cache[key]
+
+    def _between(self, from_edge: str, to_edge: str) -> tuple[tuple[str, ...], float] | None:
+        """Edges from `from_edge` to `to_edge` inclusive (sumolib's shortest path) and the length
+        from the start of the first to the start of the last [m]; None when there is no way."""
+        key = (from_edge, to_edge)
+        if key not in self._between_cache:
+            if from_edge == to_edge:
+                self._between_cache[key] = ((from_edge,), 0.0)
+            else:
+                edges, _ = self.net.getShortestPath(self.net.getEdge(from_edge), self.net.getEdge(to_edge))
+                if edges is None:
+                    self._between_cache[key] = None
+                else:
+                    ids = tuple(e.getID() for e in edges)
+                    length = sum(self.edge_len[a] + self.passage_m(a, b) for a, b in zip(ids[:-1], ids[1:]))
+                    self._between_cache[key] = (ids, float(length))
+        return self._between_cache[key]
+
+    def route(self, from_edge: str, from_pos_m: float, to_edge: str, to_pos_m: float,
+              min_ahead_m: float = 1.0) -> tuple[list[str], float] | None:
+        """(edge ids, length [m]) from `from_pos_m` on `from_edge` to `to_pos_m` on `to_edge`.
+        On the same edge the route goes straight on when the target is at least `min_ahead_m`
+        ahead (a moving vehicle passes its braking distance here), else round. None: no way."""
+        if from_edge == to_edge and to_pos_m >= from_pos_m + min_ahead_m:
+            return [from_edge], to_pos_m - from_pos_m
+        best = None
+        rest_m = self.edge_len[from_edge] - from_pos_m
+        for nxt in self.net.getEdge(from_edge).getOutgoing():
+            nid = nxt.getID()
+            if nid.startswith(":"):
+                continue
+            between = self._between(nid, to_edge)
+            if between is None:
+                continue
+            ids, length = between
+            total = rest_m + self.passage_m(from_edge, nid) + length + to_pos_m
+            if best is None or total < best[1]:
+                best = ([from_edge, *ids], total)
+        return best
+
+
 def _internal_chain(net, edge, next_edge, lane_index: int):
     """Internal lanes between two consecutive edges (SUMO may split a junction passage in two)."""
     lane = edge.getLane(lane_index)

@@ -18,33 +18,13 @@ import numpy as np
 import pandas as pd
 
 from portsim.core.controllers import TrackingController, make_controller, sliding_surfaces
-from portsim.core.formation import tracking_error, virtual_follower
-from portsim.core.geometry import body_corners, polygon_clearance
+from portsim.core.formation import TrackingError, tracking_error, virtual_follower
+from portsim.core.geometry import BodyGeometry, body_corners, polygon_clearance
 from portsim.core.geometry import wrap_angle
 from portsim.core.kinematics import ActuatorLimits, AgvState, integrate_pose, limit_commands
 from portsim.core.path_follow import PathBuffer, path_reference
 from portsim.core.plans import LeaderPlan
 from portsim.core.supervisor import Mode, SupervisorConfig, supervise
-
-
-@dataclass(frozen=True)
-class BodyGeometry:
-    wheelbase_m: float = 5.0  # [m]
-    front_overhang_m: float = 0.6  # [m]
-    rear_overhang_m: float = 0.6  # [m]
-    width_m: float = 2.5  # [m]
-
-    @property
-    def length_m(self) -> float:
-        return self.wheelbase_m + self.front_overhang_m + self.rear_overhang_m
-
-    def leader_extents(self):
-        """(rear, front) reach of the body from the leader's control point (front axle)."""
-        return self.wheelbase_m + self.rear_overhang_m, self.front_overhang_m
-
-    def follower_extents(self):
-        """(rear, front) reach of the body from the follower's control point (rear axle)."""
-        return self.rear_overhang_m, self.wheelbase_m + self.front_overhang_m
 
 
 @dataclass(frozen=True)
@@ -537,17 +517,10 @@ class PairSimulation:
         for key in rows[0]:
             series[key] = np.stack([r[key] for r in rows])
         s1, s2 = sliding_surfaces(
-            _Err(series["x_e_m"], series["y_e_m"], series["theta_e_rad"]), series["v_ref_follower_mps"])
+            TrackingError(series["x_e_m"], series["y_e_m"], series["theta_e_rad"]), series["v_ref_follower_mps"])
         series["s1"], series["s2"] = s1, s2
         series["lyapunov"] = 0.5 * (s1 ** 2 + s2 ** 2)
         return FormationResult(self.cfg, series)
-
-
-@dataclass
-class _Err:
-    x_e: np.ndarray
-    y_e: np.ndarray
-    theta_e: np.ndarray
 
 
 def simulate_pair(config: PairConfig) -> FormationResult:

@@ -24,7 +24,7 @@ Design choices
   (on a normal edge) are offered to the dispatcher.
 * **Docking accuracy.** At the moment SUMO reports the stop reached: container centre = vehicle
   centre (front bumper minus half the length along the heading) against the point; heading
-  against the lane's. Rows in `cosim.DOCKING_COLUMNS`, fleet "single", follower fields empty;
+  against the lane's. Rows in `cosim.recorder.DOCKING_COLUMNS`, fleet "single", follower fields empty;
   leader_* = the front bumper against its stop pose. Approach (straight / turning) as in the
   co-simulation: heading swing of the route over the last 60 m before the point.
 * **Emergency stops.** `simulation.getEmergencyStoppingVehiclesIDList` (libsumo 1.28) each step;
@@ -41,23 +41,19 @@ from __future__ import annotations
 
 import math
 import time
-from dataclasses import dataclass, field
-from functools import lru_cache
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Mapping, Sequence
 
-import pandas as pd
 
-from portsim.cosim.loop import COLLISION_COLUMNS, DOCKING_COLUMNS
+from portsim.cosim.recorder import FleetResult, Recorder
 from portsim.util.errors import PortsimInputError
 from portsim.core.geometry import wrap_angle
 from portsim.network.net import HandoverPoint, lane_pose_at
-from portsim.network.routes import approach_of, conflict_junctions, route_path
+from portsim.network.routes import Router, approach_of, conflict_junctions, route_path
 from portsim.sumo.bridge import SINGLE_AGV, SumoBridge, VehicleTypeSpec
 from portsim.terminal.ops import Task, TerminalOps
 
-LANE_COLUMNS = ["time_s", "lane_id", "occupancy"]
-EMERGENCY_COLUMNS = ["time_s", "vehicle_id"]
 
 
 @dataclass(frozen=True)
@@ -78,22 +74,6 @@ class BaselineConfig:
     slot_margin_m: float = 10.0  # [m] free at both ends of a depot edge
     depot_edges: tuple[str, ...] | None = None  # None: generated from the longest point-free edges
     stop_when_done: bool = False  # end as soon as every job is done (default: run duration_s)
-
-
-@dataclass
-class BaselineResult:
-    dockings: pd.DataFrame
-    lanes: pd.DataFrame
-    collisions: pd.DataFrame
-    emergency_stops: pd.DataFrame
-    road_area_m2s: float
-    sim_time_s: float
-    wall_time_s: float
-    stats: dict = field(default_factory=dict)
-
-    @property
-    def n_emergency_stops(self) -> int:
-        return len(self.emergency_stops)
 
 
 def baseline_carrier_ids(n_agvs: int, prefix: str = "S") -> list[str]:
@@ -169,51 +149,19 @@ class Baseline:
         self.by_id = {a.veh_id: a for a in self.agvs}
         self.conflicts = conflict_junctions(net)
         self.lane_ids = [lane.getID() for e in net.getEdges(withInternal=False) for lane in e.getLanes()]
-        self.edge_len = {e.getID(): e.getLength() for e in net.getEdges(withInternal=False)}
-        self.docking_rows: list[dict] = []
-        self.lane_rows: list[dict] = []
-        self.collision_rows: list[dict] = []
-        self.emergency_rows: list[dict] = []
-        self._seen_collisions: set[tuple] = set()
-        self._emergency_prev: set[str] = set()
-        self.road_area_m2s = 0.0
-        self._path_cache = lru_cache(maxsize=None)(self._shortest)
+        self.router = Router(net)
+        self.recorder = Recorder("single", self.lane_ids, config.lane_interval_s)
 
     # ------------------------------------------------------------------ routing
-    def _shortest(self, from_edge: str, to_edge: str) -> tuple[tuple[str, ...], float] | None:
-        """Edges from the end of `from_edge` to the start of `to_edge` (both excluded) and their
-        length; sumolib's shortest path over normal edges."""
-        edges, _ = self.net.getShortestPath(self.net.getEdge(from_edge), self.net.getEdge(to_edge))
-        if edges is None:
-            return None
-        mid = tuple(e.getID() for e in edges[1:-1])
-        return mid, float(sum(self.edge_len[e] for e in mid))
-
     def _route(self, road: str, pos_m: float, speed_mps: float, to_edge: str, to_pos_m: float):
         """(edge list from `road` to `to_edge`, route length [m]) for a vehicle at `pos_m` with
-        `speed_mps`: straight on when the target is far enough ahead on the same edge, else round."""
+        `speed_mps`: straight on when the target is beyond its braking distance on the same edge,
+        else round (`Router`)."""
         brake_m = speed_mps * speed_mps / (2.0 * self.cfg.vehicle.decel_mps2) + 1.0
-        if road == to_edge and to_pos_m >= pos_m + brake_m:
-            return [road], to_pos_m - pos_m
-        best = None
-        for nxt in self.net.getEdge(road).getOutgoing():
-            nid = nxt.getID()
-            if nid.startswith(":"):
-                continue
-            if nid == to_edge:
-                cand = ([road, nid], self.edge_len[road] - pos_m + to_pos_m)
-            else:
-                sp = self._path_cache(nid, to_edge)
-                if sp is None:
-                    continue
-                mid, length = sp
-                cand = ([road, nid, *mid, to_edge],
-                        self.edge_len[road] - pos_m + self.edge_len[nid] + length + to_pos_m)
-            if best is None or cand[1] < best[1]:
-                best = cand
-        if best is None:
+        routed = self.router.route(road, pos_m, to_edge, to_pos_m, min_ahead_m=brake_m)
+        if routed is None:
             raise PortsimInputError(f"no route from edge {road!r} to edge {to_edge!r}")
-        return best
+        return routed
 
     def _stop_of(self, point: HandoverPoint) -> float:
         return point.pos_m + 0.5 * self.cfg.vehicle.length_m
@@ -273,8 +221,8 @@ class Baseline:
         tx, ty, th = lane_pose_at(self.net.getEdge(p.edge_id).getLane(p.lane_index), agv.stop_end_m)
         pos_err = math.hypot(cx - p.x_m, cy - p.y_m)
         head_err = float(wrap_angle(fh - p.heading_rad))
-        self.docking_rows.append({
-            "docking_id": len(self.docking_rows) + 1, "fleet": "single", "time_s": round(t_s, 3), "point_id": p.point_id,
+        self.recorder.docking({
+            "time_s": round(t_s, 3), "point_id": p.point_id,
             "approach": agv.approach, "leader_id": agv.veh_id, "follower_id": "", "pos_err_m": pos_err,
             "heading_err_rad": head_err, "leader_pos_err_m": math.hypot(fx - tx, fy - ty),
             "leader_heading_err_rad": float(wrap_angle(fh - th)), "follower_pos_err_m": math.nan,
@@ -283,16 +231,8 @@ class Baseline:
 
     # ------------------------------------------------------------------ per step
     def _read_safety(self, t_s: float) -> None:
-        for (_t, a, b, kind) in self.bridge.collisions():
-            key = tuple(sorted((a, b)))
-            if key not in self._seen_collisions:
-                self._seen_collisions.add(key)
-                self.collision_rows.append({"time_s": round(t_s, 3), "vehicle_a": a, "vehicle_b": b, "source": "sumo",
-                                            "detail": kind})
-        now = set(self.bridge.emergency_stopping_ids())
-        for vid in sorted(now - self._emergency_prev):
-            self.emergency_rows.append({"time_s": round(t_s, 3), "vehicle_id": vid})
-        self._emergency_prev = now
+        self.recorder.sumo_collisions(t_s, self.bridge.collisions())
+        self.recorder.emergency(t_s, self.bridge.emergency_stopping_ids())
 
     def _update_agvs(self, t_s: float) -> None:
         b, ops = self.bridge, self.ops
@@ -335,7 +275,7 @@ class Baseline:
                 self._send(agv, agv.home[0], agv.home[1], parking=True)
                 agv.state = "to_depot"
 
-    def run(self, progress=None) -> BaselineResult:
+    def run(self, progress=None) -> FleetResult:
         c, b = self.cfg, self.bridge
         wall0 = time.perf_counter()
         if self.ops.point_distance_fn is None:
@@ -347,7 +287,7 @@ class Baseline:
         b.step()
         footprint = c.vehicle.length_m * c.vehicle.width_m * c.sumo_step_s
         n_steps = int(round(c.duration_s / c.sumo_step_s))
-        next_lane_t = 0.0
+        rec = self.recorder
         t_s = 0.0
         self.ops.step(t_s)
         self._dispatch(t_s)
@@ -358,25 +298,18 @@ class Baseline:
             self.ops.step(t_s)
             self._update_agvs(t_s)
             self._dispatch(t_s)
-            self.road_area_m2s += footprint * sum(1 for a in self.agvs if a.state != "parked")
-            if t_s + 1e-9 >= next_lane_t:
-                occ = b.lane_occupancy(self.lane_ids)
-                for lane_id in self.lane_ids:
-                    self.lane_rows.append({"time_s": round(t_s, 3), "lane_id": lane_id, "occupancy": occ[lane_id]})
-                next_lane_t += c.lane_interval_s
+            rec.road_area(sum(1 for a in self.agvs if a.state != "parked"), footprint)
+            if rec.lanes_due(t_s):
+                rec.lanes(t_s, b.lane_occupancy(self.lane_ids))
             if progress is not None:
                 progress.update(c.sumo_step_s)
             if c.stop_when_done and self.ops.all_done():
                 break
-        return BaselineResult(
-            pd.DataFrame(self.docking_rows, columns=DOCKING_COLUMNS), pd.DataFrame(self.lane_rows, columns=LANE_COLUMNS),
-            pd.DataFrame(self.collision_rows, columns=COLLISION_COLUMNS),
-            pd.DataFrame(self.emergency_rows, columns=EMERGENCY_COLUMNS), self.road_area_m2s, t_s,
-            time.perf_counter() - wall0,
-            {"n_agvs": c.n_agvs, "depot": [list(a.home) for a in self.agvs], "all_done": self.ops.all_done()})
+        return rec.result(t_s, time.perf_counter() - wall0,
+                          {"n_agvs": c.n_agvs, "depot": [list(a.home) for a in self.agvs], "all_done": self.ops.all_done()})
 
 
-def run_baseline(config: BaselineConfig, net, ops: TerminalOps, bridge: SumoBridge, progress=None) -> BaselineResult:
+def run_baseline(config: BaselineConfig, net, ops: TerminalOps, bridge: SumoBridge, progress=None) -> FleetResult:
     """Run the single 15 m AGV fleet on `ops`' jobs in a running `bridge` (its own SUMO run on
     `config.net_file`; the bridge must know `config.vehicle`'s type, SINGLE_AGV by default).
     `ops` must be a TerminalOps(fleet="single", carrier_ids=baseline_carrier_ids(n_agvs)); its

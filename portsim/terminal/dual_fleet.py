@@ -35,10 +35,10 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-import numpy as np
 import pandas as pd
 
-from portsim.cosim.loop import Cosimulation, leader_stop_offset
+from portsim.core.docking import leader_stop_offset
+from portsim.cosim.director import DirectorHost
 from portsim.terminal.ops import Task, TerminalOps
 
 FORMATION_COLUMNS = ["pairing_id", "task_id", "leader_id", "follower_id", "start_s", "formed_s", "formed_distance_m",
@@ -83,7 +83,6 @@ class OpsDirector:
         self.carriers: dict[str, _Carrier] = {}
         self.runs: dict[str, _TaskRun] = {}
         self.formation_rows: list[dict] = []
-        self._dist_cache: dict[tuple[str, float, str], float] = {}
 
     # ------------------------------------------------------------------ layout
     def agv_layout(self, spacing_m: float, wheelbase_m: float = 5.0):
@@ -97,52 +96,24 @@ class OpsDirector:
         return [c.agv for c in self.carriers.values()]
 
     # ------------------------------------------------------------------ helpers
-    def _distance(self, sim: Cosimulation, cid: str, point_id: str) -> float:
-        """Route length from a carrier's resting place to a point (cached)."""
-        agv = self.carriers[cid].agv
-        edge, pos = sim.where[agv]
-        key = (edge, round(pos, 1), point_id)
-        if key not in self._dist_cache:
-            p = sim.cfg.points[point_id]
-            routed = sim.route_to(agv, p.edge_id, p.pos_m)
-            self._dist_cache[key] = math.inf if routed is None else routed[2] - routed[1]
-        return self._dist_cache[key]
-
-    def _clear_to_unpark(self, sim: Cosimulation, agv: int, shield: int | None = None) -> bool:
-        """No other on-road AGV within `unpark_clearance_m` of the slot; with a `shield` (the
-        follower waiting behind it) only AGVs ahead of the slot's rear count."""
-        st = sim.fleet.state
-        others = ~sim.parked
-        others[agv] = False
-        if shield is not None:
-            others[shield] = False
-        if not others.any():
-            return True
-        dx, dy = st.x_m[others] - st.x_m[agv], st.y_m[others] - st.y_m[agv]
-        near = np.hypot(dx, dy) < self.unpark_clearance_m
-        if shield is not None:
-            along = dx * np.cos(st.theta_rad[agv]) + dy * np.sin(st.theta_rad[agv])
-            near &= along > -sim.cfg.geometry.length_m
-        return not near.any()
-
-    def _send(self, sim: Cosimulation, run: _TaskRun, t_s: float) -> None:
+    def _send(self, sim: DirectorHost, run: _TaskRun, t_s: float) -> None:
         """Send the task's driver (lone AGV or formed pair) to its current leg's point."""
         leg = self.ops.current_leg(run.task.task_id)
-        point = sim.cfg.points[leg.point_id]
-        offset = leader_stop_offset(run.follower is not None, sim.cfg.geometry, sim.cfg.fleet.spacing_m)
+        point = sim.points[leg.point_id]
+        offset = leader_stop_offset(run.follower is not None, sim.geometry, sim.spacing_m)
         if not sim.drive(run.leader, point, offset, t_s):
             raise RuntimeError(f"task {run.task.task_id}: no route to {leg.point_id}")
         self.carriers[sim.ids[run.leader]].state = "driving"
 
-    def _send_follower_to_join(self, sim: Cosimulation, run: _TaskRun, t_s: float) -> None:
+    def _send_follower_to_join(self, sim: DirectorHost, run: _TaskRun, t_s: float) -> None:
         edge, pos = self.carriers[sim.ids[run.leader]].slot
-        back = sim.cfg.fleet.spacing_m - sim.cfg.geometry.wheelbase_m  # front axle to front axle
+        back = sim.spacing_m - sim.geometry.wheelbase_m  # front axle to front axle
         if not sim.drive(run.follower, None, 0.0, t_s, edge_id=edge, pos_m=pos - back):
             raise RuntimeError(f"task {run.task.task_id}: {sim.ids[run.follower]} cannot reach its leader")
-        sim.partner[run.follower] = run.leader
+        sim.join(run.follower, run.leader)
         self.carriers[sim.ids[run.follower]].state = "driving"
 
-    def _send_home(self, sim: Cosimulation, agv: int, t_s: float) -> None:
+    def _send_home(self, sim: DirectorHost, agv: int, t_s: float) -> None:
         c = self.carriers[sim.ids[agv]]
         edge, pos = c.slot
         if not sim.drive(agv, None, 0.0, t_s, edge_id=edge, pos_m=pos):
@@ -150,11 +121,11 @@ class OpsDirector:
         c.state, c.t_state_s, c.task_id = "home", t_s, ""
 
     # ------------------------------------------------------------------ per step
-    def update(self, sim: Cosimulation, t_s: float) -> None:
+    def update(self, sim: DirectorHost, t_s: float) -> None:
         ops = self.ops
         ops.step(t_s)
         for c in self.carriers.values():  # AGVs with a task leave their slot when the lane is clear
-            if c.state == "unparking" and self._clear_to_unpark(sim, c.agv):
+            if c.state == "unparking" and sim.clear_to_unpark(c.agv, self.unpark_clearance_m):
                 run = self.runs[c.task_id]
                 sim.unpark(c.agv)
                 if run.phase == "join":
@@ -170,10 +141,10 @@ class OpsDirector:
                 c.state = "parked"
         idle = [cid for cid, c in self.carriers.items() if c.state == "parked"]
         if idle and ops.pending():
-            for task in ops.dispatch(t_s, idle, lambda cid, pid: self._distance(sim, cid, pid)):
+            for task in ops.dispatch(t_s, idle, lambda cid, pid: sim.dispatch_distance_m(self.carriers[cid].agv, pid)):
                 self._start(sim, task, t_s)
 
-    def _start(self, sim: Cosimulation, task: Task, t_s: float) -> None:
+    def _start(self, sim: DirectorHost, task: Task, t_s: float) -> None:
         leader = sim.index[task.leader_id]
         follower = sim.index[task.follower_id] if task.follower_id else None
         run = _TaskRun(task, "join" if follower is not None else "to_pick", leader, follower, t_s)
@@ -185,32 +156,30 @@ class OpsDirector:
         mover = follower if follower is not None else leader  # the leader of a pair waits in its slot
         self.carriers[sim.ids[mover]].state = "unparking"
         if follower is not None:
-            run.follower_odo0_m = float(sim.fleet.distance_m[follower])
+            run.follower_odo0_m = sim.odometer_m(follower)
             run.formation_row = {"pairing_id": f"F{len(self.formation_rows) + 1:04d}", "task_id": task.task_id,
                                  "leader_id": task.leader_id, "follower_id": task.follower_id, "start_s": round(t_s, 3),
                                  "formed_s": math.nan, "formed_distance_m": math.nan, "docked_s": math.nan, "failed": ""}
             self.formation_rows.append(run.formation_row)
 
-    def _advance(self, sim: Cosimulation, run: _TaskRun, t_s: float) -> None:
+    def _advance(self, sim: DirectorHost, run: _TaskRun, t_s: float) -> None:
         ops, tid = self.ops, run.task.task_id
         leader, follower = run.leader, run.follower
-        settle_v = sim.cfg.docking.settle_speed_mps
         if run.phase == "join":
             fc = self.carriers[sim.ids[follower]]
-            if fc.state == "driving" and sim.arrived(follower) and sim.fleet.stopped(follower, settle_v):
+            if fc.state == "driving" and sim.arrived(follower) and sim.stopped(follower):
                 sim.park_here(follower)
                 run.phase, run.t_phase_s = "leader_out", t_s
             elif t_s - run.t_phase_s > self.formation_timeout_s and not run.formation_row["failed"]:
                 run.formation_row["failed"] = f"follower did not reach its leader within {self.formation_timeout_s:g} s"
             return
         if run.phase == "leader_out":
-            if self._clear_to_unpark(sim, leader, shield=follower):
+            if sim.clear_to_unpark(leader, self.unpark_clearance_m, shield=follower):
                 sim.unpark(leader)
-                sim.partner[follower] = -1
-                sim.fleet.couple(leader, follower)
+                sim.couple(leader, follower)
                 row = run.formation_row
                 row["formed_s"] = round(t_s, 3)
-                row["formed_distance_m"] = float(sim.fleet.distance_m[follower]) - run.follower_odo0_m
+                row["formed_distance_m"] = sim.odometer_m(follower) - run.follower_odo0_m
                 self.carriers[sim.ids[follower]].state = "coupled"
                 run.phase, run.t_phase_s = "to_pick", t_s
                 self._send(sim, run, t_s)
@@ -218,8 +187,7 @@ class OpsDirector:
         if run.phase in ("to_pick", "to_drop"):
             if self.carriers[sim.ids[leader]].state != "driving":
                 return
-            f = sim.fleet
-            if not run.docking_reported and f.s_stop[leader] - f.s_vl[leader] <= self.approach_zone_m:
+            if not run.docking_reported and sim.remaining_m(leader) <= self.approach_zone_m:
                 # the final approach, as the baseline reports it (and the point's queue counts it)
                 for agv in (leader, follower):
                     if agv is not None:
@@ -232,14 +200,13 @@ class OpsDirector:
         if run.phase in ("pick_settle", "drop_settle"):
             if sim.settled(leader, run.t_phase_s, t_s):
                 leg = ops.current_leg(tid)
-                sim.log_docking(leader, sim.cfg.points[leg.point_id], sim.drives[leader].approach, t_s)
+                sim.log_docking(leader, sim.points[leg.point_id], t_s)
                 if run.phase == "pick_settle" and run.formation_row is not None:
                     run.formation_row["docked_s"] = round(t_s, 3)
                 ops.carrier_docked(t_s, tid, leg.point_id)
                 run.phase, run.t_phase_s = ("pick_wait" if run.phase == "pick_settle" else "drop_wait"), t_s
             return
         if run.phase in ("pick_wait", "drop_wait") and ops.leg_done(t_s, tid):
-            sim.remember_route(leader)
             sim.park_here(leader)
             if ops.current_leg(tid) is not None:
                 run.phase, run.t_phase_s = "to_drop", t_s
@@ -247,8 +214,7 @@ class OpsDirector:
                 return
             ops.task_done(t_s, tid)
             if follower is not None:
-                sim.fleet.uncouple(follower)
-                sim.place_follower_after_uncouple(leader, follower)
+                sim.split(leader, follower)
             for agv in (leader, follower):
                 if agv is not None:
                     self._send_home(sim, agv, t_s)

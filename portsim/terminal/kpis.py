@@ -2,7 +2,7 @@
 
 Inputs are the frames of `portsim.terminal.ops.TerminalOps` (jobs, cranes, carriers, tasks,
 queues) and the loop's logs (lanes: time_s, lane_id, occupancy; dockings in
-`cosim.DOCKING_COLUMNS`; collisions). Definitions:
+`cosim.recorder.DOCKING_COLUMNS`; collisions). Definitions:
 
 * **moves_per_hour / teu_per_hour** (terminal gross): crane moves (TEU) completed / hours of the
   crane-working period, from the earliest crane start to the latest crane work end (a crane's

@@ -6,13 +6,13 @@ One path for data: scenario -> `CosimConfig` (+ workload) -> two simulations -> 
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
 from pathlib import Path
 
 import pandas as pd
 
 from portsim.terminal.baseline import BaselineConfig, baseline_carrier_ids, depot_slots, run_baseline
 from portsim.cosim.loop import Cosimulation, CosimConfig
+from portsim.cosim.recorder import FleetResult
 from portsim.terminal.dual_fleet import OpsDirector, slot_front_axle
 from portsim.terminal.kpis import comparison_frame, compute_kpis
 from portsim.util.output import write_csv
@@ -20,21 +20,6 @@ from portsim.sumo.bridge import SMALL_AGV, SumoBridge
 from portsim.terminal.ops import TerminalOps
 
 FLEETS = ("dual", "single")
-
-
-@dataclass
-class FleetRun:
-    fleet: str
-    ops: TerminalOps
-    dockings: pd.DataFrame
-    lanes: pd.DataFrame
-    collisions: pd.DataFrame
-    emergency_stops: pd.DataFrame
-    road_area_m2s: float
-    sim_time_s: float
-    wall_time_s: float
-    formations: pd.DataFrame | None = None
-    kpis: dict | None = None
 
 
 def small_agv_ids(n: int) -> list[str]:
@@ -47,7 +32,7 @@ def _cranes_blocks(config: CosimConfig):
     return list(wl.cranes), list(wl.blocks)
 
 
-def run_dual(config: CosimConfig, net, sumo_dir: Path, gui: bool = False, progress=None) -> FleetRun:
+def run_dual(config: CosimConfig, net, sumo_dir: Path, gui: bool = False, progress=None) -> FleetResult:
     cranes, blocks = _cranes_blocks(config)
     ids = small_agv_ids(config.n_small_agvs)
     ops = TerminalOps(config.workload.jobs, cranes, blocks, "dual", ids)
@@ -58,11 +43,11 @@ def run_dual(config: CosimConfig, net, sumo_dir: Path, gui: bool = False, progre
     with SumoBridge(config.net_file, step_length_s=config.sumo_step_s, out_dir=sumo_dir, seed=config.seed, gui=gui,
                     extra_options={"device.fcd.period": config.fcd_period_s}) as bridge:
         r = Cosimulation(config, net, bridge, director=director).run(progress=progress)
-    return FleetRun("dual", ops, r.dockings, r.lanes, r.collisions, r.emergency_stops, r.road_area_m2s, r.sim_time_s,
-                    r.wall_time_s, formations=director.formations_frame())
+    r.ops, r.formations = ops, director.formations_frame()
+    return r
 
 
-def run_single(config: CosimConfig, net, sumo_dir: Path, gui: bool = False, progress=None) -> FleetRun:
+def run_single(config: CosimConfig, net, sumo_dir: Path, gui: bool = False, progress=None) -> FleetResult:
     cranes, blocks = _cranes_blocks(config)
     ids = baseline_carrier_ids(config.n_single_agvs)
     ops = TerminalOps(config.workload.jobs, cranes, blocks, "single", ids)
@@ -72,11 +57,11 @@ def run_single(config: CosimConfig, net, sumo_dir: Path, gui: bool = False, prog
     with SumoBridge(config.net_file, step_length_s=config.sumo_step_s, out_dir=sumo_dir, seed=config.seed, gui=gui,
                     extra_options={"device.fcd.period": config.fcd_period_s}) as bridge:
         r = run_baseline(bc, net, ops, bridge, progress=progress)
-    return FleetRun("single", ops, r.dockings, r.lanes, r.collisions, r.emergency_stops, r.road_area_m2s, r.sim_time_s,
-                    r.wall_time_s)
+    r.ops = ops
+    return r
 
 
-def fleet_kpis(run: FleetRun, config: CosimConfig, lane_lengths: dict[str, float]) -> dict:
+def fleet_kpis(run: FleetResult, config: CosimConfig, lane_lengths: dict[str, float]) -> dict:
     ops, t_end = run.ops, run.sim_time_s
     return compute_kpis(run.fleet, ops.jobs_frame(), ops.crane_frame(t_end), ops.carrier_frame(t_end), ops.tasks_frame(),
                         ops.queue_frame(), run.lanes, lane_lengths, run.dockings, run.collisions, t_end,
@@ -93,7 +78,7 @@ def _with_fleet(frame: pd.DataFrame, fleet: str) -> pd.DataFrame:
     return out
 
 
-def write_outputs(out: Path, runs: dict[str, FleetRun], config: CosimConfig, net) -> pd.DataFrame | None:
+def write_outputs(out: Path, runs: dict[str, FleetResult], config: CosimConfig, net) -> pd.DataFrame | None:
     """CSV logs, kpis.json, comparison.csv (both fleets) and figures into `out`."""
     from portsim.terminal.kpis import kpis_json
 
@@ -125,4 +110,4 @@ def write_outputs(out: Path, runs: dict[str, FleetRun], config: CosimConfig, net
     return comparison
 
 
-__all__ = ["run_dual", "run_single", "write_outputs", "FleetRun"]
+__all__ = ["run_dual", "run_single", "write_outputs", "FleetResult"]

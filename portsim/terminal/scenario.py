@@ -12,7 +12,8 @@ from pathlib import Path
 import numpy as np
 
 from portsim.core.controllers import CONTROLLER_NAMES, PidGains, SmcGains
-from portsim.cosim.loop import AgvGeometry, CosimConfig, DockingSettings, DrivingSettings, UnitSpec
+from portsim.core.geometry import BodyGeometry
+from portsim.cosim.loop import CosimConfig, DockingSettings, DrivingSettings, UnitSpec
 from portsim.util.errors import PortsimInputError
 from portsim.util.resources import find, search_dirs, shipped_dir
 from portsim.cosim.fleet import FleetSettings
@@ -81,7 +82,7 @@ def load_terminal_scenario(path: Path, duration_s: float | None = None, seed: in
     sim.done()
 
     veh = top.sub("vehicle", {})
-    geom = AgvGeometry(veh.get("wheelbase_m", float, 5.0, *POSITIVE), veh.get("front_overhang_m", float, 0.6, *NON_NEG),
+    geom = BodyGeometry(veh.get("wheelbase_m", float, 5.0, *POSITIVE), veh.get("front_overhang_m", float, 0.6, *NON_NEG),
                        veh.get("rear_overhang_m", float, 0.6, *NON_NEG), veh.get("width_m", float, 2.5, *POSITIVE))
     veh.done()
 
