@@ -41,9 +41,12 @@ def test_pair_docks_within_tolerance(tmp_path, scenario, approach):
     assert len(d) == 1
     row = d.iloc[0]
     assert row.fleet == "dual" and row.approach == approach and row.follower_id == "P1.F"
-    assert row.pos_err_m <= POS_TOL_M and abs(row.heading_err_rad) <= HEADING_TOL_RAD and bool(row.within_tol)
-    assert row.leader_pos_err_m <= POS_TOL_M and row.follower_pos_err_m <= POS_TOL_M
-    assert abs(row.gap_err_m) <= POS_TOL_M  # the 1.0 m between the bodies, to docking accuracy
+    assert bool(row.within_tol)
+    # near the measured figures (straight / turning: container 2.9 / 2.7 mm, leader 1.2 / 1.0 mm,
+    # follower 4.6 / 4.4 mm, gap -3.4 mm, heading ~1e-13 rad): a regression to 15 mm fails
+    assert row.pos_err_m <= 0.0045 and abs(row.heading_err_rad) <= 1e-4
+    assert row.leader_pos_err_m <= 0.002 and row.follower_pos_err_m <= 0.0065
+    assert abs(row.gap_err_m) <= 0.005  # the 1.0 m between the bodies
     assert pd.read_csv(out / "collisions.csv").empty
     assert (out / "portsim.sumocfg").is_file() and (out / "fcd.xml").stat().st_size > 1000
 
