@@ -1,0 +1,93 @@
+"""Directors on the real co-simulation loop over a fake bridge: no SUMO.
+
+The director protocol (`portsim.cosim.director`) is what the loop calls; these tests check the
+directors' decisions (where AGVs go, in which order, when they dock, pair and split), the
+dockings they log, and that the loop's fake SUMO saw exactly the vehicles the directors put on
+the road.
+"""
+from __future__ import annotations
+
+from dataclasses import replace
+
+import pytest
+
+from fakes import FakeBridge
+from fixture_paths import FIXTURE_NETWORKS_DIR, FIXTURE_SCENARIOS_DIR
+from portsim.core.kinematics import ActuatorLimits
+from portsim.cosim.director import Director
+from portsim.cosim.fleet import FleetSettings
+from portsim.cosim.loop import CosimConfig, Cosimulation, MissionDirector, UnitSpec
+from portsim.network.net import HandoverPoint, load_handover_points, load_net, net_file_of
+from portsim.terminal.baseline import depot_slots
+from portsim.terminal.dual_fleet import OpsDirector, slot_front_axle
+from portsim.terminal.ops import TerminalOps
+from portsim.terminal.scenario import load_terminal_scenario
+from portsim.terminal.workload import BlockSpec, CraneSpec, Job
+from portsim.sumo.bridge import SMALL_AGV
+
+LOOP = FIXTURE_NETWORKS_DIR / "loop"
+GAINS = (("eps1", 0.01), ("eps2", 0.01), ("xi1", 0.001), ("xi2", 0.01), ("k1", 1.5), ("k2", 1.5))
+
+
+def test_directors_implement_the_protocol():
+    for cls in (MissionDirector, OpsDirector):
+        for name in ("agv_layout", "parked_at_start", "update", "stats"):
+            assert callable(getattr(cls, name, None)), (cls.__name__, name)
+    assert set(Director.__dict__) >= {"agv_layout", "parked_at_start", "update", "stats"}
+
+
+def test_mission_pair_docks_on_the_straight_fixture_without_sumo():
+    config, net, _ = load_terminal_scenario(FIXTURE_SCENARIOS_DIR / "straight_pair.toml")
+    bridge = FakeBridge()
+    result = Cosimulation(config, net, bridge).run()
+    assert [vid for vid, _ in bridge.added] == ["P1.L", "P1.F"] and bridge.removed == []
+    assert len(result.dockings) == 1
+    row = result.dockings.iloc[0]
+    assert (row.point_id, row.leader_id, row.follower_id, row.approach) == ("end", "P1.L", "P1.F", "straight")
+    # same controller and path as with SUMO (tests/test_cosim.py): the same few millimetres
+    assert row.pos_err_m <= 0.0045 and bool(row.within_tol)
+    assert bridge.steps == round(config.duration_s / config.sumo_step_s) + 1
+
+
+def test_mission_to_a_parking_spot_waits_there_without_a_handover_time():
+    config, net, _ = load_terminal_scenario(FIXTURE_SCENARIOS_DIR / "straight_pair.toml")
+    end = config.points["end"]
+    spot = HandoverPoint("spot", "parking", end.edge_id, end.lane_index, end.pos_m, end.x_m, end.y_m, end.heading_rad)
+    unit = UnitSpec("P1", True, config.units[0].start_edge, config.units[0].start_pos_m, ("spot",))
+    config = replace(config, points={**config.points, "spot": spot}, units=(unit,))
+    director = MissionDirector(config.units, config.docking.dwell_s)
+    result = Cosimulation(config, net, FakeBridge(), director=director).run()
+    assert list(result.dockings.point_id) == ["spot"]
+    assert director.units[0].state == "finished"  # dwelt 0 s, then found itself already there
+
+
+@pytest.fixture(scope="module")
+def ops_run():
+    net = load_net(net_file_of(LOOP))
+    points = {p.point_id: p for p in load_handover_points(LOOP, net)}
+    jobs = [Job("J1", "discharge", 40, "crane_0", "block_0"), Job("J2", "load", 20, "crane_0", "block_0")]
+    ids = ["A01", "A02", "A03", "A04"]
+    ops = TerminalOps(jobs, [CraneSpec("crane_0", 36.0, 15.0)], [BlockSpec("block_0", 10.0)], "dual", ids)
+    slots = depot_slots(net, points, len(ids), SMALL_AGV.length_m)
+    config = CosimConfig(net_file_of(LOOP), points, duration_s=700.0,
+                         fleet=FleetSettings(controller="smc", gains=GAINS, limits=ActuatorLimits(ang_accel_max_radps2=5.0)))
+    director = OpsDirector(ops, slot_front_axle(slots, config.geometry.front_overhang_m))
+    bridge = FakeBridge()
+    result = Cosimulation(config, net, bridge, director=director).run()
+    return ops, director, result, bridge
+
+
+def test_ops_director_dispatches_pairs_and_lone_agvs(ops_run):
+    ops, director, result, bridge = ops_run
+    t = ops.tasks_frame().set_index("task_id")
+    assert t.loc["T0001", "carrier_ids"] == "A04 A02" and t.loc["T0001", "leader_id"] == "A04"
+    assert t.loc["T0002", "carrier_ids"] == "A03"
+    assert ops.all_done()
+    f = director.formations_frame()
+    assert list(f.leader_id) == ["A04"] and list(f.follower_id) == ["A02"] and f.formed_s.notna().all()
+    # two dockings per job (pick-up, drop-off); the 40 ft ones by the pair
+    d = result.dockings
+    assert len(d) == 4 and (d.follower_id == "A02").sum() == 2 and d.within_tol.all()
+    # AGVs left their slots onto the road and came back off it: the fake SUMO saw exactly that
+    assert sorted(v for v, _ in bridge.added) == ["A02", "A03", "A04"]
+    assert sorted(bridge.removed) == ["A02", "A03", "A04"] and bridge.vehicles == {}
