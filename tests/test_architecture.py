@@ -12,7 +12,7 @@ import pytest
 PACKAGE_DIR = Path(__file__).resolve().parent.parent / "portsim"
 # rank of each layer: a module may import its own subpackage and lower ranks only; equal ranks
 # (config / network, paper / sumo) are siblings that must not know each other
-LAYER_RANK = {"util": 0, "core": 1, "config": 2, "network": 2, "paper": 3, "sumo": 3, "cosim": 4, "terminal": 5, "cli": 6}
+LAYER_RANK = {"util": 0, "core": 1, "config": 2, "network": 2, "paper": 3, "sumo": 3, "cosim": 4, "terminal": 5, "sweep": 6, "cli": 7}
 TOP_LEVEL_MODULES = {"portsim", "portsim.__main__"}  # the package itself and `python -m portsim`
 SUMO_BINDINGS = {"libsumo", "traci"}
 

@@ -13,7 +13,7 @@ import sys
 
 from portsim.util.errors import PortsimInputError
 
-SUBCOMMAND_MODULES = ("portsim.cli.paper", "portsim.cli.run", "portsim.cli.net")
+SUBCOMMAND_MODULES = ("portsim.cli.paper", "portsim.cli.run", "portsim.cli.net", "portsim.cli.sweep")
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -1,0 +1,62 @@
+"""`python -m portsim sweep NAME`: a sweep file's runs on Dask, then runs.csv, summary.csv, figures.
+
+The sweep file is validated (every point's scenario loaded) before any output folder or worker
+exists. Runs already stored under `<out>/runs/` are skipped, so the same command resumes an
+interrupted sweep; the result files are rebuilt from every stored run at the end.
+"""
+from __future__ import annotations
+
+from pathlib import Path
+
+from portsim.util.errors import PortsimInputError
+from portsim.util.progress import progress
+
+
+def cmd_sweep(args) -> int:
+    from portsim.sweep.spec import load_sweep, resolve_sweep
+
+    if args.workers is not None and args.workers < 1:
+        raise PortsimInputError(f"--workers: must be >= 1 (got {args.workers})")
+    if args.workers is not None and args.scheduler is not None:
+        raise PortsimInputError("--workers and --scheduler: give one (a local cluster of N workers, or a running one)")
+    sweep = load_sweep(resolve_sweep(args.sweep), seeds=args.seeds, duration_s=args.duration)
+    out = Path(args.out or f"out/sweeps/{sweep.sweep_id}")
+
+    from portsim.sweep.execute import dask_client, execute
+    from portsim.sweep.outputs import write_results
+
+    runs = sweep.runs()
+    with dask_client(args.workers, args.scheduler) as client:
+        n_workers = len(client.scheduler_info(n_workers=-1)["workers"])
+        with progress(len(runs), f"{sweep.sweep_id} (runs)", args.quiet, unit="run") as bar:
+            counts = execute(sweep, out, client, bar)
+    runs_csv, summary, breakeven = write_results(sweep, out)
+    if not args.quiet:
+        print(f"{sweep.sweep_id}: {len(sweep.points())} points x {len(sweep.seeds)} seeds x {len(sweep.fleets)} fleets = "
+              f"{len(runs)} runs on {n_workers} workers: {counts['done']} done, {counts['failed']} failed, "
+              f"{counts['skipped']} already stored")
+        for r in runs_csv[runs_csv.status != "ok"].itertuples():
+            print(f"  failed: point {r.point} seed {r.seed} {r.fleet}: {r.error}")
+        mph = summary[summary.metric == "moves_per_hour"]
+        cols = [*sweep.axis_keys, "fleet", "n", "mean", "ci95_low", "ci95_high"]
+        print("moves/h:\n" + mph[cols].to_string(index=False, float_format=lambda v: f"{v:.4g}"))
+        for b in breakeven.itertuples():
+            print(f"break-even: {sweep.x_key} = {b.x:.3g} at {b.value:.4g} moves/h ({b.ahead_below} ahead below)")
+        print(f"wrote {out}: runs.csv ({len(runs_csv)} rows), summary.csv ({len(summary)} rows), breakeven.csv, "
+              "sweep.json, figures/, runs/<key>/")
+    return 0
+
+
+def add_parser(subparsers) -> None:
+    p = subparsers.add_parser("sweep", help="many terminal runs over axes and seeds, on Dask",
+                              description="Run sweeps/NAME.toml (or a .toml path): every point x seed x fleet on a Dask "
+                                          "cluster, then runs.csv, summary.csv (95%% CI) and figures.")
+    p.add_argument("sweep", metavar="NAME", help="sweep name (sweeps/NAME.toml) or path to a .toml file")
+    p.add_argument("--out", help="output folder; runs stored in it are kept and skipped [default: out/sweeps/ID]")
+    p.add_argument("--workers", type=int, help="start a local Dask cluster of N single-threaded worker processes "
+                                               "[default: the machine's cores]")
+    p.add_argument("--scheduler", metavar="ADDRESS", help="use the running Dask cluster at ADDRESS (tcp://host:port)")
+    p.add_argument("--seeds", type=int, help="seeds 1..N instead of the file's")
+    p.add_argument("--duration", type=float, help="simulated seconds per run (overrides the sweep file and scenario)")
+    p.add_argument("--quiet", action="store_true", help="no progress bar, no summary")
+    p.set_defaults(func=cmd_sweep)

@@ -1,0 +1,137 @@
+"""runs.csv, summary.csv and the break-even points of a sweep (pure pandas / scipy).
+
+* runs.csv: one row per run (point, seed, fleet): the axis values, seed, fleet, fleet size,
+  status, error, every KPI of comparison.csv, the cranes' summed gross rate, then wall time,
+  worker and worker memory (the only columns that differ between two executions).
+* summary.csv: per point, fleet and KPI over the runs that finished with a finite value: n,
+  mean, std (ddof = 1) and the 95% confidence interval of the mean from Student's t,
+  mean -+ t(0.975, n - 1) std / sqrt(n) (empty for n < 2); n_failed counts the point's
+  failed runs of that fleet.
+* break-even: where the two fleets' mean curves of a KPI against the x axis cross, by linear
+  interpolation between neighbouring points with opposite signs of dual - single.
+"""
+from __future__ import annotations
+
+import math
+from typing import Sequence
+
+import numpy as np
+import pandas as pd
+
+from portsim.sweep.spec import Sweep
+
+TAIL_COLUMNS = ["wall_time_s", "worker", "rss_mb"]  # differ between executions of one sweep
+SUMMARY_STATS = ["n", "n_failed", "mean", "std", "ci95_low", "ci95_high"]
+BREAKEVEN_COLUMNS = ["metric", "x", "value", "ahead_below"]
+
+
+def runs_frame(sweep: Sweep, records: dict[str, dict | None], kpis: Sequence[tuple[str, str]]) -> pd.DataFrame:
+    """One row per run of `sweep` in plan order, from the stored records ({key: run.json})."""
+    names = [m for m, _ in kpis]
+    points = sweep.points()
+    rows = []
+    for run in sweep.runs():
+        rec = records.get(run.key) or {"status": "missing", "error": "no result stored", "metrics": {}}
+        metrics = rec.get("metrics") or {}
+        row = {"point": run.point, **points[run.point], "seed": run.seed, "fleet": run.fleet,
+               "fleet_size": rec.get("fleet_size"), "status": rec["status"], "error": rec.get("error", "")}
+        row.update({m: metrics.get(m) for m in names})
+        row["gross_rate_moves_per_h"] = rec.get("gross_rate_moves_per_h")
+        row.update({c: rec.get(c) for c in TAIL_COLUMNS})
+        rows.append(row)
+    cols = ["point", *sweep.axis_keys, "seed", "fleet", "fleet_size", "status", "error", *names, "gross_rate_moves_per_h",
+            *TAIL_COLUMNS]
+    frame = pd.DataFrame(rows, columns=cols)
+    for c in [*names, "gross_rate_moves_per_h", "wall_time_s", "rss_mb"]:
+        frame[c] = pd.to_numeric(frame[c], errors="coerce").astype(float)
+    frame["fleet_size"] = frame["fleet_size"].astype("Int64")
+    return frame
+
+
+def mean_ci(values: np.ndarray, level: float = 0.95) -> tuple[int, float, float, float, float]:
+    """(n, mean, std, low, high): Student's t interval of the mean; NaN where n is too small."""
+    from scipy import stats
+
+    v = np.asarray(values, dtype=float)
+    v = v[np.isfinite(v)]
+    n = int(v.size)
+    if n == 0:
+        return 0, math.nan, math.nan, math.nan, math.nan
+    mean = float(v.mean())
+    if n < 2:
+        return n, mean, math.nan, math.nan, math.nan
+    std = float(v.std(ddof=1))
+    half = float(stats.t.ppf(0.5 + level / 2.0, n - 1)) * std / math.sqrt(n)
+    return n, mean, std, mean - half, mean + half
+
+
+def summary_frame(sweep: Sweep, runs: pd.DataFrame, kpis: Sequence[tuple[str, str]]) -> pd.DataFrame:
+    rows = []
+    points = sweep.points()
+    for point in range(len(points)):
+        for fleet in sweep.fleets:
+            g = runs[(runs.point == point) & (runs.fleet == fleet)]
+            ok = g[g.status == "ok"]
+            n_failed = int((g.status != "ok").sum())
+            for metric, unit in kpis:
+                n, mean, std, lo, hi = mean_ci(ok[metric].to_numpy())
+                rows.append({"point": point, **points[point], "fleet": fleet, "metric": metric, "unit": unit, "n": n,
+                             "n_failed": n_failed, "mean": mean, "std": std, "ci95_low": lo, "ci95_high": hi})
+    return pd.DataFrame(rows, columns=["point", *sweep.axis_keys, "fleet", "metric", "unit", *SUMMARY_STATS])
+
+
+def other_keys(sweep: Sweep) -> list[str]:
+    """The keys of the axes other than the x axis (keys moving with x are not others)."""
+    return [k for a in sweep.axes if sweep.x_key not in a.keys for k in a.keys]
+
+
+def curves(sweep: Sweep, summary: pd.DataFrame, metric: str) -> dict[tuple, pd.DataFrame]:
+    """{other axes' values: rows of `metric` (x = the sweep's x key), sorted by x, per fleet}."""
+    others = other_keys(sweep)
+    s = summary[summary.metric == metric]
+    if not others:
+        return {(): s.sort_values([sweep.x_key, "fleet"], kind="stable")} if sweep.x_key else {(): s}
+    out = {}
+    for values, g in s.groupby(others, sort=False):
+        out[values if isinstance(values, tuple) else (values,)] = g.sort_values([sweep.x_key, "fleet"], kind="stable")
+    return out
+
+
+def crossings(x: np.ndarray, dual: np.ndarray, single: np.ndarray) -> list[tuple[float, float, str]]:
+    """(x, value, the fleet ahead below x) where dual - single changes sign (linear interpolation;
+    points with a missing mean in between break the curve)."""
+    d = dual - single
+    out = []
+    # points where one fleet is strictly ahead; the curves cross between two of them with
+    # opposite leaders (at a point in between where they are equal, or by interpolation)
+    ahead = [i for i in range(len(x)) if np.isfinite(d[i]) and d[i] != 0.0]
+    for i, j in zip(ahead, ahead[1:]):
+        a, b = d[i], d[j]
+        if a * b > 0:
+            continue
+        leader = "dual" if a > 0 else "single"
+        equal = [k for k in range(i + 1, j) if d[k] == 0.0]
+        if equal:
+            out.append((float(x[equal[0]]), float(single[equal[0]]), leader))
+        elif j == i + 1:
+            f = a / (a - b)
+            out.append((float(x[i] + f * (x[j] - x[i])), float(single[i] + f * (single[j] - single[i])), leader))
+    return out
+
+
+def breakeven_frame(sweep: Sweep, summary: pd.DataFrame, metric: str = "moves_per_hour") -> pd.DataFrame:
+    """Where the dual and single mean curves of `metric` cross against the x axis."""
+    others = other_keys(sweep)
+    cols = [*others, *BREAKEVEN_COLUMNS]
+    if sweep.x_key is None or set(sweep.fleets) != {"dual", "single"}:
+        return pd.DataFrame(columns=cols)
+    rows = []
+    for values, g in curves(sweep, summary, metric).items():
+        wide = g.pivot_table(index=sweep.x_key, columns="fleet", values="mean", dropna=False, sort=True)
+        try:
+            x = wide.index.to_numpy(dtype=float)
+        except (TypeError, ValueError):
+            return pd.DataFrame(columns=cols)  # a categorical x axis has no crossing point
+        for xs, value, ahead in crossings(x, wide["dual"].to_numpy(float), wide["single"].to_numpy(float)):
+            rows.append({**dict(zip(others, values)), "metric": metric, "x": xs, "value": value, "ahead_below": ahead})
+    return pd.DataFrame(rows, columns=cols)
