@@ -102,7 +102,7 @@ def dask_client(workers: int | None = None, scheduler: str | None = None):
             yield client
         return
     n = workers or os.cpu_count() or 1
-    with LocalCluster(n_workers=n, processes=True, threads_per_worker=1, dashboard_address=None,
+    with LocalCluster(n_workers=n, processes=True, threads_per_worker=1, dashboard_address=":0",
                       silence_logs=logging.ERROR, env=worker_env()) as cluster:
         with Client(cluster, set_as_default=False) as client:
             yield client

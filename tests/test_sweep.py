@@ -1,0 +1,278 @@
+"""`portsim sweep`: sweep files, overrides, statistics, and sweeps on a Dask cluster (loop fixture).
+
+The cluster tests share one LocalCluster of two single-threaded worker processes started here
+and passed to the CLI with --scheduler; the runs are short (150 s simulated on the loop).
+"""
+from __future__ import annotations
+
+import functools
+import logging
+import math
+import os
+import subprocess
+import sys
+import tomllib
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from fixture_paths import FIXTURE_SCENARIOS_DIR, SCENARIOS_DIR, TESTS_DIR
+from portsim.cli import main
+from portsim.sweep import adapter, execute
+from portsim.sweep.overrides import apply_overrides, dumps
+from portsim.sweep.spec import load_sweep
+from portsim.sweep.store import RunStore
+from portsim.sweep.summary import TAIL_COLUMNS, crossings, mean_ci
+from portsim.util.errors import PortsimInputError
+
+SWEEPS = TESTS_DIR / "fixtures" / "sweeps"
+KPI_NAMES = [m for m, _ in adapter.kpi_columns()]
+
+
+def read(path: Path) -> pd.DataFrame:
+    return pd.read_csv(path, keep_default_na=False, na_values=[""])
+
+
+# ----- overrides ------------------------------------------------------------------------------
+def test_toml_writer_round_trips_the_terminal_scenario():
+    raw = tomllib.loads((SCENARIOS_DIR / "terminal_a.toml").read_text())
+    assert tomllib.loads(dumps(raw)) == raw
+
+
+def test_overrides_by_dotted_key_and_array_index():
+    raw = tomllib.loads((SCENARIOS_DIR / "terminal_a.toml").read_text())
+    out = apply_overrides(raw, {"fleets.single_agvs": 12, "workload.mix.40": 0.6, "cranes.*.handling_s": 12.0,
+                                "cranes.1.gross_rate_moves_per_h": 30.0, "limits.new_table.x": 1})
+    assert out["fleets"]["single_agvs"] == 12 and out["workload"]["mix"]["40"] == 0.6
+    assert [c["handling_s"] for c in out["cranes"]] == [12.0] * 4
+    assert [c["gross_rate_moves_per_h"] for c in out["cranes"]] == [35.0, 30.0, 35.0, 35.0]
+    assert out["limits"]["new_table"] == {"x": 1}
+    assert raw["fleets"]["single_agvs"] == 8  # the input is not changed
+    with pytest.raises(ValueError, match=r"cranes\.9\.handling_s: '9' is not an index of an array of 4"):
+        apply_overrides(raw, {"cranes.9.handling_s": 1.0})
+    with pytest.raises(ValueError, match="would replace a table"):
+        apply_overrides(raw, {"workload.mix": 0.5})
+
+
+def test_override_validated_by_the_scenario_loader():
+    path = FIXTURE_SCENARIOS_DIR / "loop_ops.toml"
+    config, _, _ = adapter.load_scenario(path, {"fleets.single_agvs": 3}, seed=5, duration_s=42.0)
+    assert (config.n_single_agvs, config.n_small_agvs, config.seed, config.duration_s) == (3, 4, 5, 42.0)
+    with pytest.raises(PortsimInputError) as exc:
+        adapter.load_scenario(path, {"fleets.single_agvs": 0})
+    msg = str(exc.value)
+    assert msg.startswith(f"{path} (with fleets.single_agvs = 0): [fleets] single_agvs: must be >= 1")
+    assert "portsim-sweep-" not in msg  # the temporary copy is never named
+
+
+# ----- statistics -----------------------------------------------------------------------------
+def test_mean_ci_is_the_t_interval():
+    n, mean, std, lo, hi = mean_ci(np.array([1.0, 2.0, 3.0, 4.0, 5.0, math.nan]))
+    # t(0.975, 4) = 2.776445105 (tables); std = sqrt(2.5)
+    half = 2.776445105 * math.sqrt(2.5) / math.sqrt(5)
+    assert (n, mean) == (5, 3.0)
+    assert std == pytest.approx(math.sqrt(2.5), rel=1e-12)
+    assert (lo, hi) == (pytest.approx(3.0 - half, rel=1e-9), pytest.approx(3.0 + half, rel=1e-9))
+    assert mean_ci(np.array([7.0]))[:2] == (1, 7.0) and math.isnan(mean_ci(np.array([7.0]))[3])
+    assert mean_ci(np.array([]))[0] == 0
+
+
+def test_crossings():
+    x = np.array([1.0, 2.0, 3.0, 4.0])
+    # dual behind, then ahead: they cross at 1.5 (d = -1 -> +1), at the single value 2.5
+    assert crossings(x, np.array([1.0, 4.0, 6.0, 7.0]), np.array([2.0, 3.0, 4.0, 5.0])) == [(1.5, 2.5, "single")]
+    # equal at x = 2 between opposite leaders; equal everywhere is no crossing
+    assert crossings(x, np.array([3.0, 3.0, 3.0, 3.0]), np.array([2.0, 3.0, 4.0, 5.0])) == [(2.0, 3.0, "dual")]
+    assert crossings(x, np.zeros(4), np.zeros(4)) == []
+    assert crossings(x, np.array([1.0, np.nan, 5.0, 6.0]), np.array([2.0, 3.0, 4.0, 5.0])) == []  # a gap breaks it
+
+
+# ----- sweep files ----------------------------------------------------------------------------
+GOOD = f'''id = "t"
+scenario = "{FIXTURE_SCENARIOS_DIR / 'loop_ops.toml'}"
+seeds = 2
+[[axis]]
+fleets.single_agvs = [1, 2]
+fleets.small_agvs = [2, 4]
+'''
+
+
+def _bad_sweep(tmp_path, old, new):
+    assert old in GOOD
+    p = tmp_path / "bad.toml"
+    p.write_text(GOOD.replace(old, new))
+    with pytest.raises(PortsimInputError) as exc:
+        load_sweep(p)
+    msg = str(exc.value)
+    assert msg.startswith(f"{p}: ") and "\n" not in msg
+    return msg
+
+
+def test_sweep_file_plan():
+    s = load_sweep(SWEEPS / "loop_single.toml")
+    assert s.points() == [{"fleets.single_agvs": a, "cranes.*.handling_s": h} for a in (1, 2) for h in (10.0, 15.0)]
+    runs = s.runs()
+    assert len(runs) == 4 * 3 and {r.fleet for r in runs} == {"single"} and [r.seed for r in runs[:3]] == [1, 2, 3]
+    assert len({r.key for r in runs}) == len(runs)
+    assert load_sweep(SWEEPS / "loop_single.toml").runs() == runs  # keys are stable
+    quick = s.with_options(seeds=1, duration_s=20.0)
+    assert quick.seeds == (1,) and {r.duration_s for r in quick.runs()} == {20.0}
+    assert not {r.key for r in quick.runs()} & {r.key for r in runs}  # another duration, another run
+
+
+@pytest.mark.parametrize("old,new,expected", [
+    ('id = "t"', 'id = "t"\nthreads = 2', ": threads: unknown key"),
+    ("seeds = 2", "seeds = 0", ": seeds: a count must be >= 1 (got 0)"),
+    ("seeds = 2", "seeds = [1, 1]", ": seeds: repeated seed in [1, 1]"),
+    ('id = "t"', 'id = "t"\nfleets = ["dual", "triple"]', ": fleets: expected a non-empty list of distinct fleets"),
+    ("small_agvs = [2, 4]", "small_agvs = [2, 4, 6]",
+     ": [axis.0] fleets.small_agvs: 3 values, but fleets.single_agvs on the same axis has 2"),
+    ("small_agvs = [2, 4]", "small_agvs = 4", ": [axis.0] fleets.small_agvs: expected a non-empty list of values"),
+    ("fleets.small_agvs = [2, 4]", "simulation.seed = [1, 2]", "simulation.seed: set by the sweep itself: use the sweep's seeds"),
+    ("fleets.small_agvs = [2, 4]", "fleets.small_agv = [2, 4]",
+     ": point 0: " + str(FIXTURE_SCENARIOS_DIR / "loop_ops.toml") + " (with fleets.single_agvs = 1, fleets.small_agv = 2): "
+     "[fleets] small_agv: unknown key"),
+    ("single_agvs = [1, 2]", "single_agvs = [1, 0]", ": point 1: "),
+    ("fleets.small_agvs = [2, 4]", '"cranes.3.handling_s" = [2.0, 4.0]', "cranes.3.handling_s: '3' is not an index of an array of 1"),
+    ('scenario = "', 'scenario = "nowhere.toml"\n#', ": scenario: "),
+])
+def test_sweep_file_validation_by_message(tmp_path, old, new, expected):
+    assert expected in _bad_sweep(tmp_path, old, new)
+
+
+def test_bad_sweep_file_exit_2_one_line_no_output(tmp_path):
+    p = tmp_path / "bad.toml"
+    p.write_text(GOOD.replace("small_agvs = [2, 4]", "small_agvs = [2, 0]"))
+    out = tmp_path / "out"
+    env = {**os.environ, "PYTHONPATH": str(TESTS_DIR.parent)}
+    proc = subprocess.run([sys.executable, "-m", "portsim", "sweep", str(p), "--out", str(out), "--workers", "1"],
+                          capture_output=True, text=True, env=env)
+    assert proc.returncode == 2, proc.stderr
+    lines = proc.stderr.strip().splitlines()
+    assert len(lines) == 1 and "bad.toml: point 1: " in lines[0] and "[fleets] small_agvs: must be >= 2" in lines[0]
+    assert not out.exists()
+
+
+# ----- on a cluster ---------------------------------------------------------------------------
+@pytest.fixture(scope="module")
+def scheduler():
+    from distributed import LocalCluster
+
+    with LocalCluster(n_workers=2, processes=True, threads_per_worker=1, dashboard_address=":0",
+                      silence_logs=logging.ERROR, env=execute.worker_env()) as cluster:
+        yield cluster.scheduler_address
+
+
+@pytest.fixture(scope="module")
+def sizes(scheduler, tmp_path_factory):
+    out = tmp_path_factory.mktemp("sweep") / "sizes"
+    assert main(["sweep", str(SWEEPS / "loop_sizes.toml"), "--scheduler", scheduler, "--out", str(out), "--quiet"]) == 0
+    return out
+
+
+def test_sweep_on_a_running_cluster(sizes):
+    runs = read(sizes / "runs.csv")
+    assert list(runs.columns) == ["point", "fleets.single_agvs", "fleets.small_agvs", "seed", "fleet", "fleet_size", "status",
+                                  "error", *KPI_NAMES, "gross_rate_moves_per_h", *TAIL_COLUMNS]
+    # 2 points x 2 seeds x 2 fleets, in plan order
+    assert list(zip(runs.point, runs.seed, runs.fleet)) == [(p, s, f) for p in (0, 1) for s in (1, 2) for f in ("dual", "single")]
+    assert (runs.status == "ok").all() and runs.error.isna().all()
+    assert list(runs.fleet_size) == [2, 1, 2, 1, 4, 2, 4, 2]
+    assert (runs.agv_count == runs.fleet_size).all() and (runs.gross_rate_moves_per_h == 120.0).all()
+    # each run is the terminal's own KPIs: the first crane move ends at about 125 s of 150 s
+    two = runs[runs.point == 1]
+    assert list(two.moves_per_hour) == pytest.approx([1 / (150 / 3600)] * 4)
+    assert list(runs.crane_work_period_h) == pytest.approx([150 / 3600] * 8)
+    assert len(set(runs.worker)) == 2  # both worker processes ran some
+    # no SUMO output, no logs: run.json and kpis.json only
+    for d in (sizes / "runs").iterdir():
+        assert sorted(p.name for p in d.iterdir()) == ["kpis.json", "run.json"], d
+
+
+def test_summary_has_the_t_intervals(sizes):
+    runs, summary = read(sizes / "runs.csv"), read(sizes / "summary.csv")
+    assert list(summary.columns) == ["point", "fleets.single_agvs", "fleets.small_agvs", "fleet", "metric", "unit", "n",
+                                     "n_failed", "mean", "std", "ci95_low", "ci95_high"]
+    assert len(summary) == 2 * 2 * len(KPI_NAMES)
+    s = summary.set_index(["point", "fleet", "metric"])
+    for (p, f), g in runs.groupby(["point", "fleet"]):
+        v = g.qc_wait_s.to_numpy()
+        half = 12.706204736 * v.std(ddof=1) / math.sqrt(2)  # t(0.975, 1)
+        row = s.loc[(p, f, "qc_wait_s")]
+        assert row.n == 2 and row.n_failed == 0 and row["mean"] == pytest.approx(v.mean(), rel=1e-8)
+        assert row.ci95_low == pytest.approx(v.mean() - half, rel=1e-8, abs=1e-9)
+        assert row.ci95_high == pytest.approx(v.mean() + half, rel=1e-8, abs=1e-9)
+    # the SUMO seed moves the single fleet, so its interval has a width
+    assert s.loc[(0, "single", "qc_wait_s")]["std"] > 0
+    for png in ("moves_per_hour.png", "crane_waiting.png", "lane_occupancy.png"):
+        assert (sizes / "figures" / png).stat().st_size > 10000, png
+
+
+def test_second_invocation_skips_completed_runs(sizes, scheduler, capsys):
+    before = {d.name: (d / "run.json").stat().st_mtime_ns for d in (sizes / "runs").iterdir()}
+    runs_csv, summary_csv = (sizes / "runs.csv").read_bytes(), (sizes / "summary.csv").read_bytes()
+    capsys.readouterr()
+    assert main(["sweep", str(SWEEPS / "loop_sizes.toml"), "--scheduler", scheduler, "--out", str(sizes)]) == 0
+    assert "8 runs on 2 workers: 0 done, 0 failed, 8 already stored" in capsys.readouterr().out
+    assert {d.name: (d / "run.json").stat().st_mtime_ns for d in (sizes / "runs").iterdir()} == before
+    assert (sizes / "runs.csv").read_bytes() == runs_csv and (sizes / "summary.csv").read_bytes() == summary_csv
+    # an interrupted sweep: one run missing, a half-written one left behind
+    missing = sorted(k for k in before if k.startswith("single-"))[0]  # a cheap one to run again
+    (sizes / "runs" / missing / "run.json").unlink()
+    (sizes / "runs" / f".tmp-{missing}-x").mkdir()
+    assert main(["sweep", str(SWEEPS / "loop_sizes.toml"), "--scheduler", scheduler, "--out", str(sizes)]) == 0
+    assert "1 done, 0 failed, 7 already stored" in capsys.readouterr().out
+    assert sorted(p.name for p in (sizes / "runs").iterdir()) == sorted(before)
+    assert (sizes / "summary.csv").read_bytes() == summary_csv
+
+
+def test_a_run_that_raises_is_recorded_and_the_sweep_finishes(scheduler, tmp_path):
+    out = tmp_path / "overflow"
+    assert main(["sweep", str(SWEEPS / "loop_overflow.toml"), "--scheduler", scheduler, "--out", str(out), "--quiet"]) == 0
+    runs = read(out / "runs.csv")
+    assert list(runs.status) == ["ok", "error"]
+    assert runs.error[1] == "PortsimInputError: single fleet: 60 AGVs do not fit in the depot (8 slots of 20 m on 2 edges)"
+    assert pd.isna(runs.error[0]) and runs.agv_count[0] == 2 and runs[KPI_NAMES].iloc[1].isna().all()
+    s = read(out / "summary.csv")
+    mph = s[s.metric == "moves_per_hour"].set_index("fleets.single_agvs")
+    assert (mph.loc[2, "n"], mph.loc[2, "n_failed"], mph.loc[60, "n"], mph.loc[60, "n_failed"]) == (1, 0, 0, 1)
+    failed = [d for d in (out / "runs").iterdir() if "Traceback" in (d / "run.json").read_text()]
+    assert len(failed) == 1 and not (failed[0] / "kpis.json").exists()
+
+
+def test_same_bytes_with_one_or_two_workers(scheduler, tmp_path):
+    one, two = tmp_path / "one", tmp_path / "two"
+    assert main(["sweep", str(SWEEPS / "loop_single.toml"), "--workers", "1", "--out", str(one), "--quiet"]) == 0
+    assert main(["sweep", str(SWEEPS / "loop_single.toml"), "--scheduler", scheduler, "--out", str(two), "--quiet"]) == 0
+    r1, r2 = read(one / "runs.csv"), read(two / "runs.csv")
+    assert len(r1) == 12 and (r1.status == "ok").all() and r1.qc_wait_s.nunique() > 1
+    assert len(set(r2.worker)) == 2
+    pd.testing.assert_frame_equal(r1.drop(columns=TAIL_COLUMNS), r2.drop(columns=TAIL_COLUMNS))
+    strip = lambda p: [",".join(line.split(",")[:-3]) for line in p.read_text().splitlines()]  # noqa: E731
+    assert strip(one / "runs.csv") == strip(two / "runs.csv")
+    assert (one / "summary.csv").read_bytes() == (two / "summary.csv").read_bytes()
+
+
+def _crash_first_attempt(run: dict, marker_dir: str) -> dict:
+    """A task whose worker dies on the first run it gets (as in a crash inside SUMO)."""
+    marker = Path(marker_dir) / "crashed"
+    if not marker.exists():
+        marker.write_text(run["key"])
+        os._exit(1)
+    return execute.run_task(run)
+
+
+def test_a_lost_worker_is_replaced_and_its_run_retried(scheduler, tmp_path):
+    from distributed import Client
+
+    sweep = load_sweep(SWEEPS / "loop_overflow.toml").with_options(duration_s=10.0)
+    with Client(scheduler, set_as_default=False) as client:
+        counts = execute.execute(sweep, tmp_path / "out", client,
+                                 task=functools.partial(_crash_first_attempt, marker_dir=str(tmp_path)))
+    assert (tmp_path / "crashed").exists()
+    assert counts == {"done": 1, "failed": 1, "skipped": 0}  # the depot overflow fails, the crashed run is rerun
+    crashed = (tmp_path / "crashed").read_text()
+    rec = RunStore(tmp_path / "out").read(crashed)
+    assert rec is not None and rec["run"]["key"] == crashed
