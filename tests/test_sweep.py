@@ -82,9 +82,9 @@ def test_mean_ci_is_the_t_interval():
 def test_crossings():
     x = np.array([1.0, 2.0, 3.0, 4.0])
     # dual behind, then ahead: they cross at 1.5 (d = -1 -> +1), at the single value 2.5
-    assert crossings(x, np.array([1.0, 4.0, 6.0, 7.0]), np.array([2.0, 3.0, 4.0, 5.0])) == [(1.5, 2.5, "single")]
+    assert crossings(x, np.array([1.0, 4.0, 6.0, 7.0]), np.array([2.0, 3.0, 4.0, 5.0])) == [(1.5, 2.5, "single", 0, 1)]
     # equal at x = 2 between opposite leaders; equal everywhere is no crossing
-    assert crossings(x, np.array([3.0, 3.0, 3.0, 3.0]), np.array([2.0, 3.0, 4.0, 5.0])) == [(2.0, 3.0, "dual")]
+    assert crossings(x, np.array([3.0, 3.0, 3.0, 3.0]), np.array([2.0, 3.0, 4.0, 5.0])) == [(2.0, 3.0, "dual", 0, 2)]
     assert crossings(x, np.zeros(4), np.zeros(4)) == []
     assert crossings(x, np.array([1.0, np.nan, 5.0, 6.0]), np.array([2.0, 3.0, 4.0, 5.0])) == []  # a gap breaks it
 

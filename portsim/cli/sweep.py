@@ -41,7 +41,8 @@ def cmd_sweep(args) -> int:
         cols = [*sweep.axis_keys, "fleet", "n", "mean", "ci95_low", "ci95_high"]
         print("moves/h:\n" + mph[cols].to_string(index=False, float_format=lambda v: f"{v:.4g}"))
         for b in breakeven.itertuples():
-            print(f"break-even: {sweep.x_key} = {b.x:.3g} at {b.value:.4g} moves/h ({b.ahead_below} ahead below)")
+            print(f"break-even: {sweep.x_key} = {b.x:.3g} at {b.value:.4g} moves/h ({b.ahead_below} ahead below; "
+                  + ("intervals apart on both sides)" if b.separated else "within the 95% intervals)"))
         print(f"wrote {out}: runs.csv ({len(runs_csv)} rows), summary.csv ({len(summary)} rows), breakeven.csv, "
               "sweep.json, figures/, runs/<key>/")
     return 0

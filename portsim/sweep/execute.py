@@ -32,9 +32,11 @@ from typing import Callable
 
 from portsim.sweep.spec import Run, Sweep
 from portsim.sweep.store import RunStore
+from portsim.util.errors import PortsimInputError
 
 TASK_RETRIES = 2  # Dask retries of a task that failed outside the simulation (lost worker aside)
 KEY_PREFIX = "portsim-sweep-"
+SCHEDULER_TIMEOUT_S = 10  # [s] to reach a --scheduler before giving up
 
 
 def _rss_mb() -> float:
@@ -98,7 +100,11 @@ def dask_client(workers: int | None = None, scheduler: str | None = None):
     from distributed import Client, LocalCluster
 
     if scheduler is not None:
-        with Client(scheduler, set_as_default=False) as client:
+        try:
+            client = Client(scheduler, set_as_default=False, timeout=SCHEDULER_TIMEOUT_S)
+        except (OSError, TimeoutError, ValueError) as exc:
+            raise PortsimInputError(f"--scheduler {scheduler}: no Dask scheduler reached ({one_line(exc)})") from None
+        with client:
             yield client
         return
     n = workers or os.cpu_count() or 1

@@ -1,7 +1,8 @@
 """Sweep figures from summary.csv (and runs.csv for the cranes' gross rate): never in the loop.
 
 * moves_per_hour.png: terminal moves/h against the x axis for each fleet, mean with the 95%
-  band, the cranes' summed gross rate as a line, and the break-even points;
+  band, the cranes' summed gross rate as a line, and the break-even points (hollow, with "?",
+  where the fleets' intervals overlap next to the crossing);
 * crane_waiting.png: crane waiting per move (s) and in total (h);
 * lane_occupancy.png: length-weighted lane occupancy, mean and p95, overall.
 With more axes than the x axis, one line per combination of the others.
@@ -80,8 +81,10 @@ def sweep_figures(out_dir: Path, sweep: Sweep, runs: pd.DataFrame, summary: pd.D
         gx, ticks = _x(pd.Series(gross.index))
         ax.plot(gx, gross.to_numpy(float), color="0.3", lw=1.2, ls="--", label="cranes' gross rate (never waiting)")
     for r in breakeven_frame(sweep, summary).itertuples():
-        ax.plot([r.x], [r.value], marker="X", ms=10, color="black", zorder=5)
-        ax.annotate(f"break-even {r.x:.3g}", (r.x, r.value), textcoords="offset points", xytext=(6, -14), fontsize=8)
+        # filled: the intervals are apart on both sides of the crossing; hollow: within the noise
+        ax.plot([r.x], [r.value], marker="X", ms=10, color="black", mfc="black" if r.separated else "none", zorder=5)
+        ax.annotate(f"break-even {r.x:.3g}" + ("" if r.separated else "?"), (r.x, r.value), textcoords="offset points",
+                    xytext=(6, -14), fontsize=8)
     ax.set_xlabel(xl)
     ax.set_ylabel("terminal moves per hour")
     ax.set_title(f"{sweep.sweep_id}: crane productivity, mean and 95% CI over {n_seeds} seed(s)", fontsize=10)

@@ -8,7 +8,9 @@
   mean -+ t(0.975, n - 1) std / sqrt(n) (empty for n < 2); n_failed counts the point's
   failed runs of that fleet.
 * break-even: where the two fleets' mean curves of a KPI against the x axis cross, by linear
-  interpolation between neighbouring points with opposite signs of dual - single.
+  interpolation between neighbouring points with opposite signs of dual - single; `separated`
+  when at both those points the fleets' 95% intervals are disjoint (else the crossing may be
+  noise: more seeds or longer runs decide it).
 """
 from __future__ import annotations
 
@@ -22,7 +24,7 @@ from portsim.sweep.spec import Sweep
 
 TAIL_COLUMNS = ["wall_time_s", "worker", "rss_mb"]  # differ between executions of one sweep
 SUMMARY_STATS = ["n", "n_failed", "mean", "std", "ci95_low", "ci95_high"]
-BREAKEVEN_COLUMNS = ["metric", "x", "value", "ahead_below"]
+BREAKEVEN_COLUMNS = ["metric", "x", "value", "ahead_below", "separated"]
 
 
 def runs_frame(sweep: Sweep, records: dict[str, dict | None], kpis: Sequence[tuple[str, str]]) -> pd.DataFrame:
@@ -97,9 +99,9 @@ def curves(sweep: Sweep, summary: pd.DataFrame, metric: str) -> dict[tuple, pd.D
     return out
 
 
-def crossings(x: np.ndarray, dual: np.ndarray, single: np.ndarray) -> list[tuple[float, float, str]]:
-    """(x, value, the fleet ahead below x) where dual - single changes sign (linear interpolation;
-    points with a missing mean in between break the curve)."""
+def crossings(x: np.ndarray, dual: np.ndarray, single: np.ndarray) -> list[tuple[float, float, str, int, int]]:
+    """(x, value, the fleet ahead below x, i, j) where dual - single changes sign between the
+    points i and j (linear interpolation; a point with a missing mean in between breaks the curve)."""
     d = dual - single
     out = []
     # points where one fleet is strictly ahead; the curves cross between two of them with
@@ -112,10 +114,10 @@ def crossings(x: np.ndarray, dual: np.ndarray, single: np.ndarray) -> list[tuple
         leader = "dual" if a > 0 else "single"
         equal = [k for k in range(i + 1, j) if d[k] == 0.0]
         if equal:
-            out.append((float(x[equal[0]]), float(single[equal[0]]), leader))
+            out.append((float(x[equal[0]]), float(single[equal[0]]), leader, i, j))
         elif j == i + 1:
             f = a / (a - b)
-            out.append((float(x[i] + f * (x[j] - x[i])), float(single[i] + f * (single[j] - single[i])), leader))
+            out.append((float(x[i] + f * (x[j] - x[i])), float(single[i] + f * (single[j] - single[i])), leader, i, j))
     return out
 
 
@@ -127,11 +129,19 @@ def breakeven_frame(sweep: Sweep, summary: pd.DataFrame, metric: str = "moves_pe
         return pd.DataFrame(columns=cols)
     rows = []
     for values, g in curves(sweep, summary, metric).items():
-        wide = g.pivot_table(index=sweep.x_key, columns="fleet", values="mean", dropna=False, sort=True)
+        wide = {c: g.pivot_table(index=sweep.x_key, columns="fleet", values=c, dropna=False, sort=True)
+                for c in ("mean", "ci95_low", "ci95_high")}
         try:
-            x = wide.index.to_numpy(dtype=float)
+            x = wide["mean"].index.to_numpy(dtype=float)
         except (TypeError, ValueError):
             return pd.DataFrame(columns=cols)  # a categorical x axis has no crossing point
-        for xs, value, ahead in crossings(x, wide["dual"].to_numpy(float), wide["single"].to_numpy(float)):
-            rows.append({**dict(zip(others, values)), "metric": metric, "x": xs, "value": value, "ahead_below": ahead})
+        col = {c: {f: w[f].to_numpy(float) for f in ("dual", "single")} for c, w in wide.items()}
+
+        def disjoint(k: int) -> bool:
+            lo, hi = col["ci95_low"], col["ci95_high"]
+            return bool(hi["dual"][k] < lo["single"][k] or hi["single"][k] < lo["dual"][k])
+
+        for xs, value, ahead, i, j in crossings(x, col["mean"]["dual"], col["mean"]["single"]):
+            rows.append({**dict(zip(others, values)), "metric": metric, "x": xs, "value": value, "ahead_below": ahead,
+                         "separated": disjoint(i) and disjoint(j)})
     return pd.DataFrame(rows, columns=cols)
