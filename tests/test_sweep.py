@@ -276,3 +276,16 @@ def test_a_lost_worker_is_replaced_and_its_run_retried(scheduler, tmp_path):
     crashed = (tmp_path / "crashed").read_text()
     rec = RunStore(tmp_path / "out").read(crashed)
     assert rec is not None and rec["run"]["key"] == crashed
+
+
+def test_only_the_adapter_knows_the_terminal_layer():
+    import ast
+
+    offenders = []
+    for path in sorted((TESTS_DIR.parent / "portsim" / "sweep").glob("*.py")):
+        for node in ast.walk(ast.parse(path.read_text())):
+            names = [a.name for a in node.names] if isinstance(node, ast.Import) else \
+                [node.module or ""] if isinstance(node, ast.ImportFrom) else []
+            if any(n.startswith("portsim.terminal") or n.startswith("portsim.cosim") for n in names) and path.name != "adapter.py":
+                offenders.append(path.name)
+    assert offenders == []
