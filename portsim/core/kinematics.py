@@ -54,6 +54,21 @@ class ActuatorLimits:
     def with_(self, **changes) -> "ActuatorLimits":
         return replace(self, **changes)
 
+    def as_array(self) -> np.ndarray:
+        """The limits as a flat float array (layout `LIM_*`): how the control step and the kernel take them."""
+        return np.array([self.wheelbase_m, self.speed_min_mps, self.speed_max_mps, self.curvature_max_per_m,
+                         self.omega_max_radps, self.accel_min_mps2, self.accel_max_mps2, self.ang_accel_max_radps2])
+
+
+# layout of `ActuatorLimits.as_array()`
+LIM_WHEELBASE, LIM_V_MIN, LIM_V_MAX, LIM_CURVATURE, LIM_OMEGA_MAX, LIM_A_MIN, LIM_A_MAX, LIM_ALPHA = range(8)
+N_LIMITS = 8
+
+
+def limits_array(limits) -> np.ndarray:
+    """`ActuatorLimits` or an array already in the `LIM_*` layout -> the array."""
+    return limits if isinstance(limits, np.ndarray) else limits.as_array()
+
 
 @dataclass
 class AgvState:
@@ -88,16 +103,21 @@ class AgvState:
         return AgvState(self.x_m, self.y_m, self.theta_rad, self.speed_mps, self.omega_radps)
 
 
+SINC_SERIES_MAX_H2 = 0.0025  # h^2 below which sin(h)/h is taken from its series (|h| < 0.05)
+
+
 def integrate_pose(x_m, y_m, theta_rad, speed_mps, omega_radps, dt_s):
     """Exact pose after dt at constant speed and yaw rate (arc; straight line when omega = 0)."""
     half_turn = 0.5 * omega_radps * dt_s
     # chord length of the arc = v dt sin(h) / h, h = omega dt / 2; for |h| < 0.05 (every control
-    # step in practice) its series to h^4 is exact to 3e-12 relative and cheaper than np.sinc
+    # step in practice) its series to h^4 is exact to 3e-12 relative and cheaper than sin(h) / h.
+    # Chosen per AGV, as the kernel (`portsim.core.kernel._integrate`) does.
     h2 = np.asarray(half_turn * half_turn)
-    if h2.size == 0 or np.max(h2) < 0.0025:
-        sinc = 1.0 - h2 * (1.0 / 6.0 - h2 * (1.0 / 120.0))
-    else:
-        sinc = np.sinc(half_turn / np.pi)  # np.sinc is sin(pi x) / (pi x)
+    sinc = 1.0 - h2 * (1.0 / 6.0 - h2 * (1.0 / 120.0))
+    if h2.size and np.max(h2) >= SINC_SERIES_MAX_H2:
+        wide = h2 >= SINC_SERIES_MAX_H2
+        h = np.where(wide, half_turn, 1.0)
+        sinc = np.where(wide, np.sin(h) / h, sinc)
     chord = speed_mps * dt_s * sinc
     mid_heading = theta_rad + half_turn
     return (
@@ -107,22 +127,24 @@ def integrate_pose(x_m, y_m, theta_rad, speed_mps, omega_radps, dt_s):
     )
 
 
-def limit_commands(speed_cmd_mps, omega_cmd_radps, speed_prev_mps, omega_prev_radps, limits: ActuatorLimits, dt_s):
+def limit_commands(speed_cmd_mps, omega_cmd_radps, speed_prev_mps, omega_prev_radps, limits, dt_s):
     """Speed and yaw rate an AGV actually reaches in one step from the commanded ones.
 
     Order: speed clamp (Eq. 16), linear-acceleration limit, then yaw rate: clamp to the
     steering bound at the new speed and the absolute cap (Eq. 17), angular-acceleration limit,
     and finally the steering bound again, since a wheel cannot steer past its stop: when hard
     braking shrinks the bound faster than the angular-acceleration limit allows, the steering
-    bound wins (|omega| only ever shrinks in that case).
+    bound wins (|omega| only ever shrinks in that case). `limits`: `ActuatorLimits` or its array.
+    Compiled twin: `portsim.core.kernel._limit`.
     """
     # np.minimum/np.maximum rather than np.clip: same result, a fraction of the call overhead
     mn, mx = np.minimum, np.maximum
-    speed_target = mn(mx(speed_cmd_mps, limits.speed_min_mps), limits.speed_max_mps)
-    speed = speed_prev_mps + mn(mx(speed_target - speed_prev_mps, limits.accel_min_mps2 * dt_s), limits.accel_max_mps2 * dt_s)
-    omega_bound = mn(np.abs(speed) * limits.curvature_max_per_m, limits.omega_max_radps)
+    lim = limits_array(limits)
+    speed_target = mn(mx(speed_cmd_mps, lim[LIM_V_MIN]), lim[LIM_V_MAX])
+    speed = speed_prev_mps + mn(mx(speed_target - speed_prev_mps, lim[LIM_A_MIN] * dt_s), lim[LIM_A_MAX] * dt_s)
+    omega_bound = mn(np.abs(speed) * lim[LIM_CURVATURE], lim[LIM_OMEGA_MAX])
     omega_target = mn(mx(omega_cmd_radps, -omega_bound), omega_bound)
-    step = limits.ang_accel_max_radps2 * dt_s
+    step = lim[LIM_ALPHA] * dt_s
     omega = omega_prev_radps + mn(mx(omega_target - omega_prev_radps, -step), step)
     omega = mn(mx(omega, -omega_bound), omega_bound)
     return speed, omega

@@ -11,7 +11,9 @@ tracking error with the thresholds and commands the virtual leader (the leader's
 - a reported fault in either AGV: both stop, the leader decelerating smoothly along its path.
 
 Otherwise the leader's speed returns to the plan at no more than `feedback_accel_mps2`.
-Vectorised over pairs.
+Vectorised over pairs. The one function for both simulations: the pair simulation's virtual leader
+follows a time plan, the network fleet's follows its path's speed profile under the traffic cap
+(`portsim.core.control.fleet_substep`). Compiled twin: `portsim.core.kernel._supervise`.
 """
 from __future__ import annotations
 
@@ -49,6 +51,17 @@ class SupervisorConfig:
         if not 0 <= self.posture_omega_scale <= 1:
             raise ValueError("posture_omega_scale must be in [0, 1]")
 
+    def as_array(self) -> np.ndarray:
+        """The configuration as a flat float array (layout `SUP_*`), as the kernel takes it."""
+        return np.array([float(self.feedback), self.x_e_upper_m, self.x_e_lower_m, self.lateral_threshold_m,
+                         self.heading_threshold_rad, self.feedback_accel_mps2, self.posture_omega_scale,
+                         self.stop_decel_mps2, self.speed_max_mps])
+
+
+# layout of `SupervisorConfig.as_array()`
+(SUP_FEEDBACK, SUP_UPPER, SUP_LOWER, SUP_LATERAL, SUP_HEADING, SUP_ACCEL, SUP_POSTURE, SUP_STOP_DECEL,
+ SUP_SPEED_MAX) = range(9)
+
 
 def supervise(cfg: SupervisorConfig, x_e, y_e, theta_e, vl_speed_mps, plan_speed_mps, plan_speed_next_mps,
               plan_omega_radps, fault_reported, latched_stop, dt_s):
@@ -61,7 +74,6 @@ def supervise(cfg: SupervisorConfig, x_e, y_e, theta_e, vl_speed_mps, plan_speed
     x_e = np.asarray(x_e, dtype=float)
     mode = np.full(x_e.shape, Mode.NOMINAL, dtype=np.int8)
     a_fb = cfg.feedback_accel_mps2
-    # nominal: back to (or along) the plan, never faster than the feedback rate
     # nominal: along (or back to) the plan, at no more than the feedback rate or the plan's own
     # acceleration, whichever is larger (on the plan the reference follows it exactly)
     a_track = np.maximum(a_fb, np.abs(plan_speed_next_mps - plan_speed_mps) / dt_s)

@@ -1,6 +1,6 @@
 """The SUMO co-simulation: controller-driven small AGVs (lone or paired) on a terminal network.
 
-Per SUMO step (0.1 s by default): `control_substeps` formation-control steps in numpy
+Per SUMO step (0.1 s by default): `control_substeps` formation-control steps in one compiled call
 (100 Hz by default, `portsim.cosim.fleet`), every AGV placed in SUMO with moveToXY at its front-bumper
 pose (`portsim.sumo.bridge`), one SUMO step, then SUMO's collision list and our own body-outline
 overlap check, the traffic layer (gap ahead, junction reservations: `portsim.cosim.traffic`), and a
@@ -364,8 +364,7 @@ class Cosimulation:
         self.t_s = 0.0
         self.director.update(self, 0.0)
         for k in range(n_steps):
-            for _ in range(c.control_substeps):
-                self.fleet.step()
+            self.fleet.advance(c.control_substeps)
             ids, xf, yf, hf, vf = self.front_bumpers()
             self._place(xf, yf, hf, vf)
             if record_poses is not None:

@@ -1,13 +1,19 @@
-"""Tracking controllers behind one interface: the paper's SMC (Con1) and incremental PID (Con2).
+"""Tracking controllers behind one interface: the paper's SMC (Con1), incremental PID (Con2) and
+the rate-aware controller ("rac").
 
-Every controller maps the tracking error of N AGVs against their references to commanded
-(speed, yaw rate); the actuator limits are applied afterwards by `portsim.core.kinematics`.
+Every controller is a pure function of explicit arrays: it maps the tracking error of N AGVs
+against their references, the reference rates and the context (the AGV's own rates, the
+reference's course offset and speed) plus its own state array (N, k) to commanded
+(speed, yaw rate) and the next state. Gains and actuator limits are packed once into a flat
+parameter vector (`Law.params(gains, limits, dt)`), the same way for every controller and every
+caller, so the rac on the network gets the scenario's limits exactly as the paper simulation's
+does. The actuator limits themselves are applied afterwards (`portsim.core.control`).
 A controller never sees poses or SUMO, so the supervisor and the SUMO bridge do not care which
-one runs.
+one runs. Each has a compiled twin in `portsim.core.kernel`, selected by `Law.code`.
 
 Paper symbols (Zhang et al. 2025, Sec. 4), mapped once:
 
-    x_e, y_e, theta_e    -> TrackingError.x_e, .y_e, .theta_e (body frame, Eq. 9)
+    x_e, y_e, theta_e    -> x_e, y_e, theta_e (body frame, Eq. 9; `TrackingError`)
     v_vf, omega_vf       -> speed_ref_mps, omega_ref_radps (the reference's rates)
     v_f, omega_f         -> the returned speed_cmd_mps, omega_cmd_radps
     s1, s2               -> sliding surfaces: s1 = theta_e + atan(v_vf y_e), s2 = x_e (Eq. 11)
@@ -17,50 +23,95 @@ Paper symbols (Zhang et al. 2025, Sec. 4), mapped once:
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Callable, Protocol
 
 import numpy as np
 
-from portsim.core.controllers.pid import IncrementalPidController, PidGains
-from portsim.core.controllers.rac import RacGains, RateAwareController
-from portsim.core.controllers.smc import SlidingModeController, SmcGains, lyapunov, sliding_surfaces
+from portsim.core.controllers import pid, rac, smc
+from portsim.core.controllers.pid import PidGains
+from portsim.core.controllers.rac import RacGains
+from portsim.core.controllers.smc import SmcGains, lyapunov, sliding_surfaces
 from portsim.core.formation import TrackingError
+from portsim.core.kinematics import ActuatorLimits, limits_array
 
 
-class TrackingController(Protocol):
+class ControlLaw(Protocol):
+    """What every controller provides (one registry entry each)."""
+
     name: str
+    code: int  # selects the compiled twin in `portsim.core.kernel`
+    gains_type: type
 
-    def reset(self, n_agents: int) -> None: ...
+    def params(self, gains, limits_arr: np.ndarray, dt_s: float) -> np.ndarray: ...
 
-    def command(self, err: TrackingError, speed_ref_mps, omega_ref_radps, dt_s: float) -> tuple[np.ndarray, np.ndarray]: ...
+    def state_size(self, params: np.ndarray) -> int: ...
+
+    def command(self, params, state, x_e, y_e, theta_e, speed_ref_mps, omega_ref_radps, speed_mps, omega_radps,
+                course_offset_rad, course_speed_mps, dt_s) -> tuple[np.ndarray, np.ndarray, np.ndarray]: ...
 
 
 @dataclass(frozen=True)
-class ControllerEntry:
-    """One registered controller: its gains type and how to build it from gains and limits."""
-
+class Law:
+    name: str
+    code: int
     gains_type: type
-    build: Callable  # (gains, limits) -> TrackingController
+    params: Callable
+    state_size: Callable
+    command: Callable
+    uses_actuator_delay: bool = False  # the law predicts over the actuator delay (gets delay_s from the scenario)
 
 
-REGISTRY: dict[str, ControllerEntry] = {
-    "smc": ControllerEntry(SmcGains, lambda gains, limits: SlidingModeController(gains)),
-    "pid": ControllerEntry(PidGains, lambda gains, limits: IncrementalPidController(gains)),
-    "rac": ControllerEntry(RacGains, lambda gains, limits: RateAwareController(gains, limits)),
+CODE_SMC, CODE_PID, CODE_RAC = 0, 1, 2
+REGISTRY: dict[str, Law] = {
+    "smc": Law("smc", CODE_SMC, SmcGains, smc.params, smc.state_size, smc.command),
+    "pid": Law("pid", CODE_PID, PidGains, pid.params, pid.state_size, pid.command),
+    "rac": Law("rac", CODE_RAC, RacGains, rac.params, rac.state_size, rac.command, uses_actuator_delay=True),
 }
 CONTROLLER_NAMES = tuple(REGISTRY)
 
 
-def make_controller(name: str, gains: dict | None = None, limits=None) -> TrackingController:
-    """Controller by scenario name. `limits` (ActuatorLimits) is used by controllers that plan
-    with the actuator limits (the rate-aware "rac"); the paper's SMC and PID ignore it."""
+@dataclass(frozen=True)
+class Controller:
+    """A law with its parameter vector: `init_state(n)` and `command(state, ...)` are pure."""
+
+    law: Law
+    params: np.ndarray
+    gains: object
+
+    @property
+    def name(self) -> str:
+        return self.law.name
+
+    @property
+    def code(self) -> int:
+        return self.law.code
+
+    def init_state(self, n_agents: int) -> np.ndarray:
+        return np.zeros((n_agents, self.law.state_size(self.params)))
+
+    def command(self, state, err: TrackingError, speed_ref_mps, omega_ref_radps, dt_s: float, *, speed_mps,
+                omega_radps, course_offset_rad=0.0, course_speed_mps=None):
+        """(speed_cmd, omega_cmd, next state); course speed defaults to the reference speed."""
+        course_speed = speed_ref_mps if course_speed_mps is None else course_speed_mps
+        return self.law.command(self.params, state, err.x_e, err.y_e, err.theta_e, speed_ref_mps, omega_ref_radps,
+                                speed_mps, omega_radps, course_offset_rad, course_speed, dt_s)
+
+
+def make_controller(name: str, gains: dict | None = None, limits: ActuatorLimits | None = None, dt_s: float = 0.01,
+                    actuator_delay_s: float = 0.0) -> Controller:
+    """Controller by scenario name, its gains checked by its own gains type. `limits` (default
+    `ActuatorLimits()`) reach every law the same way; a law that predicts over the actuator delay
+    gets `actuator_delay_s` unless its gains set `delay_s` themselves."""
     if name not in REGISTRY:
         raise ValueError(f"unknown controller {name!r} (known: {', '.join(CONTROLLER_NAMES)})")
-    entry = REGISTRY[name]
-    return entry.build(entry.gains_type(**(gains or {})), limits)
+    law = REGISTRY[name]
+    g = law.gains_type(**(gains or {}))
+    if law.uses_actuator_delay and actuator_delay_s > 0 and "delay_s" not in (gains or {}):
+        g = replace(g, delay_s=actuator_delay_s)
+    lim = limits_array(limits if limits is not None else ActuatorLimits())
+    return Controller(law, law.params(g, lim, dt_s), g)
 
 
-__all__ = ["TrackingController", "REGISTRY", "CONTROLLER_NAMES", "make_controller", "SmcGains", "PidGains", "RacGains",
-           "SlidingModeController", "IncrementalPidController", "RateAwareController", "sliding_surfaces", "lyapunov",
-           "TrackingError"]
+__all__ = ["ControlLaw", "Law", "Controller", "REGISTRY", "CONTROLLER_NAMES", "make_controller", "SmcGains",
+           "PidGains", "RacGains", "sliding_surfaces", "lyapunov", "TrackingError"]

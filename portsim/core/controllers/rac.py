@@ -57,8 +57,11 @@ rates), v_f and omega_f (commands). Added here:
    errors with time constant `filter_s` (0 = off), run on the prediction residual so it adds no lag
    to the motion the controller itself commands.
 
-Everything is vectorised over N AGVs. `limits` (an `ActuatorLimits`) is set at construction; the
-simulation passes the AGV's own rates and the reference's course offset as keywords.
+Everything is vectorised over N AGVs. A pure function of an explicit state array (N, k): the
+reference rates of the previous call (for a_ref), the error filter, and the commands still in the
+actuator's delay line, oldest first (layout `S_*`). The limits travel inside the parameter vector
+(`params(gains, limits, dt)`); the AGV's own rates and the reference's course offset and speed are
+the context every controller receives. Compiled twin: `portsim.core.kernel._rac`.
 """
 from __future__ import annotations
 
@@ -66,9 +69,9 @@ from dataclasses import dataclass, fields
 
 import numpy as np
 
-from portsim.core.formation import TrackingError
 from portsim.core.geometry import wrap_angle
-from portsim.core.kinematics import ActuatorLimits, limit_commands
+from portsim.core.kinematics import (LIM_A_MAX, LIM_A_MIN, LIM_ALPHA, LIM_CURVATURE, LIM_OMEGA_MAX, LIM_V_MAX,
+                                     LIM_V_MIN, N_LIMITS, limit_commands)
 
 
 @dataclass(frozen=True)
@@ -103,103 +106,116 @@ def braking_curve(e, accel, k):
     return np.sign(e) * (2.0 * accel * ae) / (np.sqrt(2.0 * accel * ae + c * c) + c)
 
 
-class RateAwareController:
-    """The rate-aware controller ("rac"); see the module docstring for the laws."""
+# parameter vector: the gains, the delay in control periods, then the limits (`LIM_*` layout)
+P_LD, P_LH, P_KX, P_BRAKE, P_ACCEL, P_ANG, P_FILTER, P_DELAY, P_NDELAY, P_LIM = range(10)
+# state row: previous reference rates, the error filter, the delay line (oldest first)
+S_HAVE_PREV, S_V_PREV, S_W_PREV, S_HAVE_FILT, S_FX, S_FY, S_FTH, S_Q_PRIMED, S_QUEUE = range(9)
 
-    name = "rac"
-    uses_context = True  # the simulation passes own rates and the reference's course offset
 
-    def __init__(self, gains: RacGains | None = None, limits: ActuatorLimits | None = None):
-        self.gains = gains or RacGains()
-        self.limits = limits or ActuatorLimits()
-        self.reset(1)
+def params(gains: RacGains, limits_arr, dt_s: float) -> np.ndarray:
+    g = gains
+    n_delay = int(round(g.delay_s / dt_s))
+    return np.concatenate([[g.lookahead_m, g.heading_m, g.long_gain, g.brake_frac, g.accel_frac, g.ang_accel_frac,
+                            g.filter_s, g.delay_s, float(n_delay)], np.asarray(limits_arr, float)[:N_LIMITS]])
 
-    def reset(self, n_agents: int) -> None:
-        self._v_ref_prev = None
-        self._w_ref_prev = None
-        self._queue: list[tuple[np.ndarray, np.ndarray]] = []  # commands still in the actuator delay line
-        self._filt = None
 
-    # ---- helpers -------------------------------------------------------------------------
-    def predict_error(self, err: TrackingError, speed_mps, omega_radps, speed_ref_mps, omega_ref_radps, dt_s, course_offset_rad=0.0):
-        """Error after the commands in the delay line have acted (reference extrapolated at its rates;
-        its velocity, of magnitude speed_ref_mps, points course_offset_rad off its heading)."""
-        x, y, th = np.array(err.x_e, float), np.array(err.y_e, float), np.array(err.theta_e, float)
-        v, w = speed_mps, omega_radps
-        lim = self.limits
-        for v_cmd, w_cmd in self._queue:
-            v, w = limit_commands(v_cmd, w_cmd, v, w, lim, dt_s)
-            # Eq. 10 integrated one step (Euler): the reference keeps its rates
-            dx = y * w - v + speed_ref_mps * np.cos(th + course_offset_rad)
-            dy = -x * w + speed_ref_mps * np.sin(th + course_offset_rad)
-            dth = omega_ref_radps - w
-            x, y, th = x + dx * dt_s, y + dy * dt_s, th + dth * dt_s
-        return TrackingError(x, y, wrap_angle(th)), v, w
+def state_size(p) -> int:
+    return S_QUEUE + 2 * int(p[P_NDELAY])
 
-    # ---- the law -------------------------------------------------------------------------
-    def command(self, err: TrackingError, speed_ref_mps, omega_ref_radps, dt_s: float, *, speed_mps=None,
-                omega_radps=None, course_offset_rad=0.0, course_speed_mps=None):
-        g, lim = self.gains, self.limits
-        v_ref = np.broadcast_to(np.asarray(speed_ref_mps, float), np.shape(err.x_e))
-        w_ref = np.broadcast_to(np.asarray(omega_ref_radps, float), np.shape(err.x_e))
-        v_own = v_ref if speed_mps is None else np.asarray(speed_mps, float)
-        w_own = w_ref if omega_radps is None else np.asarray(omega_radps, float)
-        v_course = v_ref if course_speed_mps is None else np.asarray(course_speed_mps, float)
 
-        a_ref = np.zeros_like(v_ref) if self._v_ref_prev is None else (v_ref - self._v_ref_prev) / dt_s
-        wdot_ref = np.zeros_like(w_ref) if self._w_ref_prev is None else (w_ref - self._w_ref_prev) / dt_s
-        self._v_ref_prev, self._w_ref_prev = v_ref.copy(), w_ref.copy()
+def predict_error(p, queue_v, queue_w, x_e, y_e, theta_e, speed_mps, omega_radps, speed_ref_mps, omega_ref_radps,
+                  dt_s, course_offset_rad=0.0):
+    """Error after the commands in the delay line (lists, oldest first) have acted (reference
+    extrapolated at its rates; its velocity, of magnitude speed_ref_mps, points course_offset_rad
+    off its heading). Returns (x_e, y_e, theta_e, speed, omega)."""
+    x, y, th = np.array(x_e, float), np.array(y_e, float), np.array(theta_e, float)
+    v, w = speed_mps, omega_radps
+    lim = p[P_LIM:P_LIM + N_LIMITS]
+    for v_cmd, w_cmd in zip(queue_v, queue_w):
+        v, w = limit_commands(v_cmd, w_cmd, v, w, lim, dt_s)
+        # Eq. 10 integrated one step (Euler): the reference keeps its rates
+        dx = y * w - v + speed_ref_mps * np.cos(th + course_offset_rad)
+        dy = -x * w + speed_ref_mps * np.sin(th + course_offset_rad)
+        dth = omega_ref_radps - w
+        x, y, th = x + dx * dt_s, y + dy * dt_s, th + dth * dt_s
+    return x, y, wrap_angle(th), v, w
 
-        n_delay = int(round(g.delay_s / dt_s))
-        if n_delay > 0:
-            if len(self._queue) < n_delay:  # start: the line holds the current rates
-                self._queue = [(v_own.copy(), w_own.copy())] * (n_delay - len(self._queue)) + self._queue
-            err, v_own, w_own = self.predict_error(err, v_own, w_own, v_course, w_ref, dt_s, course_offset_rad)
-        if g.filter_s > 0:
-            raw = np.stack([err.x_e, err.y_e, err.theta_e])
-            if self._filt is None:
-                self._filt = raw.copy()
-            else:
-                # predict the filtered error with Eq. 10 at the current rates, then correct
-                x, y, th = self._filt
-                pred = np.stack([x + (y * w_own - v_own + v_course * np.cos(th + course_offset_rad)) * dt_s,
-                                 y + (-x * w_own + v_course * np.sin(th + course_offset_rad)) * dt_s,
-                                 th + (w_ref - w_own) * dt_s])
-                gain = dt_s / (g.filter_s + dt_s)
-                resid = raw - pred
-                resid[2] = wrap_angle(resid[2])
-                self._filt = pred + gain * resid
-            err = TrackingError(*self._filt)
 
-        th_c = wrap_angle(err.theta_e + course_offset_rad)
-        c, s = np.cos(th_c), np.sin(th_c)
-        e_al = c * err.x_e + s * err.y_e
-        e_lat = -s * err.x_e + c * err.y_e
+def command(p, state, x_e, y_e, theta_e, speed_ref_mps, omega_ref_radps, speed_mps, omega_radps,
+            course_offset_rad, course_speed_mps, dt_s):
+    """(speed_cmd, omega_cmd, new state) for N AGVs; see the module docstring for the laws."""
+    shape = np.shape(x_e)
+    v_ref = np.broadcast_to(np.asarray(speed_ref_mps, float), shape)
+    w_ref = np.broadcast_to(np.asarray(omega_ref_radps, float), shape)
+    v_own = np.broadcast_to(np.asarray(speed_mps, float), shape)
+    w_own = np.broadcast_to(np.asarray(omega_radps, float), shape)
+    v_course = np.broadcast_to(np.asarray(course_speed_mps, float), shape)
+    course_offset_rad = np.broadcast_to(np.asarray(course_offset_rad, float), shape)
+    lim = p[P_LIM:P_LIM + N_LIMITS]
+    new = state.copy()
 
-        # 1. lateral: psi = theta_c + atan(e_lat / L_d), driven to 0 on the rate-limited curve
-        psi = th_c + np.arctan(e_lat / g.lookahead_m)
-        a = (1.0 / g.lookahead_m) / (1.0 + (e_lat / g.lookahead_m) ** 2)
-        drift = a * (v_own * np.sin(th_c) - w_ref * e_al)
-        alpha = g.ang_accel_frac * lim.ang_accel_max_radps2
-        k_h = np.maximum(np.abs(v_own), 1e-9) / g.heading_m
-        if np.isfinite(alpha):
-            f = braking_curve(psi, alpha, k_h)
-        else:
-            f = k_h * psi
-        omega_cmd = w_ref + wdot_ref * g.delay_s + drift + f  # reference yaw rate of the moment the command acts
-        bound = np.minimum(np.abs(v_own) * lim.curvature_max_per_m, lim.omega_max_radps)
-        omega_cmd = np.clip(omega_cmd, -bound - 1e-12, bound + 1e-12)
+    have_prev = state[:, S_HAVE_PREV] > 0.5
+    a_ref = np.where(have_prev, (v_ref - state[:, S_V_PREV]) / dt_s, 0.0)
+    wdot_ref = np.where(have_prev, (w_ref - state[:, S_W_PREV]) / dt_s, 0.0)
+    new[:, S_HAVE_PREV], new[:, S_V_PREV], new[:, S_W_PREV] = 1.0, v_ref, w_ref
 
-        # 2. longitudinal: braking curve with the asymmetric limits, relative to the reference
-        a_brake = g.brake_frac * np.maximum(-lim.accel_min_mps2 - np.maximum(-a_ref, 0.0), 0.05 * -lim.accel_min_mps2)
-        a_up = g.accel_frac * np.maximum(lim.accel_max_mps2 - np.maximum(a_ref, 0.0), 0.05 * lim.accel_max_mps2)
-        a_e = np.where(e_al >= 0, a_brake, a_up)
-        closing = braking_curve(e_al, a_e, g.long_gain)
-        # the command acts delay_s from now: feed the reference speed of that moment forward
-        v_ff = v_course + a_ref * g.delay_s
-        speed_cmd = (v_ff + w_ref * e_lat + closing) / np.maximum(c, 0.5)
-        speed_cmd = np.clip(speed_cmd, lim.speed_min_mps, lim.speed_max_mps)
+    n_delay = int(p[P_NDELAY])
+    delay_s = p[P_DELAY]
+    x_e, y_e, theta_e = np.asarray(x_e, float), np.asarray(y_e, float), np.asarray(theta_e, float)
+    if n_delay > 0:
+        primed = state[:, S_Q_PRIMED] > 0.5  # at the start the line holds the current rates
+        qv = [np.where(primed, state[:, S_QUEUE + i], v_own) for i in range(n_delay)]
+        qw = [np.where(primed, state[:, S_QUEUE + n_delay + i], w_own) for i in range(n_delay)]
+        x_e, y_e, theta_e, v_own, w_own = predict_error(p, qv, qw, x_e, y_e, theta_e, v_own, w_own, v_course, w_ref,
+                                                        dt_s, course_offset_rad)
+    if p[P_FILTER] > 0:
+        raw = np.stack([x_e, y_e, theta_e])
+        have_filt = state[:, S_HAVE_FILT] > 0.5
+        # predict the filtered error with Eq. 10 at the current rates, then correct
+        x, y, th = state[:, S_FX], state[:, S_FY], state[:, S_FTH]
+        pred = np.stack([x + (y * w_own - v_own + v_course * np.cos(th + course_offset_rad)) * dt_s,
+                         y + (-x * w_own + v_course * np.sin(th + course_offset_rad)) * dt_s,
+                         th + (w_ref - w_own) * dt_s])
+        gain = dt_s / (p[P_FILTER] + dt_s)
+        resid = raw - pred
+        resid[2] = wrap_angle(resid[2])
+        filt = np.where(have_filt, pred + gain * resid, raw)
+        new[:, S_HAVE_FILT], new[:, S_FX], new[:, S_FY], new[:, S_FTH] = 1.0, filt[0], filt[1], filt[2]
+        x_e, y_e, theta_e = filt[0], filt[1], filt[2]
 
-        if n_delay > 0:
-            self._queue = self._queue[1:] + [(speed_cmd.copy(), omega_cmd.copy())]
-        return speed_cmd, omega_cmd
+    th_c = wrap_angle(theta_e + course_offset_rad)
+    c, s = np.cos(th_c), np.sin(th_c)
+    e_al = c * x_e + s * y_e
+    e_lat = -s * x_e + c * y_e
+
+    # 1. lateral: psi = theta_c + atan(e_lat / L_d), driven to 0 on the rate-limited curve
+    ld = p[P_LD]
+    psi = th_c + np.arctan(e_lat / ld)
+    a = (1.0 / ld) / (1.0 + (e_lat / ld) ** 2)
+    drift = a * (v_own * np.sin(th_c) - w_ref * e_al)
+    alpha = p[P_ANG] * lim[LIM_ALPHA]
+    k_h = np.maximum(np.abs(v_own), 1e-9) / p[P_LH]
+    if np.isfinite(alpha):
+        f = braking_curve(psi, alpha, k_h)
+    else:
+        f = k_h * psi
+    omega_cmd = w_ref + wdot_ref * delay_s + drift + f  # reference yaw rate of the moment the command acts
+    bound = np.minimum(np.abs(v_own) * lim[LIM_CURVATURE], lim[LIM_OMEGA_MAX])
+    omega_cmd = np.minimum(np.maximum(omega_cmd, -bound - 1e-12), bound + 1e-12)
+
+    # 2. longitudinal: braking curve with the asymmetric limits, relative to the reference
+    a_brake = p[P_BRAKE] * np.maximum(-lim[LIM_A_MIN] - np.maximum(-a_ref, 0.0), 0.05 * -lim[LIM_A_MIN])
+    a_up = p[P_ACCEL] * np.maximum(lim[LIM_A_MAX] - np.maximum(a_ref, 0.0), 0.05 * lim[LIM_A_MAX])
+    a_e = np.where(e_al >= 0, a_brake, a_up)
+    closing = braking_curve(e_al, a_e, p[P_KX])
+    # the command acts delay_s from now: feed the reference speed of that moment forward
+    v_ff = v_course + a_ref * delay_s
+    speed_cmd = (v_ff + w_ref * e_lat + closing) / np.maximum(c, 0.5)
+    speed_cmd = np.minimum(np.maximum(speed_cmd, lim[LIM_V_MIN]), lim[LIM_V_MAX])
+
+    if n_delay > 0:
+        new[:, S_Q_PRIMED] = 1.0
+        for i in range(n_delay - 1):
+            new[:, S_QUEUE + i], new[:, S_QUEUE + n_delay + i] = qv[i + 1], qw[i + 1]
+        new[:, S_QUEUE + n_delay - 1], new[:, S_QUEUE + 2 * n_delay - 1] = speed_cmd, omega_cmd
+    return speed_cmd, omega_cmd, new

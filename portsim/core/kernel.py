@@ -1,0 +1,482 @@
+"""The control step compiled (numba): the twin of `portsim.core.control`, per AGV.
+
+`fleet_advance` runs every AGV of the network fleet through n control periods in one call (10 per
+SUMO step): virtual leaders on the path bank, looked up from a cached segment index (each unit's
+virtual leader moves a few samples per period, so the search walks from where it was), followers
+on the rigid virtual follower (Eq. 7) or the leader's path, the supervisor's rules, the traffic
+cap, the controller (SMC, PID or rac by `Law.code`), the actuator limits and the exact arc
+integration. `control_step` is one control period of N AGVs with given references, as the pair
+simulation uses it. `body_samples` puts the traffic layer's body centre-line samples in the
+kernel too.
+
+Every function here mirrors one numpy function of `portsim.core` operation for operation (same
+expressions, same order), so the two agree to rounding (tests: random states, every controller and
+mode, 1e-12). Arrays are updated in place. Compiled on first use and cached on disk (`cache=True`).
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+from portsim.core.control import (F_BODY_REACH, F_CAP_BRAKE, F_CAP_EXCESS, F_CAP_SOFT, F_DT, F_LAG_CREEP, F_LOOKAHEAD,
+                                  F_MIN_GAP, F_PATH_MODE, F_SPACING)
+from portsim.core.controllers import CODE_PID, CODE_SMC
+
+# the layouts of the parameter arrays (numba reads module globals as compile-time constants; the
+# on-disk cache is keyed on this file, so clear __pycache__ after changing a layout elsewhere)
+from portsim.core.controllers import rac as _rac_layout
+from portsim.core.kinematics import SINC_SERIES_MAX_H2
+from portsim.core.supervisor import (SUP_ACCEL, SUP_FEEDBACK, SUP_HEADING, SUP_LATERAL, SUP_LOWER, SUP_POSTURE,
+                                     SUP_SPEED_MAX, SUP_STOP_DECEL, SUP_UPPER)
+
+PI = math.pi
+TWO_PI = 2.0 * math.pi
+R_LIM = _rac_layout.P_LIM
+R_Q = _rac_layout.S_QUEUE
+
+@njit(cache=True)
+def _wrap(a):
+    return (a + PI) % TWO_PI - PI
+
+
+@njit(cache=True)
+def _sign(a):
+    return np.sign(a)
+
+
+@njit(cache=True)
+def _limit(vc, wc, vp, wp, lim, dt):
+    """`kinematics.limit_commands` for one AGV."""
+    vt = min(max(vc, lim[1]), lim[2])
+    v = vp + min(max(vt - vp, lim[5] * dt), lim[6] * dt)
+    ob = min(abs(v) * lim[3], lim[4])
+    wt = min(max(wc, -ob), ob)
+    step = lim[7] * dt
+    w = wp + min(max(wt - wp, -step), step)
+    w = min(max(w, -ob), ob)
+    return v, w
+
+
+@njit(cache=True)
+def _integrate(x, y, th, v, w, dt):
+    """`kinematics.integrate_pose` for one AGV."""
+    h = 0.5 * w * dt
+    h2 = h * h
+    if h2 < SINC_SERIES_MAX_H2:
+        sinc = 1.0 - h2 * (1.0 / 6.0 - h2 * (1.0 / 120.0))
+    else:
+        sinc = math.sin(h) / h
+    chord = v * dt * sinc
+    mid = th + h
+    return x + chord * math.cos(mid), y + chord * math.sin(mid), th + 2.0 * h
+
+
+@njit(cache=True)
+def _tracking_error(xr, yr, thr, x, y, th):
+    dx = xr - x
+    dy = yr - y
+    c, s = math.cos(th), math.sin(th)
+    return c * dx + s * dy, -s * dx + c * dy, _wrap(thr - th)
+
+
+# ---------------------------------------------------------------------------- controllers
+@njit(cache=True)
+def _smc(p, x_e, y_e, th_e, vr, wr):
+    s1 = th_e + math.atan(vr * y_e)
+    s2 = x_e
+    a = vr / (1.0 + (vr * y_e) ** 2)
+    den = max(1.0 + a * x_e, p[6])
+    w = (wr + a * vr * math.sin(th_e) + p[0] * s1 / (abs(s1) + p[2]) + p[4] * s1) / den
+    v = y_e * w + vr * math.cos(th_e) + p[1] * s2 / (abs(s2) + p[3]) + p[5] * s2
+    return v, w
+
+
+@njit(cache=True)
+def _pid(p, st, x_e, y_e, th_e, vr, wr, dt):
+    e_v = x_e
+    e_w = y_e + p[6] * math.sin(th_e)
+    if st[0] > 0.5:
+        u_v = st[1] + (p[0] * (e_v - st[3]) + p[1] * dt * e_v + (p[2] / dt) * (e_v - 2.0 * st[3] + st[4]))
+        u_w = st[2] + (p[3] * (e_w - st[5]) + p[4] * dt * e_w + (p[5] / dt) * (e_w - 2.0 * st[5] + st[6]))
+        st[4] = st[3]
+        st[6] = st[5]
+    else:
+        u_v = (p[0] + p[1] * dt) * e_v
+        u_w = (p[3] + p[4] * dt) * e_w
+        st[4] = e_v
+        st[6] = e_w
+    st[0] = 1.0
+    st[1] = u_v
+    st[2] = u_w
+    st[3] = e_v
+    st[5] = e_w
+    return vr + u_v, wr + u_w
+
+
+@njit(cache=True)
+def _braking_curve(e, accel, k):
+    c = accel / k
+    ae = abs(e)
+    return _sign(e) * (2.0 * accel * ae) / (math.sqrt(2.0 * accel * ae + c * c) + c)
+
+
+@njit(cache=True)
+def _rac(p, st, x_e, y_e, th_e, vr, wr, v_own, w_own, off, v_course, dt):
+    lim = p[R_LIM:R_LIM + 8]
+    if st[0] > 0.5:
+        a_ref = (vr - st[1]) / dt
+        wdot_ref = (wr - st[2]) / dt
+    else:
+        a_ref = 0.0
+        wdot_ref = 0.0
+    st[0] = 1.0
+    st[1] = vr
+    st[2] = wr
+    n_delay = int(p[8])
+    delay_s = p[7]
+    if n_delay > 0:
+        if st[7] < 0.5:  # at the start the line holds the current rates
+            for i in range(n_delay):
+                st[R_Q + i] = v_own
+                st[R_Q + n_delay + i] = w_own
+        x, y, th = x_e, y_e, th_e
+        v, w = v_own, w_own
+        for i in range(n_delay):
+            v, w = _limit(st[R_Q + i], st[R_Q + n_delay + i], v, w, lim, dt)
+            dx = y * w - v + v_course * math.cos(th + off)
+            dy = -x * w + v_course * math.sin(th + off)
+            dth = wr - w
+            x, y, th = x + dx * dt, y + dy * dt, th + dth * dt
+        x_e, y_e, th_e = x, y, _wrap(th)
+        v_own, w_own = v, w
+    if p[6] > 0:
+        if st[3] > 0.5:
+            x, y, th = st[4], st[5], st[6]
+            px = x + (y * w_own - v_own + v_course * math.cos(th + off)) * dt
+            py = y + (-x * w_own + v_course * math.sin(th + off)) * dt
+            pth = th + (wr - w_own) * dt
+            gain = dt / (p[6] + dt)
+            x_e = px + gain * (x_e - px)
+            y_e = py + gain * (y_e - py)
+            th_e = pth + gain * _wrap(th_e - pth)
+        st[3] = 1.0
+        st[4] = x_e
+        st[5] = y_e
+        st[6] = th_e
+    th_c = _wrap(th_e + off)
+    c, s = math.cos(th_c), math.sin(th_c)
+    e_al = c * x_e + s * y_e
+    e_lat = -s * x_e + c * y_e
+    ld = p[0]
+    psi = th_c + math.atan(e_lat / ld)
+    a = (1.0 / ld) / (1.0 + (e_lat / ld) ** 2)
+    drift = a * (v_own * math.sin(th_c) - wr * e_al)
+    alpha = p[5] * lim[7]
+    k_h = max(abs(v_own), 1e-9) / p[1]
+    if math.isfinite(alpha):
+        f = _braking_curve(psi, alpha, k_h)
+    else:
+        f = k_h * psi
+    w_cmd = wr + wdot_ref * delay_s + drift + f
+    bound = min(abs(v_own) * lim[3], lim[4])
+    w_cmd = min(max(w_cmd, -bound - 1e-12), bound + 1e-12)
+    a_brake = p[3] * max(-lim[5] - max(-a_ref, 0.0), 0.05 * -lim[5])
+    a_up = p[4] * max(lim[6] - max(a_ref, 0.0), 0.05 * lim[6])
+    a_e = a_brake if e_al >= 0 else a_up
+    closing = _braking_curve(e_al, a_e, p[2])
+    v_ff = v_course + a_ref * delay_s
+    v_cmd = (v_ff + wr * e_lat + closing) / max(c, 0.5)
+    v_cmd = min(max(v_cmd, lim[1]), lim[2])
+    if n_delay > 0:
+        st[7] = 1.0
+        for i in range(n_delay - 1):
+            st[R_Q + i] = st[R_Q + i + 1]
+            st[R_Q + n_delay + i] = st[R_Q + n_delay + i + 1]
+        st[R_Q + n_delay - 1] = v_cmd
+        st[R_Q + 2 * n_delay - 1] = w_cmd
+    return v_cmd, w_cmd
+
+
+@njit(cache=True)
+def _command(code, p, st, x_e, y_e, th_e, vr, wr, v_own, w_own, off, v_course, dt):
+    if code == CODE_SMC:
+        return _smc(p, x_e, y_e, th_e, vr, wr)
+    elif code == CODE_PID:
+        return _pid(p, st, x_e, y_e, th_e, vr, wr, dt)
+    return _rac(p, st, x_e, y_e, th_e, vr, wr, v_own, w_own, off, v_course, dt)
+
+
+# ---------------------------------------------------------------------------- supervisor
+@njit(cache=True)
+def _supervise(sup, x_e, y_e, th_e, vl, plan, plan_next, plan_omega, fault, latched, dt):
+    """`supervisor.supervise` for one pair: (accel, omega, mode, latched)."""
+    a_fb = sup[SUP_ACCEL]
+    a_track = max(a_fb, abs(plan_next - plan) / dt)
+    accel = min(max((plan_next - vl) / dt, -a_track), a_track)
+    if abs(plan_next - vl) < 1e-12:
+        accel = 0.0
+    mode = 0
+    feedback = sup[SUP_FEEDBACK] > 0.5
+    if feedback:
+        if x_e > sup[SUP_UPPER]:
+            accel = -a_fb
+            mode = 1
+        if x_e < sup[SUP_LOWER]:
+            accel = a_fb
+            mode = 2
+    ratio = vl / plan if abs(plan) > 1e-9 else 1.0
+    omega = plan_omega * ratio
+    if feedback:
+        position_ok = x_e <= sup[SUP_UPPER] and x_e >= sup[SUP_LOWER] and abs(y_e) <= sup[SUP_LATERAL]
+        if (position_ok and abs(th_e) > sup[SUP_HEADING] and _sign(th_e) == _sign(omega) and omega != 0):
+            omega = omega * sup[SUP_POSTURE]
+            mode = 3
+    latched = latched or fault
+    if latched:
+        accel = -sup[SUP_STOP_DECEL]
+        mode = 4
+    if vl + accel * dt < 0.0:
+        accel = -vl / dt
+    if vl + accel * dt > sup[SUP_SPEED_MAX]:
+        accel = (sup[SUP_SPEED_MAX] - vl) / dt
+    return accel, omega, mode, latched
+
+
+@njit(cache=True)
+def supervise_arrays(sup, x_e, y_e, th_e, vl, plan, plan_next, plan_omega, fault, latched, dt):
+    """`supervisor.supervise` over arrays (for the cross-check tests)."""
+    n = x_e.shape[0]
+    accel, omega = np.empty(n), np.empty(n)
+    mode, out = np.empty(n, np.int8), np.empty(n, np.bool_)
+    for i in range(n):
+        accel[i], omega[i], m, out[i] = _supervise(sup, x_e[i], y_e[i], th_e[i], vl[i], plan[i], plan_next[i],
+                                                  plan_omega[i], fault[i], latched[i], dt)
+        mode[i] = m
+    return accel, omega, mode, out
+
+
+# ---------------------------------------------------------------------------- control step
+@njit(cache=True)
+def control_step(code, p, ctrl_state, lim, x, y, th, v, w, x_e, y_e, th_e, vr, wr, off, v_course, dt,
+                 cmd_cap, fifo, frozen, stop, stop_decel):
+    """`control.control_step` for N AGVs, in place (x, y, th, v, w, ctrl_state, fifo)."""
+    n = x.shape[0]
+    d = fifo.shape[1] // 2
+    for i in range(n):
+        vc, wc = _command(code, p, ctrl_state[i], x_e[i], y_e[i], th_e[i], vr[i], wr[i], v[i], w[i], off[i],
+                          v_course[i], dt)
+        vc = min(vc, cmd_cap[i])
+        if d > 0:
+            v_out, w_out = fifo[i, 0], fifo[i, d]
+            for k in range(d - 1):
+                fifo[i, k] = fifo[i, k + 1]
+                fifo[i, d + k] = fifo[i, d + k + 1]
+            fifo[i, d - 1] = vc
+            fifo[i, 2 * d - 1] = wc
+            vc, wc = v_out, w_out
+        vn, wn = _limit(vc, wc, v[i], w[i], lim, dt)
+        if frozen[i]:
+            vn, wn = v[i], w[i]
+        if stop[i]:
+            braked = max(v[i] - stop_decel * dt, 0.0)
+            curvature = w[i] / v[i] if v[i] > 1e-12 else 0.0
+            vn, wn = braked, braked * curvature
+        x[i], y[i], th[i] = _integrate(x[i], y[i], th[i], vn, wn, dt)
+        v[i], w[i] = vn, wn
+
+
+# ---------------------------------------------------------------------------- the path bank
+@njit(cache=True)
+def _seek(bank_s, g, i):
+    """Largest index j with bank_s[j] <= g, clipped to [0, K-2] (np.searchsorted's answer), walking from i."""
+    k = bank_s.shape[0]
+    if i > k - 1:
+        i = k - 1
+    if i < 0:
+        i = 0
+    while i < k - 1 and bank_s[i + 1] <= g:
+        i += 1
+    while i > 0 and bank_s[i] > g:
+        i -= 1
+    return min(i, k - 2)
+
+
+@njit(cache=True)
+def _weight(bank_s, g, i):
+    s0 = bank_s[i]
+    return min(max((g - s0) / (bank_s[i + 1] - s0), 0.0), 1.0)
+
+
+@njit(cache=True)
+def _row(bank_table, r, i, w):
+    return bank_table[r, i] + w * (bank_table[r, i + 1] - bank_table[r, i])
+
+
+@njit(cache=True)
+def _profile(bank_s, bank_table, g, i):
+    j = _seek(bank_s, g, i)
+    return _row(bank_table, 4, j, _weight(bank_s, g, j))
+
+
+@njit(cache=True)
+def bank_lookup(bank_s, bank_table, bank_offset, s_m, hint):
+    """Rows of every unit at its (N, W) arc lengths: (5, N, W); `hint` (N,) start indices."""
+    n, m = s_m.shape
+    out = np.empty((5, n, m))
+    for u in range(n):
+        j = hint[u]
+        for k in range(m):
+            g = bank_offset[u] + s_m[u, k]
+            j = _seek(bank_s, g, j)
+            wt = _weight(bank_s, g, j)
+            for r in range(5):
+                out[r, u, k] = _row(bank_table, r, j, wt)
+    return out
+
+
+# ---------------------------------------------------------------------------- the fleet
+@njit(cache=True)
+def fleet_advance(n_sub, code, p, lim, sup, fc, bank_s, bank_table, bank_offset, x, y, th, v, w, leader_of,
+                  follower, s_vl, v_vl, s_stop, active, has_path, cap, hold_x, hold_y, hold_th, x_e_out, y_e_out,
+                  th_e_out, dist, hard_brake, ctrl_state, seg_index):
+    """`control.fleet_substep` n_sub times for all N AGVs, in place."""
+    n = x.shape[0]
+    dt = fc[F_DT]
+    spacing = fc[F_SPACING]
+    path_mode = fc[F_PATH_MODE] > 0.5
+    feedback = sup[SUP_FEEDBACK] > 0.5
+    ref_x, ref_y, ref_h, k_vl = np.empty(n), np.empty(n), np.empty(n), np.empty(n)
+    ex, ey, eth = np.empty(n), np.empty(n), np.empty(n)
+    ref_v, ref_w, off, csp, ccap = np.empty(n), np.empty(n), np.empty(n), np.empty(n), np.empty(n)
+    v_mid = np.empty(n)
+    for _ in range(n_sub):
+        # references: drivers their virtual leader (or the hold pose), followers from their leader
+        for i in range(n):
+            g = bank_offset[i] + s_vl[i]
+            j = _seek(bank_s, g, seg_index[i, 0])
+            seg_index[i, 0] = j
+            wt = _weight(bank_s, g, j)
+            k_vl[i] = _row(bank_table, 3, j, wt)
+            if has_path[i]:
+                ref_x[i] = _row(bank_table, 0, j, wt)
+                ref_y[i] = _row(bank_table, 1, j, wt)
+                ref_h[i] = _row(bank_table, 2, j, wt)
+            else:
+                ref_x[i], ref_y[i], ref_h[i] = hold_x[i], hold_y[i], hold_th[i]
+        for i in range(n):
+            led = leader_of[i]
+            if led < 0:
+                continue
+            ref_x[i] = x[led] - spacing * math.cos(th[led])
+            ref_y[i] = y[led] - spacing * math.sin(th[led])
+            ref_h[i] = th[led]
+            k_f = np.nan
+            if path_mode:
+                s_q = s_vl[led] - spacing
+                g = bank_offset[led] + s_q
+                j = _seek(bank_s, g, seg_index[led, 1])
+                seg_index[led, 1] = j
+                if has_path[led] and s_q >= 0.0:
+                    wt = _weight(bank_s, g, j)
+                    ref_x[i] = _row(bank_table, 0, j, wt)
+                    ref_y[i] = _row(bank_table, 1, j, wt)
+                    ref_h[i] = _row(bank_table, 2, j, wt)
+                    k_f = _row(bank_table, 3, j, wt)
+            # reference rates: the leader's of the previous period
+            v_l, w_l = v[led], w[led]
+            ref_v[i] = v_l
+            if math.isnan(k_f):
+                ref_w[i] = w_l
+            else:
+                ref_w[i] = v_l * k_f
+            if path_mode:
+                off[i] = 0.0
+                csp[i] = v_l
+            else:
+                lat = -spacing * w_l
+                sp = math.hypot(v_l, lat)
+                off[i] = math.atan2(lat, v_l) if sp > 1e-9 else 0.0
+                csp[i] = sp
+        for i in range(n):
+            ex[i], ey[i], eth[i] = _tracking_error(ref_x[i], ref_y[i], ref_h[i], x[i], y[i], th[i])
+        # virtual leaders: the supervisor on the profile under the traffic cap
+        for i in range(n):
+            f = follower[i]
+            if f >= 0:
+                xe, ye, the = ex[f], ey[f], eth[f]
+            else:
+                xe, ye, the = 0.0, 0.0, 0.0
+            x_e_out[i], y_e_out[i], th_e_out[i] = xe, ye, the
+            j = seg_index[i, 0]
+            if active[i]:
+                s0 = s_vl[i]
+                g = bank_offset[i] + s0
+                pr = max(_profile(bank_s, bank_table, g, j), _profile(bank_s, bank_table, bank_offset[i] + (s0 + fc[F_LOOKAHEAD]), j))
+                plan_now = min(pr, cap[i])
+                s1 = s0 + v_vl[i] * dt
+                pr = max(_profile(bank_s, bank_table, bank_offset[i] + s1, j),
+                         _profile(bank_s, bank_table, bank_offset[i] + (s1 + fc[F_LOOKAHEAD]), j))
+                plan_next = min(pr, cap[i])
+            else:
+                plan_now = 0.0
+                plan_next = 0.0
+            vl = v_vl[i]
+            accel, _w, _m, _l = _supervise(sup, xe, ye, the, vl, plan_now, plan_next, 0.0, False, False, dt)
+            over_cap = (cap[i] - vl) / dt
+            hard = vl - cap[i] > fc[F_CAP_EXCESS]
+            if hard:
+                hard_brake[i] = True
+            brake = fc[F_CAP_BRAKE] if hard else fc[F_CAP_SOFT]
+            if vl + accel * dt > cap[i]:
+                accel = max(over_cap, -brake)
+            v_new = max(vl + accel * dt, 0.0)
+            if feedback and xe > sup[SUP_UPPER]:
+                v_new = max(v_new, min(fc[F_LAG_CREEP], plan_now))
+            vm = 0.5 * (vl + v_new)
+            remaining = max(s_stop[i] - s_vl[i], 0.0)
+            if active[i]:
+                vm = min(vm, remaining / dt)
+            else:
+                vm = 0.0
+            v_mid[i] = vm
+            v_vl[i] = v_new if (active[i] and remaining > 1e-9) else 0.0
+            ccap[i] = np.inf
+            if leader_of[i] < 0:
+                ref_v[i] = vm
+                ref_w[i] = vm * k_vl[i]
+                off[i] = 0.0
+                csp[i] = vm
+        for i in range(n):
+            led = leader_of[i]
+            if led >= 0:
+                body_gap = spacing - fc[F_BODY_REACH] + ex[i]
+                ccap[i] = v[led] + math.sqrt(2.0 * fc[F_CAP_BRAKE] * max(body_gap - fc[F_MIN_GAP], 0.0))
+        # the control step: controller, guard, limits, arc
+        for i in range(n):
+            vc, wc = _command(code, p, ctrl_state[i], ex[i], ey[i], eth[i], ref_v[i], ref_w[i], v[i], w[i], off[i],
+                              csp[i], dt)
+            vc = min(vc, ccap[i])
+            vn, wn = _limit(vc, wc, v[i], w[i], lim, dt)
+            x[i], y[i], th[i] = _integrate(x[i], y[i], th[i], vn, wn, dt)
+            v[i], w[i] = vn, wn
+            dist[i] += abs(vn) * dt
+            s_vl[i] = s_vl[i] + v_mid[i] * dt
+
+
+@njit(cache=True)
+def body_samples(x_front, y_front, heading, length, n_seg):
+    """`portsim.cosim.traffic.body_samples` (n_seg + 1 points per body from front to rear bumper)."""
+    nv = x_front.shape[0]
+    xs = np.empty(nv * (n_seg + 1))
+    ys = np.empty(nv * (n_seg + 1))
+    owner = np.empty(nv * (n_seg + 1), np.int64)
+    for i in range(nv):
+        c, s = math.cos(heading[i]), math.sin(heading[i])
+        for k in range(n_seg + 1):
+            d = length[i] * (k / n_seg)
+            xs[i * (n_seg + 1) + k] = x_front[i] - d * c
+            ys[i * (n_seg + 1) + k] = y_front[i] - d * s
+            owner[i * (n_seg + 1) + k] = i
+    return xs, ys, owner
