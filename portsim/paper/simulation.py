@@ -6,22 +6,25 @@ Per control period (100 Hz by default), for M pairs at once:
 3. the follower tracks the virtual follower P_vf built from the leader's pose (Eq. 7), with the
    leader's rates of this period as reference rates (its control point: the rear axle);
 4. actuator limits, frozen actuators (injected faults), exact arc integration.
+Steps 2-4 are the control step the network fleet uses too (`portsim.core.control.control_step`,
+compiled in `portsim.core.kernel`). The state is explicit (`PairState`, plain arrays): the docking
+planner's prediction is `advance` on a copy of it.
 
 No SUMO here; `run()` returns a `FormationResult` of arrays, `to_frame()` gives a table.
 """
 from __future__ import annotations
 
-import copy
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field, fields
 
 import numpy as np
 import pandas as pd
 
-from portsim.core.controllers import TrackingController, make_controller, sliding_surfaces
+from portsim.core.control import control_step
+from portsim.core.controllers import Controller, make_controller, sliding_surfaces
 from portsim.core.formation import TrackingError, tracking_error, virtual_follower
 from portsim.core.geometry import BodyGeometry, body_corners, polygon_clearance
 from portsim.core.geometry import wrap_angle
-from portsim.core.kinematics import ActuatorLimits, AgvState, integrate_pose, limit_commands
+from portsim.core.kinematics import ActuatorLimits, AgvState, integrate_pose
 from portsim.core.path_follow import PathBuffer, path_reference
 from portsim.core.plans import LeaderPlan
 from portsim.core.supervisor import Mode, SupervisorConfig, supervise
@@ -193,35 +196,75 @@ class FormationResult:
         return polygon_clearance(lead, foll)
 
 
-class PairSimulation:
-    """M pairs sharing one configuration (initial poses may differ per pair)."""
+@dataclass
+class PairState:
+    """Everything a pair simulation changes from step to step: plain arrays over M pairs.
+    A prediction is `PairSimulation.advance` on a `copy()`."""
 
-    def __init__(self, config: PairConfig, n_pairs: int = 1, leader0: AgvState | None = None, follower0: AgvState | None = None):
+    leader: AgvState  # control point: front axle
+    follower: AgvState  # control point: rear axle
+    vl: AgvState  # the virtual leader
+    ctrl_leader: np.ndarray  # (M, k) the leaders' controller state
+    ctrl_follower: np.ndarray
+    fifo_leader: np.ndarray  # (M, 2 d) commands in the actuator delay line (speeds, then yaw rates; oldest first)
+    fifo_follower: np.ndarray
+    latched_stop: np.ndarray  # bool: a reported fault stopped the pair
+    mode: np.ndarray  # int8: the supervisor's mode
+    vl_accel_mps2: np.ndarray  # the virtual leader's acceleration of the previous step
+    leader_s_m: np.ndarray  # [m] arc length of the leader's control point
+    docked: np.ndarray  # bool: path mode, the docking blend has reached the rigid geometry
+    k: int = 0  # steps done
+
+    def copy(self) -> "PairState":
+        out = {}
+        for f in fields(self):
+            v = getattr(self, f.name)
+            out[f.name] = v if isinstance(v, int) else v.copy()
+        return PairState(**out)
+
+
+BACKENDS = ("kernel", "numpy")
+
+
+class PairSimulation:
+    """M pairs sharing one configuration (initial poses may differ per pair).
+
+    `backend`: "kernel" runs the control step compiled (`portsim.core.kernel.control_step`, the
+    network fleet's kernel), "numpy" the reference (`portsim.core.control.control_step`)."""
+
+    def __init__(self, config: PairConfig, n_pairs: int = 1, leader0: AgvState | None = None, follower0: AgvState | None = None,
+                 backend: str = "kernel"):
+        if backend not in BACKENDS:
+            raise ValueError(f"backend must be one of {BACKENDS} (got {backend!r})")
         self.cfg = config
         self.m = n_pairs
+        self.backend = backend
         c = config
-        self.leader = leader0.copy() if leader0 is not None else AgvState(
+        leader = leader0.copy() if leader0 is not None else AgvState(
             np.full(n_pairs, c.leader_pose[0]), np.full(n_pairs, c.leader_pose[1]), np.full(n_pairs, c.leader_pose[2]),
             np.full(n_pairs, c.leader_speed_mps))
-        self.follower = follower0.copy() if follower0 is not None else AgvState(
+        follower = follower0.copy() if follower0 is not None else AgvState(
             np.full(n_pairs, c.follower_pose[0]), np.full(n_pairs, c.follower_pose[1]), np.full(n_pairs, c.follower_pose[2]),
             np.full(n_pairs, c.follower_speed_mps))
         # the virtual leader starts where the leader is, at the plan's initial speed
-        self.vl = AgvState(self.leader.x_m, self.leader.y_m, self.leader.theta_rad, np.full(n_pairs, c.plan.initial_speed_mps))
-        self.leader_ctrl: TrackingController = make_controller(c.controller, c.gains, c.leader_limits)
-        self.follower_ctrl: TrackingController = make_controller(c.controller, c.gains, c.follower_limits)
-        for ctrl in (self.leader_ctrl, self.follower_ctrl):
-            if getattr(ctrl, "uses_context", False) and c.actuator_delay_s > 0 and "delay_s" not in c.gains:
-                ctrl.gains = replace(ctrl.gains, delay_s=c.actuator_delay_s)  # a controller may know its actuators
-        self.leader_ctrl.reset(n_pairs)
-        self.follower_ctrl.reset(n_pairs)
+        vl = AgvState(leader.x_m, leader.y_m, leader.theta_rad, np.full(n_pairs, c.plan.initial_speed_mps))
+        # one controller per role, built the same way as the network fleet's (limits, delay, dt)
+        self.leader_ctrl: Controller = make_controller(c.controller, c.gains, c.leader_limits, c.dt_s, c.actuator_delay_s)
+        self.follower_ctrl: Controller = make_controller(c.controller, c.gains, c.follower_limits, c.dt_s, c.actuator_delay_s)
+        self._lim_l, self._lim_f = c.leader_limits.as_array(), c.follower_limits.as_array()
+        n_delay = int(round(c.actuator_delay_s / c.dt_s))
+
+        def fifo(st: AgvState):
+            return np.concatenate([np.repeat(st.speed_mps[:, None], n_delay, 1), np.repeat(st.omega_radps[:, None], n_delay, 1)], 1)
+
+        self.state = PairState(leader, follower, vl, self.leader_ctrl.init_state(n_pairs),
+                               self.follower_ctrl.init_state(n_pairs), fifo(leader), fifo(follower),
+                               np.zeros(n_pairs, dtype=bool), np.zeros(n_pairs, dtype=np.int8), np.zeros(n_pairs),
+                               np.zeros(n_pairs), np.zeros(n_pairs, dtype=bool))
         # beyond the paper: path mode, docking blend, sensor noise, actuator delay
-        self.leader_s = np.zeros(n_pairs)  # [m] arc length of the leader's control point
         self.path = PathBuffer(int(round(c.duration_s / c.dt_s)) + 2, n_pairs) if c.formation_mode == "path" else None
         self._t_dock = docking_start_s(c.plan)
-        self._vl_accel = np.zeros(n_pairs)  # the virtual leader's acceleration of the previous step
         self._dock_len = c.dock_blend_m if c.dock_blend_m is not None else 0.25 * c.spacing_m
-        self._docked = np.zeros(n_pairs, dtype=bool)
         # path mode: the docking path is planned once, when the plan has DOCK_PLAN_SPACINGS L_lvf of travel
         # left, onto the leader's predicted final straight (needs a leader that does not depend on the follower)
         self._dock_plan = None
@@ -229,12 +272,6 @@ class PairSimulation:
                           and not c.supervisor.feedback)
         self._noisy = c.position_noise_m > 0 or c.heading_noise_rad > 0
         self._rngs = [np.random.default_rng([c.noise_seed, i]) for i in range(n_pairs)] if self._noisy else None
-        n_delay = int(round(c.actuator_delay_s / c.dt_s))
-        self._fifo_l = [(self.leader.speed_mps.copy(), self.leader.omega_radps.copy())] * n_delay
-        self._fifo_f = [(self.follower.speed_mps.copy(), self.follower.omega_radps.copy())] * n_delay
-        self.latched_stop = np.zeros(n_pairs, dtype=bool)
-        self.mode = np.zeros(n_pairs, dtype=np.int8)
-        self.k = 0
         # the plan depends on time only: tabulate it once per step (and one past the end)
         n = int(round(c.duration_s / c.dt_s)) + 2
         t_grid = np.arange(n + 1) * c.dt_s
@@ -244,9 +281,30 @@ class PairSimulation:
         n_end = int(round(c.duration_s / c.dt_s))
         self._plan_left_m = np.concatenate([np.cumsum(step_m[:n_end][::-1])[::-1], np.zeros(len(t_grid) - n_end)])
 
+    # views of the state (read by tests and the reproduction)
+    @property
+    def leader(self) -> AgvState:
+        return self.state.leader
+
+    @property
+    def follower(self) -> AgvState:
+        return self.state.follower
+
+    @property
+    def vl(self) -> AgvState:
+        return self.state.vl
+
+    @property
+    def k(self) -> int:
+        return self.state.k
+
+    @property
+    def latched_stop(self) -> np.ndarray:
+        return self.state.latched_stop
+
     @property
     def t_s(self) -> float:
-        return self.k * self.cfg.dt_s
+        return self.state.k * self.cfg.dt_s
 
     def _faults(self, t_s: float):
         frozen_l = np.zeros(self.m, dtype=bool)
@@ -261,79 +319,69 @@ class PairSimulation:
                 reported[:] |= f.reported
         return frozen_l, frozen_f, reported
 
-    def _apply_faults(self, frozen, state: AgvState, speed_mps, omega_radps):
-        """Frozen actuators hold their rates. Once a fault is reported (latched stop), both AGVs
-        brake at the supervisor's stop deceleration along their current path curvature: the
-        healthy one on command, the faulty one by its own fail-safe brake."""
-        speed = np.where(frozen, state.speed_mps, speed_mps)
-        omega = np.where(frozen, state.omega_radps, omega_radps)
-        stop = self.latched_stop
-        if stop.any():
-            braked = np.maximum(state.speed_mps - self.cfg.supervisor.stop_decel_mps2 * self.cfg.dt_s, 0.0)
-            moving = state.speed_mps > 1e-12
-            curvature = np.where(moving, state.omega_radps / np.where(moving, state.speed_mps, 1.0), 0.0)
-            speed = np.where(stop, braked, speed)
-            omega = np.where(stop, braked * curvature, omega)
-        return speed, omega
-
-    def _measured(self, state: AgvState) -> AgvState:
+    def _measured(self, state: AgvState, noisy: bool) -> AgvState:
         """The pose the controllers see: the true one plus Gaussian sensor noise (rates exact)."""
-        if not self._noisy:
+        if not noisy:
             return state
         c = self.cfg
         draw = np.array([r.standard_normal(3) for r in self._rngs])  # (M, 3), one stream per pair
         return AgvState.raw(state.x_m + c.position_noise_m * draw[:, 0], state.y_m + c.position_noise_m * draw[:, 1],
                             state.theta_rad + c.heading_noise_rad * draw[:, 2], state.speed_mps, state.omega_radps)
 
-    def _delayed(self, fifo: list, v_cmd, w_cmd):
-        """Actuator delay: the command issued now acts len(fifo) steps later."""
-        if not fifo:
-            return v_cmd, w_cmd
-        fifo.append((np.asarray(v_cmd, float).copy(), np.asarray(w_cmd, float).copy()))
-        return fifo.pop(0)
+    def _control(self, ctrl: Controller, ctrl_state, lim, agv: AgvState, err, v_ref, w_ref, course_offset, course_speed,
+                 fifo, frozen, stop):
+        """The control step (one implementation for both simulations, compiled or numpy)."""
+        m, dt = self.m, self.cfg.dt_s
+        arr = lambda a: np.ascontiguousarray(np.broadcast_to(np.asarray(a, float), (m,)))  # noqa: E731
+        args = (agv.x_m, agv.y_m, agv.theta_rad, agv.speed_mps, agv.omega_radps, arr(err.x_e), arr(err.y_e),
+                arr(err.theta_e), arr(v_ref), arr(w_ref), arr(course_offset), arr(course_speed))
+        if self.backend == "numpy":
+            return control_step(ctrl, ctrl_state, lim, *args, dt, actuator_fifo=fifo, frozen=frozen, stop=stop,
+                                stop_decel_mps2=self.cfg.supervisor.stop_decel_mps2)
+        from portsim.core import kernel  # compiled on first use (cached on disk)
 
-    def _dock_weight(self, t_s: float, vl_speed_mps, vl_accel_mps2):
+        x, y, th, v, w = (a.copy() for a in args[:5])
+        ctrl_state, fifo = ctrl_state.copy(), fifo.copy()
+        kernel.control_step(ctrl.code, ctrl.params, ctrl_state, lim, x, y, th, v, w, *args[5:], dt, np.full(m, np.inf),
+                            fifo, frozen, stop, self.cfg.supervisor.stop_decel_mps2)
+        return x, y, th, v, w, ctrl_state, fifo
+
+    def _dock_weight(self, s: PairState, path, t_s: float, vl_speed_mps, vl_accel_mps2):
         """Path mode: weight of the rigid geometry in the follower's reference (0: on the leader's path,
-        1: docked) and its time derivative. In the plan's final deceleration to rest (or a reported-fault
-        stop) the virtual leader's distance to go is d = v^2 / (2 |a|); the weight rises smoothly as d
-        falls from `dock_blend_m` to 0. Late on purpose: while the leader is still near a turn the rigid
-        point is far inside the path (2.9 m at S3's turn exit); over the last metres it is within
-        centimetres of the path point, so the blend asks for a feasible correction."""
-        if self.path is None:
-            return 0.0, 0.0
-        docking = (t_s >= self._t_dock - 1e-9) | self.latched_stop
+        1: docked) and its time derivative, and the new `docked` flags. In the plan's final deceleration
+        to rest (or a reported-fault stop) the virtual leader's distance to go is d = v^2 / (2 |a|); the
+        weight rises smoothly as d falls from `dock_blend_m` to 0. Late on purpose: while the leader is
+        still near a turn the rigid point is far inside the path (2.9 m at S3's turn exit); over the last
+        metres it is within centimetres of the path point, so the blend asks for a feasible correction."""
+        if path is None:
+            return 0.0, 0.0, s.docked
+        docking = (t_s >= self._t_dock - 1e-9) | s.latched_stop
         v = np.maximum(np.asarray(vl_speed_mps, float), 0.0)
         braking = np.asarray(vl_accel_mps2, float) < -1e-9
         d_go = np.where(braking, v * v / (2.0 * np.abs(np.where(braking, vl_accel_mps2, -1.0))), np.where(v < 1e-9, 0.0, np.inf))
-        self._docked = getattr(self, "_docked", np.zeros(self.m, bool)) | (docking & (d_go <= 1e-9))
+        docked = s.docked | (docking & (d_go <= 1e-9))
         u = np.where(docking, 1.0 - d_go / self._dock_len, 0.0)
-        u = np.where(self._docked, 1.0, u)
+        u = np.where(docked, 1.0, u)
         w, dw_du = smoothstep(u)
-        return w, np.where(docking & (u < 1.0), dw_du * v / self._dock_len, 0.0)
+        return w, np.where(docking & (u < 1.0), dw_du * v / self._dock_len, 0.0), docked
 
-    def _plan_docking(self, xp, yp, thp, kp) -> None:
-        """Predict the leader to the end of the run (a noise-free copy of this simulation: the leader
+    def _plan_docking(self, s: PairState, xp, yp, thp, kp) -> None:
+        """Predict the leader to the end of the run (a noise-free run on a copy of the state: the leader
         tracks the time plan and does not depend on the follower) and plan, per pair, the follower's
         docking path from its current path reference onto the backward extension of the leader's
         predicted final straight, ending L_lvf behind the leader's predicted final pose."""
         c = self.cfg
-        pred = copy.copy(self)
-        pred.leader, pred.follower, pred.vl = self.leader.copy(), self.follower.copy(), self.vl.copy()
-        pred.leader_ctrl, pred.follower_ctrl = copy.deepcopy(self.leader_ctrl), copy.deepcopy(self.follower_ctrl)
-        pred._fifo_l, pred._fifo_f = list(self._fifo_l), list(self._fifo_f)
-        pred.latched_stop, pred.mode = self.latched_stop.copy(), self.mode.copy()
-        pred._vl_accel = self._vl_accel.copy()
-        pred.path, pred._noisy, pred._can_plan = None, False, False
+        pred = s.copy()
         n_end = int(round(c.duration_s / c.dt_s))
         rows = []
         while pred.k < n_end:
-            held = pred.step()
+            pred, held = self.advance(pred, predict=True)
             rows.append((held["leader_x_m"], held["leader_y_m"], held["leader_theta_rad"],
                          held["leader_v_mps"], held["leader_omega_radps"]))
         L = pred.leader
         rows.append((L.x_m, L.y_m, L.theta_rad, L.speed_mps, L.omega_radps))
         lx, ly, lth, lv, lw = (np.stack(a) for a in zip(*rows))  # (steps to the end + 1, M)
-        dist = pred.leader_s - self.leader_s  # the leader's remaining travel
+        dist = pred.leader_s_m - s.leader_s_m  # the leader's remaining travel
         xd, yd, thd = virtual_follower(L.x_m, L.y_m, L.theta_rad, c.spacing_m)
         paths = []
         travelled = np.concatenate([np.zeros((1, self.m)), np.cumsum(lv[:-1] * c.dt_s, axis=0)])  # (steps + 1, M)
@@ -349,45 +397,53 @@ class PairSimulation:
             sig_tr = np.interp(t_tr, t_rel, travelled[:, i])
             v_tr = np.interp(t_tr, t_rel, lv[:, i])
             # the leader's path ahead of the reference point: recorded up to the leader, then predicted
-            s_all = np.concatenate([sb[:, i], self.leader_s[i] + travelled[:, i]])
+            s_all = np.concatenate([sb[:, i], s.leader_s_m[i] + travelled[:, i]])
             k_all = np.concatenate([kb[:, i], kl[:, i]])
-            k_tr = np.interp(self.leader_s[i] - c.spacing_m + sig_tr, s_all, k_all)
+            k_tr = np.interp(s.leader_s_m[i] - c.spacing_m + sig_tr, s_all, k_all)
             paths.append(plan_docking_path((xp[i], yp[i], thp[i]), k_tr, (xd[i], yd[i], thd[i]), sig_tr, v_tr, t_tr))
         ratio = np.array([p[0][-1] for p in paths]) / np.maximum(dist, 1e-12)
-        self._dock_plan = dict(k0=self.k, s0=self.leader_s.copy(), ratio=ratio, paths=paths,
+        self._dock_plan = dict(k0=s.k, s0=s.leader_s_m.copy(), ratio=ratio, paths=paths,
                                lead=(lx, ly, lth, lv, lw))
 
-    def _plan_reference(self):
+    def _plan_reference(self, s: PairState):
         """Point of the planned docking path for the leader's progress since the plan (x, y, theta,
         kappa, ratio) and the predicted leader of this step (x, y, theta, v, omega)."""
         p = self._dock_plan
-        sig = (self.leader_s - p["s0"]) * p["ratio"]
+        sig = (s.leader_s_m - p["s0"]) * p["ratio"]
         out = np.empty((4, self.m))
-        for i, (s, x, y, th, kap, _) in enumerate(p["paths"]):
-            out[:, i] = [np.interp(sig[i], s, x), np.interp(sig[i], s, y), np.interp(sig[i], s, th), np.interp(sig[i], s, kap)]
-        j = min(self.k - p["k0"], p["lead"][0].shape[0] - 1)
+        for i, (ss, x, y, th, kap, _) in enumerate(p["paths"]):
+            out[:, i] = [np.interp(sig[i], ss, x), np.interp(sig[i], ss, y), np.interp(sig[i], ss, th), np.interp(sig[i], ss, kap)]
+        j = min(s.k - p["k0"], p["lead"][0].shape[0] - 1)
         return out, tuple(a[j] for a in p["lead"])
 
     def step(self) -> dict[str, np.ndarray]:
         """Advance one control period; returns what held over it (for logging)."""
-        c, dt, t = self.cfg, self.cfg.dt_s, self.t_s
-        L, F, VL = self.leader, self.follower, self.vl
-        Lm, Fm = self._measured(L), self._measured(F)
+        self.state, held = self.advance(self.state)
+        return held
+
+    def advance(self, s: PairState, predict: bool = False) -> tuple[PairState, dict[str, np.ndarray]]:
+        """One control period from state `s`: (next state, what held over it). `predict`: the noise-free
+        leader prediction of `_plan_docking` (no sensor noise, no path buffer, no docking plan)."""
+        c, dt, t = self.cfg, self.cfg.dt_s, s.k * self.cfg.dt_s
+        path = None if predict else self.path
+        noisy = self._noisy and not predict
+        L, F, VL = s.leader, s.follower, s.vl
+        Lm, Fm = self._measured(L, noisy), self._measured(F, noisy)
         xvf, yvf, thvf = virtual_follower(Lm.x_m, Lm.y_m, Lm.theta_rad, c.spacing_m)
         err_l = tracking_error(VL.x_m, VL.y_m, VL.theta_rad, Lm.x_m, Lm.y_m, Lm.theta_rad)
-        dock_w, dock_dw = self._dock_weight(t, VL.speed_mps, self._vl_accel)
+        dock_w, dock_dw, docked = self._dock_weight(s, path, t, VL.speed_mps, s.vl_accel_mps2)
         pl = None  # the predicted leader of this step, when a docking path is planned
-        if self.path is not None:
-            if self.path.n == 0:  # no leader history yet: the straight line behind the leader
+        if path is not None:
+            if path.n == 0:  # no leader history yet: the straight line behind the leader
                 xp, yp, thp, kp = xvf, yvf, thvf, np.zeros(self.m)
             else:
-                xp, yp, thp, kp = path_reference(self.path, self.leader_s, c.spacing_m)
-            if self._can_plan and self._dock_plan is None and self._plan_left_m[self.k] <= DOCK_PLAN_SPACINGS * c.spacing_m:
-                self._plan_docking(xp, yp, thp, kp)
+                xp, yp, thp, kp = path_reference(path, s.leader_s_m, c.spacing_m)
+            if self._can_plan and self._dock_plan is None and self._plan_left_m[s.k] <= DOCK_PLAN_SPACINGS * c.spacing_m:
+                self._plan_docking(s, xp, yp, thp, kp)
             if self._dock_plan is not None:
                 # the planned docking path, plus (blended in as before) the real leader's rigid point
                 # minus the predicted leader's: zero when the prediction is exact (no noise)
-                (xp, yp, thp, kp), pl = self._plan_reference()
+                (xp, yp, thp, kp), pl = self._plan_reference(s)
                 xvp, yvp, thvp = virtual_follower(pl[0], pl[1], pl[2], c.spacing_m)
                 xref = xp + dock_w * (xvf - xvp)
                 yref = yp + dock_w * (yvf - yvp)
@@ -400,20 +456,17 @@ class PairSimulation:
         err_f = tracking_error(xref, yref, thref, Fm.x_m, Fm.y_m, Fm.theta_rad)
         frozen_l, frozen_f, reported = self._faults(t)
 
-        k = min(self.k, len(self._plan_speed) - 2)
-        accel_vl, omega_vl, self.mode, self.latched_stop = supervise(
+        k = min(s.k, len(self._plan_speed) - 2)
+        accel_vl, omega_vl, mode, latched = supervise(
             c.supervisor, err_f.x_e, err_f.y_e, err_f.theta_e, VL.speed_mps, self._plan_speed[k], self._plan_speed[k + 1],
-            self._plan_omega[k], reported, self.latched_stop, dt)
+            self._plan_omega[k], reported, s.latched_stop, dt)
         speed_vl = VL.speed_mps + 0.5 * accel_vl * dt  # midpoint: exact for constant acceleration
-        self._vl_accel = np.broadcast_to(np.asarray(accel_vl, float), (self.m,)).copy()
+        vl_accel = np.broadcast_to(np.asarray(accel_vl, float), (self.m,)).copy()
 
-        if getattr(self.leader_ctrl, "uses_context", False):
-            v_cmd, w_cmd = self.leader_ctrl.command(err_l, speed_vl, omega_vl, dt, speed_mps=L.speed_mps, omega_radps=L.omega_radps)
-        else:
-            v_cmd, w_cmd = self.leader_ctrl.command(err_l, speed_vl, omega_vl, dt)
-        v_cmd, w_cmd = self._delayed(self._fifo_l, v_cmd, w_cmd)
-        v_l, w_l = limit_commands(v_cmd, w_cmd, L.speed_mps, L.omega_radps, c.leader_limits, dt)
-        v_l, w_l = self._apply_faults(frozen_l, L, v_l, w_l)
+        # the leader tracks the virtual leader (its velocity points along its heading)
+        xl, yl, thl, v_l, w_l, ctrl_l, fifo_l = self._control(
+            self.leader_ctrl, s.ctrl_leader, self._lim_l, L, err_l, speed_vl, omega_vl, 0.0, speed_vl, s.fifo_leader,
+            frozen_l, latched)
 
         # reference rates: P_vf is rigid with the leader (velocity (v_l, -L_lvf omega_l) in the leader's
         # frame); on the path the point moves along its heading at v_l with yaw rate v_l kappa
@@ -426,7 +479,7 @@ class PairSimulation:
             vx = r * v_l * np.cos(thp) + dock_w * (vrx - vpx) + u * (xvf - xvp)
             vy = r * v_l * np.sin(thp) + dock_w * (vry - vpy) + u * (yvf - yvp)
             w_ref = r * v_l * kp + dock_w * (w_l - pl[4]) + u * wrap_angle(thvf - thvp)
-        elif self.path is not None:
+        elif path is not None:
             u = dock_dw  # d(weight)/dt
             vx = (1 - dock_w) * v_l * np.cos(thp) + dock_w * vrx + u * (xvf - xp)
             vy = (1 - dock_w) * v_l * np.sin(thp) + dock_w * vry + u * (yvf - yp)
@@ -435,21 +488,14 @@ class PairSimulation:
             vx, vy, w_ref = vrx, vry, w_l
         speed_course = np.hypot(vx, vy)
         course_offset = np.where(speed_course > 1e-9, wrap_angle(np.arctan2(vy, vx) - thref), 0.0)
-        if getattr(self.follower_ctrl, "uses_context", False):
-            v_cmd, w_cmd = self.follower_ctrl.command(
-                err_f, v_l, w_ref, dt, speed_mps=F.speed_mps, omega_radps=F.omega_radps,
-                course_offset_rad=course_offset, course_speed_mps=speed_course)
-        else:
-            v_cmd, w_cmd = self.follower_ctrl.command(err_f, v_l, w_ref, dt)
-        v_cmd, w_cmd = self._delayed(self._fifo_f, v_cmd, w_cmd)
-        v_f, w_f = limit_commands(v_cmd, w_cmd, F.speed_mps, F.omega_radps, c.follower_limits, dt)
-        v_f, w_f = self._apply_faults(frozen_f, F, v_f, w_f)
-        if self.path is not None:
-            self.path.append(self.leader_s, Lm.x_m, Lm.y_m, Lm.theta_rad, v_l, w_l)
-        self.leader_s = self.leader_s + v_l * dt
+        xf, yf, thf, v_f, w_f, ctrl_f, fifo_f = self._control(
+            self.follower_ctrl, s.ctrl_follower, self._lim_f, F, err_f, v_l, w_ref, course_offset, speed_course,
+            s.fifo_follower, frozen_f, latched)
+        if path is not None:
+            path.append(s.leader_s_m, Lm.x_m, Lm.y_m, Lm.theta_rad, v_l, w_l)
 
-        if self._noisy:  # log the true errors, not the measured ones
-            if self.path is None:
+        if noisy:  # log the true errors, not the measured ones
+            if path is None:
                 xref, yref, thref = virtual_follower(L.x_m, L.y_m, L.theta_rad, c.spacing_m)
             elif pl is not None:
                 xr, yr, thr = virtual_follower(L.x_m, L.y_m, L.theta_rad, c.spacing_m)
@@ -466,21 +512,20 @@ class PairSimulation:
             "follower_x_m": F.x_m, "follower_y_m": F.y_m, "follower_theta_rad": F.theta_rad,
             "vl_x_m": VL.x_m, "vl_y_m": VL.y_m, "vl_theta_rad": VL.theta_rad,
             "leader_v_mps": v_l, "leader_omega_radps": w_l, "follower_v_mps": v_f, "follower_omega_radps": w_f,
-            "vl_v_mps": speed_vl, "vl_omega_radps": omega_vl, "mode": self.mode,
+            "vl_v_mps": speed_vl, "vl_omega_radps": omega_vl, "mode": mode,
             "v_ref_follower_mps": v_l,
             "ref_x_m": xref, "ref_y_m": yref, "ref_theta_rad": thref, "dock_weight": np.broadcast_to(dock_w, (self.m,)),
         }
-        self.leader = AgvState.raw(*integrate_pose(L.x_m, L.y_m, L.theta_rad, v_l, w_l, dt), v_l, w_l)
-        self.follower = AgvState.raw(*integrate_pose(F.x_m, F.y_m, F.theta_rad, v_f, w_f, dt), v_f, w_f)
-        self.vl = AgvState.raw(*integrate_pose(VL.x_m, VL.y_m, VL.theta_rad, speed_vl, omega_vl, dt),
-                               VL.speed_mps + accel_vl * dt, np.broadcast_to(omega_vl, VL.x_m.shape))
-        if self.latched_stop.any():
+        leader = AgvState.raw(xl, yl, thl, v_l, w_l)
+        vl = AgvState.raw(*integrate_pose(VL.x_m, VL.y_m, VL.theta_rad, speed_vl, omega_vl, dt),
+                          VL.speed_mps + accel_vl * dt, np.broadcast_to(omega_vl, VL.x_m.shape))
+        if latched.any():
             # after a reported fault the pair parks where the leader stops: its reference sits on it
-            stop = self.latched_stop
             for name in ("x_m", "y_m", "theta_rad", "speed_mps", "omega_radps"):
-                setattr(self.vl, name, np.where(stop, getattr(self.leader, name), getattr(self.vl, name)))
-        self.k += 1
-        return held
+                setattr(vl, name, np.where(latched, getattr(leader, name), getattr(vl, name)))
+        nxt = PairState(leader, AgvState.raw(xf, yf, thf, v_f, w_f), vl, ctrl_l, ctrl_f, fifo_l, fifo_f, latched, mode,
+                        vl_accel, s.leader_s_m + v_l * dt, docked, s.k + 1)
+        return nxt, held
 
     def run(self) -> FormationResult:
         n_steps = int(round(self.cfg.duration_s / self.cfg.dt_s))
@@ -491,16 +536,17 @@ class PairSimulation:
             rows.append(self.step())
         # the final sample: pose at the end, last rates held
         last = dict(rows[-1])
-        L, F, VL = self.leader, self.follower, self.vl
+        s = self.state
+        L, F, VL = s.leader, s.follower, s.vl
         xvf, yvf, thvf = virtual_follower(L.x_m, L.y_m, L.theta_rad, self.cfg.spacing_m)
-        if self.path is not None and not np.all(self._docked):  # final sample: the reference of that moment
-            w, _ = self._dock_weight(self.t_s, VL.speed_mps, self._vl_accel)
+        if self.path is not None and not np.all(s.docked):  # final sample: the reference of that moment
+            w, _, _ = self._dock_weight(s, self.path, self.t_s, VL.speed_mps, s.vl_accel_mps2)
             if self._dock_plan is not None:
-                (xp, yp, thp, _), pl = self._plan_reference()
+                (xp, yp, thp, _), pl = self._plan_reference(s)
                 xvp, yvp, thvp = virtual_follower(pl[0], pl[1], pl[2], self.cfg.spacing_m)
                 xvf, yvf, thvf = xp + w * (xvf - xvp), yp + w * (yvf - yvp), thp + w * wrap_angle(thvf - thvp)
             else:
-                xp, yp, thp, _ = path_reference(self.path, self.leader_s, self.cfg.spacing_m)
+                xp, yp, thp, _ = path_reference(self.path, s.leader_s_m, self.cfg.spacing_m)
                 xvf, yvf, thvf = xp + w * (xvf - xp), yp + w * (yvf - yp), thp + w * wrap_angle(thvf - thp)
         err_f = tracking_error(xvf, yvf, thvf, F.x_m, F.y_m, F.theta_rad)
         err_l = tracking_error(VL.x_m, VL.y_m, VL.theta_rad, L.x_m, L.y_m, L.theta_rad)
@@ -527,4 +573,4 @@ def simulate_pair(config: PairConfig) -> FormationResult:
     return PairSimulation(config).run()
 
 
-__all__ = ["BodyGeometry", "Fault", "PairConfig", "PairSimulation", "FormationResult", "simulate_pair", "Mode"]
+__all__ = ["BodyGeometry", "Fault", "PairConfig", "PairSimulation", "PairState", "FormationResult", "simulate_pair", "Mode"]
