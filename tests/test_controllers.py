@@ -6,8 +6,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from portsim.core.controllers import (IncrementalPidController, PidGains, SlidingModeController, SmcGains,
-                                 make_controller, sliding_surfaces)
+from dataclasses import asdict
+
+from portsim.core.controllers import PidGains, SmcGains, make_controller, sliding_surfaces
 from portsim.core.formation import TrackingError, tracking_error
 from portsim.core.kinematics import ActuatorLimits, integrate_pose, limit_commands
 from portsim.paper.scenario import load_paper_scenario
@@ -30,7 +31,8 @@ def _pose_with_error(x_e, y_e, theta_e, ref=(0.0, 0.0, 0.0)):
 
 def _track_straight(gains, limits, e0, v_ref=5.0, t_end=20.0, dt=DT):
     """One follower tracking a straight-line unicycle reference at v_ref; errors at every sample."""
-    ctrl = SlidingModeController(gains)
+    ctrl = make_controller("smc", asdict(gains), limits, dt)
+    state = ctrl.init_state(1)
     xr, yr, thr = np.zeros(1), np.zeros(1), np.zeros(1)
     xf, yf, thf = (np.array([c]) for c in _pose_with_error(*e0))
     vf, wf = np.array([v_ref]), np.zeros(1)
@@ -38,7 +40,7 @@ def _track_straight(gains, limits, e0, v_ref=5.0, t_end=20.0, dt=DT):
     for _ in range(int(round(t_end / dt))):
         e = tracking_error(xr, yr, thr, xf, yf, thf)
         out.append((e.x_e[0], e.y_e[0], e.theta_e[0]))
-        v_cmd, w_cmd = ctrl.command(e, v_ref, 0.0, dt)
+        v_cmd, w_cmd, state = ctrl.command(state, e, v_ref, 0.0, dt, speed_mps=vf, omega_radps=wf)
         vf, wf = limit_commands(v_cmd, w_cmd, vf, wf, limits, dt)
         xf, yf, thf = integrate_pose(xf, yf, thf, vf, wf, dt)
         xr, yr, thr = integrate_pose(xr, yr, thr, v_ref, 0.0, dt)
@@ -140,12 +142,13 @@ def _positional_pid(e, kp, ki, kd, T):
 
 
 def _pid_outputs(errs_x, errs_w_y, gains, T):
-    ctrl = IncrementalPidController(gains)
-    ctrl.reset(1)
+    ctrl = make_controller("pid", asdict(gains), dt_s=T)
+    state = ctrl.init_state(1)
     uv, uw = [], []
     for ex, ey in zip(errs_x, errs_w_y):
         # theta_e = 0, so the lateral loop's error is y_e itself; references 0 -> outputs are u
-        v, w = ctrl.command(TrackingError(np.array([ex]), np.array([ey]), np.array([0.0])), 0.0, 0.0, T)
+        v, w, state = ctrl.command(state, TrackingError(np.array([ex]), np.array([ey]), np.array([0.0])), 0.0, 0.0, T,
+                                   speed_mps=np.zeros(1), omega_radps=np.zeros(1))
         uv.append(v[0])
         uw.append(w[0])
     return np.array(uv), np.array(uw)
@@ -168,9 +171,9 @@ def test_incremental_pid_equals_positional_pid():
 
 def test_pid_lateral_error_uses_preview_point():
     g = PidGains(preview_m=5.0)
-    ctrl = IncrementalPidController(g)
-    ctrl.reset(1)
-    _, w = ctrl.command(TrackingError(np.array([0.0]), np.array([0.1]), np.array([0.02])), 0.0, 0.3, DT)
+    ctrl = make_controller("pid", asdict(g), dt_s=DT)
+    _, w, _ = ctrl.command(ctrl.init_state(1), TrackingError(np.array([0.0]), np.array([0.1]), np.array([0.02])), 0.0,
+                           0.3, DT, speed_mps=np.zeros(1), omega_radps=np.zeros(1))
     # first output is (Kp_lat + Ki_lat T)(y_e + d sin theta_e) on top of the reference yaw rate
     # (a positional PID's first step, no derivative kick; rounding only)
     assert w[0] == pytest.approx(0.3 + (g.kp_lat + g.ki_lat * DT) * (0.1 + 5.0 * math.sin(0.02)), abs=1e-15)

@@ -13,7 +13,8 @@ from portsim.cli import main
 from portsim.paper.simulation import PairSimulation
 from portsim.core.kinematics import integrate_pose
 from portsim.core.path_follow import PathBuffer, distance_to_polyline, path_reference
-from portsim.core.controllers.rac import RacGains, RateAwareController
+from portsim.core.controllers import REGISTRY
+from portsim.core.controllers.rac import RacGains
 from portsim.paper.scenario import PAPER_SCENARIO_DIR, load_paper_scenario
 
 S2_BOUND_S = 41.4  # [s] minimum time to formation under the limits (spec section 8)
@@ -72,17 +73,19 @@ def test_commands_never_outside_the_limits(sid):
     and the rates it produces never need the actuator's rate clamps (linear and angular acceleration)."""
     s = load_paper_scenario(PAPER_SCENARIO_DIR / f"{sid}.toml")
     cfg = replace(s.config_for("rac"), duration_s=min(s.config.duration_s, 60.0))
-    sim = PairSimulation(cfg)
+    # the numpy reference step, its rac law wrapped (the kernel is held to it by tests/test_kernel.py)
+    sim = PairSimulation(cfg, backend="numpy")
     seen = []
-    for ctrl, lim in ((sim.leader_ctrl, cfg.leader_limits), (sim.follower_ctrl, cfg.follower_limits)):
-        orig = ctrl.command
+    for role, lim in (("leader_ctrl", cfg.leader_limits), ("follower_ctrl", cfg.follower_limits)):
+        ctrl = getattr(sim, role)
 
-        def spy(*a, _orig=orig, _lim=lim, **k):
-            v, w = _orig(*a, **k)
-            seen.append((v.copy(), w.copy(), k.get("speed_mps"), _lim))
-            return v, w
-        ctrl.command = spy
+        def spy(p, state, x_e, y_e, theta_e, v_ref, w_ref, v_own, *rest, _orig=ctrl.law.command, _lim=lim):
+            v, w, st = _orig(p, state, x_e, y_e, theta_e, v_ref, w_ref, v_own, *rest)
+            seen.append((v.copy(), w.copy(), np.array(v_own), _lim))
+            return v, w, st
+        setattr(sim, role, replace(ctrl, law=replace(ctrl.law, command=spy)))
     r = sim.run()
+    assert len(seen) >= 2 * round(cfg.duration_s / cfg.dt_s)  # every step (and the docking prediction)
     for v, w, v_own, lim in seen:
         assert np.all(v >= lim.speed_min_mps) and np.all(v <= lim.speed_max_mps)
         assert np.all(np.abs(w) <= np.abs(v_own) * lim.curvature_max_per_m + 1e-9)
@@ -125,4 +128,4 @@ def test_rac_gains_validated():
         RacGains(lookahead_m=0.0)
     with pytest.raises(ValueError):
         RacGains(brake_frac=1.5)
-    assert RateAwareController().name == "rac"
+    assert REGISTRY["rac"].name == "rac" and REGISTRY["rac"].gains_type is RacGains

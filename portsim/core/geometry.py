@@ -6,6 +6,7 @@ Pure numpy, vectorised over the leading axis. Angles in radians, maths conventio
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import lru_cache
 
 import numpy as np
 
@@ -131,6 +132,16 @@ def front_bumper_to_rear_axle(x_front_m, y_front_m, angle_nav_deg, wheelbase_m, 
     return x, y, theta
 
 
+@lru_cache(maxsize=16)
+def _pair_index(n: int):
+    """Every pair (i, j), i < j, of n bodies: built once per fleet size (np.triu_indices was half
+    the cost of the overlap check when rebuilt every step)."""
+    ii, jj = np.triu_indices(n, k=1)
+    ii.setflags(write=False)
+    jj.setflags(write=False)
+    return ii, jj
+
+
 def body_overlaps(x_front_m, y_front_m, heading_rad, lengths_m, widths_m, pairs_exempt=()):
     """Every pair (i, j, clearance_m), i < j, whose rectangular outlines overlap (clearance < 0).
 
@@ -151,7 +162,7 @@ def body_overlaps(x_front_m, y_front_m, heading_rad, lengths_m, widths_m, pairs_
     # bounding circle: centred on the body centre, radius = half the diagonal
     cx, cy = offset_along_heading(x, y, th, -0.5 * length)
     radius = 0.5 * np.hypot(length, width)
-    ii, jj = np.triu_indices(n, k=1)
+    ii, jj = _pair_index(n)
     close = np.hypot(cx[ii] - cx[jj], cy[ii] - cy[jj]) < radius[ii] + radius[jj]
     if pairs_exempt:
         exempt = {(min(int(a), int(b)), max(int(a), int(b))) for a, b in pairs_exempt}

@@ -37,6 +37,24 @@ R_LIM = _rac_layout.P_LIM
 R_Q = _rac_layout.S_QUEUE
 
 @njit(cache=True)
+def _max(a, b):
+    """np.maximum of two numbers (on a tie the second, as numpy: it sets the sign of a zero)."""
+    return a if a > b else b
+
+
+@njit(cache=True)
+def _min(a, b):
+    """np.minimum of two numbers (on a tie the second, as numpy)."""
+    return a if a < b else b
+
+
+@njit(cache=True)
+def _clip(x, lo, hi):
+    """np.clip of an array element (np.minimum(np.maximum(x, lo), hi): on a tie the bound)."""
+    return _min(_max(x, lo), hi)
+
+
+@njit(cache=True)
 def _wrap(a):
     return (a + PI) % TWO_PI - PI
 
@@ -49,13 +67,13 @@ def _sign(a):
 @njit(cache=True)
 def _limit(vc, wc, vp, wp, lim, dt):
     """`kinematics.limit_commands` for one AGV."""
-    vt = min(max(vc, lim[1]), lim[2])
-    v = vp + min(max(vt - vp, lim[5] * dt), lim[6] * dt)
-    ob = min(abs(v) * lim[3], lim[4])
-    wt = min(max(wc, -ob), ob)
+    vt = _min(_max(vc, lim[1]), lim[2])
+    v = vp + _min(_max(vt - vp, lim[5] * dt), lim[6] * dt)
+    ob = _min(abs(v) * lim[3], lim[4])
+    wt = _min(_max(wc, -ob), ob)
     step = lim[7] * dt
-    w = wp + min(max(wt - wp, -step), step)
-    w = min(max(w, -ob), ob)
+    w = wp + _min(_max(wt - wp, -step), step)
+    w = _min(_max(w, -ob), ob)
     return v, w
 
 
@@ -87,7 +105,7 @@ def _smc(p, x_e, y_e, th_e, vr, wr):
     s1 = th_e + math.atan(vr * y_e)
     s2 = x_e
     a = vr / (1.0 + (vr * y_e) ** 2)
-    den = max(1.0 + a * x_e, p[6])
+    den = _max(1.0 + a * x_e, p[6])
     w = (wr + a * vr * math.sin(th_e) + p[0] * s1 / (abs(s1) + p[2]) + p[4] * s1) / den
     v = y_e * w + vr * math.cos(th_e) + p[1] * s2 / (abs(s2) + p[3]) + p[5] * s2
     return v, w
@@ -174,21 +192,21 @@ def _rac(p, st, x_e, y_e, th_e, vr, wr, v_own, w_own, off, v_course, dt):
     a = (1.0 / ld) / (1.0 + (e_lat / ld) ** 2)
     drift = a * (v_own * math.sin(th_c) - wr * e_al)
     alpha = p[5] * lim[7]
-    k_h = max(abs(v_own), 1e-9) / p[1]
+    k_h = _max(abs(v_own), 1e-9) / p[1]
     if math.isfinite(alpha):
         f = _braking_curve(psi, alpha, k_h)
     else:
         f = k_h * psi
     w_cmd = wr + wdot_ref * delay_s + drift + f
-    bound = min(abs(v_own) * lim[3], lim[4])
-    w_cmd = min(max(w_cmd, -bound - 1e-12), bound + 1e-12)
-    a_brake = p[3] * max(-lim[5] - max(-a_ref, 0.0), 0.05 * -lim[5])
-    a_up = p[4] * max(lim[6] - max(a_ref, 0.0), 0.05 * lim[6])
+    bound = _min(abs(v_own) * lim[3], lim[4])
+    w_cmd = _clip(w_cmd, -bound - 1e-12, bound + 1e-12)
+    a_brake = p[3] * _max(-lim[5] - _max(-a_ref, 0.0), 0.05 * -lim[5])
+    a_up = p[4] * _max(lim[6] - _max(a_ref, 0.0), 0.05 * lim[6])
     a_e = a_brake if e_al >= 0 else a_up
     closing = _braking_curve(e_al, a_e, p[2])
     v_ff = v_course + a_ref * delay_s
-    v_cmd = (v_ff + wr * e_lat + closing) / max(c, 0.5)
-    v_cmd = min(max(v_cmd, lim[1]), lim[2])
+    v_cmd = (v_ff + wr * e_lat + closing) / _max(c, 0.5)
+    v_cmd = _clip(v_cmd, lim[1], lim[2])
     if n_delay > 0:
         st[7] = 1.0
         for i in range(n_delay - 1):
@@ -208,13 +226,24 @@ def _command(code, p, st, x_e, y_e, th_e, vr, wr, v_own, w_own, off, v_course, d
     return _rac(p, st, x_e, y_e, th_e, vr, wr, v_own, w_own, off, v_course, dt)
 
 
+@njit(cache=True)
+def command_arrays(code, p, state, x_e, y_e, th_e, vr, wr, v_own, w_own, off, v_course, dt):
+    """The controller over N AGVs (state updated in place): (speed_cmd, omega_cmd)."""
+    n = x_e.shape[0]
+    v, w = np.empty(n), np.empty(n)
+    for i in range(n):
+        v[i], w[i] = _command(code, p, state[i], x_e[i], y_e[i], th_e[i], vr[i], wr[i], v_own[i], w_own[i], off[i],
+                              v_course[i], dt)
+    return v, w
+
+
 # ---------------------------------------------------------------------------- supervisor
 @njit(cache=True)
 def _supervise(sup, x_e, y_e, th_e, vl, plan, plan_next, plan_omega, fault, latched, dt):
     """`supervisor.supervise` for one pair: (accel, omega, mode, latched)."""
     a_fb = sup[SUP_ACCEL]
-    a_track = max(a_fb, abs(plan_next - plan) / dt)
-    accel = min(max((plan_next - vl) / dt, -a_track), a_track)
+    a_track = _max(a_fb, abs(plan_next - plan) / dt)
+    accel = _clip((plan_next - vl) / dt, -a_track, a_track)
     if abs(plan_next - vl) < 1e-12:
         accel = 0.0
     mode = 0
@@ -267,7 +296,7 @@ def control_step(code, p, ctrl_state, lim, x, y, th, v, w, x_e, y_e, th_e, vr, w
     for i in range(n):
         vc, wc = _command(code, p, ctrl_state[i], x_e[i], y_e[i], th_e[i], vr[i], wr[i], v[i], w[i], off[i],
                           v_course[i], dt)
-        vc = min(vc, cmd_cap[i])
+        vc = _min(vc, cmd_cap[i])
         if d > 0:
             v_out, w_out = fifo[i, 0], fifo[i, d]
             for k in range(d - 1):
@@ -280,7 +309,7 @@ def control_step(code, p, ctrl_state, lim, x, y, th, v, w, x_e, y_e, th_e, vr, w
         if frozen[i]:
             vn, wn = v[i], w[i]
         if stop[i]:
-            braked = max(v[i] - stop_decel * dt, 0.0)
+            braked = _max(v[i] - stop_decel * dt, 0.0)
             curvature = w[i] / v[i] if v[i] > 1e-12 else 0.0
             vn, wn = braked, braked * curvature
         x[i], y[i], th[i] = _integrate(x[i], y[i], th[i], vn, wn, dt)
@@ -300,13 +329,13 @@ def _seek(bank_s, g, i):
         i += 1
     while i > 0 and bank_s[i] > g:
         i -= 1
-    return min(i, k - 2)
+    return _min(i, k - 2)
 
 
 @njit(cache=True)
 def _weight(bank_s, g, i):
     s0 = bank_s[i]
-    return min(max((g - s0) / (bank_s[i + 1] - s0), 0.0), 1.0)
+    return _min(_max((g - s0) / (bank_s[i + 1] - s0), 0.0), 1.0)
 
 
 @njit(cache=True)
@@ -413,12 +442,12 @@ def fleet_advance(n_sub, code, p, lim, sup, fc, bank_s, bank_table, bank_offset,
             if active[i]:
                 s0 = s_vl[i]
                 g = bank_offset[i] + s0
-                pr = max(_profile(bank_s, bank_table, g, j), _profile(bank_s, bank_table, bank_offset[i] + (s0 + fc[F_LOOKAHEAD]), j))
-                plan_now = min(pr, cap[i])
+                pr = _max(_profile(bank_s, bank_table, g, j), _profile(bank_s, bank_table, bank_offset[i] + (s0 + fc[F_LOOKAHEAD]), j))
+                plan_now = _min(pr, cap[i])
                 s1 = s0 + v_vl[i] * dt
-                pr = max(_profile(bank_s, bank_table, bank_offset[i] + s1, j),
+                pr = _max(_profile(bank_s, bank_table, bank_offset[i] + s1, j),
                          _profile(bank_s, bank_table, bank_offset[i] + (s1 + fc[F_LOOKAHEAD]), j))
-                plan_next = min(pr, cap[i])
+                plan_next = _min(pr, cap[i])
             else:
                 plan_now = 0.0
                 plan_next = 0.0
@@ -430,14 +459,14 @@ def fleet_advance(n_sub, code, p, lim, sup, fc, bank_s, bank_table, bank_offset,
                 hard_brake[i] = True
             brake = fc[F_CAP_BRAKE] if hard else fc[F_CAP_SOFT]
             if vl + accel * dt > cap[i]:
-                accel = max(over_cap, -brake)
-            v_new = max(vl + accel * dt, 0.0)
+                accel = _max(over_cap, -brake)
+            v_new = _max(vl + accel * dt, 0.0)
             if feedback and xe > sup[SUP_UPPER]:
-                v_new = max(v_new, min(fc[F_LAG_CREEP], plan_now))
+                v_new = _max(v_new, _min(fc[F_LAG_CREEP], plan_now))
             vm = 0.5 * (vl + v_new)
-            remaining = max(s_stop[i] - s_vl[i], 0.0)
+            remaining = _max(s_stop[i] - s_vl[i], 0.0)
             if active[i]:
-                vm = min(vm, remaining / dt)
+                vm = _min(vm, remaining / dt)
             else:
                 vm = 0.0
             v_mid[i] = vm
@@ -452,12 +481,12 @@ def fleet_advance(n_sub, code, p, lim, sup, fc, bank_s, bank_table, bank_offset,
             led = leader_of[i]
             if led >= 0:
                 body_gap = spacing - fc[F_BODY_REACH] + ex[i]
-                ccap[i] = v[led] + math.sqrt(2.0 * fc[F_CAP_BRAKE] * max(body_gap - fc[F_MIN_GAP], 0.0))
+                ccap[i] = v[led] + math.sqrt(2.0 * fc[F_CAP_BRAKE] * _max(body_gap - fc[F_MIN_GAP], 0.0))
         # the control step: controller, guard, limits, arc
         for i in range(n):
             vc, wc = _command(code, p, ctrl_state[i], ex[i], ey[i], eth[i], ref_v[i], ref_w[i], v[i], w[i], off[i],
                               csp[i], dt)
-            vc = min(vc, ccap[i])
+            vc = _min(vc, ccap[i])
             vn, wn = _limit(vc, wc, v[i], w[i], lim, dt)
             x[i], y[i], th[i] = _integrate(x[i], y[i], th[i], vn, wn, dt)
             v[i], w[i] = vn, wn
@@ -480,3 +509,78 @@ def body_samples(x_front, y_front, heading, length, n_seg):
             ys[i * (n_seg + 1) + k] = y_front[i] - d * s
             owner[i * (n_seg + 1) + k] = i
     return xs, ys, owner
+
+
+# ---------------------------------------------------------------------------- traffic
+GRID_KEY_BASE = 1 << 21  # cell keys: (ix + base) * 2 base + (iy + base); cells of ~47 m: any terminal fits
+
+
+@njit(cache=True)
+def _cell_key(ix, iy):
+    return (ix + GRID_KEY_BASE) * (2 * GRID_KEY_BASE) + (iy + GRID_KEY_BASE)
+
+
+@njit(cache=True)
+def gap_ahead(bank_s, bank_table, bank_offset, hint, s_front, half_width, ox, oy, ohw, oowner, me, active,
+              lookahead_m, step_m, margin_m):
+    """`portsim.cosim.traffic.gap_ahead` with the obstacle samples in a uniform grid (cells of the
+    look-ahead reach): each unit visits only the samples in the 3 x 3 cells around the start of its
+    window, so the cost grows with the fleet, not its square. `hint` (N,): bank segment near each
+    unit's front (the fleet's cached index)."""
+    n = s_front.shape[0]
+    gap = np.full(n, np.inf)
+    k = ox.shape[0]
+    if k == 0:
+        return gap
+    n_w = int(lookahead_m / step_m)
+    steps = np.empty(n_w)
+    for w in range(n_w):
+        steps[w] = (w + 1) * step_m
+    reach = lookahead_m + 2.0 * step_m
+    reach2 = reach ** 2
+    keys = np.empty(k, np.int64)
+    for c in range(k):
+        keys[c] = _cell_key(int(math.floor(ox[c] / reach)), int(math.floor(oy[c] / reach)))
+    order = np.argsort(keys)
+    skeys = keys[order]
+    wx, wy = np.empty(n_w), np.empty(n_w)
+    for u in range(n):
+        if not active[u]:
+            continue
+        j = hint[u]
+        have_window = False
+        g = bank_offset[u] + (s_front[u] + steps[0])
+        j = _seek(bank_s, g, j)
+        wt = _weight(bank_s, g, j)
+        wx[0], wy[0] = _row(bank_table, 0, j, wt), _row(bank_table, 1, j, wt)
+        gx, gy = int(math.floor(wx[0] / reach)), int(math.floor(wy[0] / reach))
+        for dx in range(-1, 2):
+            for dy in range(-1, 2):
+                key = _cell_key(gx + dx, gy + dy)
+                lo = np.searchsorted(skeys, key, side="left")
+                hi = np.searchsorted(skeys, key, side="right")
+                for q in range(lo, hi):
+                    c = order[q]
+                    if oowner[c] == me[u]:
+                        continue
+                    if not (wx[0] - ox[c]) ** 2 + (wy[0] - oy[c]) ** 2 < reach2:
+                        continue
+                    if not have_window:  # the rest of the window, once something is near
+                        jj = j
+                        for w in range(1, n_w):
+                            g = bank_offset[u] + (s_front[u] + steps[w])
+                            jj = _seek(bank_s, g, jj)
+                            wt = _weight(bank_s, g, jj)
+                            wx[w], wy[w] = _row(bank_table, 0, jj, wt), _row(bank_table, 1, jj, wt)
+                        have_window = True
+                    best = np.inf
+                    jb = 0
+                    for w in range(n_w):
+                        d2 = (wx[w] - ox[c]) ** 2 + (wy[w] - oy[c]) ** 2
+                        if d2 < best:
+                            best = d2
+                            jb = w
+                    corridor = half_width[u] + ohw[c] + margin_m
+                    if best < corridor ** 2:
+                        gap[u] = _min(gap[u], steps[jb] - 0.5 * step_m)
+    return gap

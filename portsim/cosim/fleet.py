@@ -25,6 +25,7 @@ from portsim.core.controllers import make_controller
 from portsim.core.kinematics import ActuatorLimits, AgvState
 from portsim.core.paths import Path
 from portsim.core.supervisor import SupervisorConfig
+from portsim.cosim import traffic
 
 PATH_GAP_M = 1.0e6  # [m] arc-length offset between units' paths in the bank (keeps it monotonic)
 BACKENDS = ("kernel", "numpy")
@@ -259,3 +260,19 @@ class AgvFleet:
     def step(self) -> None:
         """One control period."""
         self.advance(1)
+
+    def gap_ahead(self, s_front_m, half_width_m, obstacle_x, obstacle_y, obstacle_half_width_m, obstacle_owner_unit,
+                  settings: traffic.YieldSettings, active, row_owner):
+        """`traffic.gap_ahead` along every unit's own path in the bank (compiled: a grid of the samples)."""
+        if self.cfg.backend == "numpy":
+            return traffic.gap_ahead(self.bank.lookup, s_front_m, half_width_m, obstacle_x, obstacle_y,
+                                     obstacle_half_width_m, obstacle_owner_unit, settings, active=active,
+                                     row_owner=row_owner)
+        from portsim.core import kernel
+
+        f64 = lambda a: np.ascontiguousarray(a, dtype=np.float64)  # noqa: E731
+        return kernel.gap_ahead(*self._bank(), self.st.seg_index[:, 0], f64(s_front_m), f64(half_width_m),
+                                f64(obstacle_x), f64(obstacle_y), f64(obstacle_half_width_m),
+                                np.ascontiguousarray(obstacle_owner_unit, dtype=np.int64),
+                                np.ascontiguousarray(row_owner, dtype=np.int64), np.ascontiguousarray(active, dtype=bool),
+                                settings.lookahead_m, settings.sample_step_m, settings.corridor_margin_m)

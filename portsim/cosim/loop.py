@@ -28,7 +28,7 @@ from portsim.cosim.director import Director
 from portsim.cosim.recorder import FleetResult, Recorder
 from portsim.network.routes import Router, RoutePath, approach_of, conflict_junctions, route_path
 from portsim.sumo.bridge import SMALL_AGV, SumoBridge
-from portsim.cosim.traffic import JunctionReservations, YieldSettings, body_samples, gap_ahead, speed_cap_from_gap
+from portsim.cosim.traffic import JunctionReservations, YieldSettings, body_samples, speed_cap_from_gap
 
 
 
@@ -311,12 +311,13 @@ class Cosimulation:
         owner = np.where(f.leader_of >= 0, f.leader_of, np.arange(n))  # the driver each body belongs to
         owner = np.where(self.partner >= 0, self.partner, owner)  # a joining follower and its leader
         on_road = ~self.parked
-        sx, sy, sv = body_samples(xf[on_road], yf[on_road], hf[on_road], np.full(int(on_road.sum()), g.length_m))
+        sx, sy, sv = body_samples(xf[on_road], yf[on_road], hf[on_road], np.full(int(on_road.sum()), g.length_m),
+                                  backend=c.fleet.backend)
         s_owner = owner[np.flatnonzero(on_road)[sv]] if sv.size else sv
         s_front = f.s_vl + g.front_overhang_m
         drivers = f.leader_of < 0
-        gap = gap_ahead(f.bank.lookup, s_front, np.full(n, 0.5 * g.width_m), sx, sy, np.full(sx.size, 0.5 * g.width_m),
-                        s_owner, c.yielding, active=f.active & drivers & on_road, row_owner=owner)
+        gap = f.gap_ahead(s_front, np.full(n, 0.5 * g.width_m), sx, sy, np.full(sx.size, 0.5 * g.width_m),
+                          s_owner, c.yielding, active=f.active & drivers & on_road, row_owner=owner)
         pair_len = c.fleet.spacing_m + g.front_overhang_m + g.rear_overhang_m
         for i, drv in self.drives.items():
             if not f.active[i]:

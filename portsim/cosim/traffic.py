@@ -30,14 +30,20 @@ class YieldSettings:
     stop_line_m: float = 1.0  # [m] wait this far before an unreserved junction's entry
 
 
-def body_samples(x_front_m, y_front_m, heading_rad, length_m, spacing_m: float = 1.5):
+def body_samples(x_front_m, y_front_m, heading_rad, length_m, spacing_m: float = 1.5, backend: str = "numpy"):
     """Points along each body's centre line from front bumper to rear bumper, at most
-    `spacing_m` apart: flat arrays (x, y, owner index)."""
+    `spacing_m` apart: flat arrays (x, y, owner index). `backend` "kernel": the compiled twin
+    (`portsim.core.kernel.body_samples`), same numbers."""
     x = np.asarray(x_front_m, dtype=float)
     if x.size == 0:
         return np.zeros(0), np.zeros(0), np.zeros(0, dtype=int)
     length = np.broadcast_to(np.asarray(length_m, dtype=float), x.shape)
     n = max(int(np.ceil(length.max() / spacing_m)), 1)
+    if backend == "kernel":
+        from portsim.core import kernel
+
+        c = np.ascontiguousarray
+        return kernel.body_samples(c(x), c(y_front_m, dtype=float), c(heading_rad, dtype=float), c(length), n)
     d = length[:, None] * (np.arange(n + 1) / n)[None, :]  # (V, n+1) distances behind the front
     h = np.asarray(heading_rad, dtype=float)[:, None]
     xs = x[:, None] - d * np.cos(h)
@@ -94,6 +100,24 @@ class JunctionReservations:
     """Which unit holds which conflict junction."""
 
     holder: dict[str, int] = field(default_factory=dict)
+    # per unit: (its spans, their order by entry, the first one its rear has not left): each update
+    # visits only the spans between the unit's rear and its request distance
+    _cursor: dict[int, tuple] = field(default_factory=dict)
+
+    def _near(self, unit: int, spans, s_rear_m: float, s_reach_m: float):
+        cur = self._cursor.get(unit)
+        if cur is None or cur[0] is not spans or s_rear_m < cur[3]:  # a new route, or a longer unit (coupled)
+            cur = (spans, sorted(range(len(spans)), key=lambda k: spans[k][1]), 0, s_rear_m)
+        spans_, order, start, _ = cur
+        while start < len(order) and spans[order[start]][2] < s_rear_m and self.holder.get(spans[order[start]][0]) != unit:
+            start += 1  # left behind and not held: never wanted again while s_rear only grows
+        self._cursor[unit] = (spans_, order, start, s_rear_m)
+        out = []
+        for k in order[start:]:
+            if spans[k][1] > s_reach_m:
+                break
+            out.append(spans[k])
+        return out
 
     def update(self, unit: int, spans, s_front_m: float, s_rear_m: float, settings: YieldSettings,
                gap_m: float = np.inf) -> float:
@@ -101,6 +125,7 @@ class JunctionReservations:
         from its front to the first junction it may not enter (inf if none). `gap_m`: free
         distance ahead; a junction with a vehicle before its entry is not requested (first in
         line asks first: otherwise the one behind could hold it while the one ahead waits)."""
+        spans = self._near(unit, spans, s_rear_m, s_front_m + settings.request_distance_m + 1.0)  # 1 m: no rounding edge
         for junction, _s_in, s_out in spans:
             if self.holder.get(junction) == unit and s_rear_m > s_out:
                 del self.holder[junction]
@@ -122,3 +147,4 @@ class JunctionReservations:
     def release_all(self, unit: int) -> None:
         for j in [j for j, u in self.holder.items() if u == unit]:
             del self.holder[j]
+        self._cursor.pop(unit, None)

@@ -201,7 +201,7 @@ def command(p, state, x_e, y_e, theta_e, speed_ref_mps, omega_ref_radps, speed_m
         f = k_h * psi
     omega_cmd = w_ref + wdot_ref * delay_s + drift + f  # reference yaw rate of the moment the command acts
     bound = np.minimum(np.abs(v_own) * lim[LIM_CURVATURE], lim[LIM_OMEGA_MAX])
-    omega_cmd = np.minimum(np.maximum(omega_cmd, -bound - 1e-12), bound + 1e-12)
+    omega_cmd = np.clip(omega_cmd, -bound - 1e-12, bound + 1e-12)
 
     # 2. longitudinal: braking curve with the asymmetric limits, relative to the reference
     a_brake = p[P_BRAKE] * np.maximum(-lim[LIM_A_MIN] - np.maximum(-a_ref, 0.0), 0.05 * -lim[LIM_A_MIN])
@@ -211,7 +211,7 @@ def command(p, state, x_e, y_e, theta_e, speed_ref_mps, omega_ref_radps, speed_m
     # the command acts delay_s from now: feed the reference speed of that moment forward
     v_ff = v_course + a_ref * delay_s
     speed_cmd = (v_ff + w_ref * e_lat + closing) / np.maximum(c, 0.5)
-    speed_cmd = np.minimum(np.maximum(speed_cmd, lim[LIM_V_MIN]), lim[LIM_V_MAX])
+    speed_cmd = np.clip(speed_cmd, lim[LIM_V_MIN], lim[LIM_V_MAX])
 
     if n_delay > 0:
         new[:, S_Q_PRIMED] = 1.0

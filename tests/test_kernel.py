@@ -1,0 +1,296 @@
+"""The compiled control step (portsim.core.kernel) against the numpy reference (portsim.core.control,
+portsim.core.supervisor, portsim.core.controllers): random states, every controller and formation
+mode, to 1e-12. Plus the fixes made while unifying the fleet's step with the pair simulation's."""
+from __future__ import annotations
+
+from dataclasses import asdict, fields, replace
+
+import numpy as np
+import pytest
+
+from portsim.core import kernel
+from portsim.core.control import control_step, fleet_substep
+from portsim.core.controllers import CONTROLLER_NAMES, make_controller
+from portsim.core.controllers.rac import P_LIM
+from portsim.core.kinematics import LIM_ALPHA, ActuatorLimits, AgvState
+from portsim.core.paths import path_from_polyline, speed_profile
+from portsim.core.supervisor import SupervisorConfig, supervise
+from portsim.cosim.fleet import AgvFleet, FleetSettings
+
+TOL = 1e-12  # the issue's bound; the two agree to a few ulp (measured: 0 on poses, 3e-17 on yaw rates)
+DT = 0.01  # [s]
+LIMITS = ActuatorLimits(ang_accel_max_radps2=5.0)
+GAINS = {"smc": {"eps1": 0.01, "eps2": 0.01, "xi1": 0.001, "xi2": 0.01, "k1": 1.5, "k2": 1.5}, "pid": {},
+         "rac": {"filter_s": 0.05, "delay_s": 0.03}}  # rac with its error filter and a 3-period delay line
+
+
+def _random_errors(rng, n):
+    return (rng.normal(0, 1.0, n), rng.normal(0, 0.5, n), rng.normal(0, 0.3, n), rng.uniform(0, 7, n),
+            rng.normal(0, 0.2, n), rng.uniform(0, 7, n), rng.normal(0, 0.2, n), rng.normal(0, 0.05, n), rng.uniform(0, 7, n))
+
+
+def _random_state(rng, ctrl, n):
+    """A controller state with every flag mixed (primed / not, filter / not, delay line primed / not)."""
+    st = ctrl.init_state(n)
+    st[:] = rng.normal(0, 1.0, st.shape)
+    st[:, 0] = rng.integers(0, 2, n)  # first column of every law with a state is a 0/1 flag
+    if ctrl.name == "rac":
+        st[:, 3] = rng.integers(0, 2, n)
+        st[:, 7] = rng.integers(0, 2, n)
+    return st
+
+
+@pytest.mark.parametrize("name", CONTROLLER_NAMES)
+def test_controllers_match_the_kernel(name):
+    rng = np.random.default_rng(3)
+    n = 400
+    ctrl = make_controller(name, GAINS[name], LIMITS, DT)
+    state = _random_state(rng, ctrl, n)
+    args = _random_errors(rng, n)
+    v, w, new = ctrl.law.command(ctrl.params, state.copy(), *args, DT)
+    kstate = state.copy()
+    kv, kw = kernel.command_arrays(ctrl.code, ctrl.params, kstate, *args, DT)
+    np.testing.assert_allclose(kv, v, rtol=0, atol=TOL)
+    np.testing.assert_allclose(kw, w, rtol=0, atol=TOL)
+    np.testing.assert_allclose(kstate, new, rtol=0, atol=TOL)
+    assert np.ptp(v) > 1.0 and np.ptp(w) > 0.1  # the random states exercise the laws, not one corner
+
+
+@pytest.mark.parametrize("name", CONTROLLER_NAMES)
+def test_control_step_matches_the_kernel(name):
+    rng = np.random.default_rng(5)
+    n = 300
+    ctrl = make_controller(name, GAINS[name], LIMITS, DT)
+    state = _random_state(rng, ctrl, n)
+    x, y, th = rng.uniform(-100, 100, n), rng.uniform(-100, 100, n), rng.uniform(-np.pi, np.pi, n)
+    v, w = rng.uniform(0, 7, n), rng.normal(0, 0.3, n)
+    v[:5] = 0.0  # a fault stop from rest
+    x_e, y_e, th_e, vr, wr, _, _, off, csp = _random_errors(rng, n)
+    cap = np.where(rng.random(n) < 0.3, rng.uniform(0, 5, n), np.inf)
+    fifo = rng.uniform(0, 5, (n, 4))  # a 2-period actuator delay line
+    frozen, stop = rng.random(n) < 0.1, rng.random(n) < 0.1
+    ref = control_step(ctrl, state.copy(), LIMITS.as_array(), x, y, th, v, w, x_e, y_e, th_e, vr, wr, off, csp, DT,
+                       speed_cmd_cap_mps=cap, actuator_fifo=fifo.copy(), frozen=frozen, stop=stop, stop_decel_mps2=1.0)
+    k = [a.copy() for a in (x, y, th, v, w)]
+    kst, kfifo = state.copy(), fifo.copy()
+    kernel.control_step(ctrl.code, ctrl.params, kst, LIMITS.as_array(), *k, x_e, y_e, th_e, vr, wr, off, csp, DT, cap,
+                        kfifo, frozen, stop, 1.0)
+    for got, want in zip(k + [kst, kfifo], ref):
+        np.testing.assert_allclose(got, want, rtol=0, atol=TOL)
+
+
+def test_supervisor_matches_the_kernel():
+    rng = np.random.default_rng(7)
+    n = 2000
+    cfg = SupervisorConfig(feedback=True, x_e_upper_m=1.0, x_e_lower_m=-0.5, lateral_threshold_m=0.5,
+                           heading_threshold_rad=0.05, speed_max_mps=6.0)
+    x_e, y_e, th_e = rng.uniform(-1, 2, n), rng.normal(0, 0.5, n), rng.normal(0, 0.1, n)
+    vl, plan = rng.uniform(0, 7, n), rng.uniform(0, 7, n)
+    plan_next = np.where(rng.random(n) < 0.2, vl, plan + rng.normal(0, 0.02, n))  # some on the plan (dead band)
+    omega = rng.normal(0, 0.2, n)
+    fault, latched = rng.random(n) < 0.05, rng.random(n) < 0.05
+    want = supervise(cfg, x_e, y_e, th_e, vl, plan, plan_next, omega, fault, latched, DT)
+    got = kernel.supervise_arrays(cfg.as_array(), x_e, y_e, th_e, vl, plan, plan_next, omega, fault, latched, DT)
+    for g, w in zip(got, want):
+        np.testing.assert_allclose(g, w, rtol=0, atol=TOL)
+    assert set(np.unique(want[2])) == {0, 1, 2, 3, 4}  # every rule fired somewhere
+
+
+def _paths(rng, n_units):
+    """Random smooth paths (bends of radius >= 15 m) with their speed profiles."""
+    out = []
+    for _ in range(n_units):
+        th = np.cumsum(np.concatenate([[rng.uniform(-np.pi, np.pi)], rng.normal(0, 0.06, 300)]))
+        pts = np.cumsum(np.stack([np.cos(th), np.sin(th)], 1), 0) + rng.uniform(-200, 200, 2)
+        p = path_from_polyline(pts)
+        out.append((p, speed_profile(p, p.length_m - 20.0, 6.0, 1.0, 0.5, 1.0)))
+    return out
+
+
+def _random_fleet(rng, settings, n_pairs=6, n_lone=4):
+    n = 2 * n_pairs + n_lone
+    paths = _paths(rng, n)
+    pose = AgvState(np.zeros(n), np.zeros(n), np.zeros(n))
+    fleet = AgvFleet(settings, pose)
+    st = fleet.st
+    for u, (p, prof) in enumerate(paths):
+        s0 = rng.uniform(15, 120)
+        fleet.assign_path(u, p, prof, s0, p.length_m - 20.0)
+        x, y, h, _ = p.pose_at(s0)
+        st.x_m[u], st.y_m[u], st.theta_rad[u] = x + rng.normal(0, 0.3), y + rng.normal(0, 0.3), h + rng.normal(0, 0.05)
+        st.speed_mps[u], st.omega_radps[u] = rng.uniform(0, 6), rng.normal(0, 0.1)
+        st.v_vl_mps[u] = rng.uniform(0, 6)
+    for k in range(n_pairs):  # followers near their virtual follower
+        lead, fol = 2 * k, 2 * k + 1
+        st.leader_of[fol], st.follower[lead] = lead, fol
+        st.active[fol] = st.has_path[fol] = False
+        c, s = np.cos(st.theta_rad[lead]), np.sin(st.theta_rad[lead])
+        st.x_m[fol] = st.x_m[lead] - 12.2 * c + rng.normal(0, 0.5)
+        st.y_m[fol] = st.y_m[lead] - 12.2 * s + rng.normal(0, 0.5)
+        st.theta_rad[fol] = st.theta_rad[lead] + rng.normal(0, 0.05)
+    st.active[2 * n_pairs] = st.has_path[2 * n_pairs] = False  # a lone AGV holding
+    st.speed_cap_mps[:] = np.where(rng.random(n) < 0.4, rng.uniform(0, 6, n), np.inf)  # traffic caps, some hard
+    st.s_stop_m[1] = st.s_vl_m[1] + 0.01  # a driver about to reach its stop
+    return fleet
+
+
+def _clone(fleet, backend):
+    other = AgvFleet(replace(fleet.cfg, backend=backend), fleet.state)
+    other.st, other.bank = fleet.st.copy(), fleet.bank
+    return other
+
+
+@pytest.mark.parametrize("mode", ["rigid", "path"])
+@pytest.mark.parametrize("name", CONTROLLER_NAMES)
+def test_fleet_kernel_matches_the_numpy_step(name, mode):
+    rng = np.random.default_rng(11)
+    settings = FleetSettings(controller=name, gains=tuple(GAINS[name].items()), limits=LIMITS, formation_mode=mode)
+    a = _random_fleet(rng, replace(settings, backend="numpy"))
+    b = _clone(a, "kernel")
+    moved = a.st.copy()
+    for _ in range(5):  # five SUMO steps of 10 control periods
+        a.advance(10)
+        b.advance(10)
+        for f in fields(a.st):
+            if f.name != "seg_index":  # the kernel's own cache
+                np.testing.assert_allclose(getattr(b.st, f.name), getattr(a.st, f.name), rtol=0, atol=TOL, err_msg=f.name)
+    assert np.max(np.abs(a.st.x_m - moved.x_m)) > 1.0  # it drove
+    assert a.st.hard_brake.any()  # the hard-braking branch ran
+
+
+def _spy_fleet(fleet):
+    """Record the controller's inputs (numpy reference) on every call."""
+    seen = []
+    ctrl = fleet.law.ctrl
+
+    def spy(p, state, x_e, y_e, theta_e, v_ref, w_ref, v_own, w_own, off, csp, dt, _orig=ctrl.law.command):
+        seen.append(dict(v_ref=np.array(v_ref), w_ref=np.array(w_ref), v_own=np.array(v_own), off=np.array(off)))
+        return _orig(p, state, x_e, y_e, theta_e, v_ref, w_ref, v_own, w_own, off, csp, dt)
+
+    fleet.law = replace(fleet.law, ctrl=replace(ctrl, law=replace(ctrl.law, command=spy)))
+    return seen
+
+
+def _turning_pair(settings, omega_radps=0.2, speed_mps=4.0):
+    st0 = AgvState([0.0, -12.2], [0.0, 0.0], [0.0, 0.0], [speed_mps, speed_mps], [omega_radps, 0.0])
+    fleet = AgvFleet(replace(settings, backend="numpy"), st0)
+    fleet.couple(0, 1)
+    fleet.st.x_m[1] += 5.0  # undo the control-point move: the follower's rear axle at the virtual follower
+    return fleet
+
+
+def test_rigid_follower_gets_its_leaders_yaw_rate():
+    fleet = _turning_pair(FleetSettings(formation_mode="rigid"))
+    seen = _spy_fleet(fleet)
+    fleet.advance(1)
+    # before the fix the follower's reference yaw rate was 0 whatever its leader did
+    assert seen[0]["w_ref"][1] == pytest.approx(0.2, abs=1e-15)
+    assert seen[0]["v_ref"][1] == pytest.approx(4.0, abs=1e-15)
+
+
+def test_followers_virtual_leader_stays_put():
+    # before the fix ref_v aliased the virtual leaders' speed: a follower's s_vl crept at its leader's speed
+    fleet = _turning_pair(FleetSettings(formation_mode="rigid"))
+    s0 = fleet.s_vl[1]
+    fleet.advance(10)
+    assert fleet.s_vl[1] == s0
+
+
+def test_rac_on_the_network_gets_the_scenarios_limits_and_context():
+    lim = ActuatorLimits(ang_accel_max_radps2=5.0, speed_max_mps=7.0)
+    fleet = _turning_pair(FleetSettings(controller="rac", limits=lim, formation_mode="rigid"))
+    p = fleet.law.ctrl.params
+    assert p[P_LIM + LIM_ALPHA] == 5.0 and np.array_equal(p[P_LIM:], lim.as_array())
+    seen = _spy_fleet(fleet)
+    fleet.advance(1)
+    # context: the AGVs' own speeds, and the rigid P_vf's course offset atan2(-L omega, v)
+    np.testing.assert_array_equal(seen[0]["v_own"], [4.0, 4.0])
+    assert seen[0]["off"][1] == pytest.approx(np.arctan2(-12.2 * 0.2, 4.0), abs=1e-15)
+
+
+def test_fleet_virtual_leader_tracks_the_profile_acceleration():
+    # the supervisor's plan-acceleration tracking (lost in the fleet's old copy of its rules): a virtual
+    # leader on a profile that accelerates at 1.0 m/s^2 stays on it under a 0.5 m/s^2 feedback rate
+    rng = np.random.default_rng(2)
+    (p, _), = _paths(rng, 1)
+    prof = speed_profile(p, p.length_m - 20.0, 6.0, 1.0, 0.5, 100.0)  # no curve bound: v = sqrt(2 s) up to 6 m/s
+    sup = SupervisorConfig(feedback=True, x_e_upper_m=1.0, x_e_lower_m=-0.5, feedback_accel_mps2=0.5)
+    s0 = 2.0  # [m]
+    x, y, h, _ = p.pose_at(s0)
+    fleet = AgvFleet(FleetSettings(supervisor=sup), AgvState([x], [y], [h]))
+    fleet.assign_path(0, p, prof, s0, p.length_m - 20.0)
+    fleet.st.v_vl_mps[0] = v0 = np.sqrt(2.0 * (s0 + 0.5))  # on the profile (it is read 0.5 m ahead)
+    fleet.advance(300)  # 3 s
+    on_profile = np.sqrt(2.0 * (fleet.s_vl[0] + 0.5))
+    # 1 cm/s: the profile is tabulated every 0.25 m and interpolated linearly; v0 + 1.0 * 3 s = 5.24 m/s
+    assert fleet.v_vl[0] == pytest.approx(on_profile, abs=0.01)
+    assert fleet.v_vl[0] == pytest.approx(v0 + 3.0, abs=0.01)  # the old rules: v0 + 0.5 * 3 s
+
+
+def test_pair_simulation_kernel_matches_numpy():
+    from portsim.paper.scenario import PAPER_SCENARIO_DIR, load_paper_scenario
+    from portsim.paper.simulation import PairSimulation
+    # noise + actuator delay, a reported fault, both paper controllers, and path mode with its docking
+    # plan (the whole run: the plan is made near its end)
+    for sid, name, t_s in (("S3", "smc", 5.0), ("S3", "pid", 5.0), ("S3-noisy", "rac", 5.0),
+                           ("S1-feedback", "smc", 8.0), ("T1-path", "rac", None)):
+        s = load_paper_scenario(PAPER_SCENARIO_DIR / f"{sid}.toml")
+        cfg = replace(s.config_for(name), duration_s=t_s or s.config.duration_s)
+        a = PairSimulation(cfg, backend="numpy").run()
+        b = PairSimulation(cfg, backend="kernel").run()
+        for key in a.series:
+            np.testing.assert_allclose(b[key], a[key], rtol=0, atol=TOL, err_msg=f"{sid} {name} {key}")
+
+
+# ---------------------------------------------------------------------------- traffic
+def test_gap_ahead_and_body_samples_match_the_numpy_reference():
+    from portsim.cosim.traffic import YieldSettings, body_samples
+    rng = np.random.default_rng(13)
+    settings = FleetSettings(backend="numpy")
+    a = _random_fleet(rng, settings, n_pairs=10, n_lone=20)
+    b = _clone(a, "kernel")
+    n = a.n
+    # bodies of every AGV plus some that belong to no unit, scattered around the paths
+    st = a.st
+    xf = np.concatenate([st.x_m + 0.6 * np.cos(st.theta_rad), rng.uniform(-250, 250, 30)])
+    yf = np.concatenate([st.y_m + 0.6 * np.sin(st.theta_rad), rng.uniform(-250, 250, 30)])
+    hf = rng.uniform(-np.pi, np.pi, n + 30)
+    length = np.full(n + 30, 6.2)
+    ref = body_samples(xf, yf, hf, length)
+    got = body_samples(xf, yf, hf, length, backend="kernel")
+    for g, w in zip(got, ref):
+        np.testing.assert_allclose(g, w, rtol=0, atol=TOL)
+    sx, sy, sv = ref
+    owner = np.where(st.leader_of >= 0, st.leader_of, np.arange(n))
+    s_owner = np.concatenate([owner, np.full(30, -1)])[sv]
+    s_front = st.s_vl_m + 0.6
+    active = st.active & (st.leader_of < 0)
+    ys = YieldSettings()
+    want = a.gap_ahead(s_front, np.full(n, 1.25), sx, sy, np.full(sx.size, 1.25), s_owner, ys, active, owner)
+    b.advance(1)  # the kernel's cached segment index from a real step (its hint), then back to the same state
+    b.st = a.st.copy()
+    b.st.seg_index[:] = 0  # a stale hint: the look-up walks from wherever it starts
+    got = b.gap_ahead(s_front, np.full(n, 1.25), sx, sy, np.full(sx.size, 1.25), s_owner, ys, active, owner)
+    np.testing.assert_array_equal(got, want)
+    assert np.isfinite(want).sum() >= 3 and np.isinf(want).sum() >= 3  # blocked and free units both
+
+
+def test_junction_cursor_visits_fewer_spans_with_the_same_answers():
+    from portsim.cosim.traffic import JunctionReservations, YieldSettings
+    rng = np.random.default_rng(17)
+    spans = tuple((f"J{k}", 40.0 * k + 10.0, 40.0 * k + 25.0) for k in range(30))
+    ys = YieldSettings()
+    fast, slow = JunctionReservations(), JunctionReservations()
+    fronts = {u: rng.uniform(0, 50) for u in range(4)}
+    answers = []
+    for _ in range(600):
+        for u in range(4):
+            fronts[u] += rng.uniform(0, 1.5)
+            s_rear = fronts[u] - 18.4
+            gap = rng.choice([np.inf, rng.uniform(0, 40)])
+            got = fast.update(u, spans, fronts[u], s_rear, ys, gap)
+            want = slow.update(u, tuple(spans), fronts[u], s_rear, ys, gap)  # a new tuple: the cursor starts over
+            assert got == want and fast.holder == slow.holder
+            answers.append(got)
+    assert np.isfinite(answers).any() and np.isinf(answers).any()
+    assert fast._cursor[0][2] > 20  # it moved along the route
