@@ -289,8 +289,10 @@ def test_junction_cursor_visits_fewer_spans_with_the_same_answers():
             s_rear = fronts[u] - 18.4
             gap = rng.choice([np.inf, rng.uniform(0, 40)])
             got = fast.update(u, spans, fronts[u], s_rear, ys, gap)
-            want = slow.update(u, tuple(spans), fronts[u], s_rear, ys, gap)  # a new tuple: the cursor starts over
+            want = slow.update(u, list(spans), fronts[u], s_rear, ys, gap)  # a new list: the cursor starts over
             assert got == want and fast.holder == slow.holder
             answers.append(got)
     assert np.isfinite(answers).any() and np.isinf(answers).any()
-    assert fast._cursor[0][2] > 20  # it moved along the route
+    # the cursor sits on the first span unit 0's rear has not left: the ones behind are never visited
+    left = sum(s_out < fronts[0] - 18.4 for _, _, s_out in spans)
+    assert left > 0 and fast._cursor[0][2] == left

@@ -133,9 +133,10 @@ class AgvFleet:
     # ------------------------------------------------------------------ views of the state
     @property
     def state(self) -> AgvState:
-        """Control-point poses and rates (views: writing them writes the fleet's state)."""
+        """Control-point poses and rates: a snapshot (the kernel advances the arrays in place, so a
+        caller that keeps them, as the loop's recorded poses do, must not see them move on)."""
         st = self.st
-        return AgvState.raw(st.x_m, st.y_m, st.theta_rad, st.speed_mps, st.omega_radps)
+        return AgvState.raw(st.x_m.copy(), st.y_m.copy(), st.theta_rad.copy(), st.speed_mps.copy(), st.omega_radps.copy())
 
     @property
     def leader_of(self) -> np.ndarray:
