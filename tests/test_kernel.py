@@ -222,9 +222,11 @@ def test_fleet_virtual_leader_tracks_the_profile_acceleration():
     fleet.st.v_vl_mps[0] = v0 = np.sqrt(2.0 * (s0 + 0.5))  # on the profile (it is read 0.5 m ahead)
     fleet.advance(300)  # 3 s
     on_profile = np.sqrt(2.0 * (fleet.s_vl[0] + 0.5))
-    # 1 cm/s: the profile is tabulated every 0.25 m and interpolated linearly; v0 + 1.0 * 3 s = 5.24 m/s
-    assert fleet.v_vl[0] == pytest.approx(on_profile, abs=0.01)
-    assert fleet.v_vl[0] == pytest.approx(v0 + 3.0, abs=0.01)  # the old rules: v0 + 0.5 * 3 s
+    # one period behind the profile (the fleet steers to the plan at its position: a dt = 1 cm/s),
+    # 2 mm/s for the profile's linear interpolation between its 0.25 m samples
+    assert 0.0 <= on_profile - fleet.v_vl[0] <= 1.0 * DT + 0.002
+    # 1.0 m/s^2 for 3 s, less one or two periods; the old rules gave v0 + 0.5 * 3 s
+    assert fleet.v_vl[0] == pytest.approx(v0 + 3.0 - 1.5 * DT, abs=0.01)
 
 
 def test_pair_simulation_kernel_matches_numpy():

@@ -183,15 +183,19 @@ def fleet_substep(law: FleetLaw, st: FleetState, bank) -> FleetState:
     x_e[led], y_e[led], th_e[led] = err.x_e[fol], err.y_e[fol], err.theta_e[fol]
 
     # drivers' virtual leaders: the plan is the path's speed profile (read a little ahead too: it
-    # is 0 at a standing start) under the traffic cap, now and one period on; the supervisor's rules
+    # is 0 at a standing start) under the traffic cap. The supervisor's rules steer the speed to the
+    # plan at the virtual leader's position, at up to the plan's own rate of change (the plan one
+    # period back, at s - v dt, to now) or the feedback rate, whichever is larger. (The plan one
+    # period on, as the pair simulation's time plan gives it, makes the virtual leader one period
+    # earlier; measured on the fixtures, it docks the leader 1 mm worse: 2.1 mm, not 1.2 mm.)
     def plan(s):
         prof = np.maximum(bank_interp(bs, bt, bo, s, 4), bank_interp(bs, bt, bo, s + PROFILE_LOOKAHEAD_M, 4))
         return np.where(st.active, np.minimum(prof, st.speed_cap_mps), 0.0)
 
     plan_now = plan(st.s_vl_m)
-    plan_next = plan(st.s_vl_m + st.v_vl_mps * dt)
+    plan_prev = plan(st.s_vl_m - st.v_vl_mps * dt)
     no = np.zeros(st.x_m.shape, dtype=bool)
-    accel, _, _, _ = supervise(c.supervisor, x_e, y_e, th_e, st.v_vl_mps, plan_now, plan_next, 0.0, no, no, dt)
+    accel, _, _, _ = supervise(c.supervisor, x_e, y_e, th_e, st.v_vl_mps, plan_prev, plan_now, 0.0, no, no, dt)
     # safety over formation: never faster than the traffic cap (the "speed the leader up" rule
     # included), braking towards it at up to `cap_brake_mps2` (the cap comes in steps at the traffic
     # layer's rate: small excesses are shed gently, only a large one, an obstacle that appeared

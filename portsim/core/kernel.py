@@ -444,15 +444,15 @@ def fleet_advance(n_sub, code, p, lim, sup, fc, bank_s, bank_table, bank_offset,
                 g = bank_offset[i] + s0
                 pr = _max(_profile(bank_s, bank_table, g, j), _profile(bank_s, bank_table, bank_offset[i] + (s0 + fc[F_LOOKAHEAD]), j))
                 plan_now = _min(pr, cap[i])
-                s1 = s0 + v_vl[i] * dt
+                s1 = s0 - v_vl[i] * dt
                 pr = _max(_profile(bank_s, bank_table, bank_offset[i] + s1, j),
-                         _profile(bank_s, bank_table, bank_offset[i] + (s1 + fc[F_LOOKAHEAD]), j))
-                plan_next = _min(pr, cap[i])
+                          _profile(bank_s, bank_table, bank_offset[i] + (s1 + fc[F_LOOKAHEAD]), j))
+                plan_prev = _min(pr, cap[i])
             else:
                 plan_now = 0.0
-                plan_next = 0.0
+                plan_prev = 0.0
             vl = v_vl[i]
-            accel, _w, _m, _l = _supervise(sup, xe, ye, the, vl, plan_now, plan_next, 0.0, False, False, dt)
+            accel, _w, _m, _l = _supervise(sup, xe, ye, the, vl, plan_prev, plan_now, 0.0, False, False, dt)
             over_cap = (cap[i] - vl) / dt
             hard = vl - cap[i] > fc[F_CAP_EXCESS]
             if hard:
