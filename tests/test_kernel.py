@@ -298,3 +298,15 @@ def test_junction_cursor_visits_fewer_spans_with_the_same_answers():
     # the cursor sits on the first span unit 0's rear has not left: the ones behind are never visited
     left = sum(s_out < fronts[0] - 18.4 for _, _, s_out in spans)
     assert left > 0 and fast._cursor[0][2] == left
+
+
+def test_speed_profile_passes_match_the_numpy_reference():
+    rng = np.random.default_rng(19)
+    for (p, _) in _paths(rng, 6):
+        s_stop = rng.uniform(0.3, 0.95) * p.length_m
+        args = (p, s_stop, 6.0, rng.uniform(0.3, 1.0), rng.uniform(0.3, 1.0), rng.uniform(0.5, 2.0))
+        kw = dict(speed_start_mps=rng.uniform(0, 3), s_start_m=rng.uniform(0, 10))
+        want = speed_profile(*args, **kw)
+        got = speed_profile(*args, **kw, backend="kernel")
+        np.testing.assert_array_equal(got, want)
+        assert want.max() > 1.0 and want[-1] == 0.0

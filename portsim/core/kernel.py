@@ -15,6 +15,8 @@ mode, 1e-12). Arrays are updated in place. Compiled on first use and cached on d
 """
 from __future__ import annotations
 
+import ctypes
+import ctypes.util
 import math
 
 import numpy as np
@@ -584,3 +586,40 @@ def gap_ahead(bank_s, bank_table, bank_offset, hint, s_front, half_width, ox, oy
                     if best < corridor ** 2:
                         gap[u] = _min(gap[u], steps[jb] - 0.5 * step_m)
     return gap
+
+
+# ---------------------------------------------------------------------------- route planning
+# C's pow, as numpy's float64 scalar `x ** 2` calls it (it differs from x * x in the last bit in
+# about 1 case in 1000, so the compiled profile must square the same way to match)
+_libm = ctypes.CDLL(ctypes.util.find_library("m"))
+_c_pow = _libm.pow
+_c_pow.restype = ctypes.c_double
+_c_pow.argtypes = (ctypes.c_double, ctypes.c_double)
+
+
+@njit(cache=False)
+def _square_like_numpy_scalar(x):
+    return _c_pow(x, 2.0)
+
+
+@njit(cache=False)
+def speed_profile_passes(v, s, ds, i_start, i_stop, s_stop, accel, decel):
+    """The forward (acceleration) and backward (braking) passes of `paths.speed_profile`, in place
+    (Python's min / max: on a tie the first)."""
+    n = v.shape[0]
+    for i in range(i_start, n - 1):
+        c = math.sqrt(_square_like_numpy_scalar(v[i]) + 2.0 * accel * ds[i])
+        if c < v[i + 1]:
+            v[i + 1] = c
+    for i in range(min(i_stop, n - 1) - 1, -1, -1):
+        remaining = s_stop - s[i]
+        if 0.0 > remaining:
+            remaining = 0.0
+        m = v[i]
+        b = math.sqrt(_square_like_numpy_scalar(v[i + 1]) + 2.0 * decel * ds[i])
+        if b < m:
+            m = b
+        c = math.sqrt(2.0 * decel * remaining)
+        if c < m:
+            m = c
+        v[i] = m

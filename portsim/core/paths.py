@@ -85,10 +85,12 @@ def path_from_polyline(points_xy, spacing_m: float = DEFAULT_SPACING_M, smoothin
 
 
 def speed_profile(path: Path, s_stop_m: float, speed_max_mps: float, accel_mps2: float, decel_mps2: float,
-                  lateral_accel_mps2: float, speed_start_mps: float = 0.0, s_start_m: float = 0.0) -> np.ndarray:
+                  lateral_accel_mps2: float, speed_start_mps: float = 0.0, s_start_m: float = 0.0,
+                  backend: str = "numpy") -> np.ndarray:
     """Fastest speed at every path sample within the limits that starts at `speed_start_mps` at
     `s_start_m` and stops at `s_stop_m`: curvature bound v <= sqrt(a_lat / |kappa|), then a
-    forward (acceleration) and a backward (braking) pass. Zero beyond the stop."""
+    forward (acceleration) and a backward (braking) pass. Zero beyond the stop. `backend`
+    "kernel": the two passes compiled (`portsim.core.kernel.speed_profile_passes`), same numbers."""
     s = path.s_m
     kappa = np.abs(path.curvature_per_m)
     v = np.minimum(speed_max_mps, np.sqrt(lateral_accel_mps2 / np.maximum(kappa, 1e-9)))
@@ -98,9 +100,14 @@ def speed_profile(path: Path, s_stop_m: float, speed_max_mps: float, accel_mps2:
     v[:i_start] = speed_start_mps
     if i_start < len(v):
         v[i_start] = min(v[i_start], speed_start_mps)
+    i_stop = int(np.searchsorted(s, s_stop_m))
+    if backend == "kernel":
+        from portsim.core import kernel
+
+        kernel.speed_profile_passes(v, s, ds, i_start, i_stop, float(s_stop_m), float(accel_mps2), float(decel_mps2))
+        return v
     for i in range(i_start, len(v) - 1):  # forward: acceleration limit
         v[i + 1] = min(v[i + 1], np.sqrt(v[i] ** 2 + 2.0 * accel_mps2 * ds[i]))
-    i_stop = int(np.searchsorted(s, s_stop_m))
     for i in range(min(i_stop, len(v) - 1) - 1, -1, -1):  # backward: braking to the stop
         remaining = max(s_stop_m - s[i], 0.0)
         v[i] = min(v[i], np.sqrt(v[i + 1] ** 2 + 2.0 * decel_mps2 * ds[i]), np.sqrt(2.0 * decel_mps2 * remaining))

@@ -238,7 +238,8 @@ class Cosimulation:
         d = self.cfg.driving
         limits = self.cfg.fleet.limits
         profile = speed_profile(rp.path, s_stop, min(d.cruise_speed_mps, limits.speed_max_mps), d.accel_mps2,
-                                d.decel_mps2, d.lateral_accel_mps2, speed_start_mps=0.0, s_start_m=s_start)
+                                d.decel_mps2, d.lateral_accel_mps2, speed_start_mps=0.0, s_start_m=s_start,
+                                backend=self.cfg.fleet.backend)
         self.fleet.assign_path(agv, rp.path, profile, s_start, s_stop)
         approach = approach_of(rp.path, s_stop - stop_offset_m)  # the box's centre stops offset behind
         self.drives[agv] = Drive(rp, point, s_stop, approach, t_s)
