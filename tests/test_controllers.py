@@ -1,12 +1,11 @@
 """SMC (Con1) and incremental PID (Con2) of portsim.core.controllers: convergence, Lyapunov decrease,
 reaching law, PID equivalence, factory validation."""
 import math
+from dataclasses import asdict
 from pathlib import Path
 
 import numpy as np
 import pytest
-
-from dataclasses import asdict
 
 from portsim.core.controllers import PidGains, SmcGains, make_controller, sliding_surfaces
 from portsim.core.formation import TrackingError, tracking_error
