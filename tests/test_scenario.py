@@ -62,7 +62,7 @@ CASES = [
     ("string-duration", "duration_s = 40.0", 'duration_s = "40"', "[simulation] duration_s",
      "expected a number, got str '40'"),
     ("negative-duration", "duration_s = 40.0", "duration_s = -40.0", "[simulation] duration_s",
-     "must be > 0 (got -40.0)"),
+     "must be in (0, 1e+06] s (got -40.0)"),
     ("speed-min-above-max", "speed_min_mps = 0.0", "speed_min_mps = 11.0", "[limits] speed_min_mps",
      "must be <= speed_max_mps (10.0)"),
     ("lower-equals-upper", "x_e_lower_m = -0.1", "x_e_lower_m = 2.5", "[supervisor] x_e_lower_m",

@@ -1,24 +1,53 @@
-"""Layer 6, `cli`: the command line, `python -m portsim {paper,run,net} ...`.
+"""Layer 6, `cli`: the command line, `python -m portsim {paper,run,replay,net} ...`.
 
 May import: every layer. Owns argument parsing, exit codes and what is printed.
 
 Each subcommand lives in its own module exposing `add_parser(subparsers)`; the parser's
-`func(args) -> int` does the work. Bad input raises PortsimInputError: one line on stderr, exit 2.
+`func(args) -> int` does the work. Exit codes: 0 done; 2 bad input (a scenario, a job list, an
+option), reported as one line naming the file or option and the key; 130 interrupted (Ctrl-C);
+143 terminated (SIGTERM). On 2, 130 and 143 nothing is written: output folders are built in a
+temp folder that is removed, and SUMO is closed.
 """
 from __future__ import annotations
 
 import argparse
 import importlib
+import signal
 import sys
 
+import portsim
 from portsim.util.errors import PortsimInputError
 
-SUBCOMMAND_MODULES = ("portsim.cli.paper", "portsim.cli.run", "portsim.cli.net", "portsim.cli.sweep")
+SUBCOMMAND_MODULES = ("portsim.cli.paper", "portsim.cli.run", "portsim.cli.replay", "portsim.cli.net", "portsim.cli.sweep")
+EXIT_INPUT = 2
+EXIT_INTERRUPTED = 128 + signal.SIGINT  # 130, as a shell reports Ctrl-C
+EXIT_TERMINATED = 128 + signal.SIGTERM  # 143
+
+DESCRIPTION = """\
+portsim co-simulates automated container terminals in Eclipse SUMO: small AGVs paired
+leader / follower by a formation controller, against single 15 m AGVs on the same jobs."""
+EPILOG = """\
+exit codes: 0 done, 2 bad input (one line naming the file or option), 130 interrupted,
+143 terminated; on 2, 130 and 143 no output is written.
+Run `portsim COMMAND --help` for the options of a command."""
+
+
+class Terminated(BaseException):
+    """SIGTERM arrived: unwinds like KeyboardInterrupt (SUMO closed, temp folders removed)."""
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse with errors as one line (`portsim run: error: argument --seed: ...`), exit 2."""
+
+    def error(self, message: str):
+        self.exit(EXIT_INPUT, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="portsim", description=__doc__.splitlines()[0])
-    subparsers = parser.add_subparsers(dest="command", required=True)
+    parser = _Parser(prog="portsim", description=DESCRIPTION, epilog=EPILOG,
+                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--version", action="version", version=f"portsim {portsim.__version__}")
+    subparsers = parser.add_subparsers(dest="command", required=True, metavar="COMMAND", title="commands")
     for name in SUBCOMMAND_MODULES:
         try:
             module = importlib.import_module(name)
@@ -30,13 +59,33 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _on_sigterm(signum, frame):
+    signal.signal(signal.SIGTERM, signal.SIG_IGN)  # one unwinding at a time
+    raise Terminated()
+
+
 def main(argv: list[str] | None = None) -> int:
-    args = build_parser().parse_args(argv)
+    try:
+        args = build_parser().parse_args(argv)
+    except SystemExit as exc:  # --help, --version, a bad option: argparse has printed why
+        return exc.code if isinstance(exc.code, int) else EXIT_INPUT
+    previous = None
+    try:
+        previous = signal.signal(signal.SIGTERM, _on_sigterm)
+    except ValueError:  # not the main thread: leave signals to the host
+        pass
     try:
         return int(args.func(args) or 0)
     except PortsimInputError as exc:
-        print(f"portsim: error: {exc}", file=sys.stderr)
+        one_line = str(exc).replace("\r", "\\r").replace("\n", "\\n")  # a key may hold a newline
+        print(f"portsim: error: {one_line}", file=sys.stderr)
         return exc.exit_code
     except KeyboardInterrupt:
-        print("portsim: interrupted", file=sys.stderr)
-        return 130
+        print("portsim: interrupted; nothing written", file=sys.stderr)
+        return EXIT_INTERRUPTED
+    except Terminated:
+        print("portsim: terminated (SIGTERM); nothing written", file=sys.stderr)
+        return EXIT_TERMINATED
+    finally:
+        if previous is not None:
+            signal.signal(signal.SIGTERM, previous)

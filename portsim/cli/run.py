@@ -7,11 +7,46 @@ handover points (`portsim.cosim.loop.MissionDirector`).
 """
 from __future__ import annotations
 
+import argparse
+import math
 from pathlib import Path
 
+from portsim.config.sections import DURATION_MAX_S, SEED_MAX
 from portsim.util.errors import PortsimInputError
-from portsim.util.output import atomic_output_dir, write_csv
+from portsim.util.output import atomic_output_dir, check_output_dir, write_csv
 from portsim.util.progress import progress
+
+HANDOVER_POINTS_FILE = "handover_points.csv"  # the network's points, for `portsim replay`
+CARRIERS_FILE = "carriers.csv"  # carrier state intervals (idle, empty, loaded, docking, waiting, handover)
+
+
+def duration_arg(text: str) -> float:
+    """--duration: simulated seconds, finite, in (0, DURATION_MAX_S]."""
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected seconds, got {text!r}") from None
+    if not (math.isfinite(v) and 0 < v <= DURATION_MAX_S):
+        raise argparse.ArgumentTypeError(f"must be in (0, {DURATION_MAX_S:g}] s (got {text})")
+    return v
+
+
+def seed_arg(text: str) -> int:
+    """--seed: an integer SUMO accepts, 0 .. 2**31 - 1."""
+    try:
+        v = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected an integer, got {text!r}") from None
+    if not 0 <= v <= SEED_MAX:
+        raise argparse.ArgumentTypeError(f"must be in 0..{SEED_MAX} (got {text})")
+    return v
+
+
+def write_handover_points(points, path: Path) -> None:
+    import pandas as pd
+
+    rows = [(p.point_id, p.kind, p.x_m, p.y_m, p.heading_rad) for p in sorted(points.values(), key=lambda p: p.point_id)]
+    write_csv(pd.DataFrame(rows, columns=["point_id", "kind", "x_m", "y_m", "heading_rad"]), path)
 
 
 def _print_dockings(d) -> None:
@@ -38,12 +73,13 @@ def _run_missions(args, config, net, scenario_id, out: Path) -> int:
         write_csv(result.dockings, tmp / "dockings.csv")
         write_csv(result.lanes, tmp / "lanes.csv")
         write_csv(result.collisions, tmp / "collisions.csv")
+        write_handover_points(config.points, tmp / HANDOVER_POINTS_FILE)
     if not args.quiet:
         print(f"{scenario_id}: {config.duration_s:g} s simulated in {result.wall_time_s:.1f} s wall "
               f"({config.duration_s / result.wall_time_s:.0f}x real time)")
         _print_dockings(result.dockings)
         print(f"collisions: {len(result.collisions)}")
-        print(f"wrote {out}/dockings.csv, lanes.csv, collisions.csv, portsim.sumocfg, fcd.xml")
+        print(f"wrote {out}/dockings.csv, lanes.csv, collisions.csv, handover_points.csv, portsim.sumocfg, fcd.xml")
     return 0
 
 
@@ -59,6 +95,11 @@ def _run_operations(args, config, net, scenario_id, out: Path) -> int:
             with progress(config.duration_s, f"{scenario_id} {fleet} fleet (simulated s)", args.quiet, unit="s") as bar:
                 runs[fleet] = run(config, net, sumo_dir, gui=args.gui, progress=bar)
         comparison = write_outputs(tmp, runs, config, net)
+        import pandas as pd
+
+        write_csv(pd.concat([r.ops.carrier_frame(r.sim_time_s).assign(fleet=f)[["fleet", "carrier_id", "state", "start_s", "end_s"]]
+                             for f, r in runs.items()], ignore_index=True), tmp / CARRIERS_FILE)
+        write_handover_points(config.points, tmp / HANDOVER_POINTS_FILE)
     if not args.quiet:
         for fleet, r in runs.items():
             n = config.n_small_agvs if fleet == "dual" else config.n_single_agvs
@@ -70,19 +111,20 @@ def _run_operations(args, config, net, scenario_id, out: Path) -> int:
             print(comparison.to_string(index=False, float_format=lambda v: f"{v:.4g}"))
         import pandas as pd
         _print_dockings(pd.concat([r.dockings.assign(fleet=f) for f, r in runs.items()], ignore_index=True))
-        print(f"wrote {out}: comparison.csv, kpis.json, jobs.csv, formations.csv, dockings.csv, lanes.csv, "
-              f"collisions.csv, emergency_stops.csv, figures/, sumo_<fleet>/ (.sumocfg, fcd.xml)")
+        print(f"wrote {out}: comparison.csv, kpis.json, jobs.csv, carriers.csv, formations.csv, dockings.csv, lanes.csv, "
+              f"collisions.csv, emergency_stops.csv, handover_points.csv, figures/, sumo_<fleet>/ (.sumocfg, net, fcd.xml)")
     return 0
 
 
 def cmd_run(args) -> int:
     from portsim.terminal.scenario import load_terminal_scenario, resolve_scenario
 
-    if args.duration is not None and not args.duration > 0:
-        raise PortsimInputError(f"--duration: must be > 0 (got {args.duration})")
+    if args.out is not None:
+        check_output_dir(args.out)  # refused before the scenario is even read
     path = resolve_scenario(args.scenario)
     config, net, scenario_id = load_terminal_scenario(path, duration_s=args.duration, seed=args.seed)
     out = Path(args.out or f"out/{scenario_id}")
+    check_output_dir(out)
     if config.workload is None:
         if args.fleet != "both":
             raise PortsimInputError(f"{path}: --fleet needs a [workload] in the scenario")
@@ -94,9 +136,10 @@ def add_parser(subparsers) -> None:
     p = subparsers.add_parser("run", help="co-simulate a terminal scenario with SUMO",
                               description="Run scenarios/NAME.toml (or a .toml path) headless in SUMO and write the logs.")
     p.add_argument("scenario", metavar="NAME", help="scenario name (scenarios/NAME.toml) or path to a .toml file")
-    p.add_argument("--out", help="output folder, replaced as a whole [default: out/NAME]")
-    p.add_argument("--duration", type=float, help="simulated seconds (overrides the scenario)")
-    p.add_argument("--seed", type=int, help="random seed (overrides the scenario)")
+    p.add_argument("--out", help="output folder [default: out/NAME]; an existing one is replaced only if portsim "
+                                 "wrote it")
+    p.add_argument("--duration", type=duration_arg, help="simulated seconds (overrides the scenario)")
+    p.add_argument("--seed", type=seed_arg, help=f"random seed, 0..{SEED_MAX} (overrides the scenario)")
     p.add_argument("--fleet", choices=("dual", "single", "both"), default="both",
                    help="which fleet(s) to run on the job list [default: both]")
     p.add_argument("--quiet", action="store_true", help="no progress bar, no summary")

@@ -9,6 +9,7 @@ import pandas as pd
 
 from portsim.paper.simulation import FormationResult, PairSimulation, simulate_pair
 from portsim.paper.metrics import docking_spread, formation_metrics
+from portsim.util.errors import PortsimInputError
 from portsim.util.output import atomic_output_dir, write_csv
 from portsim.util.progress import progress
 from portsim.paper.scenario import PaperScenario
@@ -83,7 +84,8 @@ def run_paper(scenarios: list[PaperScenario], quiet: bool = False):
                                    "paper": paper.get(name), "ours": value})
             for name in paper:
                 if name not in metrics:
-                    raise KeyError(f"{s.source}: [paper.{c}] {name}: no such metric")
+                    raise PortsimInputError(f"{s.source}: [paper.{c}] {name}: no such metric "
+                                            f"(known: {', '.join(sorted(metrics))})")
             bar.update(1)
     return pd.DataFrame(table_rows, columns=["scenario", "controller", "metric", "unit", "paper", "ours"]), results, sweeps
 
@@ -105,6 +107,7 @@ def write_paper_outputs(out_dir: Path, table: pd.DataFrame, results: dict[tuple[
 
 
 def format_table(table: pd.DataFrame) -> str:
+    table = table.assign(paper=pd.to_numeric(table["paper"]))  # None (no [paper] value) prints blank, not "None"
     shown = table[table["paper"].notna() | table["metric"].isin(
         ["final_x_e", "final_y_e", "final_theta_e", "min_clearance", "t_formed", "ang_accel_max_radps2"])]
     return shown.to_string(index=False, float_format=lambda v: f"{v:.4g}", na_rep="")

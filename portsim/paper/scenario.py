@@ -14,18 +14,17 @@ from pathlib import Path
 
 import numpy as np
 
-from portsim.core.controllers import CONTROLLER_NAMES, PidGains, SmcGains
-from portsim.core.controllers.rac import RacGains
+from portsim.core.controllers import CONTROLLER_NAMES
+from portsim.config.sections import IMPLIED, read_duration, read_id, read_gains, read_limits, read_supervisor, read_vehicle
 from portsim.util.errors import PortsimInputError
 from portsim.util.resources import shipped_dir
 from portsim.config.tables import NON_NEG, POSITIVE, Table
-from portsim.paper.simulation import FORMATION_MODES, BodyGeometry, Fault, PairConfig
-from portsim.core.kinematics import ActuatorLimits
+from portsim.paper.simulation import FORMATION_MODES, Fault, PairConfig
 from portsim.core.plans import LeaderPlan, Segment
-from portsim.core.supervisor import SupervisorConfig
 
 PAPER_SCENARIO_DIR = shipped_dir("scenarios") / "paper"
-IMPLIED = "implied"
+MAX_STEPS = 1e6  # [simulation] duration_s / dt_s at most (the shipped maximum is 3e4, S2a)
+MAX_SAMPLES = 1e7  # steps x pairs at most: each is a row of every state array (S3-noisy: 1.5e5)
 
 
 
@@ -61,43 +60,24 @@ def load_paper_scenario(path: Path) -> PaperScenario:
     except tomllib.TOMLDecodeError as exc:
         raise PortsimInputError(f"{path}: not valid TOML: {exc}") from None
     top = Table(path, raw, "")
-    scenario_id = top.get("id", str, check=lambda v: bool(re.fullmatch(r"[A-Za-z0-9_.-]+", v)), what="letters, digits, . _ -")
+    scenario_id = read_id(top)
     description = top.get("description", str, "")
 
     sim = top.sub("simulation")
     dt_s = sim.get("dt_s", float, 0.01, *POSITIVE)
-    duration_s = sim.get("duration_s", float, check=POSITIVE[0], what="> 0")
+    duration_s = read_duration(sim)
     n_pairs = sim.get("pairs", int, 1, lambda v: 1 <= v <= 1000, "in 1..1000")
     sim.done()
     if duration_s < 10 * dt_s:
         raise sim.err("duration_s", f"must be at least 10 steps of dt_s={dt_s}")
+    if duration_s / dt_s > MAX_STEPS:
+        raise sim.err("duration_s", f"{duration_s / dt_s:.3g} steps of dt_s={dt_s}: at most {MAX_STEPS:g}")
+    if duration_s / dt_s * n_pairs > MAX_SAMPLES:
+        raise sim.err("pairs", f"{n_pairs} pairs x {duration_s / dt_s:.3g} steps: at most {MAX_SAMPLES:g} samples")
 
-    veh = top.sub("vehicle", {})
-    body = BodyGeometry(
-        wheelbase_m=veh.get("wheelbase_m", float, 5.0, *POSITIVE),
-        front_overhang_m=veh.get("front_overhang_m", float, 0.6, *NON_NEG),
-        rear_overhang_m=veh.get("rear_overhang_m", float, 0.6, *NON_NEG),
-        width_m=veh.get("width_m", float, 2.5, *POSITIVE),
-    )
-    veh.done()
-
-    lim = top.sub("limits", {})
-    v_min = lim.get("speed_min_mps", float, 0.0)
-    v_max = lim.get("speed_max_mps", float, 10.0, *POSITIVE)
-    if v_min > v_max:
-        raise lim.err("speed_min_mps", f"must be <= speed_max_mps ({v_max})")
-    steer_deg = lim.get("steer_max_deg", float, 35.0, lambda v: 0 < v < 90, "in (0, 90)")
-    a_min = lim.get("accel_min_mps2", float, -6.0, lambda v: v < 0, "< 0")
-    a_max = lim.get("accel_max_mps2", float, 1.0, *POSITIVE)
-    lim.seen.add("ang_accel_max_radps2")
-    alpha = lim.data.get("ang_accel_max_radps2", 0.25)
-    implied = alpha == IMPLIED
-    if implied:
-        alpha = np.inf  # filled in by `portsim paper` from the sweep
-    elif isinstance(alpha, bool) or not isinstance(alpha, (int, float)) or not alpha > 0:
-        raise lim.err("ang_accel_max_radps2", f"must be a number > 0 or \"{IMPLIED}\" (got {alpha!r})")
-    lim.done()
-    limits = ActuatorLimits(body.wheelbase_m, v_min, v_max, math.radians(steer_deg), np.inf, a_min, a_max, float(alpha))
+    body = read_vehicle(top)
+    limits, implied = read_limits(top, body.wheelbase_m, implied_allowed=True)
+    v_max = limits.speed_max_mps
 
     form = top.sub("formation", {})
     spacing_m = form.get("spacing_m", float, 12.2, *POSITIVE)
@@ -143,26 +123,14 @@ def load_paper_scenario(path: Path) -> PaperScenario:
         segments.append(seg)
     plan = LeaderPlan(poses["leader"][1], tuple(segments))
 
-    sup = top.sub("supervisor", {"feedback": False})
-    feedback = sup.get("feedback", bool)
-    upper = sup.get("x_e_upper_m", float, np.inf)
-    lower = sup.get("x_e_lower_m", float, -np.inf)
-    if not lower < upper:
-        raise sup.err("x_e_lower_m", f"must be < x_e_upper_m ({upper})")
-    supervisor = SupervisorConfig(
-        feedback=feedback, x_e_upper_m=upper, x_e_lower_m=lower,
-        lateral_threshold_m=sup.get("lateral_threshold_m", float, np.inf, *POSITIVE),
-        heading_threshold_rad=sup.get("heading_threshold_rad", float, np.inf, *POSITIVE),
-        feedback_accel_mps2=sup.get("feedback_accel_mps2", float, 0.7, *POSITIVE),
-        posture_omega_scale=sup.get("posture_omega_scale", float, 0.5, lambda v: 0 <= v <= 1, "in [0, 1]"),
-        stop_decel_mps2=sup.get("stop_decel_mps2", float, 1.0, *POSITIVE),
-        speed_max_mps=v_max,
-    )
-    sup.done()
+    supervisor = read_supervisor(top, v_max)
 
     faults = []
     top.seen.add("faults")
-    for i, row in enumerate(raw.get("faults", [])):
+    fault_rows = raw.get("faults", [])
+    if not isinstance(fault_rows, list):
+        raise top.err("faults", "expected [[faults]] tables")
+    for i, row in enumerate(fault_rows):
         t = Table(path, row, f"faults.{i}")
         agent = t.get("agent", str, check=lambda v: v in ("leader", "follower"), what="'leader' or 'follower'")
         start = t.get("start_s", float, 0.0, *NON_NEG)
@@ -177,21 +145,11 @@ def load_paper_scenario(path: Path) -> PaperScenario:
         if name not in CONTROLLER_NAMES:
             raise ctrl.err(name, f"unknown controller (known: {', '.join(CONTROLLER_NAMES)})")
         g = ctrl.sub(name)
-        gains_cls = {"smc": SmcGains, "pid": PidGains, "rac": RacGains}[name]
-        gains = {}
-        for f in gains_cls.__dataclass_fields__:
-            if f in g.data:
-                gains[f] = g.get(f, float, check=(lambda v: v > 0) if name == "smc" else (lambda v: v >= 0),
-                                 what="> 0" if name == "smc" else ">= 0")
         if "formation_mode" in g.data:  # how this controller's follower is referenced, if not the scenario's mode
             modes[name] = g.get("formation_mode", str, check=lambda v: v in FORMATION_MODES,
                                 what=" or ".join(map(repr, FORMATION_MODES)))
+        gains = read_gains(g, name)
         g.done()
-        if name == "rac":
-            try:
-                RacGains(**gains)
-            except ValueError as exc:
-                raise g.err(next(iter(gains), "rac"), str(exc)) from None
         controllers[name] = gains
     ctrl.done()
     if not controllers:

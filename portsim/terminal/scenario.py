@@ -11,19 +11,18 @@ from pathlib import Path
 
 import numpy as np
 
-from portsim.core.controllers import CONTROLLER_NAMES, PidGains, SmcGains
-from portsim.core.geometry import BodyGeometry
+from portsim.core.controllers import CONTROLLER_NAMES
+from portsim.config.sections import read_duration, read_id, read_gains, read_limits, read_seed, read_supervisor, read_vehicle
 from portsim.cosim.loop import CosimConfig, DockingSettings, DrivingSettings, UnitSpec
 from portsim.util.errors import PortsimInputError
 from portsim.util.resources import find, search_dirs, shipped_dir
 from portsim.cosim.fleet import FleetSettings
-from portsim.core.kinematics import ActuatorLimits
 from portsim.network.net import NETWORKS_DIR, load_handover_points, load_net, net_file_of
 from portsim.config.tables import NON_NEG, POSITIVE, Table
-from portsim.core.supervisor import SupervisorConfig
 from portsim.cosim.traffic import YieldSettings
 
 SCENARIO_DIR = shipped_dir("scenarios")  # the scenarios that ship with portsim
+MAX_CONTROL_SUBSTEPS = 1000  # control steps per SUMO step at most (the shipped scenarios use 10)
 
 
 def resolve_scenario(name_or_path: str) -> Path:
@@ -52,7 +51,7 @@ def load_terminal_scenario(path: Path, duration_s: float | None = None, seed: in
     except tomllib.TOMLDecodeError as exc:
         raise PortsimInputError(f"{path}: not valid TOML: {exc}") from None
     top = Table(path, raw, "")
-    scenario_id = top.get("id", str)
+    scenario_id = read_id(top)
     top.get("description", str, "")
     network = top.get("network", str)
     # a bare name is looked up like `portsim net` does (working directory, then the shipped
@@ -70,56 +69,35 @@ def load_terminal_scenario(path: Path, duration_s: float | None = None, seed: in
     points = {p.point_id: p for p in load_handover_points(net_dir, net)}
 
     sim = top.sub("simulation")
-    dur = sim.get("duration_s", float, check=POSITIVE[0], what="> 0")
+    dur = read_duration(sim)
     sumo_step = sim.get("sumo_step_s", float, 0.1, *POSITIVE)
     control_step = sim.get("control_step_s", float, 0.01, *POSITIVE)
     substeps = sumo_step / control_step
+    if not substeps <= MAX_CONTROL_SUBSTEPS:
+        raise sim.err("control_step_s", f"at most {MAX_CONTROL_SUBSTEPS} control steps per sumo_step_s ({sumo_step})")
     if abs(substeps - round(substeps)) > 1e-9 or round(substeps) < 1:
         raise sim.err("control_step_s", f"must divide sumo_step_s ({sumo_step}) into whole steps")
-    sd = sim.get("seed", int, 1)
+    if sumo_step > dur:
+        raise sim.err("sumo_step_s", f"longer than duration_s ({dur})")
+    sd = read_seed(sim)
     lane_interval = sim.get("lane_output_interval_s", float, 10.0, *POSITIVE)
     fcd_period = sim.get("fcd_period_s", float, 1.0, *POSITIVE)
     sim.done()
 
-    veh = top.sub("vehicle", {})
-    geom = BodyGeometry(veh.get("wheelbase_m", float, 5.0, *POSITIVE), veh.get("front_overhang_m", float, 0.6, *NON_NEG),
-                       veh.get("rear_overhang_m", float, 0.6, *NON_NEG), veh.get("width_m", float, 2.5, *POSITIVE))
-    veh.done()
-
-    lim = top.sub("limits", {})
-    limits = ActuatorLimits(
-        geom.wheelbase_m, lim.get("speed_min_mps", float, 0.0), lim.get("speed_max_mps", float, 10.0, *POSITIVE),
-        math.radians(lim.get("steer_max_deg", float, 35.0, lambda v: 0 < v < 90, "in (0, 90)")), np.inf,
-        lim.get("accel_min_mps2", float, -6.0, lambda v: v < 0, "< 0"), lim.get("accel_max_mps2", float, 1.0, *POSITIVE),
-        lim.get("ang_accel_max_radps2", float, 0.25, *POSITIVE))
-    lim.done()
+    geom = read_vehicle(top)
+    limits, _ = read_limits(top, geom.wheelbase_m)
 
     ctrl = top.sub("controller")
     name = ctrl.get("name", str, check=lambda v: v in CONTROLLER_NAMES, what=f"one of {', '.join(CONTROLLER_NAMES)}")
-    gcls = SmcGains if name == "smc" else PidGains
-    gt = ctrl.sub("gains", {})
-    gains = tuple((k, gt.get(k, float)) for k in list(gt.data) if k in gcls.__dataclass_fields__)
-    gt.done()
+    gains = tuple(read_gains(ctrl.sub("gains", {}), name).items())
     ctrl.done()
-    try:
-        gcls(**dict(gains))
-    except ValueError as exc:
-        raise ctrl.err("gains", str(exc)) from None
 
     form = top.sub("formation", {})
     spacing = form.get("spacing_m", float, 12.2, *POSITIVE)
     formation_mode = form.get("mode", str, "rigid", lambda v: v in ("rigid", "path"), "'rigid' or 'path'")
     form.done()
 
-    sup = top.sub("supervisor", {})
-    upper = sup.get("x_e_upper_m", float, 1.0)
-    lower = sup.get("x_e_lower_m", float, -0.5)
-    if not lower < upper:
-        raise sup.err("x_e_lower_m", f"must be < x_e_upper_m ({upper})")
-    supervisor = SupervisorConfig(feedback=sup.get("feedback", bool, True), x_e_upper_m=upper, x_e_lower_m=lower,
-                                  feedback_accel_mps2=sup.get("feedback_accel_mps2", float, 1.0, *POSITIVE),
-                                  speed_max_mps=limits.speed_max_mps)
-    sup.done()
+    supervisor = read_supervisor(top, limits.speed_max_mps)
 
     drv = top.sub("driving", {})
     driving = DrivingSettings(drv.get("cruise_speed_mps", float, 6.0, *POSITIVE), drv.get("accel_mps2", float, 1.0, *POSITIVE),

@@ -1,33 +1,100 @@
-"""Output folders written all-or-nothing: build in a sibling temp folder, then swap in."""
+"""Output folders written all-or-nothing: build in a sibling temp folder, then swap in.
+
+An output folder carries a marker file (`MARKER_NAME`); an existing folder is replaced only when
+it has one (portsim wrote it) or is empty. A file, a symbolic link or a folder of someone
+else's is refused before any work starts, with one line naming the option.
+"""
 from __future__ import annotations
 
 import contextlib
+import os
 import shutil
 import tempfile
 from pathlib import Path
 
+from portsim.util.errors import PortsimInputError
+
 PNG_METADATA = {"Software": None}  # matplotlib savefig metadata: no version stamp, same run, same bytes
+MARKER_NAME = ".portsim-output"
+MARKER_TEXT = ("This folder was written by portsim. A later run with the same --out replaces it as a whole;\n"
+               "without this file portsim refuses to touch the folder.\n")
+
+
+def check_output_dir(out_dir: Path | str, option: str = "--out") -> Path:
+    """Raise PortsimInputError (one line naming `option`) unless `out_dir` can be written as a
+    new folder or replaces one portsim wrote. Returns the absolute path. Writes nothing."""
+    raw = Path(out_dir)
+    p = Path(os.path.abspath(raw))
+    for parent in reversed(p.parents):
+        if parent.exists() and not parent.is_dir():
+            raise PortsimInputError(f"{option} {raw}: {parent} is a file, not a folder")
+    if p.is_symlink():
+        raise PortsimInputError(f"{option} {raw}: is a symbolic link (give the folder itself)")
+    if p.exists():
+        if not p.is_dir():
+            raise PortsimInputError(f"{option} {raw}: is an existing file, not an output folder (refusing to replace it)")
+        try:
+            entries = [e.name for e in os.scandir(p)]
+        except OSError as exc:
+            raise PortsimInputError(f"{option} {raw}: cannot read the existing folder ({exc.strerror})") from None
+        if entries and MARKER_NAME not in entries:
+            raise PortsimInputError(f"{option} {raw}: folder exists and was not written by portsim (no {MARKER_NAME}); "
+                                    "remove it or choose another")
+    return p
 
 
 @contextlib.contextmanager
-def atomic_output_dir(out_dir: Path):
-    """Yield a temp folder; on success it replaces `out_dir`, on any error it is removed."""
-    out_dir = Path(out_dir).resolve()
-    out_dir.parent.mkdir(parents=True, exist_ok=True)
-    tmp = Path(tempfile.mkdtemp(prefix=f".{out_dir.name}.tmp-", dir=out_dir.parent))
-    tmp.chmod(0o755)  # mkdtemp makes it private; an output folder is not
+def atomic_output_dir(out_dir: Path, option: str = "--out"):
+    """Yield a temp folder; on success it replaces `out_dir`, on any error (also KeyboardInterrupt
+    and the CLI's SIGTERM) it is removed. `out_dir` is checked first (`check_output_dir`)."""
+    out_dir = check_output_dir(out_dir, option)
     try:
+        out_dir.parent.mkdir(parents=True, exist_ok=True)
+        tmp = Path(tempfile.mkdtemp(prefix=f".{out_dir.name}.tmp-", dir=out_dir.parent))
+    except OSError as exc:
+        raise PortsimInputError(f"{option} {out_dir}: cannot create the output folder ({exc.strerror or exc})") from None
+    try:
+        tmp.chmod(0o755)  # mkdtemp makes it private; an output folder is not
+        (tmp / MARKER_NAME).write_text(MARKER_TEXT)
         yield tmp
+        check_output_dir(out_dir, option)  # nothing of someone else's appeared there meanwhile
+        old = None
+        if out_dir.exists():
+            old = out_dir.with_name(f".{out_dir.name}.old-{tmp.name[-8:]}")
+            out_dir.rename(old)
+        tmp.rename(out_dir)
     except BaseException:
         shutil.rmtree(tmp, ignore_errors=True)
         raise
-    old = None
-    if out_dir.exists():
-        old = out_dir.with_name(f".{out_dir.name}.old-{tmp.name[-8:]}")
-        out_dir.rename(old)
-    tmp.rename(out_dir)
     if old is not None:
         shutil.rmtree(old, ignore_errors=True)
+
+
+@contextlib.contextmanager
+def atomic_output_file(path: Path | str, option: str = "--out"):
+    """Yield a temp file name next to `path`; on success it replaces `path`, on any error it is
+    removed. A folder at `path` is refused."""
+    raw = Path(path)
+    p = Path(os.path.abspath(raw))
+    for parent in reversed(p.parents):
+        if parent.exists() and not parent.is_dir():
+            raise PortsimInputError(f"{option} {raw}: {parent} is a file, not a folder")
+    if p.is_dir():
+        raise PortsimInputError(f"{option} {raw}: is a folder, expected a file name")
+    try:
+        p.parent.mkdir(parents=True, exist_ok=True)
+        fd, name = tempfile.mkstemp(prefix=f".{p.stem}.tmp-", suffix=p.suffix, dir=p.parent)
+        os.close(fd)
+    except OSError as exc:
+        raise PortsimInputError(f"{option} {raw}: cannot create the file ({exc.strerror or exc})") from None
+    tmp = Path(name)
+    try:
+        yield tmp
+        tmp.chmod(0o644)
+        os.replace(tmp, p)
+    except BaseException:
+        tmp.unlink(missing_ok=True)
+        raise
 
 
 def write_csv(frame, path: Path) -> None:

@@ -1,0 +1,142 @@
+"""One reader per scenario section shared by paper and terminal scenarios.
+
+The same section means the same keys, types, units, defaults and checks in every scenario file:
+
+| section | keys [unit] (default) |
+|---|---|
+| `[vehicle]` | wheelbase_m (5.0), front_overhang_m (0.6), rear_overhang_m (0.6), width_m (2.5) [m] |
+| `[limits]` | speed_min_mps (0.0), speed_max_mps (10.0) [m/s]; steer_max_deg (35.0) [deg]; accel_min_mps2 (-6.0), accel_max_mps2 (1.0) [m/s^2]; ang_accel_max_radps2 (0.25) [rad/s^2] |
+| `[supervisor]` | feedback (false); x_e_upper_m (inf), x_e_lower_m (-inf), lateral_threshold_m (inf) [m]; heading_threshold_rad (inf); feedback_accel_mps2 (0.7), stop_decel_mps2 (1.0) [m/s^2]; posture_omega_scale (0.5) |
+| controller gains | the fields of the gains type registered for the controller's name (`portsim.core.controllers.REGISTRY`), checked by that type |
+
+A missing `[supervisor]` table means no supervisor feedback (the `SupervisorConfig` defaults
+with feedback off). Paper scenarios may also write `ang_accel_max_radps2 = "implied"` (the limit
+the paper's results imply, found by a sweep); a terminal scenario may not.
+
+Every check raises PortsimInputError with one line naming the file and the key.
+"""
+from __future__ import annotations
+
+import math
+import re
+from dataclasses import fields
+
+import numpy as np
+
+from portsim.config.tables import NON_NEG, POSITIVE, Table
+from portsim.core.controllers import CONTROLLER_NAMES, REGISTRY
+from portsim.core.geometry import BodyGeometry
+from portsim.core.kinematics import ActuatorLimits
+from portsim.core.supervisor import SupervisorConfig
+
+IMPLIED = "implied"  # [limits] ang_accel_max_radps2 = "implied" (paper scenarios only)
+DURATION_MAX_S = 1.0e6  # [s] longest simulated run (11.6 days): beyond it SUMO's millisecond clock and
+# the logs grow without purpose, and `inf` or 1e300 would overflow the step counts
+SEED_MAX = 2**31 - 1  # SUMO's --seed is a signed 32-bit int
+
+
+def read_vehicle(top: Table) -> BodyGeometry:
+    """`[vehicle]`: the small AGV's body [m]."""
+    veh = top.sub("vehicle", {})
+    out = BodyGeometry(
+        wheelbase_m=veh.get("wheelbase_m", float, 5.0, *POSITIVE),
+        front_overhang_m=veh.get("front_overhang_m", float, 0.6, *NON_NEG),
+        rear_overhang_m=veh.get("rear_overhang_m", float, 0.6, *NON_NEG),
+        width_m=veh.get("width_m", float, 2.5, *POSITIVE),
+    )
+    veh.done()
+    return out
+
+
+def read_limits(top: Table, wheelbase_m: float, implied_allowed: bool = False) -> tuple[ActuatorLimits, bool]:
+    """`[limits]` -> (ActuatorLimits, implied). implied: ang_accel_max_radps2 = "implied" (then
+    the limit is inf until the caller fills it in); only where `implied_allowed`."""
+    lim = top.sub("limits", {})
+    v_min = lim.get("speed_min_mps", float, 0.0)
+    v_max = lim.get("speed_max_mps", float, 10.0, *POSITIVE)
+    if v_min > v_max:
+        raise lim.err("speed_min_mps", f"must be <= speed_max_mps ({v_max})")
+    steer_deg = lim.get("steer_max_deg", float, 35.0, lambda v: 0 < v < 90, "in (0, 90)")
+    a_min = lim.get("accel_min_mps2", float, -6.0, lambda v: v < 0, "< 0")
+    a_max = lim.get("accel_max_mps2", float, 1.0, *POSITIVE)
+    lim.seen.add("ang_accel_max_radps2")
+    alpha = lim.data.get("ang_accel_max_radps2", 0.25)
+    implied = alpha == IMPLIED
+    if implied and not implied_allowed:
+        raise lim.err("ang_accel_max_radps2", f"\"{IMPLIED}\" is for paper scenarios only: give a number > 0")
+    if implied:
+        alpha = np.inf
+    elif isinstance(alpha, bool) or not isinstance(alpha, (int, float)) or not alpha > 0 or not math.isfinite(alpha):
+        what = f"a number > 0 or \"{IMPLIED}\"" if implied_allowed else "a finite number > 0"
+        raise lim.err("ang_accel_max_radps2", f"must be {what} (got {alpha!r})")
+    lim.done()
+    return ActuatorLimits(wheelbase_m, v_min, v_max, math.radians(steer_deg), np.inf, a_min, a_max, float(alpha)), implied
+
+
+def read_supervisor(top: Table, speed_max_mps: float) -> SupervisorConfig:
+    """`[supervisor]` (absent: no feedback) -> SupervisorConfig; its speed cap is [limits]' speed_max_mps."""
+    d = SupervisorConfig(feedback=False)
+    sup = top.sub("supervisor", {})
+    feedback = sup.get("feedback", bool, False)
+    upper = sup.get("x_e_upper_m", float, d.x_e_upper_m)
+    lower = sup.get("x_e_lower_m", float, d.x_e_lower_m)
+    if not lower < upper:
+        raise sup.err("x_e_lower_m", f"must be < x_e_upper_m ({upper})")
+    out = SupervisorConfig(
+        feedback=feedback, x_e_upper_m=upper, x_e_lower_m=lower,
+        lateral_threshold_m=sup.get("lateral_threshold_m", float, d.lateral_threshold_m, *POSITIVE),
+        heading_threshold_rad=sup.get("heading_threshold_rad", float, d.heading_threshold_rad, *POSITIVE),
+        feedback_accel_mps2=sup.get("feedback_accel_mps2", float, d.feedback_accel_mps2, *POSITIVE),
+        posture_omega_scale=sup.get("posture_omega_scale", float, d.posture_omega_scale, lambda v: 0 <= v <= 1, "in [0, 1]"),
+        stop_decel_mps2=sup.get("stop_decel_mps2", float, d.stop_decel_mps2, *POSITIVE),
+        speed_max_mps=speed_max_mps,
+    )
+    sup.done()
+    return out
+
+
+def read_gains(table: Table, name: str) -> dict[str, float]:
+    """The gains of controller `name` from `table` (every key a field of its registered gains
+    type; the type's own checks run on each value). Returns {field: value} in the type's field
+    order. Read any other key of `table` first: the rest are reported as unknown."""
+    if name not in REGISTRY:
+        raise table.err("name", f"unknown controller {name!r} (known: {', '.join(CONTROLLER_NAMES)})")
+    gains_type = REGISTRY[name].gains_type
+    known = [f.name for f in fields(gains_type)]
+    gains: dict[str, float] = {}
+    for k in known:
+        if k not in table.data:
+            continue
+        v = table.get(k, float)
+        try:
+            gains_type(**{k: v})
+        except ValueError as exc:
+            # the type's message ("SMC gain k2 must be > 0") without its own naming of the key
+            what = re.sub(rf"^.*?\b{re.escape(k)}\b\s*", "", str(exc)) or str(exc)
+            raise table.err(k, f"{what} (got {v!r})") from None
+        gains[k] = v
+    extra = sorted(set(table.data) - set(known) - table.seen)
+    if extra:
+        raise table.err(extra[0], f"unknown key (gains of {name!r}: {', '.join(known)})")
+    try:
+        gains_type(**gains)
+    except ValueError as exc:
+        raise table.err(next(iter(gains), "gains"), str(exc)) from None
+    return gains
+
+
+def read_id(top: Table) -> str:
+    """The scenario's `id` (it names the default output folder): letters, digits, . _ -, not
+    starting with a dot."""
+    return top.get("id", str, check=lambda v: bool(re.fullmatch(r"[A-Za-z0-9_-][A-Za-z0-9_.-]*", v)),
+                   what="letters, digits, . _ - (not starting with '.')")
+
+
+def read_duration(table: Table, key: str = "duration_s") -> float:
+    """A simulated duration [s]: > 0 and at most DURATION_MAX_S."""
+    return table.get(key, float, check=lambda v: 0 < v <= DURATION_MAX_S, what=f"in (0, {DURATION_MAX_S:g}] s")
+
+
+def read_seed(table: Table, key: str = "seed", default: int = 1) -> int:
+    """A random seed SUMO accepts: 0 .. 2**31 - 1."""
+    return table.get(key, int, default, lambda v: 0 <= v <= SEED_MAX, f"in 0..{SEED_MAX}")
