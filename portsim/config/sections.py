@@ -67,7 +67,7 @@ def read_limits(top: Table, wheelbase_m: float, implied_allowed: bool = False) -
     if implied:
         alpha = np.inf
     elif isinstance(alpha, bool) or not isinstance(alpha, (int, float)) or not alpha > 0 or not math.isfinite(alpha):
-        what = f"a number > 0 or \"{IMPLIED}\"" if implied_allowed else "a finite number > 0"
+        what = "a finite number > 0" + (f" or \"{IMPLIED}\"" if implied_allowed else "")
         raise lim.err("ang_accel_max_radps2", f"must be {what} (got {alpha!r})")
     lim.done()
     return ActuatorLimits(wheelbase_m, v_min, v_max, math.radians(steer_deg), np.inf, a_min, a_max, float(alpha)), implied

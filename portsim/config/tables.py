@@ -7,12 +7,36 @@ from __future__ import annotations
 
 import math
 import re
+import tomllib
 from pathlib import Path
 
 
 from portsim.util.errors import PortsimInputError
 
 _ANGLE_RE = re.compile(r"^\s*(?P<sign>-)?\s*(?:(?P<coef>\d+(?:\.\d*)?)\s*\*\s*)?pi\s*(?:/\s*(?P<den>\d+(?:\.\d*)?))?\s*$")
+
+
+def read_toml(path: Path, what: str = "scenario file") -> dict:
+    """The parsed TOML document at `path`; a missing, unreadable, non-UTF-8 or invalid file ->
+    PortsimInputError naming it (one line)."""
+    path = Path(path)
+    try:
+        data = path.read_bytes()
+    except FileNotFoundError:
+        raise PortsimInputError(f"{path}: {what} not found") from None
+    except IsADirectoryError:
+        raise PortsimInputError(f"{path}: is a folder, expected a {what}") from None
+    except OSError as exc:
+        raise PortsimInputError(f"{path}: cannot read the {what} ({exc.strerror or exc})") from None
+    try:
+        text = data.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        line = data[: exc.start].count(b"\n") + 1
+        raise PortsimInputError(f"{path}: not UTF-8 text (byte {data[exc.start]:#04x} on line {line})") from None
+    try:
+        return tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise PortsimInputError(f"{path}: not valid TOML: {exc}") from None
 
 
 class Table:

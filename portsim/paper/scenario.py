@@ -8,7 +8,6 @@ from __future__ import annotations
 
 import math
 import re
-import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -18,7 +17,7 @@ from portsim.core.controllers import CONTROLLER_NAMES
 from portsim.config.sections import IMPLIED, read_duration, read_id, read_gains, read_limits, read_supervisor, read_vehicle
 from portsim.util.errors import PortsimInputError
 from portsim.util.resources import shipped_dir
-from portsim.config.tables import NON_NEG, POSITIVE, Table
+from portsim.config.tables import NON_NEG, POSITIVE, Table, read_toml
 from portsim.paper.simulation import FORMATION_MODES, Fault, PairConfig
 from portsim.core.plans import LeaderPlan, Segment
 
@@ -52,13 +51,7 @@ class PaperScenario:
 
 def load_paper_scenario(path: Path) -> PaperScenario:
     path = Path(path)
-    if not path.is_file():
-        raise PortsimInputError(f"{path}: scenario file not found")
-    try:
-        with open(path, "rb") as fh:
-            raw = tomllib.load(fh)
-    except tomllib.TOMLDecodeError as exc:
-        raise PortsimInputError(f"{path}: not valid TOML: {exc}") from None
+    raw = read_toml(path)
     top = Table(path, raw, "")
     scenario_id = read_id(top)
     description = top.get("description", str, "")

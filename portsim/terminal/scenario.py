@@ -6,7 +6,6 @@ handover point that does not exist -> PortsimInputError, one line naming the fil
 from __future__ import annotations
 
 import math
-import tomllib
 from pathlib import Path
 
 import numpy as np
@@ -18,7 +17,7 @@ from portsim.util.errors import PortsimInputError
 from portsim.util.resources import find, search_dirs, shipped_dir
 from portsim.cosim.fleet import FleetSettings
 from portsim.network.net import NETWORKS_DIR, load_handover_points, load_net, net_file_of
-from portsim.config.tables import NON_NEG, POSITIVE, Table
+from portsim.config.tables import NON_NEG, POSITIVE, Table, read_toml
 from portsim.cosim.traffic import YieldSettings
 
 SCENARIO_DIR = shipped_dir("scenarios")  # the scenarios that ship with portsim
@@ -43,13 +42,7 @@ def resolve_scenario(name_or_path: str) -> Path:
 def load_terminal_scenario(path: Path, duration_s: float | None = None, seed: int | None = None):
     """Returns (config, net, scenario_id)."""
     path = Path(path)
-    try:
-        with open(path, "rb") as fh:
-            raw = tomllib.load(fh)
-    except FileNotFoundError:
-        raise PortsimInputError(f"{path}: scenario file not found") from None
-    except tomllib.TOMLDecodeError as exc:
-        raise PortsimInputError(f"{path}: not valid TOML: {exc}") from None
+    raw = read_toml(path)
     top = Table(path, raw, "")
     scenario_id = read_id(top)
     top.get("description", str, "")

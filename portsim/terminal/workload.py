@@ -200,6 +200,8 @@ def read_jobs_csv(path: str | Path, cranes: Sequence[CraneSpec | str], blocks: S
         if cell["block_id"] not in block_ids:
             raise bad("block_id", f"unknown block {cell['block_id']!r} (known: {', '.join(block_ids)})")
         jobs.append(Job(cell["job_id"], cell["kind"], size, cell["crane_id"], cell["block_id"]))
+    if not jobs:
+        raise PortsimInputError(f"{path}: no jobs (only a header row)")
     return tuple(jobs)
 
 

@@ -1,0 +1,155 @@
+"""Helpers for the hostile-input tests: a small TOML writer, hypothesis strategies that mutate
+scenario documents, job CSVs and raw bytes, and the checks every bad-input outcome must pass."""
+from __future__ import annotations
+
+import json
+import math
+import os
+from pathlib import Path
+
+from hypothesis import strategies as st
+
+# values a hostile user (or a typo) puts where a number, a string or a table belongs
+HOSTILE_VALUES = [0, -1, 1, 0.0, -0.0, -2.5, 1e-300, 1e308, -1e308, 2**63 - 1, -(2**63), 4294967296,
+                  math.nan, math.inf, -math.inf, "", "x", "pi/4", "-pi/0", "1e3", True, False, [], [1, "a"], {},
+                  {"x": 1}, "\u00e9\u6f22", "a\nb"]
+
+
+def _key(k: str) -> str:
+    return k if k and all(c.isalnum() or c in "_-" for c in k) else json.dumps(k)
+
+
+def _scalar(v) -> str:
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, int):
+        return str(v)
+    if isinstance(v, float):
+        if math.isnan(v):
+            return "nan"
+        if math.isinf(v):
+            return "inf" if v > 0 else "-inf"
+        return repr(v)
+    if isinstance(v, str):
+        return json.dumps(v)  # a JSON string is a TOML basic string
+    if isinstance(v, list):
+        return "[" + ", ".join(_scalar(x) for x in v) + "]"
+    if isinstance(v, dict):
+        return "{" + ", ".join(f"{_key(k)} = {_scalar(x)}" for k, x in v.items()) + "}"
+    raise TypeError(type(v))
+
+
+def dumps_toml(doc: dict) -> str:
+    """TOML for the documents these tests build (tables, arrays of tables, scalars, lists)."""
+    lines: list[str] = []
+
+    def emit(table: dict, prefix: str):
+        subs, arrays = [], []
+        for k, v in table.items():
+            if isinstance(v, dict) and v and all(isinstance(x, (dict, list, str, int, float, bool)) for x in v.values()) \
+                    and not _inline(v):
+                subs.append((k, v))
+            elif isinstance(v, list) and v and all(isinstance(x, dict) for x in v):
+                arrays.append((k, v))
+            else:
+                lines.append(f"{_key(k)} = {_scalar(v)}")
+        for k, v in subs:
+            name = f"{prefix}.{_key(k)}" if prefix else _key(k)
+            lines.append(f"\n[{name}]")
+            emit(v, name)
+        for k, rows in arrays:
+            name = f"{prefix}.{_key(k)}" if prefix else _key(k)
+            for row in rows:
+                lines.append(f"\n[[{name}]]")
+                emit(row, name)
+
+    emit(doc, "")
+    return "\n".join(lines) + "\n"
+
+
+def _inline(v: dict) -> bool:
+    return False
+
+
+def leaf_paths(doc, prefix=()):
+    """Every (path tuple) to a key in the document, tables and arrays of tables included."""
+    out = []
+    if isinstance(doc, dict):
+        for k, v in doc.items():
+            out.append(prefix + (k,))
+            out += leaf_paths(v, prefix + (k,))
+    elif isinstance(doc, list):
+        for i, v in enumerate(doc):
+            if isinstance(v, dict):
+                out += leaf_paths(v, prefix + (i,))
+    return out
+
+
+def _parent(doc, path):
+    node = doc
+    for p in path[:-1]:
+        node = node[p]
+    return node
+
+
+@st.composite
+def mutated_document(draw, base: dict, max_mutations: int = 3) -> dict:
+    """A deep copy of `base` with 1..max_mutations of: a key dropped, an unknown key added, a value
+    replaced by a hostile one, a number's sign flipped or scaled huge, a table emptied."""
+    doc = json.loads(json.dumps(base, allow_nan=True))
+    for _ in range(draw(st.integers(1, max_mutations))):
+        paths = leaf_paths(doc)
+        if not paths:
+            break
+        path = draw(st.sampled_from(paths))
+        parent = _parent(doc, path)
+        key = path[-1]
+        kind = draw(st.sampled_from(["drop", "unknown", "hostile", "flip", "huge", "empty"]))
+        if kind == "drop":
+            if isinstance(parent, list):
+                parent.pop(key)
+            else:
+                parent.pop(key)
+        elif kind == "unknown":
+            target = parent[key] if isinstance(parent[key], dict) else parent
+            target[draw(st.sampled_from(["colour", "speed_max", "Duration_s", "gains", "x e"]))] = \
+                draw(st.sampled_from(HOSTILE_VALUES))
+        elif kind == "hostile":
+            parent[key] = draw(st.sampled_from(HOSTILE_VALUES))
+        elif kind in ("flip", "huge"):
+            v = parent[key]
+            if isinstance(v, (int, float)) and not isinstance(v, bool):
+                parent[key] = -v if kind == "flip" else v * 10**6
+            else:
+                parent[key] = draw(st.sampled_from(HOSTILE_VALUES))
+        else:
+            parent[key] = {} if isinstance(parent[key], dict) else []
+    return doc
+
+
+@st.composite
+def damaged_bytes(draw, text: str) -> bytes:
+    """The file's bytes, maybe truncated, maybe with non-UTF-8 bytes spliced in."""
+    data = text.encode()
+    if draw(st.booleans()):
+        data = data[: draw(st.integers(0, len(data)))]
+    if draw(st.booleans()):
+        at = draw(st.integers(0, len(data)))
+        data = data[:at] + draw(st.sampled_from([b"\xff", b"\xc3\x28", b"\x00", b"\xe9t\xe9"])) + data[at:]
+    return data
+
+
+def assert_one_line(err: str, *names: str) -> str:
+    """stderr of a refused run: exactly one line, naming one of `names` (file or option)."""
+    lines = err.strip().splitlines()
+    assert len(lines) == 1, err
+    assert lines[0].startswith("portsim"), err
+    assert "Traceback" not in err
+    if names:
+        assert any(n in lines[0] for n in names), (lines[0], names)
+    return lines[0]
+
+
+def leftovers(folder: Path) -> list[str]:
+    """Hidden temp folders / files portsim would have left in `folder`."""
+    return sorted(n for n in os.listdir(folder) if ".tmp-" in n or ".old-" in n)

@@ -1,0 +1,333 @@
+"""Issue 9's table, case by case: one line naming the file or option, exit 2, nothing written and
+nothing left behind; SIGTERM / SIGINT clean up; output folders carry a marker; SUMO's outputs
+have reproducible bytes; output folders run in SUMO wherever they are moved; --version / --help."""
+from __future__ import annotations
+
+import os
+import shutil
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from fixture_paths import FIXTURE_NETWORKS_DIR, FIXTURE_SCENARIOS_DIR, ROOT
+from hostile import assert_one_line, leftovers
+from portsim.cli import main
+from portsim.paper.scenario import PAPER_SCENARIO_DIR
+from portsim.util.output import MARKER_NAME
+
+LOOP_OPS = FIXTURE_SCENARIOS_DIR / "loop_ops.toml"
+
+
+def run_main(capsys, *argv) -> tuple[int, str]:
+    rc = main([str(a) for a in argv])
+    return rc, capsys.readouterr().err
+
+
+def loop_ops_copy(tmp_path: Path, old: str = "", new: str = "", name: str = "s.toml") -> Path:
+    text = LOOP_OPS.read_text().replace('network = "../networks/loop"', f'network = "{FIXTURE_NETWORKS_DIR / "loop"}"')
+    if old:
+        assert text.count(old) == 1, old
+        text = text.replace(old, new)
+    p = tmp_path / name
+    p.write_text(text)
+    return p
+
+
+# ---- --out ---------------------------------------------------------------------------------------
+def test_out_naming_an_existing_file_is_refused_paper(tmp_path, capsys):
+    f = tmp_path / "f"
+    f.write_text("x\n")
+    rc, err = run_main(capsys, "paper", "--only", "S1-feedback", "--out", f, "--quiet")
+    assert rc == 2
+    assert assert_one_line(err) == f"portsim: error: --out {f}: is an existing file, not an output folder (refusing to replace it)"
+    assert f.read_text() == "x\n" and sorted(os.listdir(tmp_path)) == ["f"]
+
+
+def test_out_naming_an_existing_file_is_refused_run(tmp_path, capsys):
+    f = tmp_path / "f"
+    f.write_text("x\n")
+    rc, err = run_main(capsys, "run", LOOP_OPS, "--duration", "10", "--out", f)
+    assert rc == 2 and "is an existing file" in assert_one_line(err, f"--out {f}")
+    assert f.read_text() == "x\n" and sorted(os.listdir(tmp_path)) == ["f"]
+
+
+def test_out_below_a_file_is_refused(tmp_path, capsys):
+    f = tmp_path / "f"
+    f.write_text("x\n")
+    rc, err = run_main(capsys, "run", LOOP_OPS, "--duration", "10", "--out", f / "sub")
+    assert rc == 2
+    assert assert_one_line(err) == f"portsim: error: --out {f / 'sub'}: {f} is a file, not a folder"
+    assert sorted(os.listdir(tmp_path)) == ["f"]
+
+
+def test_foreign_folder_refused_portsim_folder_replaced(tmp_path, capsys):
+    foreign = tmp_path / "foreign"
+    foreign.mkdir()
+    (foreign / "thesis.tex").write_text("mine\n")
+    rc, err = run_main(capsys, "run", LOOP_OPS, "--duration", "2", "--out", foreign, "--quiet")
+    assert rc == 2 and f"--out {foreign}: folder exists and was not written by portsim (no {MARKER_NAME})" in assert_one_line(err)
+    assert os.listdir(foreign) == ["thesis.tex"]
+    # an empty folder is taken; a folder portsim wrote is replaced as a whole
+    empty = tmp_path / "empty"
+    empty.mkdir()
+    assert main(["run", str(LOOP_OPS), "--duration", "2", "--out", str(empty), "--quiet", "--fleet", "single"]) == 0
+    assert (empty / MARKER_NAME).is_file() and (empty / "jobs.csv").is_file()
+    (empty / "stale.txt").write_text("from an old run\n")
+    assert main(["run", str(LOOP_OPS), "--duration", "2", "--out", str(empty), "--quiet", "--fleet", "single"]) == 0
+    assert not (empty / "stale.txt").exists() and (empty / "jobs.csv").is_file()
+    assert leftovers(tmp_path) == []
+
+
+# ---- options -------------------------------------------------------------------------------------
+@pytest.mark.parametrize("option,value,message", [
+    ("--duration", "inf", "argument --duration: must be in (0, 1e+06] s (got inf)"),
+    ("--duration", "nan", "argument --duration: must be in (0, 1e+06] s (got nan)"),
+    ("--duration", "-5", "argument --duration: must be in (0, 1e+06] s (got -5)"),
+    ("--duration", "1e300", "argument --duration: must be in (0, 1e+06] s (got 1e300)"),
+    ("--duration", "ten", "argument --duration: expected seconds, got 'ten'"),
+    ("--seed", "4294967296", "argument --seed: must be in 0..2147483647 (got 4294967296)"),
+    ("--seed", "-1", "argument --seed: must be in 0..2147483647 (got -1)"),
+])
+def test_bad_option_values(tmp_path, capsys, option, value, message):
+    out = tmp_path / "out"
+    rc, err = run_main(capsys, "run", LOOP_OPS, option, value, "--out", out)
+    assert rc == 2
+    assert assert_one_line(err) == f"portsim run: error: {message} (see portsim run --help)"
+    assert os.listdir(tmp_path) == []
+
+
+def test_a_bad_option_as_a_process_exits_2_with_one_line(tmp_path):
+    """The same through `python -m portsim`, as the issue ran it."""
+    out = tmp_path / "out"
+    proc = subprocess.run([sys.executable, "-m", "portsim", "run", str(LOOP_OPS), "--duration", "inf", "--out", str(out)],
+                          capture_output=True, text=True, cwd=tmp_path)
+    assert proc.returncode == 2 and proc.stdout == ""
+    assert assert_one_line(proc.stderr) == ("portsim run: error: argument --duration: must be in (0, 1e+06] s (got inf) "
+                                            "(see portsim run --help)")
+    assert os.listdir(tmp_path) == []
+
+
+# ---- scenario files: one schema --------------------------------------------------------------
+def test_terminal_speed_min_above_max(tmp_path, capsys):
+    p = loop_ops_copy(tmp_path, "speed_max_mps = 10.0", "speed_max_mps = 10.0\nspeed_min_mps = 11.0")
+    rc, err = run_main(capsys, "run", p, "--duration", "2", "--out", tmp_path / "out")
+    assert rc == 2
+    assert assert_one_line(err) == f"portsim: error: {p}: [limits] speed_min_mps: must be <= speed_max_mps (10.0)"
+    assert sorted(os.listdir(tmp_path)) == ["s.toml"]
+
+
+RAC = '[controller]\nname = "rac"\n[controller.gains]\n'
+SMC_GAINS = 'name = "smc"\n[controller.gains]\neps1 = 0.01\neps2 = 0.01\nxi1 = 0.001\nxi2 = 0.01\nk1 = 1.5\nk2 = 1.5\n'
+
+
+def test_terminal_rac_with_a_pid_gain(tmp_path, capsys):
+    p = loop_ops_copy(tmp_path, "[controller]\n" + SMC_GAINS, RAC + "lookahead_m = 4.0\nkp_long = 1.0\n")
+    rc, err = run_main(capsys, "run", p, "--duration", "2", "--out", tmp_path / "out")
+    assert rc == 2
+    assert assert_one_line(err) == (f"portsim: error: {p}: [controller.gains] kp_long: unknown key (gains of 'rac': lookahead_m, "
+                                    "heading_m, long_gain, brake_frac, accel_frac, ang_accel_frac, filter_s, delay_s)")
+    assert sorted(os.listdir(tmp_path)) == ["s.toml"]
+
+
+def test_terminal_rac_with_its_own_gains_loads_and_checks_them(tmp_path, capsys):
+    from portsim.terminal.scenario import load_terminal_scenario
+
+    p = loop_ops_copy(tmp_path, "[controller]\n" + SMC_GAINS, RAC + "lookahead_m = 3.0\nbrake_frac = 0.5\n")
+    config, _, _ = load_terminal_scenario(p)
+    assert config.fleet.controller == "rac"
+    assert config.fleet.gains == (("lookahead_m", 3.0), ("brake_frac", 0.5))
+    p = loop_ops_copy(tmp_path, "[controller]\n" + SMC_GAINS, RAC + "brake_frac = 1.5\n")
+    rc, err = run_main(capsys, "run", p, "--duration", "2", "--out", tmp_path / "out")
+    assert rc == 2
+    assert assert_one_line(err) == f"portsim: error: {p}: [controller.gains] brake_frac: must be in (0, 1] (got 1.5)"
+
+
+SHARED_EDITS = [  # (section, key, bad value, the message after "<file>: ")
+    ("limits", "speed_min_mps", "11.0", "[limits] speed_min_mps: must be <= speed_max_mps (10.0)"),
+    ("limits", "steer_max_deg", "95.0", "[limits] steer_max_deg: must be in (0, 90) (got 95.0)"),
+    ("limits", "accel_min_mps2", "1.0", "[limits] accel_min_mps2: must be < 0 (got 1.0)"),
+    ("limits", "ang_accel_max_radps2", "-1.0", "[limits] ang_accel_max_radps2: must be a finite number > 0"),  # paper: + ' or "implied"' 
+    ("limits", "jerk_max", "3.0", "[limits] jerk_max: unknown key"),
+    ("vehicle", "width_m", "0.0", "[vehicle] width_m: must be > 0 (got 0.0)"),
+    ("vehicle", "front_overhang_m", '"0.6"', "[vehicle] front_overhang_m: expected a number, got str '0.6'"),
+    ("supervisor", "feedback_accel_mps2", "-0.7", "[supervisor] feedback_accel_mps2: must be > 0 (got -0.7)"),
+    ("supervisor", "posture_omega_scale", "2.0", "[supervisor] posture_omega_scale: must be in [0, 1] (got 2.0)"),
+    ("supervisor", "x_e_lower_m", "5.0", "[supervisor] x_e_lower_m: must be < x_e_upper_m"),
+    ("supervisor", "colour", '"red"', "[supervisor] colour: unknown key"),
+]
+
+
+@pytest.mark.parametrize("section,key,value,message", SHARED_EDITS, ids=[f"{s}.{k}" for s, k, *_ in SHARED_EDITS])
+def test_same_section_same_check_in_paper_and_terminal(tmp_path, section, key, value, message):
+    """One reader per section: the same edit gives the same message in both kinds of scenario."""
+    from portsim.paper.scenario import load_paper_scenario
+    from portsim.terminal.scenario import load_terminal_scenario
+    from portsim.util.errors import PortsimInputError
+
+    for name, text, load in [("paper.toml", (PAPER_SCENARIO_DIR / "S1-feedback.toml").read_text(), load_paper_scenario),
+                             ("terminal.toml", loop_ops_copy(tmp_path).read_text(), load_terminal_scenario)]:
+        assert f"\n[{section}]" in text, name
+        text = text.replace(f"\n[{section}]", f"\n[{section}]\n{key} = {value}", 1)
+        # a key written twice is a TOML error; drop the file's own line for it
+        lines = text.split("\n")
+        first = lines.index(f"{key} = {value}")
+        lines = lines[: first + 1] + [ln for ln in lines[first + 1:] if not ln.startswith(f"{key} =")]
+        p = tmp_path / name
+        p.write_text("\n".join(lines))
+        with pytest.raises(PortsimInputError) as exc:
+            load(p)
+        assert str(exc.value).startswith(f"{p}: {message}"), (name, str(exc.value))
+
+
+def test_missing_supervisor_means_no_feedback_in_both(tmp_path):
+    from portsim.paper.scenario import load_paper_scenario
+    from portsim.terminal.scenario import load_terminal_scenario
+
+    paper = load_paper_scenario(PAPER_SCENARIO_DIR / "S3.toml")  # has no [supervisor]
+    text = loop_ops_copy(tmp_path).read_text()
+    a, b = text.index("[supervisor]"), text.index("[driving]")
+    p = tmp_path / "nosup.toml"
+    p.write_text(text[:a] + text[b:])
+    terminal, _, _ = load_terminal_scenario(p)
+    for sup in (paper.config.supervisor, terminal.fleet.supervisor):
+        assert sup.feedback is False and sup.x_e_upper_m == float("inf") and sup.x_e_lower_m == float("-inf")
+        assert sup.feedback_accel_mps2 == 0.7 and sup.stop_decel_mps2 == 1.0 and sup.posture_omega_scale == 0.5
+
+
+def test_implied_limit_is_for_paper_scenarios_only(tmp_path, capsys):
+    p = loop_ops_copy(tmp_path, "ang_accel_max_radps2 = 5.0", 'ang_accel_max_radps2 = "implied"')
+    rc, err = run_main(capsys, "run", p, "--duration", "2", "--out", tmp_path / "out")
+    assert rc == 2
+    assert assert_one_line(err) == (f"portsim: error: {p}: [limits] ang_accel_max_radps2: \"implied\" is for paper "
+                                    "scenarios only: give a number > 0")
+
+
+def test_terminal_seed_out_of_sumo_range_in_the_file(tmp_path, capsys):
+    p = loop_ops_copy(tmp_path, "seed = 1\n", "seed = 4294967296\n")
+    rc, err = run_main(capsys, "run", p, "--out", tmp_path / "out")
+    assert rc == 2
+    assert assert_one_line(err) == f"portsim: error: {p}: [simulation] seed: must be in 0..2147483647 (got 4294967296)"
+
+
+def test_jobs_csv_with_only_a_header_names_the_csv(tmp_path, capsys):
+    jobs = tmp_path / "jobs.csv"
+    jobs.write_text("job_id,kind,size_ft,crane_id,block_id\n")
+    text = loop_ops_copy(tmp_path).read_text()
+    a, b = text.index("[workload]"), text.index("[[cranes]]")
+    p = tmp_path / "s.toml"
+    p.write_text(text[:a] + '[workload]\njobs_csv = "jobs.csv"\n\n' + text[b:])
+    rc, err = run_main(capsys, "run", p, "--duration", "2", "--out", tmp_path / "out")
+    assert rc == 2
+    assert assert_one_line(err) == f"portsim: error: {jobs}: no jobs (only a header row)"
+    assert sorted(os.listdir(tmp_path)) == ["jobs.csv", "s.toml"]
+
+
+def test_paper_without_a_paper_table_prints_no_none(tmp_path, capsys):
+    text = (PAPER_SCENARIO_DIR / "S1-feedback.toml").read_text()
+    scen = tmp_path / "scen"
+    scen.mkdir()
+    (scen / "S1.toml").write_text(text[: text.index("[paper")])
+    assert main(["paper", "--scenarios", str(scen), "--out", str(tmp_path / "out")]) == 0
+    table = capsys.readouterr().out
+    assert "None" not in table
+    header = table.splitlines()[0].split()
+    assert header == ["scenario", "controller", "metric", "unit", "paper", "ours"]
+
+
+# ---- interrupts ----------------------------------------------------------------------------------
+@pytest.mark.parametrize("sig,code,word", [(signal.SIGTERM, 143, "terminated (SIGTERM)"), (signal.SIGINT, 130, "interrupted")])
+def test_signal_during_run_cleans_up(tmp_path, sig, code, word):
+    out = tmp_path / "out"
+    proc = subprocess.Popen([sys.executable, "-m", "portsim", "run", str(LOOP_OPS), "--duration", "3000", "--out", str(out),
+                             "--quiet"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=tmp_path)
+    deadline = time.monotonic() + 60
+    # wait until SUMO writes into the temp folder: the run is under way
+    while time.monotonic() < deadline and not any((tmp_path / n / "sumo_dual" / "fcd.xml").is_file()
+                                                   for n in os.listdir(tmp_path) if ".tmp-" in n):
+        assert proc.poll() is None, proc.communicate()
+        time.sleep(0.1)
+    time.sleep(0.5)
+    proc.send_signal(sig)
+    stdout, stderr = proc.communicate(timeout=60)
+    assert proc.returncode == code, stderr
+    assert assert_one_line(stderr) == f"portsim: {word}; nothing written"
+    assert os.listdir(tmp_path) == []
+
+
+# ---- reproducible, portable, self-describing outputs ---------------------------------------------
+@pytest.fixture(scope="module")
+def two_runs(tmp_path_factory):
+    base = tmp_path_factory.mktemp("repro")
+    for name in ("a", "b"):
+        assert main(["run", str(LOOP_OPS), "--duration", "40", "--out", str(base / name), "--quiet"]) == 0
+    return base / "a", base / "b"
+
+
+def _files(d: Path) -> list[str]:
+    return sorted(str(p.relative_to(d)) for p in d.rglob("*") if p.is_file())
+
+
+def test_two_runs_match_file_by_file(two_runs):
+    a, b = two_runs
+    names = _files(a)
+    assert names == _files(b)
+    for must in ("sumo_dual/fcd.xml", "sumo_single/fcd.xml", "sumo_dual/collisions.xml", "sumo_dual/portsim.sumocfg",
+                 "jobs.csv", "carriers.csv", "kpis.json", "figures/kpi_bars.png", MARKER_NAME):
+        assert must in names, must
+    for n in names:
+        assert (a / n).read_bytes() == (b / n).read_bytes(), n
+
+
+def test_sumo_outputs_hold_no_time_stamp_or_path(two_runs):
+    import xml.etree.ElementTree as ET
+
+    a, _ = two_runs
+    for fleet in ("dual", "single"):
+        for name in ("fcd.xml", "collisions.xml"):
+            text = (a / f"sumo_{fleet}" / name).read_text()
+            assert text.split("\n")[2] == ("<!-- generated by Eclipse SUMO libsumo 1.28.0 for portsim; the options are in "
+                                           "portsim.sumocfg -->"), name
+            assert "generated on" not in text and str(a.parent) not in text, name
+        values = [e.get("value") for e in ET.parse(a / f"sumo_{fleet}" / "portsim.sumocfg").getroot()]
+        assert values[0] == "loop.net.xml" and not any(v.startswith("/") for v in values), values
+
+
+def test_output_folder_runs_in_sumo_after_a_move(two_runs, tmp_path):
+    from portsim.sumo.bridge import _binary
+
+    moved = tmp_path / "elsewhere" / "run"
+    shutil.copytree(two_runs[0], moved)
+    cfg = (moved / "sumo_dual" / "portsim.sumocfg").read_text()
+    assert '<net-file value="loop.net.xml" />' in cfg
+    assert (moved / "sumo_dual" / "loop.net.xml").read_bytes() == (FIXTURE_NETWORKS_DIR / "loop" / "loop.net.xml").read_bytes()
+    shutil.rmtree(two_runs[0].parent / "gone", ignore_errors=True)
+    (moved / "sumo_dual" / "fcd.xml").unlink()
+    proc = subprocess.run([_binary("sumo"), "-c", "portsim.sumocfg", "--end", "2"], cwd=moved / "sumo_dual",
+                          capture_output=True, text=True)
+    assert proc.returncode == 0, proc.stderr
+    assert '<timestep time="1.00"/>' in (moved / "sumo_dual" / "fcd.xml").read_text()  # the network alone ran
+
+
+def test_version_and_help(capsys):
+    import portsim
+
+    assert main(["--version"]) == 0
+    assert capsys.readouterr().out == f"portsim {portsim.__version__}\n"
+    assert main(["--help"]) == 0
+    text = capsys.readouterr().out
+    for cmd, what in [("paper", "reproduce every scenario of the seed paper"), ("run", "co-simulate a terminal scenario"),
+                      ("replay", "animate a finished run"), ("net", "build or draw a terminal road network")]:
+        line = next((ln for ln in text.splitlines() if ln.strip().startswith(cmd + " ")), "")
+        assert what in line, (cmd, text)
+    assert "Layer 6" not in text and "exit codes: 0 done, 2 bad input" in text
+
+
+def test_version_as_a_process():
+    proc = subprocess.run([sys.executable, "-m", "portsim", "--version"], capture_output=True, text=True, cwd=ROOT)
+    import portsim
+
+    assert proc.returncode == 0 and proc.stdout == f"portsim {portsim.__version__}\n"
