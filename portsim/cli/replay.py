@@ -36,8 +36,8 @@ def cmd_replay(args) -> int:
 
     start = 0.0 if args.start is None else args.start
     end = math.inf if args.end is None else args.end
-    if not end > start:
-        raise PortsimInputError(f"--end {args.end:g}: must be after --start ({start:g})")
+    if end < start:
+        raise PortsimInputError(f"--end {args.end:g}: must not be before --start ({start:g})")
     files = replay.locate(Path(args.run_dir), args.fleet)
     out = Path(args.out) if args.out else Path(args.run_dir) / f"replay_{files.fleet or 'run'}.gif"
     suffix = out.suffix.lower()

@@ -32,13 +32,13 @@ import numpy as np
 
 from portsim.util.errors import PortsimInputError
 
-STATE_COLOURS = {  # carrier state -> face colour (legend order)
+STATE_COLOURS = {  # carrier state -> face colour (legend order); none equals a point marker's colour
     "idle": "#b5b5b5",
-    "empty": "#1f77b4",
-    "loaded": "#ff7f0e",
+    "empty": "#8fd3ff",
+    "loaded": "#e8590c",
     "docking": "#9467bd",
     "waiting": "#d62728",
-    "handover": "#2ca02c",
+    "handover": "#ffd43b",
 }
 NO_STATE_COLOUR = "#17becf"  # runs without carriers.csv
 CONTAINER_COLOUR = "#5a3a1a"
