@@ -288,7 +288,9 @@ def test_outputs_written(straight_net, tmp_path):
     assert cfg.is_file() and fcd.is_file()
     opts = {e.tag: e.get("value") for e in ET.parse(cfg).getroot() if isinstance(e.tag, str)}
     assert opts["collision.action"] == "warn" and opts["step-length"] == "0.05"
-    assert Path(opts["net-file"]) == straight_net.resolve()
+    # a copy of the network next to the file, named relatively: the folder runs wherever it is moved
+    assert opts["net-file"] == straight_net.name
+    assert (out / straight_net.name).read_bytes() == straight_net.read_bytes()
     steps = ET.parse(fcd).getroot().findall("timestep")
     xs = [float(v.get("x")) for s in steps for v in s.findall("vehicle") if v.get("id") == "v"]
     np.testing.assert_allclose(xs, [20.0, 20.25, 20.5, 20.75], atol=1e-2)  # FCD has 2 decimals
