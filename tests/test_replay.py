@@ -130,3 +130,14 @@ def test_mp4_without_a_writer_is_refused_or_written(run_dir, tmp_path, capsys):
     else:
         assert rc == 2 and "no MP4 writer installed (pip install imageio-ffmpeg)" in assert_one_line(capsys.readouterr().err)
         assert os.listdir(tmp_path) == []
+
+
+def test_replay_of_a_mission_run(tmp_path, capsys):
+    """A mission run (no job model): fcd.xml at the top, no carriers.csv: one colour, no --fleet."""
+    run = tmp_path / "run"
+    assert main(["run", str(FIXTURE_SCENARIOS_DIR / "straight_pair.toml"), "--duration", "10", "--out", str(run), "--quiet"]) == 0
+    assert main(["replay", str(run), "--out", str(tmp_path / "m.gif"), "--quiet"]) == 0
+    assert len(frames(tmp_path / "m.gif")) == 11
+    assert main(["replay", str(run), "--fleet", "dual", "--out", str(tmp_path / "x.gif")]) == 2
+    assert assert_one_line(capsys.readouterr().err) == (
+        f"portsim: error: --fleet dual: {run} is a mission run (one fleet, fcd.xml at the top)")
