@@ -19,7 +19,7 @@ from portsim.cli import main
 from portsim.paper.scenario import PAPER_SCENARIO_DIR
 from portsim.util.output import MARKER_NAME
 
-LOOP_OPS = FIXTURE_SCENARIOS_DIR / "loop_ops.toml"
+LOOP_OPS = FIXTURE_SCENARIOS_DIR / "loop_small_ops.toml"
 
 
 def run_main(capsys, *argv) -> tuple[int, str]:

@@ -6,7 +6,9 @@ truncated files, non-UTF-8 bytes. The outcome must always be a clean result or o
 the file (or option) and exit 2: never a traceback, never a partial output folder.
 
 Example counts (derandomized, so every run tries the same inputs):
-- loaders, in-process: paper scenarios 150, terminal scenarios 150, job CSVs 120;
+- loaders, in-process: paper scenarios 150, terminal scenarios 150, job CSVs 120, sweep files 100
+  (`portsim.sweep.spec.load_sweep`, every point's scenario loaded too; sweeps are not run here:
+  each point is a terminal run, covered above);
 - whole runs through `portsim.cli.main`: terminal scenarios 10 (`--duration 3`), paper
   scenarios 6 (2 s runs), job CSVs 6, command lines 40.
 """
@@ -42,7 +44,7 @@ def _paper_base() -> dict:
 
 
 def _terminal_base() -> dict:
-    doc = tomllib.loads((FIXTURE_SCENARIOS_DIR / "loop_ops.toml").read_text())
+    doc = tomllib.loads((FIXTURE_SCENARIOS_DIR / "loop_small_ops.toml").read_text())
     doc["network"] = str(FIXTURE_NETWORKS_DIR / "loop")
     return doc
 
@@ -121,6 +123,26 @@ def _with_jobs_csv(d: Path, csv: bytes) -> Path:
     return path
 
 
+def _sweep_base() -> dict:
+    doc = tomllib.loads((FIXTURE_SCENARIOS_DIR.parent / "sweeps" / "loop_sizes.toml").read_text())
+    doc["scenario"] = str(FIXTURE_SCENARIOS_DIR / "loop_ops.toml")
+    return doc
+
+
+SWEEP_BASE = _sweep_base()
+
+
+@settings(max_examples=100, **FAST)
+@given(data=scenario_bytes(SWEEP_BASE))
+def test_sweep_loader_survives_mutations(data):
+    from portsim.sweep.spec import load_sweep
+
+    with tempfile.TemporaryDirectory() as d:
+        path = Path(d) / "sweep.toml"
+        path.write_bytes(data)
+        _check_load(load_sweep, path, str(FIXTURE_SCENARIOS_DIR / "loop_ops.toml"))
+
+
 @settings(max_examples=120, **FAST)
 @given(csv=csv_bytes())
 def test_jobs_csv_loader_survives_mutations(csv):
@@ -191,7 +213,7 @@ def command_line(draw, where: Path, run_dir: Path) -> list[str]:
     outs = [str(where / "fresh"), str(where / "a_file"), str(where / "a_file" / "sub"), str(where / "foreign"), ""]
     argv = [cmd]
     if cmd == "run":
-        argv += [draw(st.sampled_from([str(FIXTURE_SCENARIOS_DIR / "loop_ops.toml"), "no_such_scenario", "x.toml", ""]))]
+        argv += [draw(st.sampled_from([str(FIXTURE_SCENARIOS_DIR / "loop_small_ops.toml"), "no_such_scenario", "x.toml", ""]))]
         argv += ["--duration", draw(st.sampled_from(NUMBERS))]  # always given: a valid run stays seconds long
         if draw(st.booleans()):
             argv += ["--seed", draw(st.sampled_from(NUMBERS))]
@@ -228,7 +250,7 @@ def cli_world(tmp_path_factory):
     tiny.mkdir()
     (tiny / "S1-feedback.toml").write_text(dumps_toml(PAPER_BASE))
     run_dir = where / "run"
-    assert main(["run", str(FIXTURE_SCENARIOS_DIR / "loop_ops.toml"), "--duration", "4", "--out", str(run_dir), "--quiet"]) == 0
+    assert main(["run", str(FIXTURE_SCENARIOS_DIR / "loop_small_ops.toml"), "--duration", "4", "--out", str(run_dir), "--quiet"]) == 0
     return where, run_dir
 
 

@@ -16,7 +16,7 @@ from hostile import assert_one_line, leftovers
 from portsim.cli import main
 from portsim.terminal.replay import CONTAINER_COLOUR, STATE_COLOURS, body_polygon, centred_box, last_fcd_time
 
-LOOP_OPS = FIXTURE_SCENARIOS_DIR / "loop_ops.toml"
+LOOP_OPS = FIXTURE_SCENARIOS_DIR / "loop_small_ops.toml"
 
 
 @pytest.fixture(scope="module")

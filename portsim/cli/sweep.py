@@ -9,6 +9,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from portsim.util.errors import PortsimInputError
+from portsim.util.output import refuse_file
 from portsim.util.progress import progress
 
 
@@ -19,8 +20,11 @@ def cmd_sweep(args) -> int:
         raise PortsimInputError(f"--workers: must be >= 1 (got {args.workers})")
     if args.workers is not None and args.scheduler is not None:
         raise PortsimInputError("--workers and --scheduler: give one (a local cluster of N workers, or a running one)")
+    if args.out is not None:
+        refuse_file(args.out)
     sweep = load_sweep(resolve_sweep(args.sweep), seeds=args.seeds, duration_s=args.duration)
     out = Path(args.out or f"out/sweeps/{sweep.sweep_id}")
+    refuse_file(out)
 
     from portsim.sweep.execute import dask_client, execute
     from portsim.sweep.outputs import write_results

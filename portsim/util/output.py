@@ -20,6 +20,19 @@ MARKER_TEXT = ("This folder was written by portsim. A later run with the same --
                "without this file portsim refuses to touch the folder.\n")
 
 
+def refuse_file(out: Path | str, option: str = "--out") -> Path:
+    """For folders that are added to rather than replaced (a sweep's store): refuse a file at
+    `out` or above it. Returns the absolute path."""
+    raw = Path(out)
+    p = Path(os.path.abspath(raw))
+    for parent in reversed(p.parents):
+        if parent.exists() and not parent.is_dir():
+            raise PortsimInputError(f"{option} {raw}: {parent} is a file, not a folder")
+    if p.exists() and not p.is_dir():
+        raise PortsimInputError(f"{option} {raw}: is an existing file, not an output folder (refusing to replace it)")
+    return p
+
+
 def check_output_dir(out_dir: Path | str, option: str = "--out") -> Path:
     """Raise PortsimInputError (one line naming `option`) unless `out_dir` can be written as a
     new folder or replaces one portsim wrote. Returns the absolute path. Writes nothing."""
