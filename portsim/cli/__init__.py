@@ -1,4 +1,4 @@
-"""Layer 6, `cli`: the command line, `python -m portsim {paper,run,replay,net} ...`.
+"""Layer 7, `cli`: the command line, `python -m portsim {paper,run,replay,sweep,net} ...`.
 
 May import: every layer. Owns argument parsing, exit codes and what is printed.
 
