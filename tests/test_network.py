@@ -13,7 +13,8 @@ from fixture_paths import FIXTURE_NETWORKS_DIR, NETWORKS_DIR
 from portsim.network.net import build_network, load_handover_points, load_net, net_file_of, nets_equal
 
 TERMINAL_A = NETWORKS_DIR / "terminal_a"
-NETWORK_DIRS = [TERMINAL_A] + [FIXTURE_NETWORKS_DIR / n for n in ("straight", "turn90", "merge")]
+SINGLE_LANE = FIXTURE_NETWORKS_DIR / "single_lane_terminal"  # terminal_a before issue 12
+NETWORK_DIRS = [TERMINAL_A, SINGLE_LANE] + [FIXTURE_NETWORKS_DIR / n for n in ("straight", "turn90", "merge", "own_terminal")]
 
 AGV_MIN_TURN_RADIUS_M = 7.0  # [m] 5 m wheelbase, ~35 degree steering limit
 STRAIGHT_APPROACH_M = 50.0  # [m] "straight docking approach": last 50 m straight
@@ -27,12 +28,12 @@ STRAIGHT_AFTER_TURN_M = 20.0  # [m]
 
 @pytest.fixture(scope="module")
 def terminal_net():
-    return load_net(net_file_of(TERMINAL_A))
+    return load_net(net_file_of(SINGLE_LANE))
 
 
 @pytest.fixture(scope="module")
 def terminal_points(terminal_net):
-    return load_handover_points(TERMINAL_A, net=terminal_net)
+    return load_handover_points(SINGLE_LANE, net=terminal_net)
 
 
 # ----------------------------------------------------------------------------- helpers
@@ -159,7 +160,7 @@ def test_fixture_geometry():
     assert sorted(e.getID() for e in out.getIncoming() if not e.isSpecial()) == ["north_in", "south_in"]
 
 
-# ----------------------------------------------------------------------------- terminal_a
+# ----------------------------------------------------------------------------- single_lane_terminal (old terminal_a)
 
 def test_terminal_counts_and_layout(terminal_points):
     cranes = sorted((p for p in terminal_points if p.kind == "crane"), key=lambda p: p.x_m)

@@ -24,9 +24,11 @@ def _map(args: argparse.Namespace) -> int:
 
     src_dir = network.resolve_network_dir(args.name)
     net_file = network.net_file_of(src_dir)
-    points = network.load_handover_points(src_dir) if (src_dir / network.HANDOVER_FILE_NAME).is_file() else []
+    has_points = (src_dir / network.HANDOVER_FILE_NAME).is_file()
+    points = network.load_handover_points(src_dir) if has_points else []
+    buffers = network.load_buffers(src_dir) if has_points else []
     out_png = Path(args.out) if args.out else src_dir / f"{src_dir.name}.png"
-    netmap.plot_network(net_file, points, out_png.resolve(), title=src_dir.name)
+    netmap.plot_network(net_file, points, out_png.resolve(), title=src_dir.name, buffers=buffers)
     print(out_png)
     return 0
 
@@ -43,4 +45,8 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     draw.add_argument("name", metavar="NAME", help="folder under networks/, or a path")
     draw.add_argument("--out", metavar="PNG", help="output file (default: <folder>/<name>.png)")
     draw.set_defaults(func=_map)
+
+    from portsim.cli import net_check
+
+    net_check.add_parser(net_sub)
     return parser

@@ -192,13 +192,42 @@ class HandoverPoint:
     x_m: float = math.nan  # [m] derived from the lane shape
     y_m: float = math.nan  # [m]
     heading_rad: float = math.nan  # [rad] lane direction at pos_m, maths convention
+    station: str = ""  # the crane or block this spot belongs to ("" -> the point itself)
 
     @property
     def lane_id(self) -> str:
         return f"{self.edge_id}_{self.lane_index}"
 
+    @property
+    def station_id(self) -> str:
+        """The crane / block the point serves: several spots (handover lanes) may share one."""
+        return self.station or self.point_id
 
-_POINT_KEYS = {"point_id", "kind", "edge_id", "lane_index", "pos_m"}
+
+@dataclass(frozen=True)
+class BufferStretch:
+    """Roadside bays along `[start_m, end_m]` of a lane where idle AGVs wait off the lane (SUMO's
+    roadside parking); `sides` rows of bays (1: one side, 2: both sides of the lane)."""
+
+    edge_id: str
+    lane_index: int
+    start_m: float  # [m] along the lane
+    end_m: float  # [m]
+    sides: int = 1
+
+    def spots(self, pitch_m: float, vehicle_length_m: float) -> list[float]:
+        """Front-bumper positions [m] of the bays for vehicles of `vehicle_length_m`, one every
+        `pitch_m` along the stretch, repeated for each side (bays face each other)."""
+        out: list[float] = []
+        pos = self.start_m + vehicle_length_m
+        while pos <= self.end_m + 1e-9:
+            out += [round(pos, 3)] * self.sides
+            pos += pitch_m
+        return out
+
+
+_POINT_KEYS = {"point_id", "kind", "edge_id", "lane_index", "pos_m", "station"}
+_BUFFER_KEYS = {"edge_id", "lane_index", "start_m", "end_m", "sides"}
 
 
 def lane_pose_at(lane, pos_m: float) -> tuple[float, float, float]:
@@ -219,14 +248,8 @@ def lane_pose_at(lane, pos_m: float) -> tuple[float, float, float]:
     return float(x_m), float(y_m), heading_rad
 
 
-def load_handover_points(network_dir: Path | str, net=None) -> list[HandoverPoint]:
-    """Handover points of a network folder, validated against its built net.
-
-    File layout: one `[[point]]` table per point with keys point_id, kind, edge_id,
-    lane_index (optional, default 0) and pos_m.
-    """
-    network_dir = Path(network_dir)
-    toml_file = network_dir / HANDOVER_FILE_NAME
+def _read_points_file(network_dir: Path) -> tuple[Path, dict]:
+    toml_file = Path(network_dir) / HANDOVER_FILE_NAME
     try:
         with toml_file.open("rb") as fh:
             data = tomllib.load(fh)
@@ -234,9 +257,66 @@ def load_handover_points(network_dir: Path | str, net=None) -> list[HandoverPoin
         raise PortsimInputError(f"{toml_file}: handover points file not found") from exc
     except tomllib.TOMLDecodeError as exc:
         raise PortsimInputError(f"{toml_file}: invalid TOML ({exc})") from exc
-    unknown_top = sorted(set(data) - {"point"})
+    unknown_top = sorted(set(data) - {"point", "buffer"})
     if unknown_top:
-        raise PortsimInputError(f"{toml_file}: unknown key {unknown_top[0]!r} (expected [[point]] tables)")
+        raise PortsimInputError(f"{toml_file}: unknown key {unknown_top[0]!r} (expected [[point]] and [[buffer]] tables)")
+    return toml_file, data
+
+
+def _number(where: str, raw: dict, key: str) -> float:
+    v = raw[key]
+    if not isinstance(v, (int, float)) or isinstance(v, bool) or not math.isfinite(v):
+        raise PortsimInputError(f"{where}: key {key!r}: expected a number of metres")
+    return float(v)
+
+
+def load_buffers(network_dir: Path | str, net=None) -> list[BufferStretch]:
+    """The `[[buffer]]` stretches of a network folder's handover-point file (none: an empty list),
+    validated against its built net. Keys: edge_id, lane_index (default 0), start_m, end_m [m along
+    the lane], sides (1 or 2, default 1)."""
+    toml_file, data = _read_points_file(Path(network_dir))
+    raw_list = data.get("buffer", [])
+    if not isinstance(raw_list, list):
+        raise PortsimInputError(f"{toml_file}: key 'buffer': expected [[buffer]] tables")
+    if raw_list and net is None:
+        net = load_net(net_file_of(Path(network_dir)))
+    out: list[BufferStretch] = []
+    for index, raw in enumerate(raw_list):
+        where = f"{toml_file}: buffer #{index + 1}"
+        unknown = sorted(set(raw) - _BUFFER_KEYS)
+        if unknown:
+            raise PortsimInputError(f"{where}: unknown key {unknown[0]!r}")
+        for key in ("edge_id", "start_m", "end_m"):
+            if key not in raw:
+                raise PortsimInputError(f"{where}: missing key {key!r}")
+        edge_id = raw["edge_id"]
+        if not isinstance(edge_id, str) or not net.hasEdge(edge_id):
+            raise PortsimInputError(f"{where}: key 'edge_id': edge {edge_id!r} is not in the network")
+        edge = net.getEdge(edge_id)
+        lane_index = raw.get("lane_index", 0)
+        if not isinstance(lane_index, int) or isinstance(lane_index, bool) or not 0 <= lane_index < edge.getLaneNumber():
+            raise PortsimInputError(f"{where}: key 'lane_index': {lane_index!r} not in 0..{edge.getLaneNumber() - 1}")
+        start_m, end_m = _number(where, raw, "start_m"), _number(where, raw, "end_m")
+        length_m = edge.getLane(lane_index).getLength()
+        if not 0.0 <= start_m < end_m <= length_m:
+            raise PortsimInputError(f"{where}: keys 'start_m', 'end_m': need 0 <= start_m < end_m <= {length_m:.2f} "
+                                    f"(lane {edge_id}_{lane_index}), got {start_m:g}, {end_m:g}")
+        sides = raw.get("sides", 1)
+        if sides not in (1, 2) or isinstance(sides, bool):
+            raise PortsimInputError(f"{where}: key 'sides': expected 1 or 2, got {sides!r}")
+        out.append(BufferStretch(edge_id, lane_index, start_m, end_m, int(sides)))
+    return out
+
+
+def load_handover_points(network_dir: Path | str, net=None) -> list[HandoverPoint]:
+    """Handover points of a network folder, validated against its built net.
+
+    File layout: one `[[point]]` table per point with keys point_id, kind, edge_id,
+    lane_index (optional, default 0), pos_m and station (optional: the crane or block the spot
+    belongs to); optional `[[buffer]]` tables (`load_buffers`).
+    """
+    network_dir = Path(network_dir)
+    toml_file, data = _read_points_file(network_dir)
     raw_points = data.get("point", [])
     if not isinstance(raw_points, list) or not raw_points:
         raise PortsimInputError(f"{toml_file}: key 'point': expected at least one [[point]] table")
@@ -278,6 +358,15 @@ def load_handover_points(network_dir: Path | str, net=None) -> list[HandoverPoin
         length_m = lane.getLength()
         if not 0.0 <= float(pos_m) <= length_m:
             raise PortsimInputError(f"{where}: key 'pos_m': {pos_m} is outside lane {lane.getID()!r} (0..{length_m:.2f} m)")
+        station = raw.get("station", "")
+        if not isinstance(station, str):
+            raise PortsimInputError(f"{where}: key 'station': expected a string")
         x_m, y_m, heading_rad = lane_pose_at(lane, float(pos_m))
-        points.append(HandoverPoint(point_id, kind, edge_id, lane_index, float(pos_m), x_m, y_m, heading_rad))
+        points.append(HandoverPoint(point_id, kind, edge_id, lane_index, float(pos_m), x_m, y_m, heading_rad, station))
+    stations: dict[str, str] = {}
+    for p in points:
+        if p.station and p.station in seen_ids:
+            raise PortsimInputError(f"{toml_file}: point {p.point_id!r}: key 'station': {p.station!r} is also a point id")
+        if stations.setdefault(p.station_id, p.kind) != p.kind:
+            raise PortsimInputError(f"{toml_file}: point {p.point_id!r}: key 'station': {p.station_id!r} mixes kinds")
     return points

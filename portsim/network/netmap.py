@@ -6,6 +6,8 @@ import math
 from pathlib import Path
 from typing import Iterable, Mapping
 
+import numpy as np
+
 from portsim.network.net import HandoverPoint, load_net
 
 POINT_STYLE = {"crane": ("s", "tab:blue"), "block": ("^", "tab:green"), "parking": ("o", "tab:orange")}
@@ -46,6 +48,7 @@ def plot_network(
     lane_values: Mapping[str, float] | None = None,
     title: str | None = None,
     value_label: str = "value",
+    buffers: Iterable = (),
 ) -> Path:
     """Draw `net_file` to `out_png` and return its path. With `lane_values` ({lane_id: value})
     lanes are coloured by value (viridis, colour bar); lanes without a value stay grey."""
@@ -106,6 +109,22 @@ def plot_network(
         x1, y1 = geomhelper.positionAtShapeOffset(shape, 0.5 * length_m + 2.0)
         ax.annotate("", xy=(x1, y1), xytext=(x0, y0), zorder=4,
                     arrowprops=dict(arrowstyle="-|>", color="0.2", lw=0.8, mutation_scale=8))
+
+    buffers = list(buffers)  # BufferStretch: bays beside the lane, drawn as a band on each side
+    for b in buffers:
+        shape = [(x, y) for x, y, *_ in net.getEdge(b.edge_id).getLane(b.lane_index).getShape()]
+        piece = [geomhelper.positionAtShapeOffset(shape, s) for s in np.linspace(b.start_m, b.end_m, 20)]
+        width_m = net.getEdge(b.edge_id).getLane(b.lane_index).getWidth()
+        for side in ((1.0, -1.0) if b.sides == 2 else (-1.0,)):
+            band = lane_polygon([(x, y) for x, y in piece], 3.0)
+            offs = side * (0.5 * width_m + 1.5)
+            (dx, dy) = (piece[-1][0] - piece[0][0], piece[-1][1] - piece[0][1])
+            norm = math.hypot(dx, dy) or 1.0
+            nx, ny = -dy / norm * offs, dx / norm * offs
+            ax.add_patch(Polygon([(x + nx, y + ny) for x, y in band], closed=True, facecolor="tab:orange",
+                                 alpha=0.35, edgecolor="tab:orange", linewidth=0.5, zorder=2))
+    if buffers:
+        ax.plot([], [], marker="s", color="tab:orange", alpha=0.5, linestyle="none", label="buffer bays")
 
     for point in handover_points:
         marker, colour = POINT_STYLE.get(point.kind, ("o", "tab:red"))

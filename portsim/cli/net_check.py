@@ -1,0 +1,47 @@
+"""`portsim net check NAME`: validate a network folder for portsim's fleets and print a report.
+
+Exit 0 when every check passes; exit 2 with one line on stderr naming the first unreachable
+handover point, too-narrow lane, too-tight corner (edge or junction) or short buffer.
+"""
+from __future__ import annotations
+
+import argparse
+
+from portsim.util.errors import PortsimInputError
+
+DEFAULT_SMALL_PER_CRANE = 10  # issue 12 defaults: 10 small AGVs per quay crane ...
+DEFAULT_SINGLE_PER_CRANE = 5  # ... against 5 single 15 m AGVs
+BUFFER_GAP_M = 2.0  # [m] between vehicles in a row of bays
+
+
+def _check(args: argparse.Namespace) -> int:
+    from portsim.network import net as network
+    from portsim.network.check import FleetRoom, check_network, small_agv_min_radius_m
+
+    net_dir = network.resolve_network_dir(args.name)
+    points = network.load_handover_points(net_dir)
+    n_cranes = len({p.station_id for p in points if p.kind == "crane"})
+    n_small = args.small_agvs if args.small_agvs is not None else DEFAULT_SMALL_PER_CRANE * n_cranes
+    n_single = args.single_agvs if args.single_agvs is not None else DEFAULT_SINGLE_PER_CRANE * n_cranes
+    fleets = [FleetRoom("small", n_small, args.small_length, args.small_length + BUFFER_GAP_M),
+              FleetRoom("single", n_single, args.single_length, args.single_length + BUFFER_GAP_M)]
+    report = check_network(net_dir, fleets, small_min_radius_m=small_agv_min_radius_m(args.wheelbase, args.steer_max_deg))
+    print("\n".join(report.lines()))
+    err = report.first_error()
+    if err is not None:
+        raise PortsimInputError(err)
+    return 0
+
+
+def add_parser(net_sub) -> argparse.ArgumentParser:
+    p = net_sub.add_parser("check", help="validate a network folder for the fleets (reachability, widths, corners, buffer)",
+                           description=__doc__.splitlines()[0])
+    p.add_argument("name", metavar="NAME", help="folder under networks/, or a path")
+    p.add_argument("--small-agvs", type=int, help="small-AGV fleet size [default: 10 per crane]")
+    p.add_argument("--single-agvs", type=int, help="single 15 m AGV fleet size [default: 5 per crane]")
+    p.add_argument("--small-length", type=float, default=6.2, help="small AGV length [m] [default: 6.2]")
+    p.add_argument("--single-length", type=float, default=15.0, help="single AGV length [m] [default: 15]")
+    p.add_argument("--wheelbase", type=float, default=5.0, help="small AGV wheelbase [m] [default: 5]")
+    p.add_argument("--steer-max-deg", type=float, default=35.0, help="small AGV steering limit [deg] [default: 35]")
+    p.set_defaults(func=_check)
+    return p

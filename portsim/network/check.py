@@ -1,0 +1,210 @@
+"""`portsim net check`: is a network (drawn in netedit, imported with netconvert, or generated)
+fit for portsim's fleets? Pure sumolib + numpy; the report is a value, printing is the CLI's.
+
+Checks, in this order (the first failure of a kind is what the CLI names):
+
+1. **Reachability.** Every handover point reaches every other point and a buffer stretch, and
+   every buffer stretch reaches every point, along one-way lanes (sumolib's shortest path over
+   the lanes' connections, as the co-simulation routes).
+2. **Lane widths.** Every lane (junction lanes included) at least `min_lane_width_m`: the widest
+   vehicle plus a lateral margin.
+3. **Corners.** On every route between those places, the tightest radius of the reference path
+   the controllers track (`portsim.network.routes.route_path`: the lane centre lines, resampled
+   and smoothed over 3 m as the controllers see them) against the small AGV's minimum turning
+   radius (wheelbase / tan(max steering)): tighter is an error naming the edge or junction. Tighter
+   than `pair_preferred_radius_m` (a pair's follower tracks its leader's path; the formation
+   controller keeps its errors small above about 15 m) is listed as a warning.
+4. **Buffer room.** Bays in the `[[buffer]]` stretches for each fleet (spot pitch = vehicle length
+   + gap) against the fleet's size.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from portsim.network.net import (BufferStretch, HandoverPoint, load_buffers, load_handover_points, load_net,
+                                 net_file_of)
+from portsim.network.routes import conflict_junctions, route_path, shortest_route
+from portsim.util.errors import PortsimInputError
+
+SMALL_AGV_WHEELBASE_M = 5.0  # [m] seed paper
+SMALL_AGV_STEER_MAX_DEG = 35.0  # [deg] seed paper's steering limit
+PAIR_PREFERRED_RADIUS_M = 15.0  # [m] below this a pair's follower tracking errors grow (README)
+MIN_LANE_WIDTH_M = 3.5  # [m] 3.0 m (15 m AGV) + 2 x 0.25 m lateral margin
+
+
+@dataclass(frozen=True)
+class FleetRoom:
+    name: str  # "small" | "single"
+    n_vehicles: int
+    vehicle_length_m: float
+    pitch_m: float  # [m] bay pitch along a stretch
+
+
+@dataclass(frozen=True)
+class RouteCorner:
+    origin: str
+    target: str
+    radius_m: float  # tightest radius on the route
+    where: str  # "edge E" or "junction J" where it is
+
+
+@dataclass
+class CheckReport:
+    network: str
+    n_points: int
+    n_buffer_stretches: int
+    unreachable: list[tuple[str, str]] = field(default_factory=list)
+    narrow_lanes: list[tuple[str, float]] = field(default_factory=list)  # (lane id, width)
+    min_lane_width_m: float = math.nan
+    corners: list[RouteCorner] = field(default_factory=list)  # one per checked route
+    small_min_radius_m: float = math.nan
+    pair_preferred_radius_m: float = PAIR_PREFERRED_RADIUS_M
+    room: list[tuple[FleetRoom, int]] = field(default_factory=list)  # (fleet, bays)
+
+    @property
+    def tightest(self) -> RouteCorner | None:
+        return min(self.corners, key=lambda c: c.radius_m, default=None)
+
+    @property
+    def too_tight(self) -> list[RouteCorner]:
+        return [c for c in self.corners if c.radius_m < self.small_min_radius_m]
+
+    @property
+    def short_of_room(self) -> list[tuple[FleetRoom, int]]:
+        return [(f, n) for f, n in self.room if n < f.n_vehicles]
+
+    def first_error(self) -> str | None:
+        """One line naming the first failing point, lane, edge or fleet; None when all pass."""
+        if self.unreachable:
+            a, b = self.unreachable[0]
+            return f"{self.network}: {a} cannot reach {b} ({len(self.unreachable)} unreachable pairs)"
+        if self.narrow_lanes:
+            lane, w = self.narrow_lanes[0]
+            return f"{self.network}: lane {lane} is {w:.2f} m wide, below {MIN_LANE_WIDTH_M:g} m"
+        if self.too_tight:
+            c = min(self.too_tight, key=lambda c: c.radius_m)
+            return (f"{self.network}: {c.where}: radius {c.radius_m:.1f} m on the route {c.origin} -> {c.target} "
+                    f"is below the small AGV's minimum {self.small_min_radius_m:.2f} m")
+        if self.short_of_room:
+            f, n = self.short_of_room[0]
+            return f"{self.network}: buffer holds {n} bays for the {f.name} fleet's {f.n_vehicles} AGVs"
+        return None
+
+    def lines(self) -> list[str]:
+        out = [f"network {self.network}: {self.n_points} handover points, {self.n_buffer_stretches} buffer stretches"]
+        n_routes = len(self.corners) + len(self.unreachable)
+        out.append(f"reachability: {n_routes - len(self.unreachable)} of {n_routes} routes exist"
+                   + ("" if not self.unreachable else f"; unreachable: " + ", ".join(f"{a} -> {b}" for a, b in self.unreachable[:5])))
+        out.append(f"lane widths: narrowest {self.min_lane_width_m:.2f} m (need >= {MIN_LANE_WIDTH_M:g} m)"
+                   + ("" if not self.narrow_lanes else f"; too narrow: {', '.join(l for l, _ in self.narrow_lanes[:5])}"))
+        t = self.tightest
+        if t is not None:
+            out.append(f"corners: tightest radius {t.radius_m:.1f} m at {t.where} ({t.origin} -> {t.target}); "
+                       f"small AGV minimum {self.small_min_radius_m:.2f} m, pair preferred >= {self.pair_preferred_radius_m:g} m")
+            below: dict[str, float] = {}
+            for c in self.corners:
+                if c.radius_m < self.pair_preferred_radius_m:
+                    below[c.where] = min(below.get(c.where, math.inf), c.radius_m)
+            for where, r in sorted(below.items(), key=lambda kv: kv[1]):
+                tag = "ERROR" if r < self.small_min_radius_m else "below the pair's preferred radius"
+                out.append(f"  {where}: {r:.1f} m ({tag})")
+        for f, n in self.room:
+            out.append(f"buffer room, {f.name} fleet: {n} bays ({f.vehicle_length_m:g} m AGVs, {f.pitch_m:g} m pitch) "
+                       f"for {f.n_vehicles} AGVs: {'ok' if n >= f.n_vehicles else 'TOO FEW'}")
+        err = self.first_error()
+        out.append("result: ok" if err is None else f"result: FAILED: {err}")
+        return out
+
+
+def small_agv_min_radius_m(wheelbase_m: float = SMALL_AGV_WHEELBASE_M, steer_max_deg: float = SMALL_AGV_STEER_MAX_DEG) -> float:
+    """[m] the tightest circle a kinematic bicycle can drive: wheelbase / tan(max steering)."""
+    return wheelbase_m / math.tan(math.radians(steer_max_deg))
+
+
+def buffer_bays(stretches: list[BufferStretch], vehicle_length_m: float, pitch_m: float) -> int:
+    return sum(len(s.spots(pitch_m, vehicle_length_m)) for s in stretches)
+
+
+def _locate(net, rp, s_m: float) -> str:
+    """'edge E' when arc length s_m lies on a normal edge of the route, else 'junction J'."""
+    for k, e in enumerate(rp.edges):
+        start = rp.edge_start_s_m[k]
+        if start - 1e-6 <= s_m <= start + net.getEdge(e).getLength() + 1e-6:
+            return f"edge {e}"
+        if k + 1 < len(rp.edges) and s_m < rp.edge_start_s_m[k + 1]:
+            return f"junction {net.getEdge(e).getToNode().getID()}"
+    return f"edge {rp.edges[-1]}"
+
+
+def _places(points: list[HandoverPoint], stretches: list[BufferStretch]) -> list[tuple[str, str, float]]:
+    """(name, edge id, position [m]) of every point and the middle of every buffer stretch."""
+    out = [(p.point_id, p.edge_id, p.pos_m) for p in points]
+    out += [(f"buffer {s.edge_id}", s.edge_id, 0.5 * (s.start_m + s.end_m)) for s in stretches]
+    return out
+
+
+def _route(net, from_edge: str, from_pos: float, to_edge: str, to_pos: float, cache: dict) -> list[str] | None:
+    """The co-simulation's route choice: on along the same edge when the target is ahead, else
+    the shortest way out of the edge forwards."""
+    if from_edge == to_edge and to_pos > from_pos + 1.0:
+        return [from_edge]
+    best = None
+    for nxt in net.getEdge(from_edge).getOutgoing():
+        key = (nxt.getID(), to_edge)
+        if key not in cache:
+            try:
+                cache[key] = shortest_route(net, nxt.getID(), to_edge)
+            except PortsimInputError:
+                cache[key] = None
+        tail = cache[key]
+        if tail is None:
+            continue
+        cand = [from_edge] + tail
+        length = sum(net.getEdge(e).getLength() for e in cand)
+        if best is None or length < best[0]:
+            best = (length, cand)
+    return None if best is None else best[1]
+
+
+def check_network(network_dir: Path | str, fleets: list[FleetRoom] = (), small_min_radius_m: float | None = None,
+                  pair_preferred_radius_m: float = PAIR_PREFERRED_RADIUS_M, net=None) -> CheckReport:
+    network_dir = Path(network_dir)
+    net = load_net(net_file_of(network_dir)) if net is None else net
+    points = load_handover_points(network_dir, net)
+    stretches = load_buffers(network_dir, net)
+    rep = CheckReport(network_dir.name, len(points), len(stretches),
+                      small_min_radius_m=small_agv_min_radius_m() if small_min_radius_m is None else small_min_radius_m,
+                      pair_preferred_radius_m=pair_preferred_radius_m)
+    widths = [(lane.getID(), lane.getWidth()) for e in net.getEdges(withInternal=True) for lane in e.getLanes()]
+    rep.min_lane_width_m = min(w for _l, w in widths)
+    rep.narrow_lanes = [(lane, w) for lane, w in widths if w < MIN_LANE_WIDTH_M - 1e-9]
+    conflicts = conflict_junctions(net)
+    cache: dict = {}
+    places = _places(points, stretches)
+    point_names = {p.point_id for p in points}
+    for a, a_edge, a_pos in places:
+        for b, b_edge, b_pos in places:
+            if a == b or (a not in point_names and b not in point_names):
+                continue  # buffer to buffer is not a trip anyone makes
+            edges = _route(net, a_edge, a_pos, b_edge, b_pos, cache)
+            if edges is None:
+                rep.unreachable.append((a, b))
+                continue
+            rp = route_path(net, edges, conflicts=conflicts)
+            s0 = a_pos
+            s1 = rp.edge_start_s_m[-1] + b_pos
+            path = rp.path
+            w = (path.s_m >= s0) & (path.s_m <= s1)
+            if w.sum() < 2:
+                continue
+            kappa = np.abs(path.curvature_per_m[w])
+            k = int(np.argmax(kappa))
+            radius = math.inf if kappa[k] <= 1e-9 else 1.0 / float(kappa[k])
+            rep.corners.append(RouteCorner(a, b, radius, _locate(net, rp, float(path.s_m[w][k]))))
+    for f in fleets:
+        rep.room.append((f, buffer_bays(stretches, f.vehicle_length_m, f.pitch_m)))
+    return rep

@@ -1,0 +1,178 @@
+"""terminal_a (issue 12 layout) and `portsim net check` on it, on the own_terminal fixture (a
+planner's hand-drawn network) and on broken copies of it."""
+from __future__ import annotations
+
+import math
+import re
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from fixture_paths import FIXTURE_NETWORKS_DIR, NETWORKS_DIR
+from portsim.network.check import FleetRoom, check_network, small_agv_min_radius_m
+from portsim.network.net import build_network, load_buffers, load_handover_points, load_net, net_file_of
+from portsim.network.routes import approach_of, route_path
+
+TERMINAL_A = NETWORKS_DIR / "terminal_a"
+OWN = FIXTURE_NETWORKS_DIR / "own_terminal"
+
+
+@pytest.fixture(scope="module")
+def net():
+    return load_net(net_file_of(TERMINAL_A))
+
+
+@pytest.fixture(scope="module")
+def points(net):
+    return load_handover_points(TERMINAL_A, net=net)
+
+
+@pytest.fixture(scope="module")
+def report(net):
+    return check_network(TERMINAL_A, [FleetRoom("small", 80, 6.2, 8.2), FleetRoom("single", 40, 15.0, 17.0)], net=net)
+
+
+def test_cranes_blocks_and_spots(points):
+    cranes: dict[str, list] = {}
+    blocks: dict[str, list] = {}
+    for p in points:
+        (cranes if p.kind == "crane" else blocks).setdefault(p.station_id, []).append(p)
+    assert len(cranes) == 4 and all(len(v) == 3 for v in cranes.values())
+    assert len(blocks) == 6 and all(len(v) == 2 for v in blocks.values())
+    # three parallel handover lanes under each crane: separate edges, same x, 4 m apart, along the quay
+    for spots in cranes.values():
+        assert len({p.edge_id for p in spots}) == 3
+        assert {round(p.x_m, 6) for p in spots} == {round(spots[0].x_m, 6)}
+        assert sorted(p.y_m for p in spots) == pytest.approx([12.0, 16.0, 20.0])
+        assert all(abs(p.heading_rad) < 1e-6 for p in spots)
+    xs = sorted(v[0].x_m for v in cranes.values())
+    assert [b - a for a, b in zip(xs[:-1], xs[1:])] == pytest.approx([130.0] * 3)
+    # blocks perpendicular to the quay, spots heading inland; apron 120-140 m behind the landside rail
+    assert all(p.heading_rad == pytest.approx(math.pi / 2) for v in blocks.values() for p in v)
+    apron_m = min(p.y_m for v in blocks.values() for p in v) - 5.0 - 35.0
+    assert 120.0 <= apron_m <= 140.0
+
+
+def test_one_way_no_head_on(net):
+    pairs = {(e.getFromNode().getID(), e.getToNode().getID()) for e in net.getEdges(withInternal=False)}
+    assert not any((b, a) in pairs for a, b in pairs)
+
+
+def test_two_bypass_roads_past_every_crane(net, points):
+    """The crane road and the bypass both run the whole quay, inland of every crane's spots."""
+    xs = [p.x_m for p in points if p.kind == "crane"]
+    for prefix in ("crane_road_", "bypass_"):
+        edges = [e for e in net.getEdges(withInternal=False) if e.getID().startswith(prefix)]
+        shape_x = [x for e in edges for x, _y in e.getLane(0).getShape()]
+        assert min(shape_x) < min(xs) and max(shape_x) > max(xs), prefix
+
+
+def test_straight_and_turning_approaches(net, points):
+    """From every other point, classify the approach the co-simulation's router would take."""
+    from portsim.network.check import _route
+
+    seen: dict[str, set] = {"crane": set(), "block": set()}
+    cache: dict = {}
+    for b in points:
+        for a in points:
+            if a is b:
+                continue
+            edges = _route(net, a.edge_id, a.pos_m, b.edge_id, b.pos_m, cache)
+            rp = route_path(net, edges)
+            seen[b.kind].add(approach_of(rp.path, rp.edge_start_s_m[-1] + b.pos_m))
+    assert seen == {"crane": {"straight", "turning"}, "block": {"straight", "turning"}}
+
+
+def test_check_report_on_terminal_a(report):
+    assert report.first_error() is None
+    assert not report.unreachable and len(report.corners) == 24 * 23 + 2 * 24 * len(load_buffers(TERMINAL_A))
+    assert report.min_lane_width_m == pytest.approx(4.0)
+    # tightest corner: netconvert's 15 m node radius at the west-lane splits, 11.4 m as measured,
+    # above the small AGV's 5 m / tan(35 deg) = 7.14 m
+    assert report.small_min_radius_m == pytest.approx(5.0 / math.tan(math.radians(35.0)))
+    assert report.tightest.radius_m == pytest.approx(11.4, abs=0.3)
+    assert report.tightest.radius_m > report.small_min_radius_m
+    # buffer: room for both fleets doubled (80 small, 40 single)
+    assert [n for _f, n in report.room] == [86, 40]
+
+
+def test_committed_points_match_the_generator(tmp_path):
+    """make_sources.py writes what is committed (nodes, edges, connections, points)."""
+    work = tmp_path / "terminal_a"
+    shutil.copytree(TERMINAL_A, work)
+    proc = subprocess.run([sys.executable, str(work / "make_sources.py")], capture_output=True, text=True)
+    assert proc.returncode == 0, proc.stderr
+    for name in ("terminal_a.nod.xml", "terminal_a.edg.xml", "terminal_a.con.xml", "handover_points.toml"):
+        assert (work / name).read_text() == (TERMINAL_A / name).read_text(), name
+
+
+def _cli(*args):
+    return subprocess.run([sys.executable, "-m", "portsim", "net", "check", *args], capture_output=True, text=True)
+
+
+def test_cli_ok_on_terminal_a_and_own_terminal():
+    proc = _cli("terminal_a")
+    assert proc.returncode == 0, proc.stderr
+    assert "result: ok" in proc.stdout and "tightest radius 11.4 m" in proc.stdout
+    assert "small fleet: 86 bays" in proc.stdout and "for 40 AGVs: ok" in proc.stdout
+    proc = _cli(str(OWN), "--small-agvs", "6", "--single-agvs", "2")
+    assert proc.returncode == 0, proc.stderr
+    assert "20 of 20 routes exist" in proc.stdout
+
+
+def _broken_copy(tmp_path: Path) -> Path:
+    dst = tmp_path / "own_terminal"
+    shutil.copytree(OWN, dst)
+    return dst
+
+
+def test_unreachable_point_exits_2_naming_it(tmp_path):
+    d = _broken_copy(tmp_path)
+    nod = d / "own_terminal.nod.xml"
+    nod.write_text(nod.read_text().replace("</nodes>", '    <node id="lost_a" x="100" y="200"/>\n'
+                                                        '    <node id="lost_b" x="150" y="200"/>\n</nodes>'))
+    edg = d / "own_terminal.edg.xml"
+    edg.write_text(edg.read_text().replace("</edges>", '    <edge id="lost" from="lost_a" to="lost_b" numLanes="1" width="4"/>\n</edges>'))
+    hp = d / "handover_points.toml"
+    hp.write_text(hp.read_text() + '\n[[point]]\npoint_id = "block_9"\nkind = "block"\nedge_id = "lost"\npos_m = 20.0\n')
+    build_network(d)
+    proc = _cli(str(d), "--small-agvs", "6", "--single-agvs", "2")
+    assert proc.returncode == 2
+    line = proc.stderr.strip()
+    assert "\n" not in line and "block_9" in line and "cannot reach" in line
+
+
+def test_too_tight_corner_exits_2_naming_the_edge(tmp_path):
+    d = _broken_copy(tmp_path)
+    edg = d / "own_terminal.edg.xml"
+    # the quay exit's 20 m arc replaced by a 3 m one: tighter than the small AGV can steer
+    text = re.sub(r'(id="quay_out".*?shape=")[^"]*(")', lambda m: m.group(1) + "180,0 237,0 238.5,0.4 239.6,1.5 240,3 240,20" + m.group(2), edg.read_text())
+    edg.write_text(text)
+    build_network(d)
+    rep = check_network(d)
+    assert rep.tightest.where == "edge quay_out" and rep.tightest.radius_m < small_agv_min_radius_m()
+    proc = _cli(str(d), "--small-agvs", "6", "--single-agvs", "2")
+    assert proc.returncode == 2
+    line = proc.stderr.strip()
+    assert "\n" not in line and "edge quay_out" in line and "below the small AGV's minimum 7.14 m" in line
+
+
+def test_buffer_too_small_names_the_fleet(tmp_path):
+    proc = _cli(str(OWN), "--small-agvs", "13", "--single-agvs", "2")
+    assert proc.returncode == 2 and "small fleet's 13 AGVs" in proc.stderr and "12 bays" in proc.stderr
+
+
+def test_buffer_spots_and_validation(tmp_path):
+    (stretch,) = load_buffers(OWN)
+    # 5..55 m, both sides: fronts at 5 + 6.2, then every 8.2 m while <= 55: 6 positions x 2 sides
+    assert stretch.spots(8.2, 6.2) == [pos for pos in (11.2, 19.4, 27.6, 35.8, 44.0, 52.2) for _ in (0, 1)]
+    d = _broken_copy(tmp_path)
+    hp = d / "handover_points.toml"
+    hp.write_text(hp.read_text().replace("end_m = 55.0", "end_m = 500.0"))
+    from portsim.util.errors import PortsimInputError
+
+    with pytest.raises(PortsimInputError, match=r"handover_points.toml: buffer #1: keys 'start_m', 'end_m'"):
+        load_buffers(d)
