@@ -168,7 +168,7 @@ def test_buffer_too_small_names_the_fleet(tmp_path):
 def test_buffer_spots_and_validation(tmp_path):
     (stretch,) = load_buffers(OWN)
     # 5..55 m, both sides: fronts at 5 + 6.2, then every 8.2 m while <= 55: 6 positions x 2 sides
-    assert stretch.spots(8.2, 6.2) == [pos for pos in (11.2, 19.4, 27.6, 35.8, 44.0, 52.2) for _ in (0, 1)]
+    assert stretch.spots(8.2, 6.2) == [11.2, 19.4, 27.6, 35.8, 44.0, 52.2] * 2
     d = _broken_copy(tmp_path)
     hp = d / "handover_points.toml"
     hp.write_text(hp.read_text().replace("end_m = 55.0", "end_m = 500.0"))

@@ -1,4 +1,5 @@
-"""`portsim run terminal_a` with terminal operations: both fleets on the same jobs."""
+"""`portsim run` with terminal operations, both fleets on the same jobs, on the single_lane_ops fixture
+(terminal_a before issue 12, 16 small against 8 single AGVs: affordable in the suite)."""
 from __future__ import annotations
 
 import subprocess
@@ -10,7 +11,9 @@ import pytest
 
 from portsim.cli import main
 from portsim.terminal.kpis import METRICS
-from portsim.terminal.scenario import SCENARIO_DIR
+from fixture_paths import FIXTURE_SCENARIOS_DIR
+
+SCENARIO = str(FIXTURE_SCENARIOS_DIR / "single_lane_ops.toml")
 
 DURATION_S = "420"  # long enough for pairs to form and dock on straight and turning approaches
 
@@ -18,7 +21,7 @@ DURATION_S = "420"  # long enough for pairs to form and dock on straight and tur
 @pytest.fixture(scope="module")
 def out(tmp_path_factory) -> Path:
     d = tmp_path_factory.mktemp("ops") / "out"
-    assert main(["run", "terminal_a", "--out", str(d), "--quiet", "--duration", DURATION_S]) == 0
+    assert main(["run", SCENARIO, "--out", str(d), "--quiet", "--duration", DURATION_S]) == 0
     return d
 
 
@@ -85,14 +88,14 @@ def test_formations_logged(out):
 
 def test_same_seed_same_csv_bytes(tmp_path, out):
     again = tmp_path / "again"
-    assert main(["run", "terminal_a", "--out", str(again), "--quiet", "--duration", DURATION_S]) == 0
+    assert main(["run", SCENARIO, "--out", str(again), "--quiet", "--duration", DURATION_S]) == 0
     for name in ("comparison.csv", "jobs.csv", "formations.csv", "dockings.csv", "lanes.csv", "collisions.csv",
                  "emergency_stops.csv", "kpis.json"):
         assert (again / name).read_bytes() == (out / name).read_bytes(), name
 
 
 def _bad(tmp_path, old, new):
-    text = (SCENARIO_DIR / "terminal_a.toml").read_text()
+    text = (FIXTURE_SCENARIOS_DIR / "single_lane_ops.toml").read_text().replace('"../networks/', f'"{FIXTURE_SCENARIOS_DIR.parent / "networks"}/')
     assert old in text
     p = tmp_path / "bad.toml"
     p.write_text(text.replace(old, new).replace('network = "terminal_a"', 'network = "terminal_a"'))
@@ -123,7 +126,7 @@ def test_bad_input_mix_not_summing_to_one(tmp_path):
 def test_job_csv_naming_unknown_block(tmp_path):
     jobs = tmp_path / "jobs.csv"
     jobs.write_text("job_id,kind,size_ft,crane_id,block_id\nJ1,discharge,40,crane_0,block_9\n")
-    text = (SCENARIO_DIR / "terminal_a.toml").read_text()
+    text = (FIXTURE_SCENARIOS_DIR / "single_lane_ops.toml").read_text().replace('"../networks/', f'"{FIXTURE_SCENARIOS_DIR.parent / "networks"}/')
     a, b = text.index("[workload]"), text.index("[[cranes]]")
     p = tmp_path / "bad.toml"
     p.write_text(text[:a] + f'[workload]\njobs_csv = "{jobs}"\n\n' + text[b:])

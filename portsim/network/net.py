@@ -217,13 +217,13 @@ class BufferStretch:
 
     def spots(self, pitch_m: float, vehicle_length_m: float) -> list[float]:
         """Front-bumper positions [m] of the bays for vehicles of `vehicle_length_m`, one every
-        `pitch_m` along the stretch, repeated for each side (bays face each other)."""
-        out: list[float] = []
+        `pitch_m` along the stretch: the row of one side, then the facing row (same positions)."""
+        row: list[float] = []
         pos = self.start_m + vehicle_length_m
         while pos <= self.end_m + 1e-9:
-            out += [round(pos, 3)] * self.sides
+            row.append(round(pos, 3))
             pos += pitch_m
-        return out
+        return row * self.sides  # the first side's bays, then the facing ones
 
 
 _POINT_KEYS = {"point_id", "kind", "edge_id", "lane_index", "pos_m", "station"}

@@ -41,7 +41,7 @@ from __future__ import annotations
 
 import math
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Mapping, Sequence
 
@@ -52,7 +52,9 @@ from portsim.core.geometry import wrap_angle
 from portsim.network.net import HandoverPoint, lane_pose_at
 from portsim.network.routes import Router, approach_of, conflict_junctions, route_path
 from portsim.sumo.bridge import SINGLE_AGV, SumoBridge, VehicleTypeSpec
+from portsim.terminal.energy import CONTAINER_MASS_KG, SINGLE_AGV_ENERGY, EnergyMeter, EnergySpec
 from portsim.terminal.ops import Task, TerminalOps
+from portsim.terminal.spots import BufferBays, SpotBook
 
 
 
@@ -73,7 +75,10 @@ class BaselineConfig:
     slot_spacing_m: float = 20.0  # [m] between depot slots
     slot_margin_m: float = 10.0  # [m] free at both ends of a depot edge
     depot_edges: tuple[str, ...] | None = None  # None: generated from the longest point-free edges
+    bays: tuple[tuple[str, float], ...] | None = None  # buffer bays (edge, front pos); None: depot slots
     stop_when_done: bool = False  # end as soon as every job is done (default: run duration_s)
+    energy: EnergySpec = SINGLE_AGV_ENERGY
+    container_mass_kg: Mapping[int, float] = field(default_factory=lambda: dict(CONTAINER_MASS_KG))
 
 
 def baseline_carrier_ids(n_agvs: int, prefix: str = "S") -> list[str]:
@@ -85,7 +90,7 @@ def baseline_carrier_ids(n_agvs: int, prefix: str = "S") -> list[str]:
 
 
 def depot_slots(net, points: Mapping[str, HandoverPoint], n: int, vehicle_length_m: float, spacing_m: float = 20.0,
-                margin_m: float = 10.0, edges: Sequence[str] | None = None) -> list[tuple[str, float]]:
+                margin_m: float = 10.0, edges: Sequence[str] | None = None, fleet: str = "single") -> list[tuple[str, float]]:
     """n parking slots (edge id, front position [m]): along `edges` (default: every normal edge
     without a handover point, longest first, ties by id), every `spacing_m`, `margin_m` free at
     both ends, taken round-robin over the edges so the fleet is spread out."""
@@ -110,7 +115,7 @@ def depot_slots(net, points: Mapping[str, HandoverPoint], n: int, vehicle_length
         slots += [r[k] for r in per_edge if k < len(r)]
         k += 1
     if len(slots) < n:
-        raise PortsimInputError(f"single fleet: {n} AGVs do not fit in the depot ({len(slots)} slots of "
+        raise PortsimInputError(f"{fleet} fleet: {n} AGVs do not fit in the depot ({len(slots)} slots of "
                                 f"{spacing_m:g} m on {len(per_edge)} edges)")
     return slots[:n]
 
@@ -143,14 +148,17 @@ class Baseline:
             if p.pos_m + 0.5 * L > lane_len or p.pos_m + 0.5 * L - config.stop_window_m < 0:
                 raise PortsimInputError(f"handover point {p.point_id!r}: a {L:g} m AGV centred at {p.pos_m:g} m "
                                         f"does not fit on lane {p.lane_id} ({lane_len:.1f} m)")
-        slots = depot_slots(net, config.points, config.n_agvs, L, config.slot_spacing_m, config.slot_margin_m,
-                            config.depot_edges)
-        self.agvs = [_Agv(v, slot) for v, slot in zip(ids, slots)]
+        bays = list(config.bays) if config.bays else depot_slots(
+            net, config.points, config.n_agvs, L, config.slot_spacing_m, config.slot_margin_m, config.depot_edges)
+        self.buffer = BufferBays(bays, "single", config.n_agvs)
+        self.spots = SpotBook(config.points)
+        self.agvs = [_Agv(v, slot) for v, slot in zip(ids, self.buffer.assign_in_order(ids))]
         self.by_id = {a.veh_id: a for a in self.agvs}
         self.conflicts = conflict_junctions(net)
         self.lane_ids = [lane.getID() for e in net.getEdges(withInternal=False) for lane in e.getLanes()]
         self.router = Router(net)
         self.recorder = Recorder("single", self.lane_ids, config.lane_interval_s)
+        self.energy = EnergyMeter(config.energy, len(self.agvs))
 
     # ------------------------------------------------------------------ routing
     def _route(self, road: str, pos_m: float, speed_mps: float, to_edge: str, to_pos_m: float):
@@ -170,12 +178,12 @@ class Baseline:
         """Route length [m] from the AGV's front to its stop at the point (the dispatcher's metric)."""
         road, _lane, pos = self.bridge.vehicle_lane_position(veh_id)
         speed = float(self.bridge.speeds([veh_id])[0])
-        p = self.cfg.points[point_id]
+        p = self.spots.first(point_id)
         return self._route(road, pos, speed, p.edge_id, self._stop_of(p))[1]
 
     def point_distance(self, a: str, b: str) -> float:
         """Route length [m] from one point's stop to another's (leg ordering of 2 x 20 ft)."""
-        pa, pb = self.cfg.points[a], self.cfg.points[b]
+        pa, pb = self.spots.first(a), self.spots.first(b)
         return self._route(pa.edge_id, self._stop_of(pa), 0.0, pb.edge_id, self._stop_of(pb))[1]
 
     # ------------------------------------------------------------------ commands
@@ -196,14 +204,15 @@ class Baseline:
 
     def _send_to_leg(self, t_s: float, agv: _Agv, task: Task) -> None:
         leg = self.ops.current_leg(task.task_id)
-        p = self.cfg.points[leg.point_id]
-        end = self._stop_of(p)
-        if agv.state in ("free", "docked") and agv.point is p:
+        self.buffer.release(agv.veh_id)
+        if agv.state in ("free", "docked") and agv.point is not None and agv.point.station_id == leg.point_id:
             # already standing at this point (e.g. a load drop-off then a discharge pick-up at the
             # same crane): docked again at once, without moving and without a new docking row
             agv.state, agv.task_id = "docked", task.task_id
-            self.ops.carrier_docked(t_s, task.task_id, p.point_id)
+            self.ops.carrier_docked(t_s, task.task_id, leg.point_id)
             return
+        p = self.spots.take(leg.point_id, task.task_id)
+        end = self._stop_of(p)
         edges = self._send(agv, p.edge_id, end, parking=False, lane_index=p.lane_index)
         agv.state, agv.task_id, agv.point = "to_leg", task.task_id, p
         agv.stop_edge, agv.stop_end_m, agv.docking_reported = p.edge_id, end, False
@@ -242,7 +251,7 @@ class Baseline:
                 if b.is_stopped(vid):
                     agv.state = "docked"
                     self._log_docking(t_s, agv)
-                    ops.carrier_docked(t_s, agv.task_id, agv.point.point_id)
+                    ops.carrier_docked(t_s, agv.task_id, agv.point.station_id)
                 elif not agv.docking_reported:
                     road, _lane, pos = b.vehicle_lane_position(vid)
                     if road == agv.stop_edge and 0.0 <= agv.stop_end_m - pos <= self.cfg.approach_zone_m:
@@ -250,6 +259,7 @@ class Baseline:
                         ops.carrier_state(t_s, vid, "docking")
             elif agv.state == "docked":
                 if ops.leg_done(t_s, agv.task_id):
+                    self.spots.release(agv.task_id)
                     task = ops.task(agv.task_id)
                     if ops.current_leg(agv.task_id) is not None:
                         self._send_to_leg(t_s, agv, task)
@@ -263,6 +273,8 @@ class Baseline:
     def _dispatch(self, t_s: float) -> None:
         idle = []
         for agv in self.agvs:
+            if not self.bridge.vehicle_lane_position(agv.veh_id)[0]:
+                continue  # not inserted yet (SUMO inserts a bay's second row once the first has parked)
             if agv.state in ("parked", "free"):
                 idle.append(agv.veh_id)
             elif agv.state == "to_depot" and not self.bridge.vehicle_lane_position(agv.veh_id)[0].startswith(":"):
@@ -271,7 +283,9 @@ class Baseline:
             for task in self.ops.dispatch(t_s, idle, self.distance):
                 self._send_to_leg(t_s, self.by_id[task.leader_id], task)
         for agv in self.agvs:
-            if agv.state == "free":
+            if agv.state == "free":  # no work: the nearest free buffer bay
+                road, _lane, pos = self.bridge.vehicle_lane_position(agv.veh_id)
+                agv.home = self.buffer.nearest_free(agv.veh_id, lambda e, p: self._route(road, pos, 0.0, e, p)[1])
                 self._send(agv, agv.home[0], agv.home[1], parking=True)
                 agv.state = "to_depot"
 
@@ -298,6 +312,10 @@ class Baseline:
             self.ops.step(t_s)
             self._update_agvs(t_s)
             self._dispatch(t_s)
+            ids = [a.veh_id for a in self.agvs]
+            speeds = [float(b.speeds([v])[0]) if b.vehicle_lane_position(v)[0] else 0.0 for v in ids]
+            self.energy.step(speeds, [self.ops.carrier_payload_kg(v, c.container_mass_kg) for v in ids],
+                             [self.ops.on_duty(v) for v in ids], c.sumo_step_s)
             rec.road_area(sum(1 for a in self.agvs if a.state != "parked"), footprint)
             if rec.lanes_due(t_s):
                 rec.lanes(t_s, b.lane_occupancy(self.lane_ids))
@@ -306,7 +324,8 @@ class Baseline:
             if c.stop_when_done and self.ops.all_done():
                 break
         return rec.result(t_s, time.perf_counter() - wall0,
-                          {"n_agvs": c.n_agvs, "depot": [list(a.home) for a in self.agvs], "all_done": self.ops.all_done()})
+                          {"n_agvs": c.n_agvs, "depot": [list(a.home) for a in self.agvs], "all_done": self.ops.all_done(),
+                           **self.energy.totals()})
 
 
 def run_baseline(config: BaselineConfig, net, ops: TerminalOps, bridge: SumoBridge, progress=None) -> FleetResult:

@@ -39,7 +39,9 @@ import pandas as pd
 
 from portsim.core.docking import leader_stop_offset
 from portsim.cosim.director import DirectorHost
+from portsim.terminal.energy import CONTAINER_MASS_KG, SMALL_AGV_ENERGY, EnergyMeter
 from portsim.terminal.ops import Task, TerminalOps
+from portsim.terminal.spots import BufferBays, SpotBook
 
 FORMATION_COLUMNS = ["pairing_id", "task_id", "leader_id", "follower_id", "start_s", "formed_s", "formed_distance_m",
                      "docked_s", "failed"]
@@ -70,13 +72,19 @@ class OpsDirector:
     """Drives the small AGVs of one `TerminalOps` (fleet "dual") through `Cosimulation`."""
 
     def __init__(self, ops: TerminalOps, slots: list[tuple[str, float]], unpark_clearance_m: float = 25.0,
-                 formation_timeout_s: float = 900.0, approach_zone_m: float = 40.0):
+                 formation_timeout_s: float = 900.0, approach_zone_m: float = 40.0, points=None):
+        """slots: the buffer bays (edge, front-axle position), at least one per carrier; points:
+        the network's handover points ({id: HandoverPoint}) when legs name stations."""
         if ops.fleet != "dual":
             raise ValueError("OpsDirector drives the dual (small-AGV) fleet")
-        if len(slots) != len(ops.carrier_ids):
-            raise ValueError(f"{len(ops.carrier_ids)} carriers but {len(slots)} depot slots")
         self.ops = ops
-        self.slots = list(slots)
+        self.buffer = BufferBays(slots, "small", len(ops.carrier_ids))
+        self.slots = self.buffer.assign_in_order(ops.carrier_ids)
+        self.spots = SpotBook(points) if points is not None else None
+        self.energy = EnergyMeter(SMALL_AGV_ENERGY, len(ops.carrier_ids))
+        self.container_mass_kg = dict(CONTAINER_MASS_KG)
+        self._odo_prev: list[float] = [0.0] * len(ops.carrier_ids)
+        self._t_prev_s = 0.0
         self.unpark_clearance_m = unpark_clearance_m
         self.formation_timeout_s = formation_timeout_s
         self.approach_zone_m = approach_zone_m  # [m] before the stop: "docking", as in the baseline
@@ -96,10 +104,15 @@ class OpsDirector:
         return [c.agv for c in self.carriers.values()]
 
     # ------------------------------------------------------------------ helpers
+    def _spots(self, sim: DirectorHost) -> SpotBook:
+        if self.spots is None:
+            self.spots = SpotBook(sim.points)
+        return self.spots
+
     def _send(self, sim: DirectorHost, run: _TaskRun, t_s: float) -> None:
-        """Send the task's driver (lone AGV or formed pair) to its current leg's point."""
+        """Send the task's driver (lone AGV or formed pair) to a spot of its current leg's station."""
         leg = self.ops.current_leg(run.task.task_id)
-        point = sim.points[leg.point_id]
+        point = self._spots(sim).take(leg.point_id, run.task.task_id)
         offset = leader_stop_offset(run.follower is not None, sim.geometry, sim.spacing_m)
         if not sim.drive(run.leader, point, offset, t_s):
             raise RuntimeError(f"task {run.task.task_id}: no route to {leg.point_id}")
@@ -114,6 +127,8 @@ class OpsDirector:
         self.carriers[sim.ids[run.follower]].state = "driving"
 
     def _send_home(self, sim: DirectorHost, agv: int, t_s: float) -> None:
+        """No work: back to its own buffer bay (the host gives no distance to a bay, so the small
+        AGVs keep the bay they started in; the 15 m AGVs take the nearest free one)."""
         c = self.carriers[sim.ids[agv]]
         edge, pos = c.slot
         if not sim.drive(agv, None, 0.0, t_s, edge_id=edge, pos_m=pos):
@@ -124,6 +139,14 @@ class OpsDirector:
     def update(self, sim: DirectorHost, t_s: float) -> None:
         ops = self.ops
         ops.step(t_s)
+        ids = self.ops.carrier_ids
+        odo = [sim.odometer_m(self.carriers[c].agv) for c in ids]
+        dt_s = t_s - self._t_prev_s
+        if dt_s > 0.0:  # one meter step per loop step, speeds from the AGVs' own odometers
+            speeds = [(o - q) / dt_s for o, q in zip(odo, self._odo_prev)]
+            self.energy.step(speeds, [ops.carrier_payload_kg(c, self.container_mass_kg) for c in ids],
+                             [ops.on_duty(c) for c in ids], dt_s)
+        self._odo_prev, self._t_prev_s = odo, t_s
         for c in self.carriers.values():  # AGVs with a task leave their slot when the lane is clear
             if c.state == "unparking" and sim.clear_to_unpark(c.agv, self.unpark_clearance_m):
                 run = self.runs[c.task_id]
@@ -139,10 +162,15 @@ class OpsDirector:
                 sim.park_here(c.agv)
                 sim.park(c.agv)
                 c.state = "parked"
-        idle = [cid for cid, c in self.carriers.items() if c.state == "parked"]
+        # dispatched from where they stand: in a bay, or at the spot where their last task ended
+        idle = [cid for cid, c in self.carriers.items() if c.state in ("parked", "free")]
         if idle and ops.pending():
-            for task in ops.dispatch(t_s, idle, lambda cid, pid: sim.dispatch_distance_m(self.carriers[cid].agv, pid)):
+            for task in ops.dispatch(t_s, idle, lambda cid, pid: sim.dispatch_distance_m(
+                    self.carriers[cid].agv, self._spots(sim).first(pid).point_id)):
                 self._start(sim, task, t_s)
+        for c in self.carriers.values():
+            if c.state == "free":
+                self._send_home(sim, c.agv, t_s)
 
     def _start(self, sim: DirectorHost, task: Task, t_s: float) -> None:
         leader = sim.index[task.leader_id]
@@ -153,7 +181,7 @@ class OpsDirector:
             if agv is not None:
                 c = self.carriers[sim.ids[agv]]
                 c.task_id, c.state = task.task_id, "waiting"
-        mover = follower if follower is not None else leader  # the leader of a pair waits in its slot
+        mover = follower if follower is not None else leader  # the leader of a pair waits in its bay
         self.carriers[sim.ids[mover]].state = "unparking"
         if follower is not None:
             run.follower_odo0_m = sim.odometer_m(follower)
@@ -200,13 +228,14 @@ class OpsDirector:
         if run.phase in ("pick_settle", "drop_settle"):
             if sim.settled(leader, run.t_phase_s, t_s):
                 leg = ops.current_leg(tid)
-                sim.log_docking(leader, sim.points[leg.point_id], t_s)
+                sim.log_docking(leader, self._spots(sim).take(leg.point_id, tid), t_s)
                 if run.phase == "pick_settle" and run.formation_row is not None:
                     run.formation_row["docked_s"] = round(t_s, 3)
                 ops.carrier_docked(t_s, tid, leg.point_id)
                 run.phase, run.t_phase_s = ("pick_wait" if run.phase == "pick_settle" else "drop_wait"), t_s
             return
         if run.phase in ("pick_wait", "drop_wait") and ops.leg_done(t_s, tid):
+            self._spots(sim).release(tid)
             sim.park_here(leader)
             if ops.current_leg(tid) is not None:
                 run.phase, run.t_phase_s = "to_drop", t_s
@@ -217,7 +246,8 @@ class OpsDirector:
                 sim.split(leader, follower)
             for agv in (leader, follower):
                 if agv is not None:
-                    self._send_home(sim, agv, t_s)
+                    c = self.carriers[sim.ids[agv]]
+                    c.state, c.t_state_s, c.task_id = "free", t_s, ""
             del self.runs[tid]
 
     def formations_frame(self) -> pd.DataFrame:
@@ -225,7 +255,7 @@ class OpsDirector:
 
     def stats(self) -> dict:
         return {"formations": len(self.formation_rows),
-                "formed": int(sum(not math.isnan(r["formed_s"]) for r in self.formation_rows))}
+                "formed": int(sum(not math.isnan(r["formed_s"]) for r in self.formation_rows)), **self.energy.totals()}
 
 
 def slot_front_axle(slots, front_overhang_m: float) -> list[tuple[str, float]]:

@@ -52,7 +52,8 @@ METRICS: list[tuple[str, str]] = [
     ("mean_lane_occupancy_yard", "fraction"), ("p95_lane_occupancy_yard", "fraction"), ("road_area_m2s", "m^2 s"),
     ("queue_max", "units"), ("queue_mean", "units"), ("collisions", "count"), ("emergency_stops", "count"),
     ("docking_n", "count"), ("docking_pos_err_mean_m", "m"), ("docking_pos_err_p95_m", "m"),
-    ("docking_within_tol", "share"),
+    ("docking_within_tol", "share"), ("agvs_per_crane", "vehicles"), ("empty_travel_per_move_m", "m"),
+    ("energy_kwh", "kWh"), ("energy_kwh_per_move", "kWh"), ("energy_kwh_per_teu", "kWh"),
 ]
 COMPARISON_COLUMNS = ["metric", "unit", "dual", "single", "ratio"]
 
@@ -162,12 +163,15 @@ def compute_kpis(fleet: str, jobs: pd.DataFrame, cranes: pd.DataFrame, carriers:
                  collisions: pd.DataFrame, duration_s: float, start_s: float = 0.0, emergency_stops: int = 0,
                  road_area_m2s: float | None = None, vehicle_width_m: float | None = None,
                  lane_interval_s: float | None = None, zones: Mapping[str, Sequence[str]] = DEFAULT_ZONES,
-                 points: Sequence[str] | None = None) -> dict:
+                 points: Sequence[str] | None = None, energy: Mapping[str, float] | None = None,
+                 n_cranes: int | None = None) -> dict:
     """All KPIs of one fleet's run: {"fleet", "metrics" (flat, see METRICS), "cranes", "zones",
-    "queues", "docking"}. duration_s: simulated time of the run from start_s."""
+    "queues", "docking"}. duration_s: simulated time of the run from start_s.
+    Only jobs whose drop-off handover ended within the run count as completed. energy: the fleet
+    loop's totals (energy_kwh, empty_travel_m)."""
     end_s = start_s + duration_s
     m: dict[str, float] = {}
-    done = jobs[jobs.dropoff_done_s.notna()]
+    done = jobs[jobs.dropoff_done_s.notna() & (jobs.dropoff_done_s <= end_s + 1e-9)]
     m["jobs_completed"] = float(len(done))
     m["teu_completed"] = float(done.teu.sum()) if "teu" in done else float((done.size_ft.map(lambda s: 1 if s == 20 else 2)).sum())
     ck = crane_kpis(cranes)
@@ -206,6 +210,13 @@ def compute_kpis(fleet: str, jobs: pd.DataFrame, cranes: pd.DataFrame, carriers:
     m["docking_pos_err_mean_m"] = dk["all"]["pos_err_mean_m"]
     m["docking_pos_err_p95_m"] = dk["all"]["pos_err_p95_m"]
     m["docking_within_tol"] = dk["all"]["within_tol"]
+    nc = n_cranes if n_cranes is not None else len(cranes)
+    m["agvs_per_crane"] = m["agv_count"] / nc if nc else math.nan
+    e = dict(energy or {})
+    m["empty_travel_per_move_m"] = float(e.get("empty_travel_m", math.nan)) / moves if moves > 0 else math.nan
+    m["energy_kwh"] = float(e.get("energy_kwh", math.nan))
+    m["energy_kwh_per_move"] = m["energy_kwh"] / moves if moves > 0 else math.nan
+    m["energy_kwh_per_teu"] = m["energy_kwh"] / teu if teu > 0 else math.nan
     return {"fleet": fleet, "metrics": m,
             "cranes": {r.crane_id: {k: float(getattr(r, k)) for k in ck.columns if k != "crane_id"} for r in ck.itertuples()},
             "zones": occ, "queues": qk, "docking": dk}

@@ -232,6 +232,7 @@ class TerminalOps:
         self.tasks: dict[str, _TaskState] = {}
         self._carrier_task: dict[str, str] = {}
         self._carrier_load: dict[str, int] = {c: 0 for c in self.carrier_ids}
+        self._carrier_boxes: dict[str, list[str]] = {c: [] for c in self.carrier_ids}  # jobs on board
         self._carrier_state: dict[str, tuple[str, float]] = {c: ("idle", self.start_s) for c in self.carrier_ids}
         self._carrier_rows: list[tuple[str, str, float, float]] = []
         self._queue_len: dict[str, int] = {}
@@ -246,6 +247,16 @@ class TerminalOps:
         """The leg the task's carriers drive to / stand at; None when all legs are done."""
         ts = self.tasks[task_id]
         return ts.task.legs[ts.leg_k] if ts.leg_k < len(ts.task.legs) else None
+
+    def carrier_payload_kg(self, carrier_id: str, mass_by_size_kg) -> float:
+        """[kg] of the containers on the carrier now; a pair's carriers each bear half of theirs."""
+        tid = self._carrier_task.get(carrier_id)
+        share = 1.0 / len(self.tasks[tid].task.carrier_ids) if tid is not None else 1.0
+        return share * sum(mass_by_size_kg[self.jobs[j].job.size_ft] for j in self._carrier_boxes[carrier_id])
+
+    def on_duty(self, carrier_id: str) -> bool:
+        """The carrier has a task (idle carriers are off duty, wherever they stand)."""
+        return carrier_id in self._carrier_task
 
     def carrier_task(self, carrier_id: str) -> str | None:
         return self._carrier_task.get(carrier_id)
@@ -411,6 +422,10 @@ class TerminalOps:
         ts.status = "driving"
         for cid in ts.task.carrier_ids:
             self._carrier_load[cid] += delta
+            if leg.action == "pickup":
+                self._carrier_boxes[cid] += list(leg.job_ids)
+            else:
+                self._carrier_boxes[cid] = [j for j in self._carrier_boxes[cid] if j not in leg.job_ids]
             self._set_carrier(end, cid, "loaded" if self._carrier_load[cid] > 0 else "empty")
         return True
 

@@ -16,7 +16,9 @@ from portsim.cosim.recorder import FleetResult
 from portsim.terminal.dual_fleet import OpsDirector, slot_front_axle
 from portsim.terminal.kpis import comparison_frame, compute_kpis
 from portsim.util.output import write_csv
-from portsim.sumo.bridge import SMALL_AGV, SumoBridge
+from portsim.network.net import load_buffers
+from portsim.sumo.bridge import SINGLE_AGV, SMALL_AGV, SumoBridge
+from portsim.terminal.spots import buffer_bays
 from portsim.terminal.ops import TerminalOps
 
 FLEETS = ("dual", "single")
@@ -32,14 +34,21 @@ def _cranes_blocks(config: CosimConfig):
     return list(wl.cranes), list(wl.blocks)
 
 
+def fleet_bays(config: CosimConfig, net, n: int, vehicle_length_m: float) -> list[tuple[str, float]]:
+    """The buffer bays (edge, front-bumper position) of the scenario's network for vehicles of
+    this length; a network without `[[buffer]]` stretches gets n generated depot slots instead."""
+    stretches = load_buffers(config.net_file.parent, net)
+    if stretches:
+        return buffer_bays(stretches, vehicle_length_m)
+    return depot_slots(net, config.points, n, vehicle_length_m)
+
+
 def run_dual(config: CosimConfig, net, sumo_dir: Path, gui: bool = False, progress=None) -> FleetResult:
     cranes, blocks = _cranes_blocks(config)
     ids = small_agv_ids(config.n_small_agvs)
     ops = TerminalOps(config.workload.jobs, cranes, blocks, "dual", ids)
-    # the same depot edges and slot spacing as the baseline's (the slots hold a 15 m AGV, so a
-    # small one fits in each with room to spare)
-    slots = slot_front_axle(depot_slots(net, config.points, len(ids), SMALL_AGV.length_m), config.geometry.front_overhang_m)
-    director = OpsDirector(ops, slots)
+    slots = slot_front_axle(fleet_bays(config, net, len(ids), SMALL_AGV.length_m), config.geometry.front_overhang_m)
+    director = OpsDirector(ops, slots, points=config.points)
     with SumoBridge(config.net_file, step_length_s=config.sumo_step_s, out_dir=sumo_dir, seed=config.seed, gui=gui,
                     extra_options={"device.fcd.period": config.fcd_period_s}) as bridge:
         r = Cosimulation(config, net, bridge, director=director).run(progress=progress)
@@ -53,7 +62,8 @@ def run_single(config: CosimConfig, net, sumo_dir: Path, gui: bool = False, prog
     ops = TerminalOps(config.workload.jobs, cranes, blocks, "single", ids)
     bc = BaselineConfig(config.net_file, config.points, config.n_single_agvs, duration_s=config.duration_s,
                         sumo_step_s=config.sumo_step_s, lane_interval_s=config.lane_interval_s,
-                        pos_tol_m=config.docking.pos_tol_m, heading_tol_rad=config.docking.heading_tol_rad)
+                        pos_tol_m=config.docking.pos_tol_m, heading_tol_rad=config.docking.heading_tol_rad,
+                        bays=tuple(fleet_bays(config, net, config.n_single_agvs, SINGLE_AGV.length_m)))
     with SumoBridge(config.net_file, step_length_s=config.sumo_step_s, out_dir=sumo_dir, seed=config.seed, gui=gui,
                     extra_options={"device.fcd.period": config.fcd_period_s}) as bridge:
         r = run_baseline(bc, net, ops, bridge, progress=progress)
@@ -65,8 +75,9 @@ def fleet_kpis(run: FleetResult, config: CosimConfig, lane_lengths: dict[str, fl
     ops, t_end = run.ops, run.sim_time_s
     return compute_kpis(run.fleet, ops.jobs_frame(), ops.crane_frame(t_end), ops.carrier_frame(t_end), ops.tasks_frame(),
                         ops.queue_frame(), run.lanes, lane_lengths, run.dockings, run.collisions, t_end,
-                        emergency_stops=len(run.emergency_stops), road_area_m2s=run.road_area_m2s,
-                        points=sorted(p for p, hp in config.points.items() if hp.kind in ("crane", "block")))
+                        emergency_stops=len(run.emergency_stops), road_area_m2s=run.road_area_m2s, energy=run.stats,
+                        n_cranes=len(config.workload.cranes),
+                        points=sorted({hp.station_id for hp in config.points.values() if hp.kind in ("crane", "block")}))
 
 
 def _with_fleet(frame: pd.DataFrame, fleet: str) -> pd.DataFrame:

@@ -39,6 +39,28 @@ def resolve_scenario(name_or_path: str) -> Path:
     return candidate
 
 
+def _check_buffer_room(fl: Table, net_dir: Path, net, points, sizes: dict[str, int], small_length_m: float) -> None:
+    """Each fleet fits in the network's buffer bays (or, without [[buffer]], its depot slots)."""
+    from portsim.network.net import load_buffers
+    from portsim.sumo.bridge import SINGLE_AGV
+    from portsim.terminal.baseline import depot_slots
+    from portsim.terminal.spots import buffer_bays
+
+    stretches = load_buffers(net_dir, net)
+    for key, fleet, length_m in (("single_agvs", "single", SINGLE_AGV.length_m), ("small_agvs", "small", small_length_m)):
+        n = sizes[key]
+        if stretches:
+            room = len(buffer_bays(stretches, length_m))
+            if n > room:
+                raise fl.err(key, f"the {fleet} fleet's {n} AGVs do not fit in the buffer of {net_dir.name} ({room} bays "
+                                  f"of {length_m:g} m)")
+        else:
+            try:
+                depot_slots(net, points, n, length_m, fleet=fleet)
+            except PortsimInputError as exc:
+                raise fl.err(key, str(exc)) from None
+
+
 def load_terminal_scenario(path: Path, duration_s: float | None = None, seed: int | None = None):
     """Returns (config, net, scenario_id)."""
     path = Path(path)
@@ -113,12 +135,14 @@ def load_terminal_scenario(path: Path, duration_s: float | None = None, seed: in
     n_single = n_small = 0
     if "workload" in raw:
         from portsim.terminal.workload import WORKLOAD_TOP_KEYS, parse_workload
-        workload = parse_workload(path, raw, points)
+        workload = parse_workload(path, raw, points, seed=seed, default_seed=sd)
         top.seen.update(WORKLOAD_TOP_KEYS)
         fl = top.sub("fleets", {})
-        n_single = fl.get("single_agvs", int, 8, lambda v: v >= 1, ">= 1 (a fleet of zero cannot work)")
-        n_small = fl.get("small_agvs", int, 2 * n_single, lambda v: v >= 2, ">= 2 (40 ft jobs need a pair)")
+        n_cranes = len(workload.cranes)  # terminal.md: 4.6-6 AGVs per crane; 2 small AGVs carry what one 15 m does
+        n_single = fl.get("single_agvs", int, 5 * n_cranes, lambda v: v >= 1, ">= 1 (a fleet of zero cannot work)")
+        n_small = fl.get("small_agvs", int, 10 * n_cranes, lambda v: v >= 2, ">= 2 (40 ft jobs need a pair)")
         fl.done()
+        _check_buffer_room(fl, net_dir, net, points, {"single_agvs": n_single, "small_agvs": n_small}, geom.length_m)
     top.seen.add("units")
     rows = raw.get("units", [])
     if workload is None and (not isinstance(rows, list) or not rows):

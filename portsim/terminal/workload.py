@@ -217,7 +217,7 @@ def write_jobs_csv(jobs: Sequence[Job], path: str | Path) -> None:
 def _point_kinds(points) -> dict[str, str]:
     """point id -> kind from a {id: HandoverPoint} mapping or a sequence of HandoverPoints."""
     values = points.values() if isinstance(points, Mapping) else points
-    return {p.point_id: p.kind for p in values}
+    return {getattr(p, "station_id", p.point_id): p.kind for p in values}  # stations (cranes, blocks)
 
 
 def _equipment(path: Path, raw: dict, top_key: str, kind: str, kinds: dict[str, str]) -> list[Table]:
@@ -240,7 +240,7 @@ def _equipment(path: Path, raw: dict, top_key: str, kind: str, kinds: dict[str, 
     return tables
 
 
-def parse_workload(path: str | Path, raw: dict, points) -> Workload:
+def parse_workload(path: str | Path, raw: dict, points, seed: int | None = None, default_seed: int = 1) -> Workload:
     """Validate the `[workload]`, `[[cranes]]` and `[[blocks]]` tables of a scenario file.
 
     path: the scenario file (messages name it; `jobs_csv` is relative to its folder).
@@ -248,6 +248,8 @@ def parse_workload(path: str | Path, raw: dict, points) -> Workload:
     list). The caller's top-level `Table` should mark `WORKLOAD_TOP_KEYS` as seen.
     Without [[cranes]] / [[blocks]], every crane / block point of the network works with the
     defaults (35 moves/h, 15 s handling; 10 s block handover).
+    seed: the run's seed (`--seed`), which then draws the job list; else [workload] seed, else
+    `default_seed` (the scenario's [simulation] seed).
     """
     path = Path(path)
     kinds = _point_kinds(points)
@@ -287,7 +289,8 @@ def parse_workload(path: str | Path, raw: dict, points) -> Workload:
         source = f"csv:{name}"
     else:
         n_jobs = wl.get("n_jobs", int, check=lambda v: v > 0, what="> 0")
-        seed = wl.get("seed", int, check=lambda v: v >= 0, what=">= 0")
+        wl_seed = wl.get("seed", int, default_seed, check=lambda v: v >= 0, what=">= 0")
+        seed = wl_seed if seed is None else int(seed)
         share = wl.get("discharge_share", float, 0.5, lambda v: 0.0 <= v <= 1.0, "in [0, 1]")
         mix = dict(DEFAULT_MIX)
         if "mix" in wl.data:

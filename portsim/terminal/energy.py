@@ -1,0 +1,108 @@
+"""Energy of battery AGVs from their own speed traces (pure numpy).
+
+Per vehicle and per step k (duration dt, speed v_k -> v_k+1, mass m_k = empty mass + carried
+container mass), the energy at the wheels is
+
+    E_wheel = 1/2 m (v_k+1^2 - v_k^2)  +  m g C_rr (v_k + v_k+1) / 2 dt
+
+(kinetic energy change plus rolling resistance over the distance driven; exact for a constant
+acceleration within the step). Drawn from the battery: E_wheel / eta_drive when positive; when
+negative (braking), the share `regen_share` of it flows back (a negative draw). Auxiliary power
+(controls, sensors, lights, cooling) is drawn whenever the vehicle is on duty, i.e. not standing
+idle in a buffer bay. Aerodynamic drag is left out: at 6 m/s it is under 2 % of rolling
+resistance for a 34 t AGV (1/2 rho c_d A v^2 = 0.5 x 1.2 x 1.0 x 9 m^2 x 36 = 194 N against
+m g C_rr = 3.3 kN).
+
+Parameters (`EnergySpec`, scenario table `[energy.single]` / `[energy.small]`) and their sources:
+
+* 15 m AGV empty mass 34 t: Maasvlakte 2 battery AGVs (terminal.md).
+* Small AGV empty mass 12 t (assumption): 6.2 m x 2.5 m, 41 % of the 15 m AGV's length and
+  built for one 20 ft (up to 30.5 t gross, ISO 668) instead of 60 t; scaling the 34 t by the
+  payload gives 17 t, by the length 14 t; a short chassis carries less frame and a smaller
+  battery, so 12 t, about 35 % of the 15 m AGV. Two small AGVs under one 40 ft weigh 24 t
+  against the single's 34 t: the assumption favours the pair by 10 t, and it is a setting.
+* Rolling resistance C_rr 0.010: solid / pneumatic industrial tyres on concrete, 0.008-0.015
+  (vehicle-dynamics handbooks, e.g. Wong, Theory of Ground Vehicles).
+* Drivetrain efficiency 0.85 (battery to wheel: inverter, motor, gearbox).
+* Regeneration share 0.30 of the braking energy returned to the battery (assumption: AGVs brake
+  gently and often at low speed, where motor regeneration recovers little; road EVs reach 0.6+).
+* Auxiliary power 3 kW for the 15 m AGV, 1.5 kW for the small one (assumption: controls,
+  navigation, hydraulics on standby, cooling).
+* Container gross masses: 20 ft 14 t, 40 ft 22 t, 45 ft 24 t (assumed average loaded masses;
+  ISO 668 maxima 30.48 t / 30.48 t / 32.5 t). A pair shares its box: each AGV carries half.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+G_MPS2 = 9.81  # [m/s^2]
+J_PER_KWH = 3.6e6
+
+
+@dataclass(frozen=True)
+class EnergySpec:
+    empty_mass_kg: float
+    rolling_resistance: float = 0.010  # C_rr [-]
+    drivetrain_efficiency: float = 0.85  # battery -> wheel [-]
+    regen_share: float = 0.30  # of the braking energy at the wheels returned to the battery [-]
+    aux_power_w: float = 3000.0  # [W] while on duty
+
+
+SINGLE_AGV_ENERGY = EnergySpec(empty_mass_kg=34000.0, aux_power_w=3000.0)
+SMALL_AGV_ENERGY = EnergySpec(empty_mass_kg=12000.0, aux_power_w=1500.0)
+CONTAINER_MASS_KG = {20: 14000.0, 40: 22000.0, 45: 24000.0}
+
+
+def step_energy_j(v0_mps, v1_mps, mass_kg, dt_s: float, spec: EnergySpec, on_duty=True):
+    """Battery energy [J] of one step for each vehicle (arrays broadcast): traction + auxiliary."""
+    v0 = np.asarray(v0_mps, dtype=float)
+    v1 = np.asarray(v1_mps, dtype=float)
+    m = np.asarray(mass_kg, dtype=float)
+    wheel = 0.5 * m * (v1 * v1 - v0 * v0) + m * G_MPS2 * spec.rolling_resistance * 0.5 * (np.abs(v0) + np.abs(v1)) * dt_s
+    battery = np.where(wheel > 0.0, wheel / spec.drivetrain_efficiency, spec.regen_share * wheel)
+    return battery + spec.aux_power_w * dt_s * np.asarray(on_duty, dtype=float)
+
+
+def trace_energy_j(speed_mps, dt_s: float, mass_kg, spec: EnergySpec, on_duty=None) -> float:
+    """Battery energy [J] of one vehicle over a speed trace sampled every `dt_s` (K samples ->
+    K - 1 steps); `mass_kg` a number or one value per step; `on_duty` per step (default: all)."""
+    v = np.asarray(speed_mps, dtype=float)
+    steps = max(len(v) - 1, 0)
+    duty = np.ones(steps, dtype=bool) if on_duty is None else np.asarray(on_duty, dtype=bool)
+    return float(np.sum(step_energy_j(v[:-1], v[1:], np.broadcast_to(mass_kg, (steps,)), dt_s, spec, duty)))
+
+
+@dataclass
+class EnergyMeter:
+    """Accumulates battery energy and distance per vehicle, one `step` per simulation step."""
+
+    spec: EnergySpec
+    n: int
+    energy_j: np.ndarray = field(init=False)
+    distance_empty_m: np.ndarray = field(init=False)  # driven on duty without a container
+    distance_loaded_m: np.ndarray = field(init=False)
+    _v_prev: np.ndarray = field(init=False)
+
+    def __post_init__(self):
+        self.energy_j = np.zeros(self.n)
+        self.distance_empty_m = np.zeros(self.n)
+        self.distance_loaded_m = np.zeros(self.n)
+        self._v_prev = np.zeros(self.n)
+
+    def step(self, speed_mps, payload_kg, on_duty, dt_s: float) -> None:
+        v = np.asarray(speed_mps, dtype=float)
+        payload = np.asarray(payload_kg, dtype=float)
+        duty = np.asarray(on_duty, dtype=bool)
+        self.energy_j += step_energy_j(self._v_prev, v, self.spec.empty_mass_kg + payload, dt_s, self.spec, duty)
+        d = 0.5 * (np.abs(self._v_prev) + np.abs(v)) * dt_s
+        loaded = payload > 0.0
+        self.distance_loaded_m += np.where(loaded, d, 0.0)
+        self.distance_empty_m += np.where(~loaded & duty, d, 0.0)
+        self._v_prev = v
+
+    def totals(self) -> dict[str, float]:
+        return {"energy_kwh": float(self.energy_j.sum()) / J_PER_KWH,
+                "empty_travel_m": float(self.distance_empty_m.sum()),
+                "loaded_travel_m": float(self.distance_loaded_m.sum())}

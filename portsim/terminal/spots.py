@@ -1,0 +1,106 @@
+"""Which handover spot of a station a carrier drives to, and which buffer bay an idle one takes
+(pure, no SUMO; both fleets use the same rules).
+
+* **Spots.** A crane or block *station* has one or more handover spots (parallel lanes). A leg
+  takes the spot of its station with the fewest carriers assigned to it now (heading there or
+  standing there), ties by the order in handover_points.toml; the spot is released when the leg's
+  handover is done. Networks without stations: every point is its own station with one spot.
+* **Buffer bays.** Roadside bays of the network's `[[buffer]]` stretches, one every
+  vehicle length + `gap_m`. A carrier with no work takes the nearest free bay (route length by
+  the caller's `distance_fn`, ties by bay order) and keeps it until it is dispatched.
+"""
+from __future__ import annotations
+
+import math
+from typing import Callable, Mapping, Sequence
+
+from portsim.network.net import BufferStretch, HandoverPoint
+from portsim.util.errors import PortsimInputError
+
+BUFFER_GAP_M = 2.0  # [m] between vehicles in a row of bays
+
+
+class SpotBook:
+    def __init__(self, points: Mapping[str, HandoverPoint]):
+        self.points = dict(points)
+        self.spots: dict[str, list[str]] = {}
+        for pid, p in self.points.items():
+            self.spots.setdefault(p.station_id, []).append(pid)
+        self._users: dict[str, int] = {pid: 0 for pid in self.points}
+        self._held: dict[str, str] = {}  # task id -> spot
+
+    def first(self, station: str) -> HandoverPoint:
+        """The station's first spot (distance estimates)."""
+        return self.points[self.spots[station][0]]
+
+    def take(self, station: str, task_id: str) -> HandoverPoint:
+        """The spot `task_id` drives to for its leg at `station` (kept until `release`)."""
+        held = self._held.get(task_id)
+        if held is not None and self.points[held].station_id == station:
+            return self.points[held]
+        self.release(task_id)
+        order = self.spots[station]
+        pid = min(order, key=lambda s: (self._users[s], order.index(s)))
+        self._users[pid] += 1
+        self._held[task_id] = pid
+        return self.points[pid]
+
+    def release(self, task_id: str) -> None:
+        pid = self._held.pop(task_id, None)
+        if pid is not None:
+            self._users[pid] -= 1
+
+
+def buffer_bays(stretches: Sequence[BufferStretch], vehicle_length_m: float, gap_m: float = BUFFER_GAP_M) -> list[tuple[str, float]]:
+    """(edge id, front-bumper position [m]) of every bay, stretch by stretch."""
+    return [(s.edge_id, pos) for s in stretches for pos in s.spots(vehicle_length_m + gap_m, vehicle_length_m)]
+
+
+class BufferBays:
+    """The buffer's bays for one fleet, who stands in which."""
+
+    def __init__(self, bays: Sequence[tuple[str, float]], fleet: str, n_vehicles: int):
+        if n_vehicles > len(bays):
+            raise PortsimInputError(f"{fleet} fleet: {n_vehicles} AGVs do not fit in the buffer ({len(bays)} bays)")
+        self.bays = list(bays)
+        self.occupant: list[str | None] = [None] * len(self.bays)
+        self._bay_of: dict[str, int] = {}
+
+    def assign_in_order(self, carrier_ids: Sequence[str]) -> list[tuple[str, float]]:
+        """Start: carrier k in bay k' (bays spread over the stretches round-robin)."""
+        by_edge: dict[str, list[int]] = {}
+        for k, (edge, _pos) in enumerate(self.bays):
+            by_edge.setdefault(edge, []).append(k)
+        order: list[int] = []
+        rows = list(by_edge.values())
+        depth = 0
+        while len(order) < len(self.bays):
+            order += [r[depth] for r in rows if depth < len(r)]
+            depth += 1
+        out = []
+        for cid, k in zip(carrier_ids, order):
+            self.occupant[k], self._bay_of[cid] = cid, k
+            out.append(self.bays[k])
+        return out
+
+    def nearest_free(self, carrier_id: str, distance_fn: Callable[[str, float], float]) -> tuple[str, float]:
+        """Take the free bay nearest by `distance_fn(edge, pos)` (ties: bay order)."""
+        self.release(carrier_id)
+        best, best_d = None, math.inf
+        for k, occ in enumerate(self.occupant):
+            if occ is None:
+                d = distance_fn(*self.bays[k])
+                if d < best_d:
+                    best, best_d = k, d
+        if best is None:
+            raise RuntimeError(f"{carrier_id}: no free buffer bay")
+        self.occupant[best], self._bay_of[carrier_id] = carrier_id, best
+        return self.bays[best]
+
+    def release(self, carrier_id: str) -> None:
+        k = self._bay_of.pop(carrier_id, None)
+        if k is not None:
+            self.occupant[k] = None
+
+    def holds(self, carrier_id: str) -> bool:
+        return carrier_id in self._bay_of

@@ -1,0 +1,60 @@
+"""The energy model against a hand computation on a known speed trace."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from portsim.terminal.energy import EnergyMeter, EnergySpec, step_energy_j, trace_energy_j
+
+SPEC = EnergySpec(empty_mass_kg=34000.0, rolling_resistance=0.01, drivetrain_efficiency=0.85, regen_share=0.3,
+                  aux_power_w=5000.0)
+DT_S = 0.1
+
+
+def trapezoid_trace():
+    """0 -> 6 m/s at 1 m/s^2 (6 s), 6 m/s for 10 s, 6 -> 0 m/s at 0.5 m/s^2 (12 s): 28 s."""
+    t = np.round(np.arange(0.0, 28.0 + 1e-9, DT_S), 9)
+    return np.where(t <= 6.0, t, np.where(t <= 16.0, 6.0, 6.0 - 0.5 * (t - 16.0)))
+
+
+def test_trapezoid_against_hand_computation():
+    v = trapezoid_trace()
+    # by hand, m = 34 t, m g C_rr = 34000 x 9.81 x 0.01 = 3335.4 N; distances 18, 60, 36 m
+    # accelerating: 1/2 m v^2 = 612 000 J plus 3335.4 x 18 = 60 037.2 J -> 672 037.2 J at the wheels
+    # cruising: 3335.4 x 60 = 200 124 J
+    # braking: -612 000 + 3335.4 x 36 = -491 925.6 J (each step negative: 0.5 > g C_rr)
+    # battery: (672 037.2 + 200 124) / 0.85 - 0.3 x 491 925.6 = 1 026 072.0 - 147 577.7 = 878 494.3 J
+    # auxiliary: 5 kW x 28 s = 140 000 J; total 1 018 494.3 J = 0.282915 kWh
+    hand_j = (672_037.2 + 200_124.0) / 0.85 - 0.3 * 491_925.6 + 140_000.0
+    assert trace_energy_j(v, DT_S, 34000.0, SPEC) == pytest.approx(hand_j, rel=1e-9)
+
+
+def test_container_mass_and_idle_time():
+    v = trapezoid_trace()
+    steps = len(v) - 1
+    loaded = trace_energy_j(v, DT_S, 34000.0 + 22000.0, SPEC)
+    empty = trace_energy_j(v, DT_S, 34000.0, SPEC)
+    # traction scales with mass, auxiliary does not: (E - aux) x 56/34
+    assert loaded - 140_000.0 == pytest.approx((empty - 140_000.0) * 56.0 / 34.0, rel=1e-9)
+    # standing idle off duty costs nothing; on duty only the auxiliary power
+    still = np.zeros(11)
+    assert trace_energy_j(still, DT_S, 34000.0, SPEC, on_duty=np.zeros(10, dtype=bool)) == 0.0
+    assert trace_energy_j(still, DT_S, 34000.0, SPEC) == pytest.approx(5000.0 * 1.0)
+    assert steps == 280
+
+
+def test_meter_matches_trace_and_splits_distance():
+    v = trapezoid_trace()
+    meter = EnergyMeter(SPEC, 2)
+    for k in range(1, len(v)):
+        loaded = k * DT_S > 16.0  # the second vehicle picks up a 22 t box for the braking phase
+        meter.step([v[k], v[k]], [0.0, 22000.0 if loaded else 0.0], [True, True], DT_S)
+    assert meter.energy_j[0] == pytest.approx(trace_energy_j(v, DT_S, 34000.0, SPEC), rel=1e-12)
+    assert meter.distance_empty_m[0] == pytest.approx(114.0)
+    assert meter.distance_loaded_m[1] == pytest.approx(36.0) and meter.distance_empty_m[1] == pytest.approx(78.0)
+    assert meter.totals()["energy_kwh"] == pytest.approx(meter.energy_j.sum() / 3.6e6)
+
+
+def test_regeneration_is_a_share_of_braking_energy():
+    e = step_energy_j(6.0, 5.0, 10000.0, 1.0, EnergySpec(10000.0, rolling_resistance=0.0, aux_power_w=0.0))
+    assert float(e) == pytest.approx(0.3 * 0.5 * 10000.0 * (25.0 - 36.0))
