@@ -162,8 +162,10 @@ class OpsDirector:
                 sim.park_here(c.agv)
                 sim.park(c.agv)
                 c.state = "parked"
-        # dispatched from where they stand: in a bay, or at the spot where their last task ended
-        idle = [cid for cid, c in self.carriers.items() if c.state in ("parked", "free")]
+        # dispatched from their buffer bay. Dispatching from the spot where the last task ended
+        # (state "free") is what terminals do, but it collided in test_dual_ops (issue 12, open):
+        # a finished carrier first takes the nearest free bay
+        idle = [cid for cid, c in self.carriers.items() if c.state == "parked"]
         if idle and ops.pending():
             for task in ops.dispatch(t_s, idle, lambda cid, pid: sim.dispatch_distance_m(
                     self.carriers[cid].agv, self._spots(sim).first(pid).point_id)):
