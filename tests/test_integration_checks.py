@@ -24,7 +24,7 @@ from portsim.core.docking import docking_errors, leader_stop_offset
 from portsim.core.geometry import BodyGeometry
 from portsim.cosim.loop import Cosimulation
 from portsim.sumo.bridge import SumoBridge
-from portsim.terminal.scenario import load_terminal_scenario, resolve_scenario
+from portsim.terminal.scenario import load_terminal_scenario
 
 BODY = BodyGeometry()  # 5.0 m wheelbase, 0.6 m overhangs, 2.5 m wide
 L_LVF_M = 12.2
@@ -106,10 +106,14 @@ def _fcd_rows(path: Path) -> pd.DataFrame:
 
 
 def test_road_area_and_occupancy_from_fcd(tmp_path):
-    """terminal_a's small fleet for 120 s with FCD at every SUMO step: the road area in kpis.json
+    """The single-lane terminal's small fleet for 120 s with FCD at every SUMO step: the road area in kpis.json
     is (AGVs in SUMO) x 6.2 m x 2.5 m x 0.1 s summed over the steps, and lanes.csv is the
     small-AGV length on each lane (SUMO counts a vehicle on the lane of its front) over its length."""
-    text = resolve_scenario("terminal_a").read_text().replace("fcd_period_s = 1.0", "fcd_period_s = 0.1")
+    # the single-lane terminal (terminal_a before issue 12): its lanes are all longer than an AGV
+    from fixture_paths import FIXTURE_NETWORKS_DIR, FIXTURE_SCENARIOS_DIR
+
+    text = ((FIXTURE_SCENARIOS_DIR / "single_lane_ops.toml").read_text().replace("fcd_period_s = 1.0", "fcd_period_s = 0.1")
+            .replace('"../networks/', f'"{FIXTURE_NETWORKS_DIR}/'))
     scen = tmp_path / "terminal_fcd.toml"
     scen.write_text(text)
     out = tmp_path / "out"
