@@ -176,3 +176,34 @@ def test_buffer_spots_and_validation(tmp_path):
 
     with pytest.raises(PortsimInputError, match=r"handover_points.toml: buffer #1: keys 'start_m', 'end_m'"):
         load_buffers(d)
+
+
+@pytest.mark.parametrize("key, n, fleet, room", [("small_agvs", 87, "small", 86), ("single_agvs", 41, "single", 40)])
+def test_fleet_sizes_checked_against_the_buffer_at_load(tmp_path, key, n, fleet, room):
+    from portsim.terminal.scenario import load_terminal_scenario, resolve_scenario
+    from portsim.util.errors import PortsimInputError
+
+    text = resolve_scenario("terminal_a").read_text()
+    text = re.sub(rf"^{key} = \d+", f"{key} = {n}", text, flags=re.M)
+    p = tmp_path / "big.toml"
+    p.write_text(text)
+    with pytest.raises(PortsimInputError) as info:
+        load_terminal_scenario(p)
+    msg = str(info.value)
+    assert f"big.toml: [fleets] {key}: the {fleet} fleet's {n} AGVs do not fit in the buffer of terminal_a ({room} bays" in msg
+    # both fleets doubled fit
+    text = re.sub(r"^small_agvs = \d+", "small_agvs = 80", re.sub(r"^single_agvs = \d+", "single_agvs = 40", text, flags=re.M), flags=re.M)
+    p.write_text(text)
+    config, _net, _ = load_terminal_scenario(p)
+    assert (config.n_small_agvs, config.n_single_agvs) == (80, 40)
+
+
+def test_seed_draws_the_job_list():
+    from portsim.terminal.scenario import load_terminal_scenario, resolve_scenario
+
+    path = resolve_scenario("terminal_a")
+    one, _, _ = load_terminal_scenario(path, seed=1)
+    again, _, _ = load_terminal_scenario(path, seed=1)
+    two, _, _ = load_terminal_scenario(path, seed=2)
+    assert one.workload.jobs == again.workload.jobs and one.workload.jobs != two.workload.jobs
+    assert (one.seed, two.seed) == (1, 2)

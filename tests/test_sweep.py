@@ -49,7 +49,7 @@ def test_overrides_by_dotted_key_and_array_index():
     assert [c["handling_s"] for c in out["cranes"]] == [12.0] * 4
     assert [c["gross_rate_moves_per_h"] for c in out["cranes"]] == [35.0, 30.0, 35.0, 35.0]
     assert out["limits"]["new_table"] == {"x": 1}
-    assert raw["fleets"]["single_agvs"] == 8  # the input is not changed
+    assert raw["fleets"]["single_agvs"] == 20  # the input is not changed
     with pytest.raises(ValueError, match=r"cranes\.9\.handling_s: '9' is not an index of an array of 4"):
         apply_overrides(raw, {"cranes.9.handling_s": 1.0})
     with pytest.raises(ValueError, match="would replace a table"):
@@ -181,9 +181,10 @@ def test_sweep_on_a_running_cluster(sizes):
     assert (runs.status == "ok").all() and runs.error.isna().all()
     assert list(runs.fleet_size) == [2, 1, 2, 1, 4, 2, 4, 2]
     assert (runs.agv_count == runs.fleet_size).all() and (runs.gross_rate_moves_per_h == 120.0).all()
-    # each run is the terminal's own KPIs: the first crane move ends at about 125 s of 150 s
+    # each run is the terminal's own KPIs: with seed 1's job list the first crane move ends at
+    # about 125 s of 150 s; the seed draws the job list (issue 12), seed 2's gives two moves
     two = runs[runs.point == 1]
-    assert list(two.moves_per_hour) == pytest.approx([1 / (150 / 3600)] * 4)
+    assert list(two.moves_per_hour) == pytest.approx([1 / (150 / 3600)] * 2 + [2 / (150 / 3600)] * 2)
     assert list(runs.crane_work_period_h) == pytest.approx([150 / 3600] * 8)
     assert len(set(runs.worker)) == 2  # both worker processes ran some
     # no SUMO output, no logs: run.json and kpis.json only

@@ -40,7 +40,7 @@ def fleet_bays(config: CosimConfig, net, n: int, vehicle_length_m: float) -> lis
     stretches = load_buffers(config.net_file.parent, net)
     if stretches:
         return buffer_bays(stretches, vehicle_length_m)
-    return depot_slots(net, config.points, n, vehicle_length_m)
+    return depot_slots(net, config.points, n, vehicle_length_m, fleet="single" if vehicle_length_m == SINGLE_AGV.length_m else "small")
 
 
 def run_dual(config: CosimConfig, net, sumo_dir: Path, gui: bool = False, progress=None) -> FleetResult:

@@ -40,10 +40,10 @@ def resolve_scenario(name_or_path: str) -> Path:
 
 
 def _check_buffer_room(fl: Table, net_dir: Path, net, points, sizes: dict[str, int], small_length_m: float) -> None:
-    """Each fleet fits in the network's buffer bays (or, without [[buffer]], its depot slots)."""
+    """Each fleet fits in the network's buffer bays. A network without [[buffer]] stretches gets
+    generated depot slots when its fleet starts (`baseline.depot_slots`), checked there."""
     from portsim.network.net import load_buffers
     from portsim.sumo.bridge import SINGLE_AGV
-    from portsim.terminal.baseline import depot_slots
     from portsim.terminal.spots import buffer_bays
 
     stretches = load_buffers(net_dir, net)
@@ -54,11 +54,6 @@ def _check_buffer_room(fl: Table, net_dir: Path, net, points, sizes: dict[str, i
             if n > room:
                 raise fl.err(key, f"the {fleet} fleet's {n} AGVs do not fit in the buffer of {net_dir.name} ({room} bays "
                                   f"of {length_m:g} m)")
-        else:
-            try:
-                depot_slots(net, points, n, length_m, fleet=fleet)
-            except PortsimInputError as exc:
-                raise fl.err(key, str(exc)) from None
 
 
 def load_terminal_scenario(path: Path, duration_s: float | None = None, seed: int | None = None):
