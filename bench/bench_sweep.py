@@ -3,9 +3,8 @@ same runs.csv (wall time, worker and memory aside) and summary.csv bytes from bo
 
     python bench/bench_sweep.py [--sweep NAME_OR_PATH] [--seeds N] [--duration S] [--workers 1 2]
 
-Default: `sweeps/fleet_size_depot.toml` (terminal_a at equal capacity, 4 to 13 single AGVs
-against 8 to 26 small ones, what the depot holds today) with 2 seeds of 120 simulated seconds:
-24 runs. Times the runs alone
+Default: `sweeps/fleet_size.toml` (terminal_a at equal capacity, 8 to 28 single AGVs against
+16 to 56 small ones) with 2 seeds of 120 simulated seconds: 24 runs. Times the runs alone
 (cluster up, every run submitted, last result stored) and the cluster start separately, and
 prints the load average: on a shared machine other processes take cores from the workers, and
 the speed-up says so. "busy" is the sum of the runs' own wall times: busy / (workers x wall)
@@ -45,7 +44,7 @@ def strip_tail(path: Path) -> list[str]:
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--sweep", default="fleet_size_depot", help="sweep name or .toml path [default: fleet_size_depot]")
+    ap.add_argument("--sweep", default="fleet_size", help="sweep name or .toml path [default: fleet_size]")
     ap.add_argument("--seeds", type=int, default=2)
     ap.add_argument("--duration", type=float, default=120.0)
     ap.add_argument("--workers", type=int, nargs="+", default=[1, 2])
