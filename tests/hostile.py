@@ -15,62 +15,6 @@ HOSTILE_VALUES = [0, -1, 1, 0.0, -0.0, -2.5, 1e-300, 1e308, -1e308, 2**63 - 1, -
                   {"x": 1}, "\u00e9\u6f22", "a\nb"]
 
 
-def _key(k: str) -> str:
-    return k if k and all(c.isalnum() or c in "_-" for c in k) else json.dumps(k)
-
-
-def _scalar(v) -> str:
-    if isinstance(v, bool):
-        return "true" if v else "false"
-    if isinstance(v, int):
-        return str(v)
-    if isinstance(v, float):
-        if math.isnan(v):
-            return "nan"
-        if math.isinf(v):
-            return "inf" if v > 0 else "-inf"
-        return repr(v)
-    if isinstance(v, str):
-        return json.dumps(v)  # a JSON string is a TOML basic string
-    if isinstance(v, list):
-        return "[" + ", ".join(_scalar(x) for x in v) + "]"
-    if isinstance(v, dict):
-        return "{" + ", ".join(f"{_key(k)} = {_scalar(x)}" for k, x in v.items()) + "}"
-    raise TypeError(type(v))
-
-
-def dumps_toml(doc: dict) -> str:
-    """TOML for the documents these tests build (tables, arrays of tables, scalars, lists)."""
-    lines: list[str] = []
-
-    def emit(table: dict, prefix: str):
-        subs, arrays = [], []
-        for k, v in table.items():
-            if isinstance(v, dict) and v and all(isinstance(x, (dict, list, str, int, float, bool)) for x in v.values()) \
-                    and not _inline(v):
-                subs.append((k, v))
-            elif isinstance(v, list) and v and all(isinstance(x, dict) for x in v):
-                arrays.append((k, v))
-            else:
-                lines.append(f"{_key(k)} = {_scalar(v)}")
-        for k, v in subs:
-            name = f"{prefix}.{_key(k)}" if prefix else _key(k)
-            lines.append(f"\n[{name}]")
-            emit(v, name)
-        for k, rows in arrays:
-            name = f"{prefix}.{_key(k)}" if prefix else _key(k)
-            for row in rows:
-                lines.append(f"\n[[{name}]]")
-                emit(row, name)
-
-    emit(doc, "")
-    return "\n".join(lines) + "\n"
-
-
-def _inline(v: dict) -> bool:
-    return False
-
-
 def leaf_paths(doc, prefix=()):
     """Every (path tuple) to a key in the document, tables and arrays of tables included."""
     out = []

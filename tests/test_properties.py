@@ -25,7 +25,8 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from fixture_paths import FIXTURE_NETWORKS_DIR, FIXTURE_SCENARIOS_DIR
-from hostile import assert_one_line, damaged_bytes, dumps_toml, leftovers, mutated_document
+from hostile import assert_one_line, damaged_bytes, leftovers, mutated_document
+from portsim.sweep.overrides import dumps as dumps_toml  # the project's TOML writer (round trip tested)
 from portsim.cli import main
 from portsim.paper.scenario import PAPER_SCENARIO_DIR, load_paper_scenario
 from portsim.terminal.scenario import load_terminal_scenario

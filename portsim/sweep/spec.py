@@ -37,7 +37,7 @@ from typing import Any
 from portsim.config.tables import Table
 from portsim.sweep import adapter
 from portsim.util.errors import PortsimInputError
-from portsim.util.resources import find, search_dirs
+from portsim.util.resources import resolve_toml
 
 RUN_FORMAT = 1  # part of every run key: bump when a stored run's meaning changes
 _RESERVED = {"simulation.seed": "seeds", "simulation.duration_s": "duration_s"}  # set by the sweep itself
@@ -130,17 +130,7 @@ class Sweep:
 def resolve_sweep(name_or_path: str) -> Path:
     """`fleet_size` -> sweeps/fleet_size.toml (working directory first, then the shipped ones);
     a path to a .toml file is taken as it is."""
-    p = Path(name_or_path)
-    if p.suffix == ".toml":
-        if not p.is_file():
-            raise PortsimInputError(f"{p}: sweep file not found")
-        return p
-    candidate = find("sweeps", str(name_or_path), ".toml")
-    if candidate is None or not candidate.is_file():
-        known = sorted({q.stem for d in search_dirs("sweeps") if d.is_dir() for q in d.glob("*.toml")})
-        raise PortsimInputError(f"unknown sweep {name_or_path!r} (no {name_or_path}.toml in "
-                                f"{', '.join(str(d) for d in search_dirs('sweeps'))}; known: {', '.join(known)})")
-    return candidate
+    return resolve_toml("sweeps", name_or_path, "sweep")
 
 
 def _flatten(data: dict, prefix: str = "") -> list[tuple[str, Any]]:

@@ -13,8 +13,7 @@ import numpy as np
 from portsim.core.controllers import CONTROLLER_NAMES
 from portsim.config.sections import read_duration, read_id, read_gains, read_limits, read_seed, read_supervisor, read_vehicle
 from portsim.cosim.loop import CosimConfig, DockingSettings, DrivingSettings, UnitSpec
-from portsim.util.errors import PortsimInputError
-from portsim.util.resources import find, search_dirs, shipped_dir
+from portsim.util.resources import find, resolve_toml, shipped_dir
 from portsim.cosim.fleet import FleetSettings
 from portsim.network.net import NETWORKS_DIR, load_handover_points, load_net, net_file_of
 from portsim.config.tables import NON_NEG, POSITIVE, Table, read_toml
@@ -26,17 +25,7 @@ MAX_CONTROL_SUBSTEPS = 1000  # control steps per SUMO step at most (the shipped 
 
 def resolve_scenario(name_or_path: str) -> Path:
     """`terminal_a` -> scenarios/terminal_a.toml; a path to a .toml file is taken as it is."""
-    p = Path(name_or_path)
-    if p.suffix == ".toml":
-        if not p.is_file():
-            raise PortsimInputError(f"{p}: scenario file not found")
-        return p
-    candidate = find("scenarios", str(name_or_path), ".toml")
-    if candidate is None or not candidate.is_file():
-        known = sorted({q.stem for d in search_dirs("scenarios") for q in d.glob("*.toml")})
-        raise PortsimInputError(f"unknown scenario {name_or_path!r} (no {name_or_path}.toml in "
-                                f"{', '.join(str(d) for d in search_dirs('scenarios'))}; known: {', '.join(known)})")
-    return candidate
+    return resolve_toml("scenarios", name_or_path, "scenario")
 
 
 def _check_buffer_room(fl: Table, net_dir: Path, net, points, sizes: dict[str, int], small_length_m: float) -> None:

@@ -11,6 +11,8 @@ from __future__ import annotations
 from importlib import resources
 from pathlib import Path
 
+from portsim.util.errors import PortsimInputError
+
 DATA_KINDS = ("networks", "scenarios", "sweeps")
 _CHECKOUT = Path(__file__).resolve().parents[2]  # <checkout>/portsim/util/resources.py
 
@@ -42,3 +44,20 @@ def find(kind: str, name: str, suffix: str = "") -> Path | None:
         if candidate.exists():
             return candidate
     return None
+
+
+def resolve_toml(kind: str, name_or_path: str, what: str) -> Path:
+    """A `<kind>/NAME.toml` by name (search order above), or a path to a .toml file as it is;
+    `what` names the file in the one-line error ("scenario", "sweep")."""
+    p = Path(name_or_path)
+    if p.suffix == ".toml":
+        if not p.is_file():
+            raise PortsimInputError(f"{p}: {what} file not found")
+        return p
+    candidate = find(kind, str(name_or_path), ".toml")
+    if candidate is None or not candidate.is_file():
+        dirs = search_dirs(kind)
+        known = sorted({q.stem for d in dirs if d.is_dir() for q in d.glob("*.toml")})
+        raise PortsimInputError(f"unknown {what} {name_or_path!r} (no {name_or_path}.toml in "
+                                f"{', '.join(str(d) for d in dirs)}; known: {', '.join(known)})")
+    return candidate
