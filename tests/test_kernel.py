@@ -3,13 +3,13 @@ portsim.core.supervisor, portsim.core.controllers): random states, every control
 mode, to 1e-12. Plus the fixes made while unifying the fleet's step with the pair simulation's."""
 from __future__ import annotations
 
-from dataclasses import asdict, fields, replace
+from dataclasses import fields, replace
 
 import numpy as np
 import pytest
 
 from portsim.core import kernel
-from portsim.core.control import control_step, fleet_substep
+from portsim.core.control import control_step
 from portsim.core.controllers import CONTROLLER_NAMES, make_controller
 from portsim.core.controllers.rac import P_LIM
 from portsim.core.kinematics import LIM_ALPHA, ActuatorLimits, AgvState

@@ -98,7 +98,7 @@ class CheckReport:
         out = [f"network {self.network}: {self.n_points} handover points, {self.n_buffer_stretches} buffer stretches"]
         n_routes = len(self.corners) + len(self.unreachable)
         out.append(f"reachability: {n_routes - len(self.unreachable)} of {n_routes} routes exist"
-                   + ("" if not self.unreachable else f"; unreachable: " + ", ".join(f"{a} -> {b}" for a, b in self.unreachable[:5])))
+                   + ("" if not self.unreachable else "; unreachable: " + ", ".join(f"{a} -> {b}" for a, b in self.unreachable[:5])))
         out.append(f"lane widths: narrowest {self.min_lane_width_m:.2f} m (need >= {MIN_LANE_WIDTH_M:g} m)"
                    + ("" if not self.narrow_lanes else f"; too narrow: {', '.join(l for l, _ in self.narrow_lanes[:5])}"))
         t = self.tightest

@@ -7,14 +7,12 @@ or as "pi/4", "-pi/20", "0.5*pi".
 from __future__ import annotations
 
 import math
-import re
 from dataclasses import dataclass, field
 from pathlib import Path
 
-import numpy as np
 
 from portsim.core.controllers import CONTROLLER_NAMES
-from portsim.config.sections import IMPLIED, read_duration, read_id, read_gains, read_limits, read_supervisor, read_vehicle
+from portsim.config.sections import read_duration, read_id, read_gains, read_limits, read_supervisor, read_vehicle
 from portsim.util.errors import PortsimInputError
 from portsim.util.resources import shipped_dir
 from portsim.config.tables import NON_NEG, POSITIVE, Table, read_toml

@@ -8,7 +8,6 @@ from __future__ import annotations
 import math
 from pathlib import Path
 
-import numpy as np
 
 from portsim.core.controllers import CONTROLLER_NAMES
 from portsim.config.sections import read_duration, read_id, read_gains, read_limits, read_seed, read_supervisor, read_vehicle
