@@ -155,6 +155,15 @@ def test_bad_sweep_file_exit_2_one_line_no_output(tmp_path):
     assert not out.exists()
 
 
+@pytest.mark.parametrize("duration", ["inf", "nan", "0", "1e7"])
+def test_sweep_duration_checked_as_for_run(tmp_path, duration, capsys):
+    out = tmp_path / "out"
+    assert main(["sweep", str(SWEEPS / "loop_sizes.toml"), "--duration", duration, "--out", str(out)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "argument --duration: must be in (0, 1e+06] s" in err[0]
+    assert not out.exists()
+
+
 # ----- on a cluster ---------------------------------------------------------------------------
 @pytest.fixture(scope="module")
 def scheduler():

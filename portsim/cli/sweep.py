@@ -8,6 +8,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from portsim.cli.run import duration_arg  # the one --duration check, as for `portsim run`
 from portsim.util.errors import PortsimInputError
 from portsim.util.output import refuse_file
 from portsim.util.progress import progress
@@ -62,6 +63,6 @@ def add_parser(subparsers) -> None:
                                                "[default: the machine's cores]")
     p.add_argument("--scheduler", metavar="ADDRESS", help="use the running Dask cluster at ADDRESS (tcp://host:port)")
     p.add_argument("--seeds", type=int, help="seeds 1..N instead of the file's")
-    p.add_argument("--duration", type=float, help="simulated seconds per run (overrides the sweep file and scenario)")
+    p.add_argument("--duration", type=duration_arg, help="simulated seconds per run (overrides the sweep file and scenario)")
     p.add_argument("--quiet", action="store_true", help="no progress bar, no summary")
     p.set_defaults(func=cmd_sweep)
