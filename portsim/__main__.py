@@ -1,5 +1,9 @@
 import sys
 
-from portsim.cli import main
+try:
+    from portsim.cli import main
+except KeyboardInterrupt:  # Ctrl-C while the modules load: nothing has started
+    print("portsim: interrupted; nothing written", file=sys.stderr)
+    sys.exit(130)
 
 sys.exit(main())

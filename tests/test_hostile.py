@@ -17,6 +17,7 @@ from fixture_paths import FIXTURE_NETWORKS_DIR, FIXTURE_SCENARIOS_DIR, ROOT
 from hostile import assert_one_line, leftovers
 from portsim.cli import main
 from portsim.paper.scenario import PAPER_SCENARIO_DIR
+from portsim.util import signals
 from portsim.util.output import MARKER_NAME
 
 LOOP_OPS = FIXTURE_SCENARIOS_DIR / "loop_small_ops.toml"
@@ -239,11 +240,17 @@ def test_paper_without_a_paper_table_prints_no_none(tmp_path, capsys):
 
 
 # ---- interrupts ----------------------------------------------------------------------------------
+@pytest.mark.parametrize("cold", [False, True], ids=["cached-kernel", "cold-kernel"])
 @pytest.mark.parametrize("sig,code,word", [(signal.SIGTERM, 143, "terminated (SIGTERM)"), (signal.SIGINT, 130, "interrupted")])
-def test_signal_during_run_cleans_up(tmp_path, sig, code, word):
+def test_signal_during_run_cleans_up(tmp_path, tmp_path_factory, sig, code, word, cold):
+    """`cold`: an empty numba cache, so the signal arrives while the kernels compile (LLVM's ctypes
+    callbacks used to swallow it: the run went on, or Python later killed itself with SIGINT)."""
     out = tmp_path / "out"
+    env = dict(os.environ)
+    if cold:
+        env["NUMBA_CACHE_DIR"] = str(tmp_path_factory.mktemp("numba_cache"))
     proc = subprocess.Popen([sys.executable, "-m", "portsim", "run", str(LOOP_OPS), "--duration", "3000", "--out", str(out),
-                             "--quiet"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=tmp_path)
+                             "--quiet"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=tmp_path, env=env)
     deadline = time.monotonic() + 60
     # wait until SUMO writes into the temp folder: the run is under way
     while time.monotonic() < deadline and not any((tmp_path / n / "sumo_dual" / "fcd.xml").is_file()
@@ -256,6 +263,39 @@ def test_signal_during_run_cleans_up(tmp_path, sig, code, word):
     assert proc.returncode == code, stderr
     assert assert_one_line(stderr) == f"portsim: {word}; nothing written"
     assert os.listdir(tmp_path) == []
+
+
+@pytest.mark.parametrize("lock", ["compiler", "llvm"])
+@pytest.mark.parametrize("sig,exc", [(signal.SIGINT, KeyboardInterrupt), (signal.SIGTERM, signals.Terminated)])
+def test_signal_while_numba_holds_its_lock_waits_for_the_release(sig, exc, lock):
+    """What the kernel's listener does: a signal inside numba's compiler or LLVM lock (nested, as
+    numba nests them) is raised once, when the outermost lock is released, not inside."""
+    from numba.core.compiler_lock import global_compiler_lock
+    import numba.core.event as ev
+
+    import portsim.core.kernel  # noqa: F401  registers the listener
+    with signals.installed():
+        with pytest.raises(exc):
+            if lock == "compiler":
+                with global_compiler_lock:
+                    with global_compiler_lock:
+                        os.kill(os.getpid(), sig)
+                        time.sleep(0.05)  # the handler has run by now: only noted
+                    reached_inner_release = True
+                    time.sleep(0.05)
+            else:
+                ev.start_event("numba:llvm_lock")
+                os.kill(os.getpid(), sig)
+                time.sleep(0.05)
+                reached_inner_release = True
+                ev.end_event("numba:llvm_lock")
+        assert reached_inner_release
+    # and outside a lock it is raised at once
+    with signals.installed():
+        with pytest.raises(exc):
+            os.kill(os.getpid(), sig)
+            time.sleep(1)
+            pytest.fail("the signal did not arrive")
 
 
 # ---- reproducible, portable, self-describing outputs ---------------------------------------------

@@ -16,6 +16,7 @@ import signal
 import sys
 
 import portsim
+from portsim.util import signals
 from portsim.util.errors import PortsimInputError
 
 SUBCOMMAND_MODULES = ("portsim.cli.paper", "portsim.cli.run", "portsim.cli.replay", "portsim.cli.net", "portsim.cli.sweep")
@@ -30,10 +31,6 @@ EPILOG = """\
 exit codes: 0 done, 2 bad input (one line naming the file or option), 130 interrupted,
 143 terminated; on 2, 130 and 143 no output is written.
 Run `portsim COMMAND --help` for the options of a command."""
-
-
-class Terminated(BaseException):
-    """SIGTERM arrived: unwinds like KeyboardInterrupt (SUMO closed, temp folders removed)."""
 
 
 class _Parser(argparse.ArgumentParser):
@@ -59,33 +56,21 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
-def _on_sigterm(signum, frame):
-    signal.signal(signal.SIGTERM, signal.SIG_IGN)  # one unwinding at a time
-    raise Terminated()
-
-
 def main(argv: list[str] | None = None) -> int:
-    try:
-        args = build_parser().parse_args(argv)
-    except SystemExit as exc:  # --help, --version, a bad option: argparse has printed why
-        return exc.code if isinstance(exc.code, int) else EXIT_INPUT
-    previous = None
-    try:
-        previous = signal.signal(signal.SIGTERM, _on_sigterm)
-    except ValueError:  # not the main thread: leave signals to the host
-        pass
-    try:
-        return int(args.func(args) or 0)
-    except PortsimInputError as exc:
-        one_line = str(exc).replace("\r", "\\r").replace("\n", "\\n")  # a key may hold a newline
-        print(f"portsim: error: {one_line}", file=sys.stderr)
-        return exc.exit_code
-    except KeyboardInterrupt:
-        print("portsim: interrupted; nothing written", file=sys.stderr)
-        return EXIT_INTERRUPTED
-    except Terminated:
-        print("portsim: terminated (SIGTERM); nothing written", file=sys.stderr)
-        return EXIT_TERMINATED
-    finally:
-        if previous is not None:
-            signal.signal(signal.SIGTERM, previous)
+    with signals.installed():
+        try:
+            try:
+                args = build_parser().parse_args(argv)
+            except SystemExit as exc:  # --help, --version, a bad option: argparse has printed why
+                return exc.code if isinstance(exc.code, int) else EXIT_INPUT
+            return int(args.func(args) or 0)
+        except PortsimInputError as exc:
+            one_line = str(exc).replace("\r", "\\r").replace("\n", "\\n")  # a key may hold a newline
+            print(f"portsim: error: {one_line}", file=sys.stderr)
+            return exc.exit_code
+        except KeyboardInterrupt:
+            print("portsim: interrupted; nothing written", file=sys.stderr)
+            return EXIT_INTERRUPTED
+        except signals.Terminated:
+            print("portsim: terminated (SIGTERM); nothing written", file=sys.stderr)
+            return EXIT_TERMINATED

@@ -21,6 +21,7 @@ import math
 
 import numpy as np
 from numba import njit
+from numba.core import event as _numba_event
 
 from portsim.core.control import (F_BODY_REACH, F_CAP_BRAKE, F_CAP_EXCESS, F_CAP_SOFT, F_DT, F_LAG_CREEP, F_LOOKAHEAD,
                                   F_MIN_GAP, F_PATH_MODE, F_SPACING)
@@ -32,11 +33,28 @@ from portsim.core.controllers import rac as _rac_layout
 from portsim.core.kinematics import SINC_SERIES_MAX_H2
 from portsim.core.supervisor import (SUP_ACCEL, SUP_FEEDBACK, SUP_HEADING, SUP_LATERAL, SUP_LOWER, SUP_POSTURE,
                                      SUP_SPEED_MAX, SUP_STOP_DECEL, SUP_UPPER)
+from portsim.util import signals
+
+
+class _SignalsHeldWhileCompiling(_numba_event.Listener):
+    """Ctrl-C / SIGTERM wait while numba compiles or loads a kernel (`portsim.util.signals`)."""
+
+    def on_start(self, event):
+        signals.hold()
+
+    def on_end(self, event):
+        signals.release()
+
+
+for _kind in ("numba:compiler_lock", "numba:llvm_lock"):
+    _numba_event.register(_kind, _SignalsHeldWhileCompiling())
+
 
 PI = math.pi
 TWO_PI = 2.0 * math.pi
 R_LIM = _rac_layout.P_LIM
 R_Q = _rac_layout.S_QUEUE
+
 
 @njit(cache=True)
 def _max(a, b):

@@ -1,0 +1,69 @@
+"""Ctrl-C and SIGTERM as exceptions, held back while a compiled kernel loads.
+
+`installed()` makes SIGINT raise KeyboardInterrupt and SIGTERM raise `Terminated` in the main
+thread, so a run unwinds (SUMO closed, temp folders removed) either way. Between `hold()` and
+`release()` (numba compiling or loading a kernel: `portsim.core.kernel` calls them) a signal is
+only noted and raised at the outermost `release()`. Otherwise it would be raised inside the ctypes
+callbacks LLVM makes into Python there, where the exception is printed and dropped: Ctrl-C lost
+and the run writing its output, or numba left half-built. Blocking the signal instead does not
+work: any thread may take it (SUMO starts threads of its own) while Python raises it in the main
+thread.
+"""
+from __future__ import annotations
+
+import signal
+import threading
+from contextlib import contextmanager
+
+
+class Terminated(BaseException):
+    """SIGTERM arrived: unwinds like KeyboardInterrupt."""
+
+
+_held = threading.local()  # the depth of hold() in this thread (the compiler's locks nest)
+_pending: list[type[BaseException]] = []  # a signal noted while the main thread held
+
+
+def hold() -> None:
+    _held.depth = getattr(_held, "depth", 0) + 1
+
+
+def release() -> None:
+    _held.depth -= 1
+    if _held.depth == 0 and _pending and threading.current_thread() is threading.main_thread():
+        raise _pending.pop()()
+
+
+def _deliver(exc_type: type[BaseException]) -> None:
+    if getattr(_held, "depth", 0) > 0:  # handlers run in the main thread: its depth
+        if not _pending:
+            _pending.append(exc_type)
+        return
+    raise exc_type()
+
+
+def _on_sigint(signum, frame):
+    _deliver(KeyboardInterrupt)
+
+
+def _on_sigterm(signum, frame):
+    signal.signal(signal.SIGTERM, signal.SIG_IGN)  # one unwinding at a time
+    _deliver(Terminated)
+
+
+@contextmanager
+def installed():
+    """SIGINT and SIGTERM handled as above inside the block (main thread only; elsewhere the
+    host's handlers stay)."""
+    try:
+        previous = {signal.SIGINT: signal.signal(signal.SIGINT, _on_sigint),
+                    signal.SIGTERM: signal.signal(signal.SIGTERM, _on_sigterm)}
+    except ValueError:  # not the main thread
+        yield
+        return
+    try:
+        yield
+    finally:
+        for signum, handler in previous.items():
+            signal.signal(signum, handler)
+        _pending.clear()
