@@ -310,3 +310,32 @@ def test_speed_profile_passes_match_the_numpy_reference():
         got = speed_profile(*args, **kw, backend="kernel")
         np.testing.assert_array_equal(got, want)
         assert want.max() > 1.0 and want[-1] == 0.0
+
+
+def test_body_overlaps_kernel_matches_the_numpy_reference():
+    """Random crowds of small and 15 m bodies (overlapping, touching-close and apart), plus pairs
+    standing nose to tail as a formation does: the kernel's sweep finds the same pairs as the numpy
+    check and as every pair through `polygon_clearance` without a prefilter, clearances to 1e-12."""
+    from portsim.core.geometry import body_corners, body_overlaps, polygon_clearance
+    rng = np.random.default_rng(23)
+    n_hits = 0
+    for _ in range(150):
+        n = int(rng.integers(2, 70))
+        x, y = rng.uniform(0, 80, n), rng.uniform(0, 40, n)
+        h = rng.uniform(-np.pi, np.pi, n)
+        length, width = rng.choice([6.2, 15.0], n), rng.choice([2.5, 3.0], n)
+        k = n // 2  # nose to tail: body k's front bumper just behind (or just into) body 0's rear
+        h[k] = h[0] + rng.normal(0, 0.02)
+        x[k], y[k] = (np.array([x[0], y[0]]) - (length[0] + rng.uniform(-0.2, 0.3)) * np.array([np.cos(h[0]), np.sin(h[0])]))
+        want = body_overlaps(x, y, h, length, width)
+        got = body_overlaps(x, y, h, length, width, backend="kernel")
+        assert [w[:2] for w in got] == [w[:2] for w in want]
+        np.testing.assert_allclose([w[2] for w in got], [w[2] for w in want], rtol=0, atol=TOL)
+        ii, jj = np.triu_indices(n, k=1)
+        corners = body_corners(x, y, h, length, 0.0, width)
+        brute = polygon_clearance(corners[ii], corners[jj])
+        assert [w[:2] for w in got] == [(int(i), int(j)) for i, j in zip(ii[brute < 0], jj[brute < 0])]
+        exempt = got[:1] and [got[0][1::-1]]  # the first pair, named the other way round
+        assert body_overlaps(x, y, h, length, width, pairs_exempt=exempt, backend="kernel") == got[1:]
+        n_hits += len(got)
+    assert n_hits > 150  # the family overlaps often

@@ -531,6 +531,80 @@ def body_samples(x_front, y_front, heading, length, n_seg):
     return xs, ys, owner
 
 
+# ---------------------------------------------------------------------------- body outlines
+@njit(cache=True)
+def _corners(x, y, th, length, width, out_x, out_y):
+    """`geometry.body_corners(x, y, th, length, 0.0, width)`: the front bumper is the reference."""
+    c, s = math.cos(th), math.sin(th)
+    hw = 0.5 * width
+    rear = -length
+    lx = (rear, 0.0, 0.0, rear)
+    ly = (-hw, -hw, hw, hw)
+    for k in range(4):
+        out_x[k] = x + c * lx[k] - s * ly[k]
+        out_y[k] = y + s * lx[k] + c * ly[k]
+
+
+@njit(cache=True)
+def _sat_separation(ax, ay, bx, by):
+    """`geometry._sat_separation` of two rectangles (4 corners each), operation for operation."""
+    best = -np.inf
+    for side in range(2):
+        px, py = (ax, ay) if side == 0 else (bx, by)
+        for k in range(4):
+            ex, ey = px[(k + 1) % 4] - px[k], py[(k + 1) % 4] - py[k]
+            n0, n1 = ey, -ex
+            norm = math.sqrt(n0 * n0 + n1 * n1)
+            n0, n1 = n0 / norm, n1 / norm
+            a_lo, a_hi, b_lo, b_hi = np.inf, -np.inf, np.inf, -np.inf
+            for m in range(4):
+                pa = n0 * ax[m] + n1 * ay[m]
+                pb = n0 * bx[m] + n1 * by[m]
+                a_lo, a_hi = _min(a_lo, pa), _max(a_hi, pa)
+                b_lo, b_hi = _min(b_lo, pb), _max(b_hi, pb)
+            best = _max(best, _max(b_lo - a_hi, a_lo - b_hi))
+    return best
+
+
+@njit(cache=True)
+def body_overlaps(x_front, y_front, heading, length, width):
+    """`geometry.body_overlaps` (no exemptions): (i, j, clearance) of every overlapping pair, i < j in
+    lexicographic order. Bounding circles are swept along x (bodies sorted by their centres' x), so
+    only pairs closer than two radii in x are visited: the cost grows with the fleet, not its square.
+    An overlap's clearance is the SAT separation, as in the numpy reference."""
+    n = x_front.shape[0]
+    cx, cy, r = np.empty(n), np.empty(n), np.empty(n)
+    kx, ky = np.empty((n, 4)), np.empty((n, 4))
+    r_max = 0.0
+    for i in range(n):
+        cx[i] = x_front[i] + (-0.5 * length[i]) * math.cos(heading[i])
+        cy[i] = y_front[i] + (-0.5 * length[i]) * math.sin(heading[i])
+        r[i] = 0.5 * math.sqrt(length[i] * length[i] + width[i] * width[i])
+        r_max = _max(r_max, r[i])
+        _corners(x_front[i], y_front[i], heading[i], length[i], width[i], kx[i], ky[i])
+    order = np.argsort(cx)
+    ii, jj, cc = np.empty(n, np.int64), np.empty(n, np.int64), np.empty(n)
+    m = 0
+    for a in range(n):
+        i = order[a]
+        for b in range(a + 1, n):
+            j = order[b]
+            if cx[j] - cx[i] >= 2.0 * r_max:
+                break
+            reach = r[i] + r[j]
+            if (cx[i] - cx[j]) ** 2 + (cy[i] - cy[j]) ** 2 >= reach * reach:
+                continue
+            lo, hi = min(i, j), max(i, j)
+            sep = _sat_separation(kx[lo], ky[lo], kx[hi], ky[hi])
+            if sep < 0.0:
+                if m == ii.shape[0]:  # more overlaps than bodies: room for twice as many
+                    ii, jj, cc = np.concatenate((ii, ii)), np.concatenate((jj, jj)), np.concatenate((cc, cc))
+                ii[m], jj[m], cc[m] = lo, hi, sep
+                m += 1
+    pick = np.argsort(ii[:m] * n + jj[:m])
+    return ii[:m][pick], jj[:m][pick], cc[:m][pick]
+
+
 # ---------------------------------------------------------------------------- traffic
 GRID_KEY_BASE = 1 << 21  # cell keys: (ix + base) * 2 base + (iy + base); cells of ~47 m: any terminal fits
 

@@ -336,7 +336,8 @@ class Cosimulation:
         g = self.cfg.geometry
         on = np.flatnonzero(~self.parked)
         n = len(on)
-        for a, b, clearance in body_overlaps(xf[on], yf[on], hf[on], np.full(n, g.length_m), np.full(n, g.width_m)):
+        for a, b, clearance in body_overlaps(xf[on], yf[on], hf[on], np.full(n, g.length_m), np.full(n, g.width_m),
+                                             backend=self.cfg.fleet.backend):
             rec.collision(t_s, ids[on[a]], ids[on[b]], "outline", f"overlap {-clearance:.3f} m")
 
     def _place(self, xf, yf, hf, vf) -> None:

@@ -403,15 +403,20 @@ class SumoBridge:
         n = len(veh_ids)
         if not (x.size == y.size == nav.size == n):
             raise ValueError(f"place: {n} ids but {x.size}, {y.size}, {nav.size} x/y/heading values")
-        speeds = None if speed_mps is None else np.broadcast_to(np.asarray(speed_mps, dtype=float), (n,))
+        # Python floats once per array (.tolist()), not per element: this loop runs every step
+        xs, ys, navs = x.tolist(), y.tolist(), nav.tolist()
+        edges = [""] * n if edge_ids is None else edge_ids
+        lanes = [-1] * n if lane_indices is None else [int(k) for k in lane_indices]
         move = self.api.vehicle.moveToXY
+        if speed_mps is None:
+            for vid, edge, lane, xk, yk, nk in zip(veh_ids, edges, lanes, xs, ys, navs):
+                move(vid, edge, lane, xk, yk, nk, KEEP_ROUTE_EXACT, MATCH_THRESHOLD_M)
+            return
         set_prev = self.api.vehicle.setPreviousSpeed
-        for k, vid in enumerate(veh_ids):
-            edge = "" if edge_ids is None else edge_ids[k]
-            lane = -1 if lane_indices is None else int(lane_indices[k])
-            move(vid, edge, lane, float(x[k]), float(y[k]), float(nav[k]), KEEP_ROUTE_EXACT, MATCH_THRESHOLD_M)
-            if speeds is not None:
-                set_prev(vid, float(speeds[k]))
+        speeds = np.broadcast_to(np.asarray(speed_mps, dtype=float), (n,)).tolist()
+        for vid, edge, lane, xk, yk, nk, vk in zip(veh_ids, edges, lanes, xs, ys, navs, speeds):
+            move(vid, edge, lane, xk, yk, nk, KEEP_ROUTE_EXACT, MATCH_THRESHOLD_M)
+            set_prev(vid, vk)
 
     # ----- stepping and reading ---------------------------------------------------------------
     def step(self) -> float:
