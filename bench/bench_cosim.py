@@ -23,9 +23,11 @@ from portsim.network.net import lane_pose_at
 from portsim.sumo.bridge import SMALL_AGV, SumoBridge
 from portsim.terminal.scenario import load_terminal_scenario, resolve_scenario
 
-LOOP = ["quay_0", "quay_1", "quay_2", "east"] + [f"yard_{i}" for i in range(11)] + ["west"]
-START_EDGES = ["quay_1", "quay_2", "bypass_0", "bypass_2", "bypass_4", "quay_0", "west", "east",
-               "block_0", "block_1", "block_2", "block_3", "block_4", "block_5", "cross_1", "cross_3", "cross_5"]
+# terminal_a as rebuilt for issue 12: the bypass, up the east lane, the yard road west, down the west lane
+LOOP = ["bypass_0", "bypass_1", "bypass_2", "bypass_3", "east_1"] + [f"yard_{i}" for i in range(11)] + ["west_0"]
+START_EDGES = ["quay_road", "crane_road_0", "crane_road_2", "crane_road_4", "crane_road_6", "bypass_0", "bypass_1",
+               "bypass_2", "west_0", "east_1"] + [f"block{i}_{ab}" for i in range(6) for ab in "ab"] + \
+              [f"qc{c}_lane{k}" for c in range(4) for k in range(3)]
 
 
 def start_slots(net, n_pairs: int, spacing_m: float, pitch_m: float = 18.0):

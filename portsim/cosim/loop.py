@@ -320,12 +320,15 @@ class Cosimulation:
         gap = f.gap_ahead(s_front, np.full(n, 0.5 * g.width_m), sx, sy, np.full(sx.size, 0.5 * g.width_m),
                           s_owner, c.yielding, active=f.active & drivers & on_road, row_owner=owner)
         pair_len = c.fleet.spacing_m + g.front_overhang_m + g.rear_overhang_m
+        # Python lists once, not numpy scalars per drive: this loop runs every step
+        active, fronts, gaps, paired = f.active.tolist(), s_front.tolist(), gap.tolist(), (f.st.follower >= 0).tolist()
         for i, drv in self.drives.items():
-            if not f.active[i]:
+            if not active[i]:
                 continue
-            unit_len = pair_len if f.follower_of(i) is not None else g.length_m
-            stop = self.reservations.update(i, drv.route.junctions, s_front[i], s_front[i] - unit_len, c.yielding, gap[i])
-            gap[i] = min(gap[i], stop + c.yielding.standstill_gap_m)
+            unit_len = pair_len if paired[i] else g.length_m
+            stop = self.reservations.update(i, drv.route.junctions, fronts[i], fronts[i] - unit_len, c.yielding, gaps[i])
+            if stop < math.inf:
+                gap[i] = min(gaps[i], stop + c.yielding.standstill_gap_m)
         f.speed_cap = np.minimum(speed_cap_from_gap(gap, c.yielding), self.extra_cap)
 
     # ------------------------------------------------------------------ main loop

@@ -106,6 +106,13 @@ class JunctionReservations:
 
     def _near(self, unit: int, spans, s_rear_m: float, s_reach_m: float):
         cur = self._cursor.get(unit)
+        if cur is not None and cur[0] is spans and s_rear_m >= cur[3]:
+            order, start = cur[1], cur[2]
+            if start == len(order) or spans[order[start]][1] > s_reach_m:
+                # the next span starts beyond reach: nothing near and nothing held (a held span's
+                # entry was within reach when requested), so the walk below would find nothing
+                self._cursor[unit] = (spans, order, start, s_rear_m)
+                return ()
         if cur is None or cur[0] is not spans or s_rear_m < cur[3]:  # a new route, or a longer unit (coupled)
             cur = (spans, sorted(range(len(spans)), key=lambda k: spans[k][1]), 0, s_rear_m)
         spans_, order, start, _ = cur
@@ -126,6 +133,8 @@ class JunctionReservations:
         distance ahead; a junction with a vehicle before its entry is not requested (first in
         line asks first: otherwise the one behind could hold it while the one ahead waits)."""
         spans = self._near(unit, spans, s_rear_m, s_front_m + settings.request_distance_m + 1.0)  # 1 m: no rounding edge
+        if not spans:
+            return np.inf
         for junction, _s_in, s_out in spans:
             if self.holder.get(junction) == unit and s_rear_m > s_out:
                 del self.holder[junction]
