@@ -317,6 +317,7 @@ def test_body_overlaps_kernel_matches_the_numpy_reference():
     standing nose to tail as a formation does: the kernel's sweep finds the same pairs as the numpy
     check and as every pair through `polygon_clearance` without a prefilter, clearances to 1e-12."""
     from portsim.core.geometry import body_corners, body_overlaps, polygon_clearance
+    from portsim.cosim import traffic
     rng = np.random.default_rng(23)
     n_hits = 0
     for _ in range(150):
@@ -328,7 +329,7 @@ def test_body_overlaps_kernel_matches_the_numpy_reference():
         h[k] = h[0] + rng.normal(0, 0.02)
         x[k], y[k] = (np.array([x[0], y[0]]) - (length[0] + rng.uniform(-0.2, 0.3)) * np.array([np.cos(h[0]), np.sin(h[0])]))
         want = body_overlaps(x, y, h, length, width)
-        got = body_overlaps(x, y, h, length, width, backend="kernel")
+        got = traffic.body_overlaps(x, y, h, length, width, backend="kernel")
         assert [w[:2] for w in got] == [w[:2] for w in want]
         np.testing.assert_allclose([w[2] for w in got], [w[2] for w in want], rtol=0, atol=TOL)
         ii, jj = np.triu_indices(n, k=1)
@@ -336,6 +337,7 @@ def test_body_overlaps_kernel_matches_the_numpy_reference():
         brute = polygon_clearance(corners[ii], corners[jj])
         assert [w[:2] for w in got] == [(int(i), int(j)) for i, j in zip(ii[brute < 0], jj[brute < 0])]
         exempt = got[:1] and [got[0][1::-1]]  # the first pair, named the other way round
-        assert body_overlaps(x, y, h, length, width, pairs_exempt=exempt, backend="kernel") == got[1:]
+        assert traffic.body_overlaps(x, y, h, length, width, pairs_exempt=exempt, backend="kernel") == got[1:]
+        assert traffic.body_overlaps(x, y, h, length, width) == want  # the numpy backend is the reference
         n_hits += len(got)
     assert n_hits > 150  # the family overlaps often

@@ -142,15 +142,15 @@ def _pair_index(n: int):
     return ii, jj
 
 
-def body_overlaps(x_front_m, y_front_m, heading_rad, lengths_m, widths_m, pairs_exempt=(), backend: str = "numpy"):
+def body_overlaps(x_front_m, y_front_m, heading_rad, lengths_m, widths_m, pairs_exempt=()):
     """Every pair (i, j, clearance_m), i < j, whose rectangular outlines overlap (clearance < 0).
 
     Poses are SUMO's: front-bumper centre and heading (maths radians); the body reaches
     `lengths_m` behind the bumper. `pairs_exempt` lists (i, j) pairs to skip in either order
     (e.g. the two halves of a mechanically coupled pair). Touching (clearance == 0) is not an
     overlap. All pairs are prefiltered by bounding circles, then the survivors go through
-    `polygon_clearance` in one vectorised call. `backend` "kernel": the compiled twin
-    (`portsim.core.kernel.body_overlaps`, a sweep over the circles), same pairs and clearances.
+    `polygon_clearance` in one vectorised call. The compiled twin is `portsim.core.kernel.body_overlaps`
+    (through `portsim.cosim.traffic.body_overlaps`).
     """
     x = np.atleast_1d(np.asarray(x_front_m, dtype=float))
     y = np.atleast_1d(np.asarray(y_front_m, dtype=float))
@@ -160,13 +160,6 @@ def body_overlaps(x_front_m, y_front_m, heading_rad, lengths_m, widths_m, pairs_
     width = np.broadcast_to(np.asarray(widths_m, dtype=float), (n,))
     if n < 2:
         return []
-    if backend == "kernel":
-        from portsim.core import kernel
-
-        c = np.ascontiguousarray
-        hits = zip(*(a.tolist() for a in kernel.body_overlaps(c(x), c(y), c(th), c(length), c(width))))
-        exempt = {(min(int(a), int(b)), max(int(a), int(b))) for a, b in pairs_exempt}
-        return [(i, j, sep) for i, j, sep in hits if (i, j) not in exempt]
     # bounding circle: centred on the body centre, radius = half the diagonal
     cx, cy = offset_along_heading(x, y, th, -0.5 * length)
     radius = 0.5 * np.hypot(length, width)

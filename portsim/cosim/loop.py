@@ -20,7 +20,7 @@ import numpy as np
 
 from portsim.cosim.fleet import AgvFleet, FleetSettings
 from portsim.core.docking import docking_errors, leader_stop_offset, within_tolerance
-from portsim.core.geometry import BodyGeometry, body_overlaps
+from portsim.core.geometry import BodyGeometry
 from portsim.core.kinematics import AgvState
 from portsim.network.net import HandoverPoint, lane_pose_at
 from portsim.core.paths import speed_profile
@@ -28,7 +28,7 @@ from portsim.cosim.director import Director
 from portsim.cosim.recorder import FleetResult, Recorder
 from portsim.network.routes import Router, RoutePath, approach_of, conflict_junctions, route_path
 from portsim.sumo.bridge import SMALL_AGV, SumoBridge
-from portsim.cosim.traffic import JunctionReservations, YieldSettings, body_samples, speed_cap_from_gap
+from portsim.cosim.traffic import JunctionReservations, YieldSettings, body_overlaps, body_samples, speed_cap_from_gap
 
 
 

@@ -10,13 +10,15 @@
    together), gets them only if none is held by another unit, and releases each once its rear has
    left it. Until granted, the junction entry acts as a stop line.
 
-Pure numpy and Python; positions come in as arrays.
+Pure numpy and Python, each with a compiled twin in `portsim.core.kernel`; positions come in as arrays.
 """
 from __future__ import annotations
 
 from dataclasses import dataclass, field
 
 import numpy as np
+
+from portsim.core import geometry
 
 
 @dataclass(frozen=True)
@@ -50,6 +52,23 @@ def body_samples(x_front_m, y_front_m, heading_rad, length_m, spacing_m: float =
     ys = np.asarray(y_front_m, dtype=float)[:, None] - d * np.sin(h)
     owner = np.repeat(np.arange(x.size), n + 1)
     return xs.ravel(), ys.ravel(), owner
+
+
+def body_overlaps(x_front_m, y_front_m, heading_rad, length_m, width_m, pairs_exempt=(), backend: str = "numpy"):
+    """`portsim.core.geometry.body_overlaps` (every overlapping pair (i, j, clearance_m), i < j);
+    `backend` "kernel": its compiled twin (`portsim.core.kernel.body_overlaps`, bounding circles
+    swept along x), same pairs and clearances."""
+    if backend != "kernel":
+        return geometry.body_overlaps(x_front_m, y_front_m, heading_rad, length_m, width_m, pairs_exempt)
+    from portsim.core import kernel
+
+    x = np.ascontiguousarray(x_front_m, dtype=float)
+    if x.size < 2:
+        return []
+    c = lambda a: np.ascontiguousarray(np.broadcast_to(np.asarray(a, dtype=float), x.shape))  # noqa: E731
+    hits = zip(*(a.tolist() for a in kernel.body_overlaps(x, c(y_front_m), c(heading_rad), c(length_m), c(width_m))))
+    exempt = {(min(int(a), int(b)), max(int(a), int(b))) for a, b in pairs_exempt}
+    return [(i, j, sep) for i, j, sep in hits if (i, j) not in exempt]
 
 
 def gap_ahead(bank_lookup, s_front_m, half_width_m, obstacle_x, obstacle_y, obstacle_half_width_m,

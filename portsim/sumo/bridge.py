@@ -439,6 +439,12 @@ class SumoBridge:
         """Speed [m/s] of each vehicle in the last step."""
         return np.array([self.api.vehicle.getSpeed(i) for i in veh_ids], dtype=float)
 
+    def speeds_on_road(self, veh_ids: Sequence[str]) -> list[float]:
+        """Speed [m/s] of each vehicle in the last step; 0 for one not (yet) in the network (two
+        calls per vehicle, not the four of `vehicle_lane_position` + `speeds`)."""
+        v = self.api.vehicle
+        return [v.getSpeed(i) if v.getRoadID(i) else 0.0 for i in veh_ids]
+
     def lane_of(self, veh_id: str) -> str:
         return str(self.api.vehicle.getLaneID(veh_id))
 

@@ -313,7 +313,7 @@ class Baseline:
             self._update_agvs(t_s)
             self._dispatch(t_s)
             ids = [a.veh_id for a in self.agvs]
-            speeds = [float(b.speeds([v])[0]) if b.vehicle_lane_position(v)[0] else 0.0 for v in ids]
+            speeds = b.speeds_on_road(ids)
             self.energy.step(speeds, [self.ops.carrier_payload_kg(v, c.container_mass_kg) for v in ids],
                              [self.ops.on_duty(v) for v in ids], c.sumo_step_s)
             rec.road_area(sum(1 for a in self.agvs if a.state != "parked"), footprint)
