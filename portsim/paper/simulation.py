@@ -84,12 +84,34 @@ def docking_start_s(plan: LeaderPlan) -> float:
     return np.inf
 
 
+def final_straight_m(plan: LeaderPlan) -> float:
+    """[m] the plan's travel after its last turning segment (all of it for a plan without turns)."""
+    starts, speeds = plan._edges()
+    dist = 0.0
+    for i in range(len(plan.segments) - 1, -1, -1):
+        seg = plan.segments[i]
+        if abs(seg.omega_radps) > 0:
+            break
+        dist += 0.5 * (speeds[i] + speeds[i + 1]) * seg.duration_s
+    return float(dist)
+
+
+def needs_docking_path(plan: LeaderPlan, spacing_m: float) -> bool:
+    """Path mode: a docking path is planned only where the leader's path cannot hold the docking pose:
+    its final straight is shorter than DOCK_NEEDS_SPACINGS L_lvf, so at the stop the follower's path
+    reference would still be on (or just off) the arc while the rigid docking pose is on the tangent
+    line. On a longer straight the path reference at the stop is the docking pose itself, and leaving
+    the path earlier would only cut the arc."""
+    return final_straight_m(plan) < DOCK_NEEDS_SPACINGS * spacing_m
+
+
 def smoothstep(u):
     """3u^2 - 2u^3 on [0, 1] and its derivative."""
     u = np.clip(u, 0.0, 1.0)
     return u * u * (3.0 - 2.0 * u), 6.0 * u * (1.0 - u)
 
 
+DOCK_NEEDS_SPACINGS = 1.0  # a docking path is planned when the final straight is shorter than this many L_lvf
 DOCK_PLAN_SPACINGS = 2.0  # the docking path is planned when the plan has this many L_lvf of travel left
 DOCK_STRAIGHT_SPACINGS = 0.1  # the planned transition ends with this many L_lvf of straight to go
 DOCK_GRID = 4000  # samples of the planned docking path
@@ -215,6 +237,16 @@ class PairState:
     docked: np.ndarray  # bool: path mode, the docking blend has reached the rigid geometry
     k: int = 0  # steps done
 
+    def take(self, idx) -> "PairState":
+        """The pairs `idx` only (copies)."""
+        out = {}
+        for f in fields(self):
+            v = getattr(self, f.name)
+            out[f.name] = v if isinstance(v, int) else (
+                AgvState.raw(*(getattr(v, n)[idx] for n in ("x_m", "y_m", "theta_rad", "speed_mps", "omega_radps")))
+                if isinstance(v, AgvState) else v[idx].copy())
+        return PairState(**out)
+
     def copy(self) -> "PairState":
         out = {}
         for f in fields(self):
@@ -227,13 +259,18 @@ BACKENDS = ("kernel", "numpy")
 
 
 class PairSimulation:
-    """M pairs sharing one configuration (initial poses may differ per pair).
+    """M pairs sharing one configuration (initial poses and leader plans may differ per pair).
+
+    `plans`: one leader plan per pair (default: `config.plan` for all). `predicted_plans`: what the
+    docking prediction assumes the leaders run (default: the plans themselves; a model mismatch
+    when they differ).
 
     `backend`: "kernel" runs the control step compiled (`portsim.core.kernel.control_step`, the
     network fleet's kernel), "numpy" the reference (`portsim.core.control.control_step`)."""
 
     def __init__(self, config: PairConfig, n_pairs: int = 1, leader0: AgvState | None = None, follower0: AgvState | None = None,
-                 backend: str = "kernel"):
+                 backend: str = "kernel", plans: tuple[LeaderPlan, ...] | None = None,
+                 predicted_plans: tuple[LeaderPlan, ...] | None = None):
         if backend not in BACKENDS:
             raise ValueError(f"backend must be one of {BACKENDS} (got {backend!r})")
         self.cfg = config
@@ -247,7 +284,11 @@ class PairSimulation:
             np.full(n_pairs, c.follower_pose[0]), np.full(n_pairs, c.follower_pose[1]), np.full(n_pairs, c.follower_pose[2]),
             np.full(n_pairs, c.follower_speed_mps))
         # the virtual leader starts where the leader is, at the plan's initial speed
-        vl = AgvState(leader.x_m, leader.y_m, leader.theta_rad, np.full(n_pairs, c.plan.initial_speed_mps))
+        plans = tuple(plans) if plans is not None else (c.plan,) * n_pairs
+        predicted_plans = tuple(predicted_plans) if predicted_plans is not None else plans
+        if len(plans) != n_pairs or len(predicted_plans) != n_pairs:
+            raise ValueError(f"need one plan per pair ({n_pairs}), got {len(plans)} / {len(predicted_plans)}")
+        vl = AgvState(leader.x_m, leader.y_m, leader.theta_rad, np.array([p.initial_speed_mps for p in plans]))
         # one controller per role, built the same way as the network fleet's (limits, delay, dt)
         self.leader_ctrl: Controller = make_controller(c.controller, c.gains, c.leader_limits, c.dt_s, c.actuator_delay_s)
         self.follower_ctrl: Controller = make_controller(c.controller, c.gains, c.follower_limits, c.dt_s, c.actuator_delay_s)
@@ -263,23 +304,30 @@ class PairSimulation:
                                np.zeros(n_pairs), np.zeros(n_pairs, dtype=bool))
         # beyond the paper: path mode, docking blend, sensor noise, actuator delay
         self.path = PathBuffer(int(round(c.duration_s / c.dt_s)) + 2, n_pairs) if c.formation_mode == "path" else None
-        self._t_dock = docking_start_s(c.plan)
+        self._t_dock = np.array([docking_start_s(p) for p in plans])  # (M,)
         self._dock_len = c.dock_blend_m if c.dock_blend_m is not None else 0.25 * c.spacing_m
-        # path mode: the docking path is planned once, when the plan has DOCK_PLAN_SPACINGS L_lvf of travel
-        # left, onto the leader's predicted final straight (needs a leader that does not depend on the follower)
-        self._dock_plan = None
-        self._can_plan = (self.path is not None and np.isfinite(self._t_dock) and not c.faults
-                          and not c.supervisor.feedback)
+        # path mode: a docking path is planned, per pair, when the plan has DOCK_PLAN_SPACINGS L_lvf of
+        # travel left, onto the leader's predicted final straight, if that straight is too short to hold
+        # the rigid docking pose on the leader's path (`needs_docking_path`); it needs a leader that does
+        # not depend on the follower
+        self._dock_plans: list[dict | None] = [None] * n_pairs
+        can_plan = self.path is not None and not c.faults and not c.supervisor.feedback
+        self._needs_plan = np.array([can_plan and np.isfinite(t) and needs_docking_path(p, c.spacing_m)
+                                     for p, t in zip(plans, self._t_dock)], dtype=bool)
         self._noisy = c.position_noise_m > 0 or c.heading_noise_rad > 0
         self._rngs = [np.random.default_rng([c.noise_seed, i]) for i in range(n_pairs)] if self._noisy else None
-        # the plan depends on time only: tabulate it once per step (and one past the end)
+        # the plans depend on time only: tabulate them once per step (and one past the end), (steps, M)
         n = int(round(c.duration_s / c.dt_s)) + 2
         t_grid = np.arange(n + 1) * c.dt_s
-        self._plan_speed = c.plan.speed_at(t_grid)
-        self._plan_omega = c.plan.omega_at(t_grid)
-        step_m = 0.5 * (self._plan_speed[1:] + self._plan_speed[:-1]) * c.dt_s
+        self._plan_speed = np.stack([p.speed_at(t_grid) for p in plans], axis=1)
+        self._plan_omega = np.stack([p.omega_at(t_grid) for p in plans], axis=1)
+        self._pred_speed = np.stack([p.speed_at(t_grid) for p in predicted_plans], axis=1)
+        self._pred_omega = np.stack([p.omega_at(t_grid) for p in predicted_plans], axis=1)
+        self._pred_end_k = np.array([int(np.ceil(p.end_s / c.dt_s)) for p in predicted_plans])
+        step_m = 0.5 * (self._pred_speed[1:] + self._pred_speed[:-1]) * c.dt_s
         n_end = int(round(c.duration_s / c.dt_s))
-        self._plan_left_m = np.concatenate([np.cumsum(step_m[:n_end][::-1])[::-1], np.zeros(len(t_grid) - n_end)])
+        left = np.cumsum(step_m[:n_end][::-1], axis=0)[::-1]
+        self._plan_left_m = np.concatenate([left, np.zeros((len(t_grid) - n_end, n_pairs))])  # predicted travel left
 
     # views of the state (read by tests and the reproduction)
     @property
@@ -306,10 +354,10 @@ class PairSimulation:
     def t_s(self) -> float:
         return self.state.k * self.cfg.dt_s
 
-    def _faults(self, t_s: float):
-        frozen_l = np.zeros(self.m, dtype=bool)
-        frozen_f = np.zeros(self.m, dtype=bool)
-        reported = np.zeros(self.m, dtype=bool)
+    def _faults(self, t_s: float, m: int):
+        frozen_l = np.zeros(m, dtype=bool)
+        frozen_f = np.zeros(m, dtype=bool)
+        reported = np.zeros(m, dtype=bool)
         for f in self.cfg.faults:
             if f.start_s <= t_s < f.end_s:
                 if f.agent == "leader":
@@ -331,7 +379,7 @@ class PairSimulation:
     def _control(self, ctrl: Controller, ctrl_state, lim, agv: AgvState, err, v_ref, w_ref, course_offset, course_speed,
                  fifo, frozen, stop):
         """The control step (one implementation for both simulations, compiled or numpy)."""
-        m, dt = self.m, self.cfg.dt_s
+        m, dt = agv.x_m.shape[0], self.cfg.dt_s
         arr = lambda a: np.ascontiguousarray(np.broadcast_to(np.asarray(a, float), (m,)))  # noqa: E731
         args = (agv.x_m, agv.y_m, agv.theta_rad, agv.speed_mps, agv.omega_radps, arr(err.x_e), arr(err.y_e),
                 arr(err.theta_e), arr(v_ref), arr(w_ref), arr(course_offset), arr(course_speed))
@@ -365,103 +413,114 @@ class PairSimulation:
         w, dw_du = smoothstep(u)
         return w, np.where(docking & (u < 1.0), dw_du * v / self._dock_len, 0.0), docked
 
-    def _plan_docking(self, s: PairState, xp, yp, thp, kp) -> None:
-        """Predict the leader to the end of the run (a noise-free run on a copy of the state: the leader
-        tracks the time plan and does not depend on the follower) and plan, per pair, the follower's
-        docking path from its current path reference onto the backward extension of the leader's
-        predicted final straight, ending L_lvf behind the leader's predicted final pose."""
+    def _plan_docking(self, s: PairState, idx: np.ndarray, xp, yp, thp) -> None:
+        """For the pairs `idx`: predict the leader to the end of its plan (a noise-free run of those pairs
+        on a copy of the state, with the predicted plans: the leader tracks its time plan and does not
+        depend on the follower) and plan the follower's docking path from its current path reference
+        (xp, yp, thp, (M,)) onto the backward extension of the leader's predicted final straight, ending
+        L_lvf behind the leader's predicted final pose."""
         c = self.cfg
-        pred = s.copy()
-        n_end = int(round(c.duration_s / c.dt_s))
+        pred = s.take(idx)
+        # the leader is at rest once its plan has ended and it has settled: no need to predict further
+        n_end = min(int(round(c.duration_s / c.dt_s)), int(self._pred_end_k[idx].max()) + int(round(2.0 / c.dt_s)))
         rows = []
         while pred.k < n_end:
-            pred, held = self.advance(pred, predict=True)
+            pred, held = self.advance(pred, predict=True, idx=idx)
             rows.append((held["leader_x_m"], held["leader_y_m"], held["leader_theta_rad"],
                          held["leader_v_mps"], held["leader_omega_radps"]))
         L = pred.leader
         rows.append((L.x_m, L.y_m, L.theta_rad, L.speed_mps, L.omega_radps))
-        lx, ly, lth, lv, lw = (np.stack(a) for a in zip(*rows))  # (steps to the end + 1, M)
-        dist = pred.leader_s_m - s.leader_s_m  # the leader's remaining travel
+        lx, ly, lth, lv, lw = (np.stack(a) for a in zip(*rows))  # (steps to the end + 1, len(idx))
+        dist = pred.leader_s_m - s.leader_s_m[idx]  # the leader's remaining travel
         xd, yd, thd = virtual_follower(L.x_m, L.y_m, L.theta_rad, c.spacing_m)
-        paths = []
-        travelled = np.concatenate([np.zeros((1, self.m)), np.cumsum(lv[:-1] * c.dt_s, axis=0)])  # (steps + 1, M)
+        travelled = np.concatenate([np.zeros((1, len(idx))), np.cumsum(lv[:-1] * c.dt_s, axis=0)])  # (steps + 1, .)
         t_rel = np.arange(travelled.shape[0]) * c.dt_s
         sb, _, _, _, vb, wb = self.path.view()
         kb = np.where(vb > 1e-12, wb / np.where(vb > 1e-12, vb, 1.0), 0.0)  # recorded curvature
         kl = np.where(lv > 1e-12, lw / np.where(lv > 1e-12, lv, 1.0), 0.0)  # predicted curvature
-        for i in range(self.m):
+        for j, i in enumerate(idx):
             # the transition is uniform in time (the yaw acceleration is what is bounded), until the
             # leader has DOCK_STRAIGHT_SPACINGS L_lvf left
-            t1 = np.interp(dist[i] - DOCK_STRAIGHT_SPACINGS * c.spacing_m, travelled[:, i], t_rel)
+            t1 = np.interp(dist[j] - DOCK_STRAIGHT_SPACINGS * c.spacing_m, travelled[:, j], t_rel)
             t_tr = np.linspace(0.0, t1, DOCK_GRID + 1)
-            sig_tr = np.interp(t_tr, t_rel, travelled[:, i])
-            v_tr = np.interp(t_tr, t_rel, lv[:, i])
+            sig_tr = np.interp(t_tr, t_rel, travelled[:, j])
+            v_tr = np.interp(t_tr, t_rel, lv[:, j])
             # the leader's path ahead of the reference point: recorded up to the leader, then predicted
-            s_all = np.concatenate([sb[:, i], s.leader_s_m[i] + travelled[:, i]])
-            k_all = np.concatenate([kb[:, i], kl[:, i]])
+            s_all = np.concatenate([sb[:, i], s.leader_s_m[i] + travelled[:, j]])
+            k_all = np.concatenate([kb[:, i], kl[:, j]])
             k_tr = np.interp(s.leader_s_m[i] - c.spacing_m + sig_tr, s_all, k_all)
-            paths.append(plan_docking_path((xp[i], yp[i], thp[i]), k_tr, (xd[i], yd[i], thd[i]), sig_tr, v_tr, t_tr))
-        ratio = np.array([p[0][-1] for p in paths]) / np.maximum(dist, 1e-12)
-        self._dock_plan = dict(k0=s.k, s0=s.leader_s_m.copy(), ratio=ratio, paths=paths,
-                               lead=(lx, ly, lth, lv, lw))
+            path = plan_docking_path((xp[i], yp[i], thp[i]), k_tr, (xd[j], yd[j], thd[j]), sig_tr, v_tr, t_tr)
+            self._dock_plans[i] = dict(k0=s.k, s0=float(s.leader_s_m[i]), ratio=path[0][-1] / max(dist[j], 1e-12),
+                                       path=path, lead=np.stack([lx[:, j], ly[:, j], lth[:, j], lv[:, j], lw[:, j]]))
 
-    def _plan_reference(self, s: PairState):
-        """Point of the planned docking path for the leader's progress since the plan (x, y, theta,
-        kappa, ratio) and the predicted leader of this step (x, y, theta, v, omega)."""
-        p = self._dock_plan
-        sig = (s.leader_s_m - p["s0"]) * p["ratio"]
-        out = np.empty((4, self.m))
-        for i, (ss, x, y, th, kap, _) in enumerate(p["paths"]):
-            out[:, i] = [np.interp(sig[i], ss, x), np.interp(sig[i], ss, y), np.interp(sig[i], ss, th), np.interp(sig[i], ss, kap)]
-        j = min(s.k - p["k0"], p["lead"][0].shape[0] - 1)
-        return out, tuple(a[j] for a in p["lead"])
+    def _anchor(self, s: PairState, xp, yp, thp, kp):
+        """The follower's reference before the docking blend, per pair: the planned docking path where
+        one is planned (at the leader's progress since the plan), else the leader's path (xp, yp, thp, kp).
+        Returns ((x, y, theta, kappa), ratio, (x, y, theta, v, omega) of the predicted leader or None for
+        unplanned pairs (NaN there), planned mask)."""
+        ref = np.stack([xp, yp, thp, kp]).astype(float)
+        ratio = np.ones(self.m)
+        lead = np.full((5, self.m), np.nan)
+        planned = np.array([p is not None for p in self._dock_plans])
+        for i in np.flatnonzero(planned):
+            p = self._dock_plans[i]
+            ss, x, y, th, kap, _ = p["path"]
+            sig = (s.leader_s_m[i] - p["s0"]) * p["ratio"]
+            ref[:, i] = [np.interp(sig, ss, x), np.interp(sig, ss, y), np.interp(sig, ss, th), np.interp(sig, ss, kap)]
+            ratio[i] = p["ratio"]
+            lead[:, i] = p["lead"][:, min(s.k - p["k0"], p["lead"].shape[1] - 1)]
+        return ref, ratio, lead, planned
 
     def step(self) -> dict[str, np.ndarray]:
         """Advance one control period; returns what held over it (for logging)."""
         self.state, held = self.advance(self.state)
         return held
 
-    def advance(self, s: PairState, predict: bool = False) -> tuple[PairState, dict[str, np.ndarray]]:
+    def advance(self, s: PairState, predict: bool = False, idx=None) -> tuple[PairState, dict[str, np.ndarray]]:
         """One control period from state `s`: (next state, what held over it). `predict`: the noise-free
-        leader prediction of `_plan_docking` (no sensor noise, no path buffer, no docking plan)."""
+        leader prediction of `_plan_docking` (no sensor noise, no path buffer, no docking plan, the
+        predicted plans) of the pairs `idx` (`s` holds those pairs only; None: all)."""
         c, dt, t = self.cfg, self.cfg.dt_s, s.k * self.cfg.dt_s
         path = None if predict else self.path
         noisy = self._noisy and not predict
+        cols = slice(None) if idx is None else idx
+        m = s.leader.x_m.shape[0]
         L, F, VL = s.leader, s.follower, s.vl
         Lm, Fm = self._measured(L, noisy), self._measured(F, noisy)
         xvf, yvf, thvf = virtual_follower(Lm.x_m, Lm.y_m, Lm.theta_rad, c.spacing_m)
         err_l = tracking_error(VL.x_m, VL.y_m, VL.theta_rad, Lm.x_m, Lm.y_m, Lm.theta_rad)
         dock_w, dock_dw, docked = self._dock_weight(s, path, t, VL.speed_mps, s.vl_accel_mps2)
-        pl = None  # the predicted leader of this step, when a docking path is planned
         if path is not None:
             if path.n == 0:  # no leader history yet: the straight line behind the leader
-                xp, yp, thp, kp = xvf, yvf, thvf, np.zeros(self.m)
+                xp, yp, thp, kp = xvf, yvf, thvf, np.zeros(m)
             else:
                 xp, yp, thp, kp = path_reference(path, s.leader_s_m, c.spacing_m)
-            if self._can_plan and self._dock_plan is None and self._plan_left_m[s.k] <= DOCK_PLAN_SPACINGS * c.spacing_m:
-                self._plan_docking(s, xp, yp, thp, kp)
-            if self._dock_plan is not None:
-                # the planned docking path, plus (blended in as before) the real leader's rigid point
-                # minus the predicted leader's: zero when the prediction is exact (no noise)
-                (xp, yp, thp, kp), pl = self._plan_reference(s)
-                xvp, yvp, thvp = virtual_follower(pl[0], pl[1], pl[2], c.spacing_m)
-                xref = xp + dock_w * (xvf - xvp)
-                yref = yp + dock_w * (yvf - yvp)
-                thref = thp + dock_w * wrap_angle(thvf - thvp)
-            else:
-                dth = wrap_angle(thvf - thp)
-                xref, yref, thref = xp + dock_w * (xvf - xp), yp + dock_w * (yvf - yp), thp + dock_w * dth
+            due = self._needs_plan & (self._plan_left_m[min(s.k, len(self._plan_left_m) - 1)] <= DOCK_PLAN_SPACINGS * c.spacing_m)
+            due &= np.array([p is None for p in self._dock_plans])
+            if due.any():
+                self._plan_docking(s, np.flatnonzero(due), xp, yp, thp)
+            # the reference: the planned docking path (or the leader's path), plus, blended in over the
+            # virtual leader's last dock_blend_m, the real leader's rigid point minus the anchor's: the
+            # predicted leader's rigid point on a docking path (zero when the prediction is exact), the
+            # path point itself elsewhere (the blend path -> rigid geometry)
+            (xp, yp, thp, kp), ratio, pl, planned = self._anchor(s, xp, yp, thp, kp)
+            xvp, yvp, thvp = virtual_follower(pl[0], pl[1], pl[2], c.spacing_m)
+            xa, ya, tha = np.where(planned, xvp, xp), np.where(planned, yvp, yp), np.where(planned, thvp, thp)
+            xref = xp + dock_w * (xvf - xa)
+            yref = yp + dock_w * (yvf - ya)
+            thref = thp + dock_w * wrap_angle(thvf - tha)
         else:
             xref, yref, thref = xvf, yvf, thvf
         err_f = tracking_error(xref, yref, thref, Fm.x_m, Fm.y_m, Fm.theta_rad)
-        frozen_l, frozen_f, reported = self._faults(t)
+        frozen_l, frozen_f, reported = self._faults(t, m)
 
         k = min(s.k, len(self._plan_speed) - 2)
+        speed_tab, omega_tab = (self._pred_speed, self._pred_omega) if predict else (self._plan_speed, self._plan_omega)
         accel_vl, omega_vl, mode, latched = supervise(
-            c.supervisor, err_f.x_e, err_f.y_e, err_f.theta_e, VL.speed_mps, self._plan_speed[k], self._plan_speed[k + 1],
-            self._plan_omega[k], reported, s.latched_stop, dt)
+            c.supervisor, err_f.x_e, err_f.y_e, err_f.theta_e, VL.speed_mps, speed_tab[k, cols], speed_tab[k + 1, cols],
+            omega_tab[k, cols], reported, s.latched_stop, dt)
         speed_vl = VL.speed_mps + 0.5 * accel_vl * dt  # midpoint: exact for constant acceleration
-        vl_accel = np.broadcast_to(np.asarray(accel_vl, float), (self.m,)).copy()
+        vl_accel = np.broadcast_to(np.asarray(accel_vl, float), (m,)).copy()
 
         # the leader tracks the virtual leader (its velocity points along its heading)
         xl, yl, thl, v_l, w_l, ctrl_l, fifo_l = self._control(
@@ -472,18 +531,17 @@ class PairSimulation:
         # frame); on the path the point moves along its heading at v_l with yaw rate v_l kappa
         cl, sl = np.cos(thvf), np.sin(thvf)
         vrx, vry = v_l * cl + c.spacing_m * w_l * sl, v_l * sl - c.spacing_m * w_l * cl
-        if pl is not None:
-            u, r = dock_dw, self._dock_plan["ratio"]
+        if path is not None:
+            # the anchor's velocity and yaw rate: the predicted leader's rigid point on a docking path,
+            # the path point (speed v_l, yaw rate v_l kappa) elsewhere
             cp, sp = np.cos(thvp), np.sin(thvp)
-            vpx, vpy = pl[3] * cp + c.spacing_m * pl[4] * sp, pl[3] * sp - c.spacing_m * pl[4] * cp
-            vx = r * v_l * np.cos(thp) + dock_w * (vrx - vpx) + u * (xvf - xvp)
-            vy = r * v_l * np.sin(thp) + dock_w * (vry - vpy) + u * (yvf - yvp)
-            w_ref = r * v_l * kp + dock_w * (w_l - pl[4]) + u * wrap_angle(thvf - thvp)
-        elif path is not None:
+            vax = np.where(planned, pl[3] * cp + c.spacing_m * pl[4] * sp, v_l * np.cos(thp))
+            vay = np.where(planned, pl[3] * sp - c.spacing_m * pl[4] * cp, v_l * np.sin(thp))
+            wa = np.where(planned, pl[4], v_l * kp)
             u = dock_dw  # d(weight)/dt
-            vx = (1 - dock_w) * v_l * np.cos(thp) + dock_w * vrx + u * (xvf - xp)
-            vy = (1 - dock_w) * v_l * np.sin(thp) + dock_w * vry + u * (yvf - yp)
-            w_ref = (1 - dock_w) * v_l * kp + dock_w * w_l + u * dth
+            vx = ratio * v_l * np.cos(thp) + dock_w * (vrx - vax) + u * (xvf - xa)
+            vy = ratio * v_l * np.sin(thp) + dock_w * (vry - vay) + u * (yvf - ya)
+            w_ref = ratio * v_l * kp + dock_w * (w_l - wa) + u * wrap_angle(thvf - tha)
         else:
             vx, vy, w_ref = vrx, vry, w_l
         speed_course = np.hypot(vx, vy)
@@ -495,14 +553,11 @@ class PairSimulation:
             path.append(s.leader_s_m, Lm.x_m, Lm.y_m, Lm.theta_rad, v_l, w_l)
 
         if noisy:  # log the true errors, not the measured ones
+            xr, yr, thr = virtual_follower(L.x_m, L.y_m, L.theta_rad, c.spacing_m)
             if path is None:
-                xref, yref, thref = virtual_follower(L.x_m, L.y_m, L.theta_rad, c.spacing_m)
-            elif pl is not None:
-                xr, yr, thr = virtual_follower(L.x_m, L.y_m, L.theta_rad, c.spacing_m)
-                xref, yref, thref = xp + dock_w * (xr - xvp), yp + dock_w * (yr - yvp), thp + dock_w * wrap_angle(thr - thvp)
+                xref, yref, thref = xr, yr, thr
             else:
-                xr, yr, thr = virtual_follower(L.x_m, L.y_m, L.theta_rad, c.spacing_m)
-                xref, yref, thref = xp + dock_w * (xr - xp), yp + dock_w * (yr - yp), thp + dock_w * wrap_angle(thr - thp)
+                xref, yref, thref = xp + dock_w * (xr - xa), yp + dock_w * (yr - ya), thp + dock_w * wrap_angle(thr - tha)
             err_f = tracking_error(xref, yref, thref, F.x_m, F.y_m, F.theta_rad)
             err_l = tracking_error(VL.x_m, VL.y_m, VL.theta_rad, L.x_m, L.y_m, L.theta_rad)
         held = {
@@ -514,7 +569,7 @@ class PairSimulation:
             "leader_v_mps": v_l, "leader_omega_radps": w_l, "follower_v_mps": v_f, "follower_omega_radps": w_f,
             "vl_v_mps": speed_vl, "vl_omega_radps": omega_vl, "mode": mode,
             "v_ref_follower_mps": v_l,
-            "ref_x_m": xref, "ref_y_m": yref, "ref_theta_rad": thref, "dock_weight": np.broadcast_to(dock_w, (self.m,)),
+            "ref_x_m": xref, "ref_y_m": yref, "ref_theta_rad": thref, "dock_weight": np.broadcast_to(dock_w, (m,)),
         }
         leader = AgvState.raw(xl, yl, thl, v_l, w_l)
         vl = AgvState.raw(*integrate_pose(VL.x_m, VL.y_m, VL.theta_rad, speed_vl, omega_vl, dt),
@@ -541,13 +596,10 @@ class PairSimulation:
         xvf, yvf, thvf = virtual_follower(L.x_m, L.y_m, L.theta_rad, self.cfg.spacing_m)
         if self.path is not None and not np.all(s.docked):  # final sample: the reference of that moment
             w, _, _ = self._dock_weight(s, self.path, self.t_s, VL.speed_mps, s.vl_accel_mps2)
-            if self._dock_plan is not None:
-                (xp, yp, thp, _), pl = self._plan_reference(s)
-                xvp, yvp, thvp = virtual_follower(pl[0], pl[1], pl[2], self.cfg.spacing_m)
-                xvf, yvf, thvf = xp + w * (xvf - xvp), yp + w * (yvf - yvp), thp + w * wrap_angle(thvf - thvp)
-            else:
-                xp, yp, thp, _ = path_reference(self.path, s.leader_s_m, self.cfg.spacing_m)
-                xvf, yvf, thvf = xp + w * (xvf - xp), yp + w * (yvf - yp), thp + w * wrap_angle(thvf - thp)
+            (xp, yp, thp, _), _, pl, planned = self._anchor(s, *path_reference(self.path, s.leader_s_m, self.cfg.spacing_m))
+            xvp, yvp, thvp = virtual_follower(pl[0], pl[1], pl[2], self.cfg.spacing_m)
+            xa, ya, tha = np.where(planned, xvp, xp), np.where(planned, yvp, yp), np.where(planned, thvp, thp)
+            xvf, yvf, thvf = xp + w * (xvf - xa), yp + w * (yvf - ya), thp + w * wrap_angle(thvf - tha)
         err_f = tracking_error(xvf, yvf, thvf, F.x_m, F.y_m, F.theta_rad)
         err_l = tracking_error(VL.x_m, VL.y_m, VL.theta_rad, L.x_m, L.y_m, L.theta_rad)
         last.update({
