@@ -1,4 +1,4 @@
-"""Layer 7, `cli`: the command line, `python -m portsim {paper,run,replay,sweep,net} ...`.
+"""Layer 7, `cli`: the command line, `python -m portsim {paper,run,replay,sweep,net,docking-study} ...`.
 
 May import: every layer. Owns argument parsing, exit codes and what is printed.
 
@@ -19,7 +19,8 @@ import portsim
 from portsim.util import signals
 from portsim.util.errors import PortsimInputError
 
-SUBCOMMAND_MODULES = ("portsim.cli.paper", "portsim.cli.run", "portsim.cli.replay", "portsim.cli.net", "portsim.cli.sweep")
+SUBCOMMAND_MODULES = ("portsim.cli.paper", "portsim.cli.run", "portsim.cli.replay", "portsim.cli.net", "portsim.cli.sweep",
+                      "portsim.cli.docking_study")
 EXIT_INPUT = 2
 EXIT_INTERRUPTED = 128 + signal.SIGINT  # 130, as a shell reports Ctrl-C
 EXIT_TERMINATED = 128 + signal.SIGTERM  # 143

@@ -219,3 +219,29 @@ def command(p, state, x_e, y_e, theta_e, speed_ref_mps, omega_ref_radps, speed_m
             new[:, S_QUEUE + i], new[:, S_QUEUE + n_delay + i] = qv[i + 1], qw[i + 1]
         new[:, S_QUEUE + n_delay - 1], new[:, S_QUEUE + 2 * n_delay - 1] = speed_cmd, omega_cmd
     return speed_cmd, omega_cmd, new
+
+
+def docking_feasibility(*, speed_mps, decel_mps2, radius_m, turn_rad, final_straight_m, spacing_m, limits,
+                        tol_pos_m, tol_heading_rad) -> str:
+    """Can the rac dock a pair within (tol_pos_m, tol_heading_rad) on this approach under `limits`
+    (the follower's `ActuatorLimits`)? "" if so, else the reason (first the name, then ': ' and figures).
+
+    Necessary conditions, from the limits (no fitted margins):
+    - the arc's radius is not below the steering bound L / tan(delta_max);
+    - the plan's speed and deceleration are inside the speed and braking limits;
+    - the turn exit: at the arc's end the reference yaw rate v / R must be unwound at no more than
+      alpha, which takes (v / R) / alpha and covers v^2 / (R alpha) of travel; a final straight shorter
+      than that ends with the leader still turning, so the pair stops before either AGV is on the
+      straight its docking pose lies on."""
+    if np.isfinite(radius_m) and turn_rad != 0 and radius_m < limits.min_turn_radius_m:
+        return f"radius below steering bound: R = {radius_m:.1f} m < {limits.min_turn_radius_m:.2f} m"
+    if speed_mps > limits.speed_max_mps:
+        return f"speed above limit: {speed_mps:.2f} > {limits.speed_max_mps:.2f} m/s"
+    if decel_mps2 > -limits.accel_min_mps2:
+        return f"deceleration above braking limit: {decel_mps2:.2f} > {-limits.accel_min_mps2:.2f} m/s^2"
+    if np.isfinite(radius_m) and turn_rad != 0:
+        unwind_m = speed_mps ** 2 / (radius_m * limits.ang_accel_max_radps2)  # [m] v * (v / R) / alpha
+        if final_straight_m < unwind_m:
+            return (f"final straight shorter than the turn exit at alpha: {final_straight_m:.1f} m < "
+                    f"v^2 / (R alpha) = {unwind_m:.1f} m")
+    return ""

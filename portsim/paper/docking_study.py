@@ -1,0 +1,139 @@
+"""The rac's docking over generated approaches (`portsim docking-study`): per limit setting one
+vectorised pair simulation over all approaches (`PairSimulation` with a plan per pair), the
+feasibility check before the run, per-approach errors and a summary table.
+
+Settings: the paper's printed angular-acceleration limit (0.25 rad/s^2), 1 and 5 rad/s^2, none
+(inf), and the literal limit with a model mismatch (the leader's true speed and final deceleration
+10% off, each sign drawn per approach, while the follower's docking prediction assumes the plan).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+
+import numpy as np
+import pandas as pd
+
+from portsim.core.controllers.rac import docking_feasibility
+from portsim.core.formation import virtual_follower
+from portsim.core.geometry import wrap_angle
+from portsim.core.kinematics import AgvState
+from portsim.paper.approaches import Approach, generate_approaches
+from portsim.paper.metrics import lateral_dev_from_leader_path
+from portsim.paper.scenario import PAPER_SCENARIO_DIR, load_paper_scenario
+from portsim.paper.simulation import PairConfig, PairSimulation
+
+BASE_SCENARIO = "S3-literal"  # limits, geometry, rac settings (path mode) of the study
+TIGHT_TOL = (0.005, 0.005)  # [m, rad] the rac's own target
+NETWORK_TOL = (0.020, 0.035)  # [m, rad] the terminal's docking tolerance
+LATERAL_RADIUS_M = 15.0  # lateral deviation reported on turns of at least this radius
+LATERAL_TARGET_M = 0.1
+MISMATCH = 0.10  # the leader's true speed and final deceleration this far off the plan
+
+
+@dataclass(frozen=True)
+class Setting:
+    name: str
+    ang_accel_max_radps2: float  # [rad/s^2] both AGVs
+    mismatch: bool = False
+
+
+SETTINGS = (Setting("literal 0.25", 0.25), Setting("1 rad/s^2", 1.0), Setting("5 rad/s^2", 5.0),
+            Setting("none (inf)", np.inf), Setting("literal + 10% mismatch", 0.25, mismatch=True))
+
+
+def base_config() -> PairConfig:
+    return load_paper_scenario(PAPER_SCENARIO_DIR / f"{BASE_SCENARIO}.toml").config_for("rac")
+
+
+def mismatch_scales(approaches: list[Approach], seed: int) -> np.ndarray:
+    """(n, 2): the true leader's speed and deceleration factors, 1 +- MISMATCH, signs drawn from the seed."""
+    signs = [np.random.default_rng([seed, 1, a.index]).choice((-1.0, 1.0), size=2) for a in approaches]
+    return 1.0 + MISMATCH * np.array(signs).reshape(-1, 2)
+
+
+def run_setting(approaches: list[Approach], setting: Setting, seed: int, cfg: PairConfig | None = None,
+                backend: str = "kernel") -> pd.DataFrame:
+    """One vectorised simulation of all approaches under `setting`: a row per approach (final errors of
+    the follower against the rigid docking pose L_lvf behind the leader, largest distance to the
+    leader's path, the feasibility verdict)."""
+    cfg = cfg or base_config()
+    lim_l = cfg.leader_limits.with_(ang_accel_max_radps2=setting.ang_accel_max_radps2)
+    lim_f = cfg.follower_limits.with_(ang_accel_max_radps2=setting.ang_accel_max_radps2)
+    spacing = cfg.spacing_m
+    nominal = tuple(a.plan() for a in approaches)
+    if setting.mismatch:
+        scales = mismatch_scales(approaches, seed)
+        plans = tuple(a.plan(s, d) for a, (s, d) in zip(approaches, scales))
+    else:
+        scales = np.ones((len(approaches), 2))
+        plans = nominal
+    duration = max(p.end_s for p in plans) + max(a.duration_s() - a.plan().end_s for a in approaches)
+    run_cfg = replace(cfg, leader_limits=lim_l, follower_limits=lim_f, duration_s=float(np.ceil(duration)))
+    n = len(approaches)
+    lp = np.array([a.leader_pose() for a in approaches])
+    fp = np.array([a.follower_pose(spacing) for a in approaches])
+    v0 = np.array([p.initial_speed_mps for p in plans])
+    leader0 = AgvState(lp[:, 0], lp[:, 1], lp[:, 2], v0)
+    follower0 = AgvState(fp[:, 0], fp[:, 1], fp[:, 2], v0)
+    res = PairSimulation(run_cfg, n, leader0, follower0, backend=backend, plans=plans, predicted_plans=nominal).run()
+    xd, yd, thd = virtual_follower(res["leader_x_m"][-1], res["leader_y_m"][-1], res["leader_theta_rad"][-1], spacing)
+    fx, fy, fth = res["follower_x_m"][-1], res["follower_y_m"][-1], res["follower_theta_rad"][-1]
+    pos = np.hypot(fx - xd, fy - yd)
+    head = np.abs(wrap_angle(fth - thd))
+    # lateral deviation from the leader entering its turn on (the follower has had the lead-in to
+    # remove its initial offset)
+    lateral_dev = np.stack([lateral_dev_from_leader_path(res, i) for i in range(n)], axis=1)
+    t_turn = [int(np.searchsorted(res.t_s, p.segments[0].duration_s)) for p in plans]
+    rows = []
+    for i, a in enumerate(approaches):
+        reason = docking_feasibility(
+            speed_mps=plans[i].initial_speed_mps, decel_mps2=a.decel_mps2 * scales[i, 1], radius_m=a.radius_m,
+            turn_rad=a.turn_rad, final_straight_m=a.final_straight_m, spacing_m=spacing, limits=lim_f,
+            tol_pos_m=TIGHT_TOL[0], tol_heading_rad=TIGHT_TOL[1])
+        row = a.row()
+        row.update(setting=setting.name, ang_accel_max_radps2=setting.ang_accel_max_radps2,
+                   speed_scale=scales[i, 0], decel_scale=scales[i, 1], feasible=reason == "", reason=reason,
+                   stop_pos_err_m=pos[i], stop_heading_err_rad=head[i],
+                   max_lateral_dev_m=float(lateral_dev[t_turn[i]:, i].max()),
+                   leader_stop_speed_mps=float(res["leader_v_mps"][-1, i]), spacing_m=spacing)
+        rows.append(row)
+    return pd.DataFrame(rows)
+
+
+def summarise(per_approach: pd.DataFrame) -> pd.DataFrame:
+    """One row per setting: shares within the tolerances among the feasible approaches, stop-error
+    percentiles, the largest lateral deviation on turns of radius >= 15 m whose final straight holds
+    the docking pose on the leader's path (>= L_lvf: elsewhere the docking pose is off the path by
+    construction), the infeasible count with reasons."""
+    out = []
+    for name, g in per_approach.groupby("setting", sort=False):
+        f = g[g["feasible"]]
+        tight = (f["stop_pos_err_m"] <= TIGHT_TOL[0]) & (f["stop_heading_err_rad"] <= TIGHT_TOL[1])
+        loose = (f["stop_pos_err_m"] <= NETWORK_TOL[0]) & (f["stop_heading_err_rad"] <= NETWORK_TOL[1])
+        lat = f[(f["radius_m"] >= LATERAL_RADIUS_M) & np.isfinite(f["radius_m"])
+                & (f["final_straight_m"] >= f["spacing_m"])]
+        reasons = g.loc[~g["feasible"], "reason"].str.split(":").str[0].value_counts()
+        out.append({
+            "setting": name, "n": len(g), "feasible": len(f),
+            "within_5mm_5mrad": float(tight.mean()) if len(f) else np.nan,
+            "within_20mm_35mrad": float(loose.mean()) if len(f) else np.nan,
+            "p50_stop_err_m": float(f["stop_pos_err_m"].median()) if len(f) else np.nan,
+            "p95_stop_err_m": float(f["stop_pos_err_m"].quantile(0.95)) if len(f) else np.nan,
+            "max_stop_err_m": float(f["stop_pos_err_m"].max()) if len(f) else np.nan,
+            "max_heading_err_rad": float(f["stop_heading_err_rad"].max()) if len(f) else np.nan,
+            "max_lateral_dev_R15_m": float(lat["max_lateral_dev_m"].max()) if len(lat) else np.nan,
+            "infeasible": int((~g["feasible"]).sum()),
+            "infeasible_reasons": "; ".join(f"{k} ({v})" for k, v in reasons.items()),
+        })
+    return pd.DataFrame(out)
+
+
+def run_study(n: int, seed: int, settings=SETTINGS, batch: int = 100, backend: str = "kernel") -> pd.DataFrame:
+    """All settings over the n approaches of `seed` (simulated in batches of `batch` pairs)."""
+    approaches = generate_approaches(n, seed)
+    cfg = base_config()
+    frames = []
+    for st in settings:
+        for lo in range(0, n, batch):
+            frames.append(run_setting(approaches[lo:lo + batch], st, seed, cfg, backend))
+    return pd.concat(frames, ignore_index=True)

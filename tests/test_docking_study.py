@@ -1,0 +1,95 @@
+"""The rac's docking on generated approaches (issue 11 item 1): the generator, the feasibility
+check, the vectorised per-pair plans, the study command's option checks.
+
+Not here yet: the targets over a fixed sample (>= 95% within 5 mm / 5 mrad, 100% within 20 mm /
+0.035 rad under the literal limits). The rac does not meet them (docs/paper.md, "Generated
+approaches"), and the study is too slow for a test (its per-pair docking paths)."""
+
+import numpy as np
+import pytest
+
+from portsim.cli import main
+from portsim.core.controllers.rac import docking_feasibility
+from portsim.core.kinematics import ActuatorLimits
+from portsim.paper import approaches as ap
+from portsim.paper.docking_study import SETTINGS, TIGHT_TOL, run_setting
+
+SAMPLE_SEED = 7
+
+
+def test_generator_ranges_and_seed():
+    a = ap.generate_approaches(400, 3)
+    assert a == ap.generate_approaches(400, 3)
+    assert a != ap.generate_approaches(400, 4)
+    turning = [x for x in a if x.turning]
+    assert 0.6 < len(turning) / len(a) < 0.95  # STRAIGHT_SHARE = 0.2 of straight ones
+    r = np.array([x.radius_m for x in turning])
+    deg = np.abs(np.degrees([x.turn_rad for x in turning]))
+    assert ap.RADIUS_M[0] <= r.min() and r.max() <= ap.RADIUS_M[1]
+    assert ap.TURN_DEG[0] <= deg.min() and deg.max() <= ap.TURN_DEG[1]
+    assert min(x.turn_rad for x in turning) < 0 < max(x.turn_rad for x in turning)  # both ways
+    for x in a:
+        assert ap.SPEED_MPS[0] <= x.speed_mps <= ap.SPEED_MPS[1]
+        assert ap.DECEL_MPS2[0] <= x.decel_mps2 <= ap.DECEL_MPS2[1]
+        assert max(ap.FINAL_STRAIGHT_M[0], x.braking_m) <= x.final_straight_m <= ap.FINAL_STRAIGHT_M[1]
+        assert abs(x.offset_along_m) <= ap.OFFSET_POS_M and abs(x.offset_lat_m) <= ap.OFFSET_POS_M
+        assert abs(x.offset_heading_rad) <= ap.OFFSET_HEADING_RAD
+
+
+@pytest.mark.parametrize("index", range(0, 400, 37))
+def test_plan_drives_the_approach_geometry(index):
+    """The plan's travel: lead-in + arc R |turn| + final straight; it turns by the approach's angle
+    and ends at rest (closed forms of piecewise-constant acceleration)."""
+    x = ap.generate_approaches(400, 3)[index]
+    for scale in ((1.0, 1.0), (1.1, 0.9)):
+        plan = x.plan(*scale)
+        t = np.linspace(0.0, plan.end_s, 200001)
+        v = plan.speed_at(t)
+        travel = np.trapezoid(v, t)
+        arc = x.radius_m * abs(x.turn_rad) if x.turning else 0.0
+        braking = (x.speed_mps * scale[0]) ** 2 / (2 * x.decel_mps2 * scale[1])
+        expected = x.lead_in_m + arc + x.final_straight_m - x.braking_m + braking
+        assert travel == pytest.approx(expected, rel=1e-6)
+        turned = sum(s.omega_radps * s.duration_s for s in plan.segments)
+        assert turned == pytest.approx(x.turn_rad, abs=1e-12)
+        assert plan.speed_at(plan.end_s) == pytest.approx(0.0, abs=1e-12)
+
+
+def test_feasibility_flags_impossible_approaches():
+    lim = ActuatorLimits()  # the literal limits, 0.25 rad/s^2
+    kw = dict(spacing_m=12.2, limits=lim, tol_pos_m=TIGHT_TOL[0], tol_heading_rad=TIGHT_TOL[1], turn_rad=1.0)
+    # comfortable: slow, wide, long final straight
+    assert docking_feasibility(speed_mps=2.0, decel_mps2=0.5, radius_m=40.0, final_straight_m=40.0, **kw) == ""
+    # below the steering bound 5 / tan(35 deg) = 7.14 m
+    why = docking_feasibility(speed_mps=2.0, decel_mps2=0.5, radius_m=6.0, final_straight_m=40.0, **kw)
+    assert why.startswith("radius below steering bound") and f"{lim.min_turn_radius_m:.2f}" in why
+    # 6 m/s on R = 12 m: v^2 / (R alpha) = 36 / 3 = 12 m of turn exit, longer than a 5 m straight
+    why = docking_feasibility(speed_mps=6.0, decel_mps2=1.5, radius_m=12.0, final_straight_m=5.0, **kw)
+    assert why.startswith("final straight shorter than the turn exit") and "12.0 m" in why
+    # the same approach is feasible at 5 rad/s^2 (the bound comes from the limit)
+    assert docking_feasibility(speed_mps=6.0, decel_mps2=1.5, radius_m=12.0, final_straight_m=5.0,
+                               **{**kw, "limits": lim.with_(ang_accel_max_radps2=5.0)}) == ""
+    why = docking_feasibility(speed_mps=11.0, decel_mps2=0.5, radius_m=40.0, final_straight_m=40.0, **kw)
+    assert why.startswith("speed above limit")
+
+
+def test_batch_equals_single_runs():
+    """A pair's result does not depend on the other pairs of the vectorised run (a plan per pair,
+    the docking prediction on the pairs that plan): the batch against each approach alone."""
+    a = ap.generate_approaches(40, SAMPLE_SEED)
+    picked = [x for x in a if x.turning and x.final_straight_m < 12.2][:1] + [x for x in a if x.final_straight_m > 20][:1]
+    batch = run_setting(picked, SETTINGS[0], SAMPLE_SEED)
+    for i, x in enumerate(picked):
+        alone = run_setting([x], SETTINGS[0], SAMPLE_SEED)
+        for col in ("stop_pos_err_m", "stop_heading_err_rad", "max_lateral_dev_m"):
+            assert batch[col][i] == pytest.approx(alone[col][0], rel=1e-9, abs=1e-12)
+
+
+def test_cli_rejects_bad_options(tmp_path, capsys):
+    for argv in (["--n", "0"], ["--n", "x"], ["--seed", "-1"]):
+        assert main(["docking-study", *argv, "--out", str(tmp_path / "o")]) == 2
+        err = capsys.readouterr().err.strip()
+        assert len(err.splitlines()) == 1 and "docking-study" in err
+    (tmp_path / "f").write_text("")
+    assert main(["docking-study", "--n", "1", "--out", str(tmp_path / "f")]) == 2
+    assert not (tmp_path / "o").exists()
