@@ -5,7 +5,7 @@ import math
 
 import pytest
 
-from portsim.terminal.ops import FirstIdle, Leg, NearestFirst, TerminalOps
+from portsim.terminal.ops import Assignment, FirstIdle, Leg, NearestFirst, Request, TerminalOps, make_policy
 from portsim.terminal.workload import BlockSpec, CraneSpec, Job
 
 BLOCKS = [BlockSpec("block_0", 10.0), BlockSpec("block_1", 10.0)]
@@ -186,3 +186,68 @@ def test_bad_events_raise():
         TerminalOps([Job("J1", "discharge", 40, "crane_0", "block_0")], cranes, BLOCKS, "dual", ["A"])
     with pytest.raises(ValueError, match="at least one carrier"):
         TerminalOps(jobs, cranes, BLOCKS, "single", [])
+
+
+# ---------------------------------------------------------------- dispatch policies
+THREE_CRANES = [CraneSpec(f"crane_{k}", 36.0, 10.0) for k in range(3)]  # cycle 100 s
+# route lengths [m]: greedy nearest-first (job by job) gives J0 <- A (100), J1 <- B (500), J2 <- C
+# (200) = 800 m; the optimum is J0 <- B (120), J1 <- A (150), J2 <- C (200) = 470 m
+THREE_BY_THREE = {"A": {"crane_0": 100.0, "crane_1": 150.0, "crane_2": 600.0},
+                  "B": {"crane_0": 120.0, "crane_1": 500.0, "crane_2": 700.0},
+                  "C": {"crane_0": 400.0, "crane_1": 800.0, "crane_2": 200.0}}
+
+
+def _three_jobs(size_ft=20):
+    return [Job(f"J{k}", "discharge", size_ft, f"crane_{k}", "block_0") for k in range(3)]
+
+
+@pytest.mark.parametrize("policy, expected, empty_m", [
+    (NearestFirst(), [("A",), ("B",), ("C",)], 800.0),
+    (Assignment(speed_mps=5.0), [("B",), ("A",), ("C",)], 470.0),
+])
+def test_policies_on_a_3x3_case_where_greedy_is_not_optimal(policy, expected, empty_m):
+    ops = TerminalOps(_three_jobs(), THREE_CRANES, BLOCKS, "dual", ["A", "B", "C"], policy=policy)
+    tasks = ops.dispatch(0.0, ["A", "B", "C"], dist_table(THREE_BY_THREE))
+    assert [t.job_ids for t in tasks] == [("J0",), ("J1",), ("J2",)]  # urgency order is the policy's input
+    assert [t.carrier_ids for t in tasks] == expected
+    assert sum(THREE_BY_THREE[t.leader_id][t.legs[0].point_id] for t in tasks) == empty_m
+
+
+def test_assignment_cost_is_drive_plus_crane_wait():
+    # two moves of crane_0 (cycle 100 s): the first ready now (lead 0), the second in 100 s
+    cranes = [CraneSpec("crane_0", 36.0, 10.0)]
+    jobs = [Job("J0", "discharge", 20, "crane_0", "block_0"), Job("J1", "discharge", 20, "crane_0", "block_1")]
+    d = {"A": {"crane_0": 50.0}, "B": {"crane_0": 250.0}}  # eta 10 s and 50 s at 5 m/s
+    pol = Assignment(speed_mps=5.0)
+    reqs = [Request("crane_0", 1, 0.0), Request("crane_0", 1, 100.0)]
+    cost = pol.cost_matrix(reqs, ["A", "B"], dist_table(d))
+    # eta + max(0, eta - lead): A 10 + 10 | 10 + 0, B 50 + 50 | 50 + 0
+    assert cost.tolist() == [[20.0, 10.0], [100.0, 50.0]]
+    ops = TerminalOps(jobs, cranes, BLOCKS, "dual", ["B", "A"], policy=pol)
+    tasks = ops.dispatch(0.0, ["B", "A"], dist_table(d))
+    # equal drive either way (60 s); A to the move that is due now saves the crane 40 s
+    assert [(t.job_ids, t.carrier_ids) for t in tasks] == [(("J0",), ("A",)), (("J1",), ("B",))]
+
+
+def test_assignment_pairs_take_two_columns_and_the_nearer_leads():
+    jobs = [Job("J0", "discharge", 40, "crane_0", "block_0"), Job("J1", "discharge", 20, "crane_1", "block_0")]
+    ops = TerminalOps(jobs, THREE_CRANES[:2], BLOCKS, "dual", ["A", "B", "C"], policy=Assignment(speed_mps=5.0))
+    tasks = ops.dispatch(0.0, ["A", "B", "C"], dist_table(THREE_BY_THREE))
+    # J0 needs two of A (100), B (120), C (400); J1 then one: {A, B} + C = 1020 m against
+    # {B, C} + A = 670 m and {A, C} + B = 1000 m; B (120 m) is nearer than C (400 m) and leads
+    assert [(t.job_ids, t.carrier_ids, t.leader_id) for t in tasks] == [(("J0",), ("B", "C"), "B"), (("J1",), ("A",), "A")]
+
+
+def test_assignment_serves_what_the_free_carriers_cover_in_urgency_order():
+    # two free carriers, three 20 ft jobs: the two most urgent (J0, J1) are dispatched, J2 waits
+    ops = TerminalOps(_three_jobs(), THREE_CRANES, BLOCKS, "single", ["A", "B"], policy=Assignment(speed_mps=5.0))
+    tasks = ops.dispatch(0.0, ["A", "B"], dist_table(THREE_BY_THREE))
+    assert [(t.job_ids, t.carrier_ids) for t in tasks] == [(("J0",), ("B",)), (("J1",), ("A",))]
+    assert ops.pending() == ("J2",)
+
+
+def test_make_policy_names():
+    assert isinstance(make_policy("nearest", 6.0), NearestFirst)
+    assert make_policy("assignment", 6.0).speed_mps == 6.0
+    with pytest.raises(ValueError):
+        make_policy("auction", 6.0)

@@ -39,7 +39,7 @@ import pandas as pd
 
 from portsim.core.docking import leader_stop_offset
 from portsim.cosim.director import DirectorHost
-from portsim.terminal.energy import CONTAINER_MASS_KG, SMALL_AGV_ENERGY, EnergyMeter
+from portsim.terminal.energy import CONTAINER_MASS_KG, SMALL_AGV_ENERGY, EnergyMeter, EnergySpec
 from portsim.terminal.ops import Task, TerminalOps
 from portsim.terminal.spots import BufferBays, SpotBook
 
@@ -72,7 +72,8 @@ class OpsDirector:
     """Drives the small AGVs of one `TerminalOps` (fleet "dual") through `Cosimulation`."""
 
     def __init__(self, ops: TerminalOps, slots: list[tuple[str, float]], unpark_clearance_m: float = 25.0,
-                 formation_timeout_s: float = 900.0, approach_zone_m: float = 40.0, points=None):
+                 formation_timeout_s: float = 900.0, approach_zone_m: float = 40.0, points=None,
+                 energy: EnergySpec = SMALL_AGV_ENERGY, container_mass_kg=CONTAINER_MASS_KG):
         """slots: the buffer bays (edge, front-axle position), at least one per carrier; points:
         the network's handover points ({id: HandoverPoint}) when legs name stations."""
         if ops.fleet != "dual":
@@ -81,8 +82,8 @@ class OpsDirector:
         self.buffer = BufferBays(slots, "small", len(ops.carrier_ids))
         self.slots = self.buffer.assign_in_order(ops.carrier_ids)
         self.spots = SpotBook(points) if points is not None else None
-        self.energy = EnergyMeter(SMALL_AGV_ENERGY, len(ops.carrier_ids))
-        self.container_mass_kg = dict(CONTAINER_MASS_KG)
+        self.energy = EnergyMeter(energy, len(ops.carrier_ids))
+        self.container_mass_kg = dict(container_mass_kg)
         self._odo_prev: list[float] = [0.0] * len(ops.carrier_ids)
         self._t_prev_s = 0.0
         self.unpark_clearance_m = unpark_clearance_m

@@ -13,7 +13,9 @@ idle in a buffer bay. Aerodynamic drag is left out: at 6 m/s it is under 2 % of 
 resistance for a 34 t AGV (1/2 rho c_d A v^2 = 0.5 x 1.2 x 1.0 x 9 m^2 x 36 = 194 N against
 m g C_rr = 3.3 kN).
 
-Parameters (`EnergySpec`, scenario table `[energy.single]` / `[energy.small]`) and their sources:
+Parameters (`EnergySpec`; scenario tables `[energy.single]`, `[energy.small]` with the keys
+empty_mass_kg, rolling_resistance, drivetrain_efficiency, regen_share, aux_power_w, and
+`[energy.container_mass_kg]` with keys "20", "40", "45"; `read_energy`) and their sources:
 
 * 15 m AGV empty mass 34 t: Maasvlakte 2 battery AGVs (terminal.md).
 * Small AGV empty mass 12 t (assumption): 6.2 m x 2.5 m, 41 % of the 15 m AGV's length and
@@ -33,9 +35,12 @@ Parameters (`EnergySpec`, scenario table `[energy.single]` / `[energy.small]`) a
 """
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields, replace
+from typing import Mapping
 
 import numpy as np
+
+from portsim.config.tables import Table
 
 G_MPS2 = 9.81  # [m/s^2]
 J_PER_KWH = 3.6e6
@@ -53,6 +58,36 @@ class EnergySpec:
 SINGLE_AGV_ENERGY = EnergySpec(empty_mass_kg=34000.0, aux_power_w=3000.0)
 SMALL_AGV_ENERGY = EnergySpec(empty_mass_kg=12000.0, aux_power_w=1500.0)
 CONTAINER_MASS_KG = {20: 14000.0, 40: 22000.0, 45: 24000.0}
+# [energy.<fleet>] key -> (check, what): masses and power physical, shares within [0, 1]
+_SPEC_CHECKS = {"empty_mass_kg": (lambda v: v > 0, "> 0"), "rolling_resistance": (lambda v: 0 <= v < 1, "in [0, 1)"),
+                "drivetrain_efficiency": (lambda v: 0 < v <= 1, "in (0, 1]"), "regen_share": (lambda v: 0 <= v <= 1, "in [0, 1]"),
+                "aux_power_w": (lambda v: v >= 0, ">= 0")}
+
+
+@dataclass(frozen=True)
+class EnergySettings:
+    """The scenario's `[energy]`: one `EnergySpec` per fleet and the containers' gross masses."""
+
+    single: EnergySpec = SINGLE_AGV_ENERGY
+    small: EnergySpec = SMALL_AGV_ENERGY
+    container_mass_kg: Mapping[int, float] = field(default_factory=lambda: dict(CONTAINER_MASS_KG))
+
+
+def read_energy(top: Table) -> EnergySettings:
+    """`[energy]` of a scenario (every key optional, defaults above); bad values -> one line
+    naming the file and the key."""
+    en = top.sub("energy", {})
+    specs = {}
+    for fleet, default in (("single", SINGLE_AGV_ENERGY), ("small", SMALL_AGV_ENERGY)):
+        t = en.sub(fleet, {})
+        specs[fleet] = replace(default, **{f.name: t.get(f.name, float, getattr(default, f.name), *_SPEC_CHECKS[f.name])
+                                           for f in fields(EnergySpec)})
+        t.done()
+    mt = en.sub("container_mass_kg", {})
+    masses = {size: mt.get(str(size), float, mass, lambda v: v > 0, "> 0") for size, mass in CONTAINER_MASS_KG.items()}
+    mt.done()
+    en.done()
+    return EnergySettings(specs["single"], specs["small"], masses)
 
 
 def step_energy_j(v0_mps, v1_mps, mass_kg, dt_s: float, spec: EnergySpec, on_duty=True):

@@ -48,8 +48,11 @@ Model
     blocks then one crane drop-off for loads; one crane pick-up then the block drop-offs for
     discharges; one leg when both use the same block; two block legs are ordered by the shorter
     route when `point_distance_fn` is given, else in job order).
-  - policy (`DispatchPolicy`): `NearestFirst` (default: smallest `distance_fn(carrier, point)`
-    to the pick-up, ties by the order of the idle list) or `FirstIdle` (the idle list's order).
+  - policy (`DispatchPolicy`, scenario `[dispatch] policy`): the round's tasks (in urgency
+    order, as many as the free carriers cover) get their carriers from `NearestFirst` (default:
+    task by task, the smallest `distance_fn(carrier, point)` to the pick-up, ties by the order
+    of the idle list), `Assignment` (all at once, least empty drive plus crane wait, scipy's
+    linear_sum_assignment) or `FirstIdle` (the idle list's order; tests).
 * **Carrier states** (carrier_frame): idle (no task), empty / loaded (driving with a task,
   without / with a container), docking (final approach, reported by the loop), waiting (docked,
   handover not started), handover (being served). The ops sets all but docking itself:
@@ -110,26 +113,55 @@ class Task:
         return tuple(seen)
 
 
+@dataclass(frozen=True)
+class Request:
+    """One task the dispatcher is about to start: `n` carriers to the pick-up `point_id`, whose
+    crane (or, for loads, the crane the box goes to) is estimated ready in `lead_s` [s]."""
+
+    point_id: str
+    n: int
+    lead_s: float
+
+
 class DispatchPolicy(Protocol):
     name: str
 
-    def choose(self, point_id: str, n: int, idle: Sequence[str], distance_fn: DistanceFn) -> tuple[str, ...]:
-        """`n` distinct carriers out of `idle` (len(idle) >= n) for a task picking up at
-        `point_id`; the first is the leader."""
+    def assign(self, requests: Sequence[Request], idle: Sequence[str], distance_fn: DistanceFn) -> list[tuple[str, ...]]:
+        """Distinct carriers out of `idle` for every request (sum of n <= len(idle)), in request
+        order; within a request the first is the leader."""
 
 
-class NearestFirst:
-    """The n idle carriers with the shortest route to the pick-up point, nearest first (ties:
-    the order of the idle list). For a pair, the nearer one leads."""
+def _leader_first(point_id: str, chosen: Sequence[str], distance_fn: DistanceFn) -> tuple[str, ...]:
+    """A pair's leader is the carrier nearer to the pick-up (ties: the order given)."""
+    order = sorted(range(len(chosen)), key=lambda i: (float(distance_fn(chosen[i], point_id)), i))
+    return tuple(chosen[i] for i in order)
 
-    name = "nearest_first"
+
+class _Sequential:
+    """Requests served one after the other, each by `choose` out of the carriers still free."""
+
+    def assign(self, requests, idle, distance_fn):
+        free, out = list(idle), []
+        for r in requests:
+            chosen = self.choose(r.point_id, r.n, free, distance_fn)
+            free = [c for c in free if c not in chosen]
+            out.append(chosen)
+        return out
+
+
+class NearestFirst(_Sequential):
+    """Greedy in urgency order: each task takes the n free carriers with the shortest route to
+    its pick-up point, nearest first (ties: the order of the idle list). For a pair, the nearer
+    one leads."""
+
+    name = "nearest"
 
     def choose(self, point_id, n, idle, distance_fn):
         order = sorted(range(len(idle)), key=lambda i: (float(distance_fn(idle[i], point_id)), i))
         return tuple(idle[i] for i in order[:n])
 
 
-class FirstIdle:
+class FirstIdle(_Sequential):
     """The first n carriers of the idle list as the loop gives it (e.g. longest idle first)."""
 
     name = "first_idle"
@@ -138,7 +170,59 @@ class FirstIdle:
         return tuple(idle[:n])
 
 
-POLICIES = {p.name: p for p in (NearestFirst, FirstIdle)}
+class Assignment:
+    """All requests of one dispatch round at once (`scipy.optimize.linear_sum_assignment`).
+
+    A request for n carriers is n columns; carrier i in column j costs
+
+        eta_ij + max(0, eta_ij - lead_j),   eta_ij = distance_fn(i, point_j) / speed_mps
+
+    [s]: the empty drive plus the crane's wait for it. While every carrier can be there in time
+    this minimises the fleet's total empty driving (greedy nearest-first, job by job, does not);
+    a carrier that would make a crane wait counts that wait on top. A pair's leader is its
+    carrier nearer to the pick-up."""
+
+    name = "assignment"
+
+    def __init__(self, speed_mps: float):
+        if not speed_mps > 0:
+            raise ValueError(f"speed_mps must be > 0, got {speed_mps}")
+        self.speed_mps = float(speed_mps)
+
+    def cost_matrix(self, requests: Sequence[Request], idle: Sequence[str], distance_fn: DistanceFn):
+        """[s], one row per idle carrier, one column per carrier slot (request r repeated r.n times)."""
+        import numpy as np
+
+        cols = [r for r in requests for _ in range(r.n)]
+        eta = np.array([[float(distance_fn(c, r.point_id)) for r in cols] for c in idle]).reshape(len(idle), len(cols))
+        eta /= self.speed_mps
+        lead = np.array([r.lead_s for r in cols], dtype=float)
+        return eta + np.maximum(0.0, eta - lead)
+
+    def assign(self, requests, idle, distance_fn):
+        from scipy.optimize import linear_sum_assignment
+
+        cost = self.cost_matrix(requests, idle, distance_fn)
+        rows, cols = linear_sum_assignment(cost)
+        carrier_of_col = dict(zip(cols.tolist(), rows.tolist()))
+        out, k = [], 0
+        for r in requests:
+            chosen = [idle[carrier_of_col[k + i]] for i in range(r.n)]
+            out.append(_leader_first(r.point_id, chosen, distance_fn))
+            k += r.n
+        return out
+
+
+POLICY_NAMES = ("nearest", "assignment")  # the scenario's [dispatch] policy
+
+
+def make_policy(name: str, speed_mps: float) -> DispatchPolicy:
+    """The policy a scenario names; `speed_mps`: the fleet's cruise speed (assignment's ETAs)."""
+    if name == "nearest":
+        return NearestFirst()
+    if name == "assignment":
+        return Assignment(speed_mps)
+    raise ValueError(f"dispatch policy must be one of {POLICY_NAMES}, got {name!r}")
 
 
 @dataclass
@@ -445,7 +529,8 @@ class TerminalOps:
     def _in_flight(self, c: _CraneState) -> int:
         return sum(1 for j in c.queue if self.jobs[j].task_id)
 
-    def _candidate(self) -> _CraneState | None:
+    def _candidate(self) -> tuple[_CraneState, float] | tuple[None, float]:
+        """The crane whose next undispatched job is most urgent and that job's estimated ready time [s]."""
         best, best_key = None, None
         for c in self.cranes.values():
             if c.next_dispatch >= len(c.jobs):
@@ -458,7 +543,7 @@ class TerminalOps:
             key = (base + ahead * c.spec.cycle_s, c.order)
             if best_key is None or key < best_key:
                 best, best_key = c, key
-        return best
+        return (best, best_key[0]) if best is not None else (None, math.nan)
 
     def _jobs_of_next_task(self, c: _CraneState) -> list[Job]:
         first = self.jobs[c.jobs[c.next_dispatch]].job
@@ -505,29 +590,42 @@ class TerminalOps:
         if unknown:
             raise ValueError(f"unknown carrier {unknown[0]!r}")
         free = [c for c in idle_ids if c not in self._carrier_task]
-        out: list[Task] = []
-        while free:
-            crane = self._candidate()
+        # the round's tasks in urgency order, strict priority: stop at the first one the free
+        # carriers cannot cover (a 40 ft job is not starved by 20 ft jobs)
+        batch: list[tuple[_CraneState, list[Job]]] = []
+        requests: list[Request] = []
+        budget = len(free)
+        while budget:
+            crane, ready_s = self._candidate()
             if crane is None:
                 break
             jobs = self._jobs_of_next_task(crane)
             n = 2 if self.fleet == "dual" and jobs[0].size_ft != 20 else 1
-            if len(free) < n:
+            if n > budget:
                 break
-            chosen = tuple(self.policy.choose(jobs[0].pickup_point, n, list(free), distance_fn))
-            if len(chosen) != n or len(set(chosen)) != n or any(c not in free for c in chosen):
-                raise ValueError(f"policy {self.policy.name!r} chose {chosen} out of {free} (needed {n})")
+            crane.next_dispatch += len(jobs)  # committed: every request of the round is served
+            budget -= n
+            batch.append((crane, jobs))
+            requests.append(Request(jobs[0].pickup_point, n, ready_s - t))
+        if not batch:
+            return []
+        assigned = self.policy.assign(requests, list(free), distance_fn)
+        flat = [c for chosen in assigned for c in chosen]
+        if (len(assigned) != len(requests) or any(len(a) != r.n for a, r in zip(assigned, requests))
+                or len(set(flat)) != len(flat) or any(c not in free for c in flat)):
+            raise ValueError(f"policy {self.policy.name!r} chose {assigned} out of {free} (needed {[r.n for r in requests]})")
+        out: list[Task] = []
+        for (crane, jobs), chosen in zip(batch, assigned):
+            chosen = tuple(chosen)
             legs = self._legs(jobs, chosen[0], distance_fn)
             task = Task(f"T{len(self.tasks) + 1:04d}", chosen, chosen[0], legs)
             self.tasks[task.task_id] = _TaskState(task, t)
-            crane.next_dispatch += len(jobs)
             for j in jobs:
                 rec = self.jobs[j.job_id]
                 rec.task_id, rec.carrier_ids, rec.assigned_s = task.task_id, chosen, t
             for cid in chosen:
                 self._carrier_task[cid] = task.task_id
                 self._set_carrier(t, cid, "empty")
-                free.remove(cid)
             out.append(task)
         return out
 

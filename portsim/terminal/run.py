@@ -19,7 +19,7 @@ from portsim.util.output import write_csv
 from portsim.network.net import load_buffers
 from portsim.sumo.bridge import SINGLE_AGV, SMALL_AGV, SumoBridge
 from portsim.terminal.spots import buffer_bays
-from portsim.terminal.ops import TerminalOps
+from portsim.terminal.ops import TerminalOps, make_policy
 
 FLEETS = ("dual", "single")
 
@@ -46,9 +46,11 @@ def fleet_bays(config: CosimConfig, net, n: int, vehicle_length_m: float) -> lis
 def run_dual(config: CosimConfig, net, sumo_dir: Path, gui: bool = False, progress=None) -> FleetResult:
     cranes, blocks = _cranes_blocks(config)
     ids = small_agv_ids(config.n_small_agvs)
-    ops = TerminalOps(config.workload.jobs, cranes, blocks, "dual", ids)
+    policy = make_policy(config.workload.dispatch.policy, min(config.driving.cruise_speed_mps, SMALL_AGV.max_speed_mps))
+    ops = TerminalOps(config.workload.jobs, cranes, blocks, "dual", ids, policy=policy)
     slots = slot_front_axle(fleet_bays(config, net, len(ids), SMALL_AGV.length_m), config.geometry.front_overhang_m)
-    director = OpsDirector(ops, slots, points=config.points)
+    director = OpsDirector(ops, slots, points=config.points, energy=config.workload.energy.small,
+                           container_mass_kg=config.workload.energy.container_mass_kg)
     with SumoBridge(config.net_file, step_length_s=config.sumo_step_s, out_dir=sumo_dir, seed=config.seed, gui=gui,
                     extra_options={"device.fcd.period": config.fcd_period_s}) as bridge:
         r = Cosimulation(config, net, bridge, director=director).run(progress=progress)
@@ -59,11 +61,14 @@ def run_dual(config: CosimConfig, net, sumo_dir: Path, gui: bool = False, progre
 def run_single(config: CosimConfig, net, sumo_dir: Path, gui: bool = False, progress=None) -> FleetResult:
     cranes, blocks = _cranes_blocks(config)
     ids = baseline_carrier_ids(config.n_single_agvs)
-    ops = TerminalOps(config.workload.jobs, cranes, blocks, "single", ids)
+    ops = TerminalOps(config.workload.jobs, cranes, blocks, "single", ids,
+                      policy=make_policy(config.workload.dispatch.policy, SINGLE_AGV.max_speed_mps))
+    energy = config.workload.energy
     bc = BaselineConfig(config.net_file, config.points, config.n_single_agvs, duration_s=config.duration_s,
                         sumo_step_s=config.sumo_step_s, lane_interval_s=config.lane_interval_s,
                         pos_tol_m=config.docking.pos_tol_m, heading_tol_rad=config.docking.heading_tol_rad,
-                        bays=tuple(fleet_bays(config, net, config.n_single_agvs, SINGLE_AGV.length_m)))
+                        bays=tuple(fleet_bays(config, net, config.n_single_agvs, SINGLE_AGV.length_m)),
+                        energy=energy.single, container_mass_kg=dict(energy.container_mass_kg))
     with SumoBridge(config.net_file, step_length_s=config.sumo_step_s, out_dir=sumo_dir, seed=config.seed, gui=gui,
                     extra_options={"device.fcd.period": config.fcd_period_s}) as bridge:
         r = run_baseline(bc, net, ops, bridge, progress=progress)

@@ -6,6 +6,7 @@ handover point that does not exist -> PortsimInputError, one line naming the fil
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 from pathlib import Path
 
 
@@ -13,6 +14,9 @@ from portsim.core.controllers import CONTROLLER_NAMES
 from portsim.config.sections import read_duration, read_id, read_gains, read_limits, read_seed, read_supervisor, read_vehicle
 from portsim.cosim.loop import CosimConfig, DockingSettings, DrivingSettings, UnitSpec
 from portsim.util.resources import find, resolve_toml, shipped_dir
+from portsim.terminal.energy import read_energy
+from portsim.terminal.ops import POLICY_NAMES
+from portsim.terminal.workload import DispatchSettings
 from portsim.cosim.fleet import FleetSettings
 from portsim.network.net import NETWORKS_DIR, load_handover_points, load_net, net_file_of
 from portsim.config.tables import NON_NEG, POSITIVE, Table, read_toml
@@ -42,6 +46,15 @@ def _check_buffer_room(fl: Table, net_dir: Path, net, points, sizes: dict[str, i
             if n > room:
                 raise fl.err(key, f"the {fleet} fleet's {n} AGVs do not fit in the buffer of {net_dir.name} ({room} bays "
                                   f"of {length_m:g} m)")
+
+
+def read_dispatch(top: Table) -> DispatchSettings:
+    """`[dispatch]` of a terminal scenario: policy "nearest" (default) | "assignment"."""
+    dp = top.sub("dispatch", {})
+    policy = dp.get("policy", str, DispatchSettings.policy, lambda v: v in POLICY_NAMES,
+                    " | ".join(f"{n!r}" for n in POLICY_NAMES))
+    dp.done()
+    return DispatchSettings(policy)
 
 
 def load_terminal_scenario(path: Path, duration_s: float | None = None, seed: int | None = None):
@@ -120,6 +133,7 @@ def load_terminal_scenario(path: Path, duration_s: float | None = None, seed: in
         from portsim.terminal.workload import WORKLOAD_TOP_KEYS, parse_workload
         workload = parse_workload(path, raw, points, seed=seed, default_seed=sd)
         top.seen.update(WORKLOAD_TOP_KEYS)
+        workload = replace(workload, dispatch=read_dispatch(top), energy=read_energy(top))
         fl = top.sub("fleets", {})
         n_cranes = len(workload.cranes)  # terminal.md: 4.6-6 AGVs per crane; 2 small AGVs carry what one 15 m does
         n_single = fl.get("single_agvs", int, 5 * n_cranes, lambda v: v >= 1, ">= 1 (a fleet of zero cannot work)")

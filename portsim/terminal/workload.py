@@ -44,6 +44,7 @@ import numpy as np
 
 from portsim.util.errors import PortsimInputError
 from portsim.config.tables import Table
+from portsim.terminal.energy import EnergySettings
 
 KINDS = ("discharge", "load")
 SIZES_FT = (20, 40, 45)
@@ -101,11 +102,20 @@ class BlockSpec:
 
 
 @dataclass(frozen=True)
+class DispatchSettings:
+    """The scenario's `[dispatch]` (portsim.terminal.ops): policy "nearest" | "assignment"."""
+
+    policy: str = "nearest"
+
+
+@dataclass(frozen=True)
 class Workload:
     cranes: tuple[CraneSpec, ...]
     blocks: tuple[BlockSpec, ...]
     jobs: tuple[Job, ...]
     source: str  # "csv:<path>" or "generated:seed=<seed>"
+    dispatch: DispatchSettings = DispatchSettings()
+    energy: EnergySettings = EnergySettings()  # [energy]: masses and coefficients of both fleets
 
 
 def _check_mix(mix: Mapping[int, float]) -> dict[int, float]:

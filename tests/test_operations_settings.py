@@ -1,0 +1,56 @@
+"""Scenario settings of terminal operations: [dispatch] policy and [energy] (validated, one line
+naming the file and the key), and where they reach the fleets."""
+from __future__ import annotations
+
+import pytest
+
+from fixture_paths import FIXTURE_SCENARIOS_DIR
+from portsim.terminal.energy import CONTAINER_MASS_KG, SINGLE_AGV_ENERGY, SMALL_AGV_ENERGY, EnergySettings
+from portsim.terminal.scenario import load_terminal_scenario
+from portsim.util.errors import PortsimInputError
+
+BASE = FIXTURE_SCENARIOS_DIR / "loop_ops.toml"
+
+
+def _with(tmp_path, extra: str):
+    text = BASE.read_text().replace('network = "../networks/loop"', f'network = "{FIXTURE_SCENARIOS_DIR.parent / "networks" / "loop"}"')
+    p = tmp_path / "s.toml"
+    p.write_text(text + "\n" + extra)
+    return p
+
+
+def test_defaults_without_the_tables(tmp_path):
+    config, _, _ = load_terminal_scenario(_with(tmp_path, ""))
+    assert config.workload.dispatch.policy == "nearest"
+    assert config.workload.energy == EnergySettings()
+    assert config.workload.energy.single == SINGLE_AGV_ENERGY and config.workload.energy.small == SMALL_AGV_ENERGY
+
+
+def test_settings_are_read(tmp_path):
+    p = _with(tmp_path, '[dispatch]\npolicy = "assignment"\n[energy.small]\nempty_mass_kg = 9000.0\nregen_share = 0.5\n'
+                        '[energy.single]\naux_power_w = 0.0\n[energy.container_mass_kg]\n40 = 25000.0\n')
+    config, _, _ = load_terminal_scenario(p)
+    e = config.workload.energy
+    assert config.workload.dispatch.policy == "assignment"
+    assert (e.small.empty_mass_kg, e.small.regen_share, e.small.aux_power_w) == (9000.0, 0.5, SMALL_AGV_ENERGY.aux_power_w)
+    assert e.single.aux_power_w == 0.0 and e.single.empty_mass_kg == SINGLE_AGV_ENERGY.empty_mass_kg
+    assert e.container_mass_kg == {**CONTAINER_MASS_KG, 40: 25000.0}
+
+
+@pytest.mark.parametrize("extra, message", [
+    ('[dispatch]\npolicy = "auction"\n', "[dispatch] policy: must be 'nearest' | 'assignment' (got 'auction')"),
+    ('[dispatch]\nrule = "nearest"\n', "[dispatch] rule: unknown key"),
+    ("[energy.small]\nregen_share = 1.5\n", "[energy.small] regen_share: must be in [0, 1] (got 1.5)"),
+    ("[energy.single]\nempty_mass_kg = 0.0\n", "[energy.single] empty_mass_kg: must be > 0 (got 0.0)"),
+    ("[energy.single]\ndrivetrain_efficiency = 1.2\n", "[energy.single] drivetrain_efficiency: must be in (0, 1] (got 1.2)"),
+    ("[energy.small]\naux_power_w = -1.0\n", "[energy.small] aux_power_w: must be >= 0 (got -1.0)"),
+    ('[energy.small]\nrolling_resistance = "low"\n', "[energy.small] rolling_resistance: expected a number, got str 'low'"),
+    ("[energy.container_mass_kg]\n30 = 1.0\n", "[energy.container_mass_kg] 30: unknown key"),
+    ("[energy.container_mass_kg]\n20 = -1.0\n", "[energy.container_mass_kg] 20: must be > 0 (got -1.0)"),
+    ("[energy.medium]\nempty_mass_kg = 1.0\n", "[energy] medium: unknown key"),
+])
+def test_bad_settings_name_file_and_key(tmp_path, extra, message):
+    p = _with(tmp_path, extra)
+    with pytest.raises(PortsimInputError) as exc:
+        load_terminal_scenario(p)
+    assert str(exc.value) == f"{p}: {message}"
