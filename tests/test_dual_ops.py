@@ -18,8 +18,8 @@ LOOP = FIXTURE_NETWORKS_DIR / "loop"
 GAINS = (("eps1", 0.01), ("eps2", 0.01), ("xi1", 0.001), ("xi2", 0.01), ("k1", 1.5), ("k2", 1.5))
 
 
-@pytest.fixture(scope="module")
-def run():
+@pytest.fixture(scope="module", params=[True, False], ids=["keep_pairs", "split_pairs"])
+def run(request):
     net = load_net(net_file_of(LOOP))
     points = {p.point_id: p for p in load_handover_points(LOOP, net)}
     jobs = [Job("J1", "discharge", 40, "crane_0", "block_0"), Job("J2", "load", 20, "crane_0", "block_0"),
@@ -29,7 +29,7 @@ def run():
     slots = depot_slots(net, points, len(ids), SMALL_AGV.length_m)
     config = CosimConfig(net_file_of(LOOP), points, duration_s=900.0,
                          fleet=FleetSettings(controller="smc", gains=GAINS, limits=ActuatorLimits(ang_accel_max_radps2=5.0)))
-    director = OpsDirector(ops, slot_front_axle(slots, config.geometry.front_overhang_m))
+    director = OpsDirector(ops, slot_front_axle(slots, config.geometry.front_overhang_m), keep_pairs=request.param)
     with SumoBridge(config.net_file, step_length_s=config.sumo_step_s, seed=1) as bridge:
         result = Cosimulation(config, net, bridge, director=director).run()
     return ops, director, result, slots
@@ -51,9 +51,12 @@ def test_assignments_and_order(run):
     # J2 (20 ft load, pick-up at block_0 on the yard lane): one of the east-lane AGVs, the one
     # further up the east lane (A03) is nearer to the yard lane
     assert t.loc["T0002", "job_ids"] == "J2" and t.loc["T0002", "carrier_ids"] == "A03"
-    # J3 (40 ft) needs two: it waits until two AGVs are back in the depot
-    assert t.loc["T0003", "job_ids"] == "J3" and t.loc["T0003", "assigned_s"] > t.loc["T0001", "done_s"] - 1e-9
+    # J3 (40 ft) needs two: it waits for two free AGVs, and takes them where they stand as the
+    # J1 pair finishes (no trip to the buffer in between)
+    assert t.loc["T0003", "job_ids"] == "J3" and t.loc["T0003", "assigned_s"] >= t.loc["T0001", "done_s"] - 1e-9
     assert len(t.loc["T0003", "carrier_ids"].split()) == 2
+    assert t.loc["T0003", "assigned_s"] == min(t.loc["T0001", "done_s"], t.loc["T0002", "done_s"]) or \
+        t.loc["T0003", "assigned_s"] == max(t.loc["T0001", "done_s"], t.loc["T0002", "done_s"])
 
 
 def test_all_jobs_done_docked_and_formed(run):
@@ -67,7 +70,12 @@ def test_all_jobs_done_docked_and_formed(run):
     assert (pairs.leader_id.iloc[0], pairs.follower_id.iloc[0]) == ("A04", "A02")
     assert (d.gap_err_m.abs().dropna() <= 0.02).all()  # the 1.0 m between the bodies, to docking accuracy
     f = director.formations_frame()
-    assert list(f.task_id) == ["T0001", "T0003"]
+    t = ops.tasks_frame().set_index("task_id")
+    if director.keep_pairs and t.loc["T0003", "carrier_ids"] == t.loc["T0001", "carrier_ids"]:
+        # the J1 pair, still coupled, takes J3 as it is: no new formation
+        assert list(f.task_id) == ["T0001"] and director.stats()["kept_pair_tasks"] == 1
+    else:
+        assert list(f.task_id) == ["T0001", "T0003"] and director.stats()["kept_pair_tasks"] == 0
     assert f.formed_s.notna().all() and (f.failed == "").all()
     assert (f.start_s <= f.formed_s).all() and (f.formed_s <= f.docked_s).all()
     assert (f.formed_distance_m > 0).all()

@@ -7,8 +7,9 @@ import math
 import pandas as pd
 import pytest
 
-from portsim.terminal.kpis import (COMPARISON_COLUMNS, METRICS, comparison_frame, compute_kpis, kpis_json, queue_kpis,
-                          zone_of)
+from portsim.terminal.kpis import (COMPARISON_COLUMNS, EARLY_MARGIN_S, METRICS, comparison_frame, compute_kpis, kpis_json,
+                                   queue_kpis, zone_of)
+from portsim.terminal.spots import StandstillMeter
 from portsim.terminal.ops import CARRIER_COLUMNS, CRANE_COLUMNS, QUEUE_COLUMNS, TASK_COLUMNS
 
 
@@ -29,7 +30,7 @@ def frames():
     dockings = pd.DataFrame({"approach": ["straight", "straight", "turning"], "pos_err_m": [0.01, 0.03, 0.05],
                              "heading_err_rad": [0.001, -0.02, 0.03], "within_tol": [True, False, False]})
     jobs = pd.DataFrame({"job_id": ["J1", "J2", "J3"], "size_ft": [20, 40, 45], "teu": [1, 2, 2],
-                         "dropoff_done_s": [5.0, math.nan, 7.0]})
+                         "dropoff_done_s": [5.0, math.nan, 7.0], "assigned_s": [0.0, 1.0, 2.0]})
     collisions = pd.DataFrame([[1.0, "a", "b", "sumo", "collision"]],
                               columns=["time_s", "vehicle_a", "vehicle_b", "source", "detail"])
     return dict(jobs=jobs, cranes=cranes, carriers=carriers, tasks=tasks, queues=queues, lanes=lanes,
@@ -76,6 +77,31 @@ def test_kpis_by_hand():
     assert m["road_area_m2s"] == compute_kpis("single", **frames(), duration_s=100.0, road_area_m2s=2100.0)["metrics"]["road_area_m2s"]
     text = kpis_json(k)
     assert text == kpis_json(k) and json.loads(text)["metrics"]["moves_per_hour"] == 5.0
+
+
+def test_unfinished_early_jobs_and_standstill():
+    # a one-hour run: jobs dispatched up to 3000 s (EARLY_MARGIN_S before the end) must be done by
+    # 3600 s. J1 done, J2 never, J3 done after the end, J4 dispatched too late to count, J5 never dispatched
+    f = frames()
+    f["jobs"] = pd.DataFrame({"job_id": ["J1", "J2", "J3", "J4", "J5"], "size_ft": [20] * 5, "teu": [1] * 5,
+                              "assigned_s": [0.0, 2999.0, 3000.0, 3000.5, math.nan],
+                              "dropoff_done_s": [500.0, math.nan, 3600.5, math.nan, math.nan]})
+    assert 3600.0 - EARLY_MARGIN_S == 3000.0
+    m = compute_kpis("dual", **f, duration_s=3600.0, road_area_m2s=0.0,
+                     energy={"max_standstill_outside_buffer_s": 42.5})["metrics"]
+    assert m["jobs_completed"] == 1 and m["unfinished_early_jobs"] == 2  # J2 and J3
+    assert m["max_standstill_outside_buffer_s"] == 42.5
+
+
+def test_standstill_meter_by_hand():
+    # dt 0.5 s; vehicle 0 stops at 0.5 s and stands until 2.0 s (1.5 s), then 1 s more from 2.5 s;
+    # vehicle 1 stands still the whole time but in a bay from 1.0 s on (0.5 s outside)
+    meter = StandstillMeter(2)
+    for t, v0, bay1 in [(0.5, 1.0, False), (1.0, 0.0, True), (1.5, 0.0, True), (2.0, 0.0, True), (2.5, 2.0, True),
+                        (3.0, 0.0, True), (3.5, 0.0, True)]:
+        meter.step(t, [v0, 0.0], [False, bay1])
+    assert meter.max_s.tolist() == [1.5, 0.5]
+    assert meter.totals() == {"max_standstill_outside_buffer_s": 1.5}
 
 
 def test_queue_window():

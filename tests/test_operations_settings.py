@@ -54,3 +54,17 @@ def test_bad_settings_name_file_and_key(tmp_path, extra, message):
     with pytest.raises(PortsimInputError) as exc:
         load_terminal_scenario(p)
     assert str(exc.value) == f"{p}: {message}"
+
+
+def test_dispatch_horizon_and_keep_pairs(tmp_path):
+    config, _, _ = load_terminal_scenario(_with(tmp_path, ""))
+    assert (config.workload.dispatch.horizon_s, config.workload.dispatch.keep_pairs) == (600.0, True)
+    config, _, _ = load_terminal_scenario(_with(tmp_path, "[dispatch]\nhorizon_s = inf\nkeep_pairs = false\n"))
+    assert (config.workload.dispatch.horizon_s, config.workload.dispatch.keep_pairs) == (float("inf"), False)
+    for extra, message in [("[dispatch]\nhorizon_s = 0\n", "[dispatch] horizon_s: must be a number > 0 (inf: no horizon), got 0"),
+                           ("[dispatch]\nhorizon_s = nan\n", "[dispatch] horizon_s: must be a number > 0 (inf: no horizon), got nan"),
+                           ('[dispatch]\nkeep_pairs = "yes"\n', "[dispatch] keep_pairs: expected bool, got str 'yes'")]:
+        p = _with(tmp_path, extra)
+        with pytest.raises(PortsimInputError) as exc:
+            load_terminal_scenario(p)
+        assert str(exc.value) == f"{p}: {message}"

@@ -251,3 +251,38 @@ def test_make_policy_names():
     assert make_policy("assignment", 6.0).speed_mps == 6.0
     with pytest.raises(ValueError):
         make_policy("auction", 6.0)
+
+
+@pytest.mark.parametrize("policy", [NearestFirst(), Assignment(speed_mps=5.0)])
+def test_a_coupled_pair_takes_the_next_pair_task(policy):
+    # J0 (40 ft, crane_0) and J1 (20 ft, crane_1); A+B still coupled (A leads), C alone: J0 keeps
+    # A+B as they are (810 m of empty run) and C takes J1
+    jobs = [Job("J0", "discharge", 40, "crane_0", "block_0"), Job("J1", "discharge", 20, "crane_1", "block_0")]
+    d = {"A": {"crane_0": 400.0, "crane_1": 10.0}, "B": {"crane_0": 410.0, "crane_1": 20.0},
+         "C": {"crane_0": 100.0, "crane_1": 500.0}}
+    ops = TerminalOps(jobs, THREE_CRANES[:2], BLOCKS, "dual", ["A", "B", "C"], policy=policy)
+    tasks = ops.dispatch(0.0, ["A", "B", "C"], dist_table(d), coupled={"A": "B"})
+    assert [(t.job_ids, t.carrier_ids, t.leader_id) for t in tasks] == [(("J0",), ("A", "B"), "A"), (("J1",), ("C",), "C")]
+    # uncoupled, the same carriers are paired by the policy: C and A (the nearest two) for J0
+    ops = TerminalOps(jobs, THREE_CRANES[:2], BLOCKS, "dual", ["A", "B", "C"], policy=NearestFirst())
+    tasks = ops.dispatch(0.0, ["A", "B", "C"], dist_table(d))
+    assert [t.carrier_ids for t in tasks] == [("C", "A"), ("B",)]
+
+
+def test_a_coupled_pair_without_pair_work_is_two_carriers():
+    jobs = [Job("J0", "discharge", 20, "crane_0", "block_0"), Job("J1", "discharge", 20, "crane_1", "block_0")]
+    d = {"A": {"crane_0": 30.0, "crane_1": 10.0}, "B": {"crane_0": 10.0, "crane_1": 20.0}}
+    ops = TerminalOps(jobs, THREE_CRANES[:2], BLOCKS, "dual", ["A", "B"])
+    tasks = ops.dispatch(0.0, ["A", "B"], dist_table(d), coupled={"A": "B"})
+    assert [t.carrier_ids for t in tasks] == [("B",), ("A",)]
+
+
+def test_horizon_holds_moves_due_later():
+    # crane_0's cycle is 100 s: J0 is due now, J1 at 100 s, J2 at 200 s (estimated ready times)
+    cranes = [CraneSpec("crane_0", 36.0, 10.0)]
+    jobs = [Job(f"J{k}", "discharge", 20, "crane_0", "block_0") for k in range(3)]
+    ops = TerminalOps(jobs, cranes, BLOCKS, "dual", ["A", "B", "C"], horizon_s=150.0)
+    tasks = ops.dispatch(0.0, ["A", "B", "C"], lambda c, p: 0.0)
+    assert [t.job_ids for t in tasks] == [("J0",), ("J1",)]  # J2 is 200 s ahead: held
+    assert ops.dispatch(49.0, ["C"], lambda c, p: 0.0) == []  # 151 s ahead
+    assert [t.job_ids for t in ops.dispatch(50.0, ["C"], lambda c, p: 0.0)] == [("J2",)]  # 150 s ahead

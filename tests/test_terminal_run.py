@@ -136,3 +136,20 @@ def test_job_csv_naming_unknown_block(tmp_path):
     line = proc.stderr.strip()
     assert "\n" not in line and "jobs.csv" in line and "block_9" in line and "block_id" in line
     assert not out.exists()
+
+
+def test_seed_2_draws_other_jobs_and_other_dual_results(tmp_path, out):
+    import json
+
+    other = tmp_path / "seed2"
+    assert main(["run", SCENARIO, "--out", str(other), "--quiet", "--duration", DURATION_S, "--seed", "2", "--fleet", "dual"]) == 0
+    cols = ["job_id", "kind", "size_ft", "crane_id", "block_id"]
+    one = read(out, "jobs.csv").query("fleet == 'dual'")[cols].reset_index(drop=True)
+    two = read(other, "jobs.csv").query("fleet == 'dual'")[cols].reset_index(drop=True)
+    assert len(one) == len(two) and list(one.job_id) == list(two.job_id)
+    assert not one.equals(two)  # another seed, another job list (same length, same ids)
+    m1 = json.loads((out / "kpis.json").read_text())["dual"]["metrics"]
+    m2 = json.loads((other / "kpis.json").read_text())["dual"]["metrics"]
+    differ = [k for k in ("jobs_completed", "qc_wait_s", "agv_cycle_time_s", "empty_travel_per_move_m", "energy_kwh")
+              if m1[k] != m2[k]]
+    assert len(differ) >= 3, differ  # the dual fleet's results follow the job list

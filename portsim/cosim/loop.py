@@ -162,6 +162,12 @@ class Cosimulation:
             self._dist_cache[key] = route_distance_m(self.router, edge, pos, self.cfg.points[point_id], 0.0)
         return self._dist_cache[key]
 
+    def distance_to_m(self, agv: int, edge_id: str, pos_m: float) -> float:
+        """Route length from a resting driver's front axle to `pos_m` on `edge_id` [m] (inf: no way)."""
+        edge, pos = self.where[agv]
+        routed = self.router.route(edge, pos, edge_id, pos_m, min_ahead_m=ROUTE_MIN_AHEAD_M)
+        return math.inf if routed is None else routed[1]
+
     def stopped(self, agv: int) -> bool:
         """The AGV (and its follower) slower than the docking settle speed."""
         return self.fleet.stopped(agv, self.cfg.docking.settle_speed_mps)

@@ -54,7 +54,7 @@ from portsim.network.routes import Router, approach_of, conflict_junctions, rout
 from portsim.sumo.bridge import SINGLE_AGV, SumoBridge, VehicleTypeSpec
 from portsim.terminal.energy import CONTAINER_MASS_KG, SINGLE_AGV_ENERGY, EnergyMeter, EnergySpec
 from portsim.terminal.ops import Task, TerminalOps
-from portsim.terminal.spots import BufferBays, SpotBook
+from portsim.terminal.spots import BufferBays, SpotBook, StandstillMeter
 
 
 
@@ -159,6 +159,7 @@ class Baseline:
         self.router = Router(net)
         self.recorder = Recorder("single", self.lane_ids, config.lane_interval_s)
         self.energy = EnergyMeter(config.energy, len(self.agvs))
+        self.standstill = StandstillMeter(len(self.agvs))
 
     # ------------------------------------------------------------------ routing
     def _route(self, road: str, pos_m: float, speed_mps: float, to_edge: str, to_pos_m: float):
@@ -316,6 +317,7 @@ class Baseline:
             speeds = b.speeds_on_road(ids)
             self.energy.step(speeds, [self.ops.carrier_payload_kg(v, c.container_mass_kg) for v in ids],
                              [self.ops.on_duty(v) for v in ids], c.sumo_step_s)
+            self.standstill.step(t_s, speeds, [a.state == "parked" for a in self.agvs])
             rec.road_area(sum(1 for a in self.agvs if a.state != "parked"), footprint)
             if rec.lanes_due(t_s):
                 rec.lanes(t_s, b.lane_occupancy(self.lane_ids))
@@ -325,7 +327,7 @@ class Baseline:
                 break
         return rec.result(t_s, time.perf_counter() - wall0,
                           {"n_agvs": c.n_agvs, "depot": [list(a.home) for a in self.agvs], "all_done": self.ops.all_done(),
-                           **self.energy.totals()})
+                           **self.standstill.totals(), **self.energy.totals()})
 
 
 def run_baseline(config: BaselineConfig, net, ops: TerminalOps, bridge: SumoBridge, progress=None) -> FleetResult:

@@ -4,31 +4,45 @@ A director for `portsim.cosim.loop.Cosimulation`. The same `TerminalOps` (fleet 
 15 m baseline uses dispatches the jobs: a 20 ft job to one small AGV, a 40/45 ft job to two, the
 one nearer to the pick-up being the leader.
 
+No depot trips
+--------------
+A carrier that finishes a task is offered to the dispatcher where it stands (at the drop-off
+spot) in the same step; only when there is no work for it does it drive to the nearest free
+buffer bay, park there off the road and wait to be dispatched from the bay. The 15 m baseline
+does the same (`portsim.terminal.baseline`). Lone AGVs and pairs kept coupled set off from the
+drop-off spot; a *new* pair whose leader stands on the road still costs the leader a trip to
+the nearest free bay first (step 1 below).
+
 Life of a pair task
 -------------------
-1. **Empty run and formation.** The leader (the AGV nearer to the pick-up) stays in its depot
-   slot; the follower leaves its own slot and drives to the pose right behind it (rear axle L_lvf
-   behind the leader's front axle). When it has settled there, the leader comes out onto the lane
-   in front of it and the two couple: the pair is *formed* (the follower's control point moves to
-   its rear axle and it tracks P_vf from then on). Forming at the leader's slot, not at the
-   pick-up, keeps other traffic from getting between the two on the one-lane apron.
-2. **To the pick-up, loaded run.** Coupled: the leader drives to the pick-up, then to the
-   drop-off; the follower by the formation controller, the supervisor active. Both dockings are
-   formation dockings.
-3. **Split.** After the drop-off handover both AGVs drive back to their depot slots.
+1. **Formation in the buffer.** A new pair forms at its leader's buffer bay: a leader on the
+   road (where its last task ended) first drives to the nearest free bay and parks (its
+   follower holds where it stands meanwhile); then the follower drives from its bay or straight
+   from where it stands on the road to the pose right behind the leader's bay (rear axle
+   L_lvf behind the leader's front axle). When it has settled there, the leader comes out onto
+   the lane in front of it and the two couple: the pair is *formed* (the follower's control
+   point moves to its rear axle and it tracks P_vf from then on). The leader off the road while
+   the follower closes up is what keeps this safe: a pair meeting on the apron would stand on a
+   handover lane sticking into the crane road's merge for as long as the later one needs to
+   arrive (measured on terminal_a: every crane road jammed within minutes, no job done), and a
+   follower blind to its leader on the way (the joining rule) ran into it when the leader slowed.
+2. **Loaded run.** Coupled: the leader drives to the pick-up, then the drop-off, the follower
+   by the formation controller, the supervisor active; formation dockings at both.
+3. **After the drop-off** the pair stays coupled (`keep_pairs`, on by default) and is offered
+   to the dispatcher as a pair: when the round has a 40/45 ft task it takes it coupled, from
+   where it stands (`TerminalOps.dispatch`, `coupled`); otherwise the two split where they
+   stand and are two single carriers (a 20 ft job, or the buffer).
 
-Lone AGVs (20 ft) leave their slot, drive to the pick-up, the drop-off, and home.
+Lone AGVs (20 ft) drive from where they stand to the pick-up, then the drop-off.
 
-Depot. Idle AGVs stand *off the road* in depot slots, as the baseline's 15 m AGVs do with SUMO's
-parking flag (`portsim.terminal.baseline.depot_slots`, the same slots): a parked small AGV is taken out of
-SUMO and out of the traffic checks, and put back on the lane when it leaves, once no other AGV is
-within `unpark_clearance_m` of its slot (a leader coming out in front of its waiting follower
-checks only ahead of it: the follower shields it from behind). Only parked AGVs are offered to
-the dispatcher, so every task starts from the depot.
+Buffer. Idle AGVs stand *off the road* in buffer bays, as the baseline's 15 m AGVs do with
+SUMO's parking flag: a parked small AGV is taken out of SUMO and out of the traffic checks, and
+put back on the lane when it leaves, once no other AGV is within `unpark_clearance_m` of its bay.
 
 formations.csv: pairing_id, task_id, leader_id, follower_id, start_s (dispatch), formed_s,
 formed_distance_m (the follower's distance driven from dispatch to formed), docked_s (pick-up
-docking logged), failed (why, when it did not form within `formation_timeout_s`).
+docking logged), failed (why, when it did not form within `formation_timeout_s`). A pair kept
+coupled for its next job keeps its pairing (no new row; `kept_pair_tasks` in the stats).
 """
 from __future__ import annotations
 
@@ -41,7 +55,7 @@ from portsim.core.docking import leader_stop_offset
 from portsim.cosim.director import DirectorHost
 from portsim.terminal.energy import CONTAINER_MASS_KG, SMALL_AGV_ENERGY, EnergyMeter, EnergySpec
 from portsim.terminal.ops import Task, TerminalOps
-from portsim.terminal.spots import BufferBays, SpotBook
+from portsim.terminal.spots import BufferBays, SpotBook, StandstillMeter
 
 FORMATION_COLUMNS = ["pairing_id", "task_id", "leader_id", "follower_id", "start_s", "formed_s", "formed_distance_m",
                      "docked_s", "failed"]
@@ -50,16 +64,16 @@ FORMATION_COLUMNS = ["pairing_id", "task_id", "leader_id", "follower_id", "start
 @dataclass
 class _Carrier:
     agv: int
-    slot: tuple[str, float]  # depot slot: edge, front-axle position
-    state: str = "parked"  # parked | waiting | unparking | driving | coupled | home
+    state: str = "parked"  # parked | home | free | held | held_road | waiting | unparking | driving | coupled
     task_id: str = ""
     t_state_s: float = 0.0
+    bay: tuple[str, float] | None = None  # the bay it holds (parked or heading there)
 
 
 @dataclass
 class _TaskRun:
     task: Task
-    phase: str  # join | leader_out | to_pick | pick_settle | pick_wait | to_drop | drop_settle | drop_wait
+    phase: str  # to_bay | join | leader_out | to_pick | pick_settle | pick_wait | to_drop | drop_settle | drop_wait
     leader: int
     follower: int | None
     t_phase_s: float
@@ -73,9 +87,10 @@ class OpsDirector:
 
     def __init__(self, ops: TerminalOps, slots: list[tuple[str, float]], unpark_clearance_m: float = 25.0,
                  formation_timeout_s: float = 900.0, approach_zone_m: float = 40.0, points=None,
-                 energy: EnergySpec = SMALL_AGV_ENERGY, container_mass_kg=CONTAINER_MASS_KG):
+                 energy: EnergySpec = SMALL_AGV_ENERGY, container_mass_kg=CONTAINER_MASS_KG, keep_pairs: bool = True):
         """slots: the buffer bays (edge, front-axle position), at least one per carrier; points:
-        the network's handover points ({id: HandoverPoint}) when legs name stations."""
+        the network's handover points ({id: HandoverPoint}) when legs name stations; keep_pairs:
+        a pair stays coupled after its job while the next work it gets is 40/45 ft."""
         if ops.fleet != "dual":
             raise ValueError("OpsDirector drives the dual (small-AGV) fleet")
         self.ops = ops
@@ -83,22 +98,26 @@ class OpsDirector:
         self.slots = self.buffer.assign_in_order(ops.carrier_ids)
         self.spots = SpotBook(points) if points is not None else None
         self.energy = EnergyMeter(energy, len(ops.carrier_ids))
+        self.standstill = StandstillMeter(len(ops.carrier_ids))
         self.container_mass_kg = dict(container_mass_kg)
         self._odo_prev: list[float] = [0.0] * len(ops.carrier_ids)
         self._t_prev_s = 0.0
         self.unpark_clearance_m = unpark_clearance_m
         self.formation_timeout_s = formation_timeout_s
         self.approach_zone_m = approach_zone_m  # [m] before the stop: "docking", as in the baseline
+        self.keep_pairs = keep_pairs
         self.carriers: dict[str, _Carrier] = {}
         self.runs: dict[str, _TaskRun] = {}
+        self.coupled: dict[str, str] = {}  # idle pairs still coupled: leader id -> follower id
         self.formation_rows: list[dict] = []
+        self.kept_pair_tasks = 0
 
     # ------------------------------------------------------------------ layout
     def agv_layout(self, spacing_m: float, wheelbase_m: float = 5.0):
         starts = []
-        for k, (cid, (edge, pos)) in enumerate(zip(self.ops.carrier_ids, self.slots)):
-            starts.append((cid, edge, pos))
-            self.carriers[cid] = _Carrier(k, (edge, pos))
+        for k, (cid, bay) in enumerate(zip(self.ops.carrier_ids, self.slots)):
+            starts.append((cid, *bay))
+            self.carriers[cid] = _Carrier(k, bay=bay)
         return starts, ()
 
     def parked_at_start(self) -> list[int]:
@@ -111,7 +130,8 @@ class OpsDirector:
         return self.spots
 
     def _send(self, sim: DirectorHost, run: _TaskRun, t_s: float) -> None:
-        """Send the task's driver (lone AGV or formed pair) to a spot of its current leg's station."""
+        """Send the task's leader (alone, as a pair's leader to the meeting, or the formed pair)
+        to its spot of the current leg's station; a pair's leader stops at the pair's stop."""
         leg = self.ops.current_leg(run.task.task_id)
         point = self._spots(sim).take(leg.point_id, run.task.task_id)
         offset = leader_stop_offset(run.follower is not None, sim.geometry, sim.spacing_m)
@@ -120,21 +140,32 @@ class OpsDirector:
         self.carriers[sim.ids[run.leader]].state = "driving"
 
     def _send_follower_to_join(self, sim: DirectorHost, run: _TaskRun, t_s: float) -> None:
-        edge, pos = self.carriers[sim.ids[run.leader]].slot
-        back = sim.spacing_m - sim.geometry.wheelbase_m  # front axle to front axle
+        """The follower to the pose behind its parked leader's bay (front axle to front axle)."""
+        edge, pos = self.carriers[sim.ids[run.leader]].bay
+        back = sim.spacing_m - sim.geometry.wheelbase_m
         if not sim.drive(run.follower, None, 0.0, t_s, edge_id=edge, pos_m=pos - back):
             raise RuntimeError(f"task {run.task.task_id}: {sim.ids[run.follower]} cannot reach its leader")
-        sim.join(run.follower, run.leader)
+        sim.join(run.follower, run.leader)  # the leader is off the road: nothing to run into
         self.carriers[sim.ids[run.follower]].state = "driving"
 
-    def _send_home(self, sim: DirectorHost, agv: int, t_s: float) -> None:
-        """No work: back to its own buffer bay (the host gives no distance to a bay, so the small
-        AGVs keep the bay they started in; the 15 m AGVs take the nearest free one)."""
-        c = self.carriers[sim.ids[agv]]
-        edge, pos = c.slot
-        if not sim.drive(agv, None, 0.0, t_s, edge_id=edge, pos_m=pos):
-            raise RuntimeError(f"{sim.ids[agv]}: no route home to {edge}")
-        c.state, c.t_state_s, c.task_id = "home", t_s, ""
+    def _send_to_buffer(self, sim: DirectorHost, agv: int, t_s: float, task_id: str = "") -> None:
+        """To the nearest free buffer bay (route length from where it stands): no work, or a new
+        pair's leader (`task_id`) on the road."""
+        cid = sim.ids[agv]
+        c = self.carriers[cid]
+        c.bay = self.buffer.nearest_free(cid, lambda edge, pos: sim.distance_to_m(agv, edge, pos))
+        if not sim.drive(agv, None, 0.0, t_s, edge_id=c.bay[0], pos_m=c.bay[1]):
+            raise RuntimeError(f"{cid}: no route to buffer bay {c.bay}")
+        c.state, c.t_state_s, c.task_id = "home", t_s, task_id
+
+    @staticmethod
+    def _in_bay(c: _Carrier) -> bool:
+        """Parked in a buffer bay (idle, held for a pair, or about to leave it)."""
+        return c.bay is not None and c.state in ("parked", "held", "waiting", "unparking")
+
+    def _split_kept(self, sim: DirectorHost, leader_id: str) -> None:
+        follower_id = self.coupled.pop(leader_id)
+        sim.split(sim.index[leader_id], sim.index[follower_id])
 
     # ------------------------------------------------------------------ per step
     def update(self, sim: DirectorHost, t_s: float) -> None:
@@ -147,55 +178,117 @@ class OpsDirector:
             speeds = [(o - q) / dt_s for o, q in zip(odo, self._odo_prev)]
             self.energy.step(speeds, [ops.carrier_payload_kg(c, self.container_mass_kg) for c in ids],
                              [ops.on_duty(c) for c in ids], dt_s)
+            self.standstill.step(t_s, speeds, [self._in_bay(self.carriers[c]) for c in ids])
         self._odo_prev, self._t_prev_s = odo, t_s
-        for c in self.carriers.values():  # AGVs with a task leave their slot when the lane is clear
+        for c in self.carriers.values():  # AGVs with a task leave their bay when the lane is clear
             if c.state == "unparking" and sim.clear_to_unpark(c.agv, self.unpark_clearance_m):
-                run = self.runs[c.task_id]
                 sim.unpark(c.agv)
-                if run.phase == "join":
-                    self._send_follower_to_join(sim, run, t_s)
-                else:
-                    self._send(sim, run, t_s)
+                self.buffer.release(sim.ids[c.agv])
+                c.state, c.bay = "waiting", None
+                self._go(sim, self.runs[c.task_id], c.agv, t_s)
         for run in list(self.runs.values()):
             self._advance(sim, run, t_s)
-        for c in self.carriers.values():  # AGVs back home park
-            if c.state == "home" and sim.arrived(c.agv) and sim.settled(c.agv, c.t_state_s, t_s):
+        for c in self.carriers.values():  # AGVs at their bay park
+            if c.state == "home" and not c.task_id and sim.arrived(c.agv) and sim.settled(c.agv, c.t_state_s, t_s):
                 sim.park_here(c.agv)
                 sim.park(c.agv)
                 c.state = "parked"
-        # dispatched from their buffer bay. Dispatching from the spot where the last task ended
-        # (state "free") is what terminals do, but it collided in test_dual_ops (issue 12, open):
-        # a finished carrier first takes the nearest free bay
-        idle = [cid for cid, c in self.carriers.items() if c.state == "parked"]
+        # dispatched where they stand: in a bay, or at the spot where their task just ended
+        idle = [cid for cid, c in self.carriers.items() if c.state in ("parked", "free")]
         if idle and ops.pending():
-            for task in ops.dispatch(t_s, idle, lambda cid, pid: sim.dispatch_distance_m(
-                    self.carriers[cid].agv, self._spots(sim).first(pid).point_id)):
+            spots = self._spots(sim)
+            tasks = ops.dispatch(t_s, idle, lambda cid, pid: sim.dispatch_distance_m(
+                self.carriers[cid].agv, spots.first(pid).point_id), coupled=self.coupled)
+            for task in tasks:
                 self._start(sim, task, t_s)
+        for leader_id in list(self.coupled):  # kept pairs without pair work: two single carriers
+            self._split_kept(sim, leader_id)
         for c in self.carriers.values():
             if c.state == "free":
-                self._send_home(sim, c.agv, t_s)
+                self._send_to_buffer(sim, c.agv, t_s)
+
+    def _go(self, sim: DirectorHost, run: _TaskRun, agv: int, t_s: float) -> None:
+        """A carrier of the task, on the road and at rest, sets off."""
+        if run.phase == "join":
+            self._send_follower_to_join(sim, run, t_s)
+        else:
+            self._send(sim, run, t_s)
 
     def _start(self, sim: DirectorHost, task: Task, t_s: float) -> None:
         leader = sim.index[task.leader_id]
         follower = sim.index[task.follower_id] if task.follower_id else None
-        run = _TaskRun(task, "join" if follower is not None else "to_pick", leader, follower, t_s)
+        kept = follower is not None and self.coupled.get(task.leader_id) == task.follower_id
+        for cid in task.carrier_ids:  # a kept pair split up by this round's tasks
+            for lead_id, fol_id in list(self.coupled.items()):
+                if cid in (lead_id, fol_id) and not kept:
+                    self._split_kept(sim, lead_id)
+        new_pair = follower is not None and not kept
+        run = _TaskRun(task, "to_bay" if new_pair else "to_pick", leader, follower, t_s)
         self.runs[task.task_id] = run
         for agv in (leader, follower):
             if agv is not None:
                 c = self.carriers[sim.ids[agv]]
-                c.task_id, c.state = task.task_id, "waiting"
-        mover = follower if follower is not None else leader  # the leader of a pair waits in its bay
-        self.carriers[sim.ids[mover]].state = "unparking"
-        if follower is not None:
+                c.task_id = task.task_id
+                if new_pair:  # held until the leader is parked in a bay, where the pair forms
+                    if agv == leader and c.state != "parked":
+                        self._send_to_buffer(sim, agv, t_s, task_id=task.task_id)
+                    else:
+                        c.state = "held" if c.state == "parked" else "held_road"
+                else:
+                    c.state = "unparking" if c.state == "parked" else "waiting"
+        if kept:
+            del self.coupled[task.leader_id]
+            self.kept_pair_tasks += 1
+            self.carriers[task.follower_id].state = "coupled"
+            self._send(sim, run, t_s)
+            return
+        if new_pair:
             run.follower_odo0_m = sim.odometer_m(follower)
             run.formation_row = {"pairing_id": f"F{len(self.formation_rows) + 1:04d}", "task_id": task.task_id,
                                  "leader_id": task.leader_id, "follower_id": task.follower_id, "start_s": round(t_s, 3),
                                  "formed_s": math.nan, "formed_distance_m": math.nan, "docked_s": math.nan, "failed": ""}
             self.formation_rows.append(run.formation_row)
+            self._advance(sim, run, t_s)  # both parked already: the follower sets off now
+        elif self.carriers[task.leader_id].state == "waiting":  # on the road already: off at once
+            self._send(sim, run, t_s)
+
+    def _approaching(self, sim: DirectorHost, run: _TaskRun, t_s: float) -> bool:
+        """Report the final approach once (the point's queue counts it); True once arrived."""
+        leader, follower = run.leader, run.follower
+        if not run.docking_reported and sim.remaining_m(leader) <= self.approach_zone_m:
+            for agv in (leader, follower):
+                if agv is not None:
+                    self.ops.carrier_state(t_s, sim.ids[agv], "docking")
+            run.docking_reported = True
+        return sim.arrived(leader)
+
+    def _dock(self, sim: DirectorHost, run: _TaskRun, t_s: float) -> None:
+        tid = run.task.task_id
+        leg = self.ops.current_leg(tid)
+        sim.log_docking(run.leader, self._spots(sim).take(leg.point_id, tid), t_s)
+        if run.phase == "pick_settle" and run.formation_row is not None and math.isnan(run.formation_row["docked_s"]):
+            run.formation_row["docked_s"] = round(t_s, 3)
+        self.ops.carrier_docked(t_s, tid, leg.point_id)
+        run.phase, run.t_phase_s = ("drop_wait" if run.phase == "drop_settle" else "pick_wait"), t_s
 
     def _advance(self, sim: DirectorHost, run: _TaskRun, t_s: float) -> None:
         ops, tid = self.ops, run.task.task_id
         leader, follower = run.leader, run.follower
+        if run.phase == "to_bay":  # a new pair: its leader parked in a bay before it forms
+            lc, fc = self.carriers[sim.ids[leader]], self.carriers[sim.ids[follower]]
+            if lc.state == "home" and sim.arrived(leader) and sim.settled(leader, lc.t_state_s, t_s):
+                sim.park_here(leader)
+                sim.park(leader)
+                lc.state = "held"
+            if lc.state == "held":
+                lc.state = "waiting"  # in its bay, for its follower
+                run.phase, run.t_phase_s = "join", t_s
+                if fc.state == "held":  # parked: out when the lane is clear
+                    fc.state = "unparking"
+                else:  # on the road (where its last task ended): straight to its leader
+                    fc.state = "waiting"
+                    self._send_follower_to_join(sim, run, t_s)
+            return
         if run.phase == "join":
             fc = self.carriers[sim.ids[follower]]
             if fc.state == "driving" and sim.arrived(follower) and sim.stopped(follower):
@@ -207,6 +300,8 @@ class OpsDirector:
         if run.phase == "leader_out":
             if sim.clear_to_unpark(leader, self.unpark_clearance_m, shield=follower):
                 sim.unpark(leader)
+                self.buffer.release(sim.ids[leader])
+                self.carriers[sim.ids[leader]].bay = None
                 sim.couple(leader, follower)
                 row = run.formation_row
                 row["formed_s"] = round(t_s, 3)
@@ -218,24 +313,13 @@ class OpsDirector:
         if run.phase in ("to_pick", "to_drop"):
             if self.carriers[sim.ids[leader]].state != "driving":
                 return
-            if not run.docking_reported and sim.remaining_m(leader) <= self.approach_zone_m:
-                # the final approach, as the baseline reports it (and the point's queue counts it)
-                for agv in (leader, follower):
-                    if agv is not None:
-                        ops.carrier_state(t_s, sim.ids[agv], "docking")
-                run.docking_reported = True
-            if sim.arrived(leader):
+            if self._approaching(sim, run, t_s):
                 run.phase, run.t_phase_s = ("pick_settle" if run.phase == "to_pick" else "drop_settle"), t_s
                 run.docking_reported = False
             return
         if run.phase in ("pick_settle", "drop_settle"):
             if sim.settled(leader, run.t_phase_s, t_s):
-                leg = ops.current_leg(tid)
-                sim.log_docking(leader, self._spots(sim).take(leg.point_id, tid), t_s)
-                if run.phase == "pick_settle" and run.formation_row is not None:
-                    run.formation_row["docked_s"] = round(t_s, 3)
-                ops.carrier_docked(t_s, tid, leg.point_id)
-                run.phase, run.t_phase_s = ("pick_wait" if run.phase == "pick_settle" else "drop_wait"), t_s
+                self._dock(sim, run, t_s)
             return
         if run.phase in ("pick_wait", "drop_wait") and ops.leg_done(t_s, tid):
             self._spots(sim).release(tid)
@@ -246,7 +330,10 @@ class OpsDirector:
                 return
             ops.task_done(t_s, tid)
             if follower is not None:
-                sim.split(leader, follower)
+                if self.keep_pairs:
+                    self.coupled[sim.ids[leader]] = sim.ids[follower]
+                else:
+                    sim.split(leader, follower)
             for agv in (leader, follower):
                 if agv is not None:
                     c = self.carriers[sim.ids[agv]]
@@ -258,7 +345,8 @@ class OpsDirector:
 
     def stats(self) -> dict:
         return {"formations": len(self.formation_rows),
-                "formed": int(sum(not math.isnan(r["formed_s"]) for r in self.formation_rows)), **self.energy.totals()}
+                "formed": int(sum(not math.isnan(r["formed_s"]) for r in self.formation_rows)),
+                "kept_pair_tasks": self.kept_pair_tasks, **self.standstill.totals(), **self.energy.totals()}
 
 
 def slot_front_axle(slots, front_overhang_m: float) -> list[tuple[str, float]]:

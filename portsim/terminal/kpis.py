@@ -25,6 +25,11 @@ queues) and the loop's logs (lanes: time_s, lane_id, occupancy; dockings in
   over the run; queue_max / queue_mean over points (max of maxima, mean of means).
 * **collisions**: rows of the collisions log; **emergency_stops**: count passed in.
 * **docking** by approach: n, mean and p95 pos_err_m, max |heading_err_rad|, within_tol share.
+* **unfinished_early_jobs**: jobs dispatched at least `EARLY_MARGIN_S` (10 min) before the run's
+  end (the first 50 minutes of an hour) whose drop-off did not end within the run: a job that
+  waits for a deadlock, a starved pair or a stuck task shows here.
+* **max_standstill_outside_buffer_s**: the longest time any vehicle stood still (slower than
+  `spots.STANDSTILL_SPEED_MPS`) while not parked in a buffer bay (the fleet loop's meter).
 """
 from __future__ import annotations
 
@@ -54,7 +59,9 @@ METRICS: list[tuple[str, str]] = [
     ("docking_n", "count"), ("docking_pos_err_mean_m", "m"), ("docking_pos_err_p95_m", "m"),
     ("docking_within_tol", "share"), ("agvs_per_crane", "vehicles"), ("empty_travel_per_move_m", "m"),
     ("energy_kwh", "kWh"), ("energy_kwh_per_move", "kWh"), ("energy_kwh_per_teu", "kWh"),
+    ("unfinished_early_jobs", "jobs"), ("max_standstill_outside_buffer_s", "s"),
 ]
+EARLY_MARGIN_S = 600.0  # [s] a job dispatched this long before the run's end should be done by it
 COMPARISON_COLUMNS = ["metric", "unit", "dual", "single", "ratio"]
 
 
@@ -217,6 +224,9 @@ def compute_kpis(fleet: str, jobs: pd.DataFrame, cranes: pd.DataFrame, carriers:
     m["energy_kwh"] = float(e.get("energy_kwh", math.nan))
     m["energy_kwh_per_move"] = m["energy_kwh"] / moves if moves > 0 else math.nan
     m["energy_kwh_per_teu"] = m["energy_kwh"] / teu if teu > 0 else math.nan
+    early = jobs[jobs.assigned_s.notna() & (jobs.assigned_s <= end_s - EARLY_MARGIN_S + 1e-9)]
+    m["unfinished_early_jobs"] = float(len(early) - int(early.job_id.isin(done.job_id).sum()))
+    m["max_standstill_outside_buffer_s"] = float(e.get("max_standstill_outside_buffer_s", math.nan))
     return {"fleet": fleet, "metrics": m,
             "cranes": {r.crane_id: {k: float(getattr(r, k)) for k in ck.columns if k != "crane_id"} for r in ck.itertuples()},
             "zones": occ, "queues": qk, "docking": dk}

@@ -53,6 +53,12 @@ Model
     task by task, the smallest `distance_fn(carrier, point)` to the pick-up, ties by the order
     of the idle list), `Assignment` (all at once, least empty drive plus crane wait, scipy's
     linear_sum_assignment) or `FirstIdle` (the idle list's order; tests).
+  - horizon (`horizon_s`, scenario `[dispatch] horizon_s`): a move is dispatched only once its
+    crane's estimated ready time is at most that far ahead (the most urgent first, so nothing
+    is then due): carriers sent for moves due much later would stand in the crane's queue, and
+    a move dispatched near the end of a run would not be finished by it.
+  - kept pairs: a pair still coupled from its last 40/45 ft job (`coupled` in `dispatch`) takes
+    the round's next pair task before single carriers are paired for it.
 * **Carrier states** (carrier_frame): idle (no task), empty / loaded (driving with a task,
   without / with a container), docking (final approach, reported by the loop), waiting (docked,
   handover not started), handover (being served). The ops sets all but docking itself:
@@ -65,7 +71,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from typing import Callable, Protocol, Sequence
+from typing import Callable, Mapping, Protocol, Sequence
 
 import pandas as pd
 
@@ -283,7 +289,7 @@ class TerminalOps:
     def __init__(self, jobs: Sequence[Job], cranes: Sequence[CraneSpec], blocks: Sequence[BlockSpec], fleet: str,
                  carrier_ids: Sequence[str], policy: DispatchPolicy | None = None, start_s: float = 0.0,
                  point_distance_fn: PointDistanceFn | None = None, resequence_after_s: float = 60.0,
-                 max_in_flight_per_crane: int | None = None):
+                 max_in_flight_per_crane: int | None = None, horizon_s: float = math.inf):
         if fleet not in FLEETS:
             raise ValueError(f"fleet must be one of {FLEETS}, got {fleet!r}")
         if not carrier_ids:
@@ -296,6 +302,7 @@ class TerminalOps:
         self.point_distance_fn = point_distance_fn
         self.resequence_after_s = float(resequence_after_s)
         self.max_in_flight_per_crane = max_in_flight_per_crane
+        self.horizon_s = float(horizon_s)  # [s] dispatch a move only this long before its crane is ready
         self.carrier_ids = tuple(carrier_ids)
         self.cranes: dict[str, _CraneState] = {}
         for k, spec in enumerate(cranes):
@@ -581,10 +588,15 @@ class TerminalOps:
             return (Leg(crane, "pickup", ids),) + tuple(Leg(p, "dropoff", js) for p, js in block_legs)
         return tuple(Leg(p, "pickup", js) for p, js in block_legs) + (Leg(crane, "dropoff", ids),)
 
-    def dispatch(self, t: float, idle_ids: Sequence[str], distance_fn: DistanceFn) -> list[Task]:
+    def dispatch(self, t: float, idle_ids: Sequence[str], distance_fn: DistanceFn,
+                 coupled: Mapping[str, str] | None = None) -> list[Task]:
         """Assign jobs to idle carriers. `idle_ids`: carriers the loop can send now, in a
-        deterministic order (carriers the ops knows to be busy are skipped). Returns the new
-        tasks, in dispatch order; each task's carriers are busy until `task_done`."""
+        deterministic order (carriers the ops knows to be busy are skipped). `coupled`: idle
+        pairs still coupled from their last 40/45 ft job (leader -> follower, both in idle_ids):
+        the round's pair tasks, in urgency order, take the coupled pair whose leader is nearest
+        to the pick-up (ties: the mapping's order) before the policy pairs single carriers; a
+        coupled pair not taken is two single carriers to the policy. Returns the new tasks, in
+        dispatch order; each task's carriers are busy until `task_done`."""
         self.step(t)
         unknown = [c for c in idle_ids if c not in self._carrier_state]
         if unknown:
@@ -597,7 +609,7 @@ class TerminalOps:
         budget = len(free)
         while budget:
             crane, ready_s = self._candidate()
-            if crane is None:
+            if crane is None or ready_s - t > self.horizon_s + EPS_S:
                 break
             jobs = self._jobs_of_next_task(crane)
             n = 2 if self.fleet == "dual" and jobs[0].size_ft != 20 else 1
@@ -609,7 +621,18 @@ class TerminalOps:
             requests.append(Request(jobs[0].pickup_point, n, ready_s - t))
         if not batch:
             return []
-        assigned = self.policy.assign(requests, list(free), distance_fn)
+        assigned: list[tuple[str, ...] | None] = [None] * len(requests)
+        pool = list(free)
+        pairs = [(a, b) for a, b in (coupled or {}).items() if a in free and b in free]
+        for k, r in enumerate(requests):
+            if r.n == 2 and pairs:
+                best = min(range(len(pairs)), key=lambda i: (float(distance_fn(pairs[i][0], r.point_id)), i))
+                assigned[k] = pairs.pop(best)
+                pool = [c for c in pool if c not in assigned[k]]
+        rest = [k for k, a in enumerate(assigned) if a is None]
+        if rest:
+            for k, chosen in zip(rest, self.policy.assign([requests[k] for k in rest], pool, distance_fn)):
+                assigned[k] = chosen
         flat = [c for chosen in assigned for c in chosen]
         if (len(assigned) != len(requests) or any(len(a) != r.n for a, r in zip(assigned, requests))
                 or len(set(flat)) != len(flat) or any(c not in free for c in flat)):

@@ -47,10 +47,12 @@ def run_dual(config: CosimConfig, net, sumo_dir: Path, gui: bool = False, progre
     cranes, blocks = _cranes_blocks(config)
     ids = small_agv_ids(config.n_small_agvs)
     policy = make_policy(config.workload.dispatch.policy, min(config.driving.cruise_speed_mps, SMALL_AGV.max_speed_mps))
-    ops = TerminalOps(config.workload.jobs, cranes, blocks, "dual", ids, policy=policy)
+    ops = TerminalOps(config.workload.jobs, cranes, blocks, "dual", ids, policy=policy,
+                      horizon_s=config.workload.dispatch.horizon_s)
     slots = slot_front_axle(fleet_bays(config, net, len(ids), SMALL_AGV.length_m), config.geometry.front_overhang_m)
     director = OpsDirector(ops, slots, points=config.points, energy=config.workload.energy.small,
-                           container_mass_kg=config.workload.energy.container_mass_kg)
+                           container_mass_kg=config.workload.energy.container_mass_kg,
+                           keep_pairs=config.workload.dispatch.keep_pairs)
     with SumoBridge(config.net_file, step_length_s=config.sumo_step_s, out_dir=sumo_dir, seed=config.seed, gui=gui,
                     extra_options={"device.fcd.period": config.fcd_period_s}) as bridge:
         r = Cosimulation(config, net, bridge, director=director).run(progress=progress)
@@ -62,7 +64,8 @@ def run_single(config: CosimConfig, net, sumo_dir: Path, gui: bool = False, prog
     cranes, blocks = _cranes_blocks(config)
     ids = baseline_carrier_ids(config.n_single_agvs)
     ops = TerminalOps(config.workload.jobs, cranes, blocks, "single", ids,
-                      policy=make_policy(config.workload.dispatch.policy, SINGLE_AGV.max_speed_mps))
+                      policy=make_policy(config.workload.dispatch.policy, SINGLE_AGV.max_speed_mps),
+                      horizon_s=config.workload.dispatch.horizon_s)
     energy = config.workload.energy
     bc = BaselineConfig(config.net_file, config.points, config.n_single_agvs, duration_s=config.duration_s,
                         sumo_step_s=config.sumo_step_s, lane_interval_s=config.lane_interval_s,

@@ -49,12 +49,18 @@ def _check_buffer_room(fl: Table, net_dir: Path, net, points, sizes: dict[str, i
 
 
 def read_dispatch(top: Table) -> DispatchSettings:
-    """`[dispatch]` of a terminal scenario: policy "nearest" (default) | "assignment"."""
+    """`[dispatch]` of a terminal scenario: policy "nearest" (default) | "assignment",
+    horizon_s (> 0, inf allowed: no horizon), keep_pairs (true)."""
     dp = top.sub("dispatch", {})
     policy = dp.get("policy", str, DispatchSettings.policy, lambda v: v in POLICY_NAMES,
                     " | ".join(f"{n!r}" for n in POLICY_NAMES))
+    dp.seen.add("horizon_s")
+    horizon = dp.data.get("horizon_s", DispatchSettings.horizon_s)
+    if isinstance(horizon, bool) or not isinstance(horizon, (int, float)) or not horizon > 0:
+        raise dp.err("horizon_s", f"must be a number > 0 (inf: no horizon), got {horizon!r}")
+    keep = dp.get("keep_pairs", bool, DispatchSettings.keep_pairs)
     dp.done()
-    return DispatchSettings(policy)
+    return DispatchSettings(policy, float(horizon), keep)
 
 
 def load_terminal_scenario(path: Path, duration_s: float | None = None, seed: int | None = None):

@@ -8,16 +8,22 @@
 * **Buffer bays.** Roadside bays of the network's `[[buffer]]` stretches, one every
   vehicle length + `gap_m`. A carrier with no work takes the nearest free bay (route length by
   the caller's `distance_fn`, ties by bay order) and keeps it until it is dispatched.
+* **Standstill outside the buffer** (`StandstillMeter`): per vehicle the longest spell of
+  speed below `STANDSTILL_SPEED_MPS` while not parked in a bay (waiting at a handover point,
+  queued, blocked or stuck all count): a check that no carrier is forgotten on the road.
 """
 from __future__ import annotations
 
 import math
 from typing import Callable, Mapping, Sequence
 
+import numpy as np
+
 from portsim.network.net import BufferStretch, HandoverPoint
 from portsim.util.errors import PortsimInputError
 
 BUFFER_GAP_M = 2.0  # [m] between vehicles in a row of bays
+STANDSTILL_SPEED_MPS = 0.01  # [m/s] slower than this: standing still
 
 
 class SpotBook:
@@ -104,3 +110,23 @@ class BufferBays:
 
     def holds(self, carrier_id: str) -> bool:
         return carrier_id in self._bay_of
+
+
+class StandstillMeter:
+    """Longest standstill outside the buffer per vehicle [s], one `step` per simulation step."""
+
+    def __init__(self, n: int, speed_mps: float = STANDSTILL_SPEED_MPS):
+        self.speed_mps = speed_mps
+        self.since_s = np.full(n, np.nan)  # start of the current standstill outside a bay
+        self.max_s = np.zeros(n)
+        self._t_prev_s = 0.0
+
+    def step(self, t_s: float, speed_mps, in_buffer) -> None:
+        """Speeds at time t_s and whether each vehicle stands parked in a bay."""
+        still = (np.abs(np.asarray(speed_mps, dtype=float)) < self.speed_mps) & ~np.asarray(in_buffer, dtype=bool)
+        self.since_s = np.where(still, np.where(np.isnan(self.since_s), self._t_prev_s, self.since_s), np.nan)
+        self.max_s = np.where(still, np.maximum(self.max_s, t_s - self.since_s), self.max_s)
+        self._t_prev_s = t_s
+
+    def totals(self) -> dict[str, float]:
+        return {"max_standstill_outside_buffer_s": float(self.max_s.max()) if self.max_s.size else 0.0}

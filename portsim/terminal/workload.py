@@ -103,9 +103,14 @@ class BlockSpec:
 
 @dataclass(frozen=True)
 class DispatchSettings:
-    """The scenario's `[dispatch]` (portsim.terminal.ops): policy "nearest" | "assignment"."""
+    """The scenario's `[dispatch]` (portsim.terminal.ops): policy "nearest" | "assignment";
+    horizon_s: a move is dispatched at most this long before its crane is ready (a small pair's
+    formation, empty run and, for a load, block handover and loaded run take up to about 10
+    minutes on terminal_a); keep_pairs: a pair stays coupled for its next 40/45 ft job."""
 
     policy: str = "nearest"
+    horizon_s: float = 600.0
+    keep_pairs: bool = True
 
 
 @dataclass(frozen=True)
