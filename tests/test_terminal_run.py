@@ -90,7 +90,7 @@ def test_same_seed_same_csv_bytes(tmp_path, out):
     again = tmp_path / "again"
     assert main(["run", SCENARIO, "--out", str(again), "--quiet", "--duration", DURATION_S]) == 0
     for name in ("comparison.csv", "jobs.csv", "formations.csv", "dockings.csv", "lanes.csv", "collisions.csv",
-                 "emergency_stops.csv", "kpis.json"):
+                 "emergency_stops.csv", "faults.csv", "kpis.json"):
         assert (again / name).read_bytes() == (out / name).read_bytes(), name
 
 

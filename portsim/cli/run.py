@@ -104,7 +104,8 @@ def _run_operations(args, config, net, scenario_id, out: Path) -> int:
         for fleet, r in runs.items():
             n = config.n_small_agvs if fleet == "dual" else config.n_single_agvs
             print(f"{fleet:6s} fleet: {n} AGVs, {r.sim_time_s:g} s simulated in {r.wall_time_s:.1f} s wall, "
-                  f"{int(r.ops.jobs_frame().dropoff_done_s.notna().sum())} jobs done, {len(r.collisions)} collisions")
+                  f"{int(r.ops.jobs_frame().dropoff_done_s.notna().sum())} jobs done, {len(r.collisions)} collisions, "
+                  f"{len(r.emergency_stops)} emergency stops, {len(r.faults)} faults")
         print(f"fleet sizes: {config.n_single_agvs} single 15 m AGVs against {config.n_small_agvs} small AGVs"
               + (" (equal carrying capacity)" if config.n_small_agvs == 2 * config.n_single_agvs else ""))
         if comparison is not None:
@@ -112,7 +113,7 @@ def _run_operations(args, config, net, scenario_id, out: Path) -> int:
         import pandas as pd
         _print_dockings(pd.concat([r.dockings.assign(fleet=f) for f, r in runs.items()], ignore_index=True))
         print(f"wrote {out}: comparison.csv, kpis.json, jobs.csv, carriers.csv, formations.csv, dockings.csv, lanes.csv, "
-              f"collisions.csv, emergency_stops.csv, handover_points.csv, figures/, sumo_<fleet>/ (.sumocfg, net, fcd.xml)")
+              f"collisions.csv, emergency_stops.csv, faults.csv, handover_points.csv, figures/, sumo_<fleet>/ (.sumocfg, net, fcd.xml)")
     return 0
 
 

@@ -25,10 +25,12 @@ from portsim.core.kinematics import AgvState
 from portsim.network.net import HandoverPoint, lane_pose_at
 from portsim.core.paths import speed_profile
 from portsim.cosim.director import Director
+from portsim.cosim.faults import FaultSettings, FaultSpec, active_faults, braking_distance_m
 from portsim.cosim.recorder import FleetResult, Recorder
 from portsim.network.routes import Router, RoutePath, approach_of, conflict_junctions, route_path
 from portsim.sumo.bridge import SMALL_AGV, SumoBridge
-from portsim.cosim.traffic import JunctionReservations, YieldSettings, body_overlaps, body_samples, speed_cap_from_gap
+from portsim.cosim.traffic import (JunctionReservations, YieldSettings, body_overlaps, body_samples, braking_cap_mps,
+                                   speed_cap_from_gap)
 
 
 
@@ -77,6 +79,11 @@ class CosimConfig:
     workload: object = None  # portsim.terminal.workload.Workload: terminal operations instead of missions
     n_small_agvs: int = 0  # fleet sizes of the terminal-operations run
     n_single_agvs: int = 0
+    faults: tuple[tuple[str, FaultSpec], ...] = ()  # (fleet "dual" / "single", fault) of a terminal scenario
+    fault_settings: FaultSettings = FaultSettings()
+
+    def faults_of(self, fleet: str) -> tuple[FaultSpec, ...]:
+        return tuple(f for fl, f in self.faults if fl == fleet)
 
 
 @dataclass
@@ -131,7 +138,13 @@ class Cosimulation:
         self.drives: dict[int, Drive] = {}
         self.reservations = JunctionReservations()
         self.lane_ids = [lane.getID() for e in net.getEdges(withInternal=False) for lane in e.getLanes()]
-        self.recorder = Recorder("dual", self.lane_ids, config.lane_interval_s)  # the small-AGV fleet
+        self.recorder = Recorder("dual", self.lane_ids, config.lane_interval_s, config.sumo_step_s)  # the small-AGV fleet
+        self.faults = config.faults_of("dual")
+        unknown = sorted({f.agv_id for f in self.faults} - set(self.ids))
+        if unknown:
+            raise ValueError(f"fault on {unknown[0]!r}: no such small AGV")
+        self.fault_since_s_ = np.full(len(self.ids), np.nan)  # [s] start of each AGV's current fault
+        self.fault_stop_m = np.full(len(self.ids), np.nan)  # [m] where a faulty unit's virtual leader stops
         self.extra_cap = np.full(len(self.ids), np.inf)  # [m/s] the director's own speed limits
         self.partner = np.full(len(self.ids), -1, dtype=int)  # joining follower -> its leader (not an obstacle)
         self.parked = np.zeros(len(self.ids), dtype=bool)  # off the road, out of SUMO
@@ -196,6 +209,24 @@ class Cosimulation:
             near &= along > -self.cfg.geometry.length_m
         return not near.any()
 
+    def fault_since_s(self, agv: int) -> float | None:
+        """Start of the AGV's current fault [s], None when it is in service."""
+        t = self.fault_since_s_[agv]
+        return None if np.isnan(t) else float(t)
+
+    def log_fault_reassigned(self, agv: int) -> None:
+        """The director gave the faulty AGV's task to others (faults.csv outcome)."""
+        self.recorder.faults.reassigned(self.ids[agv])
+
+    def halt(self, agv: int) -> None:
+        """End a driver's trip where it stands (at rest, e.g. stopped by a fault): it rests there."""
+        drv = self.drives.pop(agv, None)
+        if drv is not None:
+            self._last_route[agv] = drv.route
+            self.where[agv] = self._edge_pos(drv.route, float(self.fleet.s_vl[agv]))
+        self.reservations.release_all(agv)
+        self.fleet.release(agv)
+
     def join(self, follower: int, leader: int | None) -> None:
         """A follower driving to its leader is not an obstacle to it (None: no longer joining)."""
         self.partner[follower] = -1 if leader is None else leader
@@ -247,6 +278,8 @@ class Cosimulation:
                                 d.decel_mps2, d.lateral_accel_mps2, speed_start_mps=0.0, s_start_m=s_start,
                                 backend=self.cfg.fleet.backend)
         self.fleet.assign_path(agv, rp.path, profile, s_start, s_stop)
+        if not np.isnan(self.fault_stop_m[agv]):
+            self.fault_stop_m[agv] = s_start  # a faulty unit sent on stays where it is
         approach = approach_of(rp.path, s_stop - stop_offset_m)  # the box's centre stops offset behind
         self.drives[agv] = Drive(rp, point, s_stop, approach, t_s)
         return True
@@ -335,7 +368,45 @@ class Cosimulation:
             stop = self.reservations.update(i, drv.route.junctions, fronts[i], fronts[i] - unit_len, c.yielding, gaps[i])
             if stop < math.inf:
                 gap[i] = min(gaps[i], stop + c.yielding.standstill_gap_m)
-        f.speed_cap = np.minimum(speed_cap_from_gap(gap, c.yielding), self.extra_cap)
+        cap = np.minimum(speed_cap_from_gap(gap, c.yielding), self.extra_cap)
+        faulty = ~np.isnan(self.fault_stop_m)
+        if faulty.any():  # a faulty unit brakes to its stop at the fault deceleration, then stands
+            cap[faulty] = np.minimum(cap[faulty], braking_cap_mps(self.fault_stop_m[faulty] - f.s_vl[faulty],
+                                                                  c.fault_settings.decel_mps2))
+        f.speed_cap = cap
+
+    # ------------------------------------------------------------------ faults
+    def where_is(self, agv: int) -> str:
+        """The road an AGV stands on (its driver's edge), "buffer" when parked."""
+        if self.parked[agv]:
+            return "buffer"
+        f = self.fleet
+        drv = int(f.leader_of[agv]) if f.leader_of[agv] >= 0 else agv
+        if drv in self.drives:
+            return self._edge_pos(self.drives[drv].route, float(f.s_vl[drv]))[0]
+        return self.where[drv][0]
+
+    def _update_faults(self, t_s: float) -> None:
+        """Faults that begin or end now (logged), and the stop of every unit with a faulty AGV."""
+        if not self.faults:
+            return
+        now = np.zeros(len(self.ids), dtype=bool)
+        now[[self.index[a] for a in active_faults(self.faults, t_s)]] = True
+        was = ~np.isnan(self.fault_since_s_)
+        log, st = self.recorder.faults, self.fleet.state
+        for i in np.flatnonzero(now & ~was):
+            self.fault_since_s_[i] = t_s
+            log.begin(self.ids[i], t_s, self.where_is(i), st.x_m[i], st.y_m[i], self.director.task_of(self.ids[i]))
+        for i in np.flatnonzero(was & ~now):
+            self.fault_since_s_[i] = np.nan
+            log.end(self.ids[i], t_s)
+        f = self.fleet
+        unit = np.zeros(len(self.ids), dtype=bool)  # drivers of a unit with a faulty AGV (a pair brakes as one)
+        unit[np.where(f.leader_of[now] >= 0, f.leader_of[now], np.flatnonzero(now))] = True
+        self.fault_stop_m[~unit] = np.nan
+        new = unit & np.isnan(self.fault_stop_m)
+        v = np.where(f.active[new], f.v_vl[new], 0.0)
+        self.fault_stop_m[new] = f.s_vl[new] + braking_distance_m(v, self.cfg.fault_settings.decel_mps2)
 
     # ------------------------------------------------------------------ main loop
     def _check_collisions(self, t_s: float, xf, yf, hf) -> None:
@@ -374,6 +445,7 @@ class Cosimulation:
         rec = self.recorder
         footprint_m2s = c.geometry.length_m * c.geometry.width_m * c.sumo_step_s
         self.t_s = 0.0
+        rec.speeds(0.0, self.fleet.st.speed_mps)
         self.director.update(self, 0.0)
         for k in range(n_steps):
             self.fleet.advance(c.control_substeps)
@@ -384,17 +456,16 @@ class Cosimulation:
             self.bridge.step()
             t_s = self.t_s = (k + 1) * c.sumo_step_s
             rec.road_area(int((~self.parked).sum()), footprint_m2s)
-            # hard braking for traffic since the last step, one event per episode
-            rec.emergency(t_s, [self.ids[i] for i in np.flatnonzero(self.fleet.hard_brake)])
-            self.fleet.hard_brake[:] = False
+            rec.speeds(t_s, self.fleet.st.speed_mps)
             self._check_collisions(t_s, xf, yf, hf)
+            self._update_faults(t_s)
             self._update_traffic(xf, yf, hf)
             self.director.update(self, t_s)
             if rec.lanes_due(t_s):
                 rec.lanes(t_s, self.bridge.lane_occupancy(self.lane_ids))
             if progress is not None:
                 progress.update(c.sumo_step_s)
-        return rec.result(self.t_s, time.perf_counter() - wall0, self.director.stats())
+        return rec.result(self.t_s, time.perf_counter() - wall0, self.director.stats(), ids=self.ids)
 
 
 @dataclass
@@ -422,6 +493,10 @@ class MissionDirector:
 
     def stats(self) -> dict:
         return {"units": len(self.units), "finished": sum(u.state == "finished" for u in self.units)}
+
+    def task_of(self, agv_id: str) -> str:
+        """A fixed unit's task is its mission cycle: the unit id."""
+        return agv_id.split(".")[0]
 
     def agv_layout(self, spacing_m: float, wheelbase_m: float = 5.0):
         starts, couples = [], []

@@ -108,10 +108,14 @@ def gap_ahead(bank_lookup, s_front_m, half_width_m, obstacle_x, obstacle_y, obst
     return gap
 
 
+def braking_cap_mps(distance_m, decel_mps2):
+    """Speed [m/s] from which braking at `decel_mps2` stops within `distance_m` (0 at or past it)."""
+    return np.sqrt(2.0 * np.asarray(decel_mps2, dtype=float) * np.maximum(np.asarray(distance_m, dtype=float), 0.0))
+
+
 def speed_cap_from_gap(gap_m, settings: YieldSettings):
     """Speed [m/s] from which the unit can stop `standstill_gap_m` short of the obstacle."""
-    free = np.maximum(np.asarray(gap_m, dtype=float) - settings.standstill_gap_m, 0.0)
-    return np.sqrt(2.0 * settings.brake_mps2 * free)
+    return braking_cap_mps(np.asarray(gap_m, dtype=float) - settings.standstill_gap_m, settings.brake_mps2)
 
 
 @dataclass

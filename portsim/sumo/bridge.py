@@ -510,6 +510,8 @@ class SumoBridge:
         v = self.api.vehicle
         return str(v.getRoadID(veh_id)), int(v.getLaneIndex(veh_id)), float(v.getLanePosition(veh_id))
 
-    def emergency_stopping_ids(self) -> list[str]:
-        """Vehicles that braked harder than their decel in the last step (SUMO's emergency braking)."""
-        return list(self.api.simulation.getEmergencyStoppingVehiclesIDList())
+    def set_speed(self, veh_id: str, speed_mps: float) -> None:
+        """Hold a SUMO-driven vehicle at `speed_mps` from the next step on (vehicle.setSpeed: its
+        speed mode still keeps it safe, so it may go slower); a negative speed hands it back to
+        its car-following model. The baseline's faults brake with it along a ramp."""
+        self.api.vehicle.setSpeed(veh_id, float(speed_mps))

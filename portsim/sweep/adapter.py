@@ -130,7 +130,7 @@ def run_fleet(path: Path, overrides: Mapping[str, Any], seed: int, duration_s: f
     out_logs = {}
     if logs:
         out_logs = {"jobs": r.ops.jobs_frame(), "dockings": r.dockings, "lanes": r.lanes, "collisions": r.collisions,
-                    "emergency_stops": r.emergency_stops}
+                    "emergency_stops": r.emergency_stops, "faults": r.faults}
         if r.formations is not None:
             out_logs["formations"] = r.formations
     return {"metrics": dict(kpis["metrics"]), "kpis": kpis, "gross_rate_moves_per_h": gross_rate_moves_per_h(config),

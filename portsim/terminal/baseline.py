@@ -27,8 +27,15 @@ Design choices
   against the lane's. Rows in `cosim.recorder.DOCKING_COLUMNS`, fleet "single", follower fields empty;
   leader_* = the front bumper against its stop pose. Approach (straight / turning) as in the
   co-simulation: heading swing of the route over the last 60 m before the point.
-* **Emergency stops.** `simulation.getEmergencyStoppingVehiclesIDList` (libsumo 1.28) each step;
-  one event per vehicle per episode (counted when it enters the list).
+* **Emergency stops.** From the AGVs' own speeds every step, by the same rule as the small AGVs
+  (`portsim.core.safety`: braking beyond 4 m/s^2 over a step, one event per episode).
+* **Faults** (`portsim.cosim.faults`). From the fault's start the AGV is held by
+  `SumoBridge.set_speed` on a ramp down from its speed at `decel_mps2` to 0 (SUMO's own safe
+  speed may brake it harder, never softer), and handed back to SUMO when the fault ends; SUMO's
+  car-following makes the vehicles behind it wait. It is not dispatched and does not leave a
+  handover point while in a fault. On the way to a leg with no box on board, a fault longer than
+  `reassign_after_s` gives its task to another idle AGV (`TerminalOps.reassign`); the repaired
+  AGV then goes to the nearest free bay like any free one.
 * **Collisions** from `simulation.getCollisions` (bridge options: warn, junctions checked,
   physical contact only), one row per vehicle pair as in the co-simulation.
 * **Road area** [m^2 s]: sum over steps of length x width x step of every AGV not parked (AGVs
@@ -41,11 +48,14 @@ from __future__ import annotations
 
 import math
 import time
+
+import numpy as np
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Mapping, Sequence
 
 
+from portsim.cosim.faults import FaultSettings, FaultSpec, active_faults
 from portsim.cosim.recorder import FleetResult, Recorder
 from portsim.util.errors import PortsimInputError
 from portsim.core.geometry import wrap_angle
@@ -79,6 +89,8 @@ class BaselineConfig:
     stop_when_done: bool = False  # end as soon as every job is done (default: run duration_s)
     energy: EnergySpec = SINGLE_AGV_ENERGY
     container_mass_kg: Mapping[int, float] = field(default_factory=lambda: dict(CONTAINER_MASS_KG))
+    faults: tuple[FaultSpec, ...] = ()
+    fault_settings: FaultSettings = FaultSettings()
 
 
 def baseline_carrier_ids(n_agvs: int, prefix: str = "S") -> list[str]:
@@ -124,13 +136,15 @@ def depot_slots(net, points: Mapping[str, HandoverPoint], n: int, vehicle_length
 class _Agv:
     veh_id: str
     home: tuple[str, float]
-    state: str = "to_depot"  # to_depot | parked | to_leg | docked | free
+    state: str = "to_depot"  # to_depot | parked | to_leg | docked | free | faulted
     task_id: str | None = None
     stop_edge: str = ""
     stop_end_m: float = 0.0
     point: HandoverPoint | None = None
     approach: str = ""
     docking_reported: bool = False
+    fault_since_s: float | None = None  # [s] start of its current fault
+    fault_speed_mps: float = 0.0  # [m/s] its speed when the fault began
 
 
 class Baseline:
@@ -157,7 +171,10 @@ class Baseline:
         self.conflicts = conflict_junctions(net)
         self.lane_ids = [lane.getID() for e in net.getEdges(withInternal=False) for lane in e.getLanes()]
         self.router = Router(net)
-        self.recorder = Recorder("single", self.lane_ids, config.lane_interval_s)
+        self.recorder = Recorder("single", self.lane_ids, config.lane_interval_s, config.sumo_step_s)
+        unknown = sorted({f.agv_id for f in config.faults} - set(ids))
+        if unknown:
+            raise ValueError(f"fault on {unknown[0]!r}: no such single AGV")
         self.energy = EnergyMeter(config.energy, len(self.agvs))
         self.standstill = StandstillMeter(len(self.agvs))
 
@@ -242,7 +259,46 @@ class Baseline:
     # ------------------------------------------------------------------ per step
     def _read_safety(self, t_s: float) -> None:
         self.recorder.sumo_collisions(t_s, self.bridge.collisions())
-        self.recorder.emergency(t_s, self.bridge.emergency_stopping_ids())
+
+    def _update_faults(self, t_s: float, speeds: dict[str, float]) -> None:
+        """Faults that begin or end now (logged); a faulty AGV's speed ramp."""
+        if not self.cfg.faults:
+            return
+        now = active_faults(self.cfg.faults, t_s)
+        b, log, a = self.bridge, self.recorder.faults, self.cfg.fault_settings.decel_mps2
+        for agv in self.agvs:
+            vid = agv.veh_id
+            on_road = bool(b.vehicle_lane_position(vid)[0]) and agv.state != "parked"
+            if vid in now and agv.fault_since_s is None:
+                agv.fault_since_s, agv.fault_speed_mps = t_s, speeds[vid]
+                where = b.vehicle_lane_position(vid)[0] if on_road else "buffer"
+                fx, fy, _ = b.positions([vid]) if b.vehicle_lane_position(vid)[0] else ([math.nan], [math.nan], None)
+                log.begin(vid, t_s, where, fx[0], fy[0], agv.task_id or "")
+            elif vid not in now and agv.fault_since_s is not None:
+                agv.fault_since_s = None
+                log.end(vid, t_s)
+                if b.vehicle_lane_position(vid)[0]:
+                    b.set_speed(vid, -1.0)  # back to SUMO's car-following
+                if agv.state == "faulted":
+                    agv.state = "free"
+                continue
+            if agv.fault_since_s is not None and b.vehicle_lane_position(vid)[0]:
+                b.set_speed(vid, max(agv.fault_speed_mps - a * (t_s - agv.fault_since_s), 0.0))
+
+    def _reassign_faulty(self, t_s: float, speeds: dict[str, float]) -> None:
+        """An AGV on its way to a leg with no box on board, in a fault for `reassign_after_s`:
+        its task goes to another idle AGV."""
+        for agv in self.agvs:
+            if agv.fault_since_s is None or agv.state != "to_leg" or t_s - agv.fault_since_s < self.cfg.fault_settings.reassign_after_s:
+                continue
+            if speeds[agv.veh_id] > 1e-3 or not self.ops.can_reassign(agv.task_id):
+                continue
+            task = self.ops.reassign(t_s, agv.task_id, self._idle(), self.distance)
+            if task is None:
+                continue
+            self.recorder.faults.reassigned(agv.veh_id)
+            agv.state, agv.task_id, agv.point = "faulted", None, None
+            self._send_to_leg(t_s, self.by_id[task.leader_id], task)
 
     def _update_agvs(self, t_s: float) -> None:
         b, ops = self.bridge, self.ops
@@ -259,7 +315,7 @@ class Baseline:
                         agv.docking_reported = True
                         ops.carrier_state(t_s, vid, "docking")
             elif agv.state == "docked":
-                if ops.leg_done(t_s, agv.task_id):
+                if agv.fault_since_s is None and ops.leg_done(t_s, agv.task_id):
                     self.spots.release(agv.task_id)
                     task = ops.task(agv.task_id)
                     if ops.current_leg(agv.task_id) is not None:
@@ -271,20 +327,25 @@ class Baseline:
                 if b.is_stopped(vid):
                     agv.state = "parked"
 
-    def _dispatch(self, t_s: float) -> None:
+    def _idle(self) -> list[str]:
+        """AGVs the dispatcher may send: parked, free or on their way home (on a normal edge), in service."""
         idle = []
         for agv in self.agvs:
-            if not self.bridge.vehicle_lane_position(agv.veh_id)[0]:
-                continue  # not inserted yet (SUMO inserts a bay's second row once the first has parked)
+            if not self.bridge.vehicle_lane_position(agv.veh_id)[0] or agv.fault_since_s is not None:
+                continue  # not inserted yet (SUMO inserts a bay's second row once the first has parked), or in a fault
             if agv.state in ("parked", "free"):
                 idle.append(agv.veh_id)
             elif agv.state == "to_depot" and not self.bridge.vehicle_lane_position(agv.veh_id)[0].startswith(":"):
                 idle.append(agv.veh_id)
+        return idle
+
+    def _dispatch(self, t_s: float) -> None:
+        idle = self._idle()
         if idle and self.ops.pending():
             for task in self.ops.dispatch(t_s, idle, self.distance):
                 self._send_to_leg(t_s, self.by_id[task.leader_id], task)
         for agv in self.agvs:
-            if agv.state == "free":  # no work: the nearest free buffer bay
+            if agv.state == "free" and agv.fault_since_s is None:  # no work: the nearest free buffer bay
                 road, _lane, pos = self.bridge.vehicle_lane_position(agv.veh_id)
                 agv.home = self.buffer.nearest_free(agv.veh_id, lambda e, p: self._route(road, pos, 0.0, e, p)[1])
                 self._send(agv, agv.home[0], agv.home[1], parking=True)
@@ -306,15 +367,20 @@ class Baseline:
         t_s = 0.0
         self.ops.step(t_s)
         self._dispatch(t_s)
+        ids = [a.veh_id for a in self.agvs]
+        rec.speeds(t_s, np.zeros(len(ids)))
         for k in range(n_steps):
             b.step()
             t_s = (k + 1) * c.sumo_step_s
             self._read_safety(t_s)
+            speeds = b.speeds_on_road(ids)
+            rec.speeds(t_s, speeds)
+            by_id = dict(zip(ids, speeds))
+            self._update_faults(t_s, by_id)
             self.ops.step(t_s)
+            self._reassign_faulty(t_s, by_id)
             self._update_agvs(t_s)
             self._dispatch(t_s)
-            ids = [a.veh_id for a in self.agvs]
-            speeds = b.speeds_on_road(ids)
             self.energy.step(speeds, [self.ops.carrier_payload_kg(v, c.container_mass_kg) for v in ids],
                              [self.ops.on_duty(v) for v in ids], c.sumo_step_s)
             self.standstill.step(t_s, speeds, [a.state == "parked" for a in self.agvs])
@@ -325,7 +391,7 @@ class Baseline:
                 progress.update(c.sumo_step_s)
             if c.stop_when_done and self.ops.all_done():
                 break
-        return rec.result(t_s, time.perf_counter() - wall0,
+        return rec.result(t_s, time.perf_counter() - wall0, ids=ids, stats=
                           {"n_agvs": c.n_agvs, "depot": [list(a.home) for a in self.agvs], "all_done": self.ops.all_done(),
                            **self.standstill.totals(), **self.energy.totals()})
 

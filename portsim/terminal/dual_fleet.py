@@ -39,6 +39,14 @@ Buffer. Idle AGVs stand *off the road* in buffer bays, as the baseline's 15 m AG
 SUMO's parking flag: a parked small AGV is taken out of SUMO and out of the traffic checks, and
 put back on the lane when it leaves, once no other AGV is within `unpark_clearance_m` of its bay.
 
+Faults (`portsim.cosim.faults`; the loop brakes the unit). A carrier in a fault is not
+dispatched, does not leave a bay, a handover point or the formation pose, and is not sent home;
+its run goes on when the fault ends. When the fault has lasted `reassign_after_s` on the empty
+run (join, leader_out, to_pick: no box on board, `TerminalOps.can_reassign`) and the task's
+carriers stand still, the task goes to other parked carriers: the old pair splits where it
+stands, the carriers in service go home, the faulty one stands ("faulted") until repaired, then
+goes home too.
+
 formations.csv: pairing_id, task_id, leader_id, follower_id, start_s (dispatch), formed_s,
 formed_distance_m (the follower's distance driven from dispatch to formed), docked_s (pick-up
 docking logged), failed (why, when it did not form within `formation_timeout_s`). A pair kept
@@ -64,7 +72,7 @@ FORMATION_COLUMNS = ["pairing_id", "task_id", "leader_id", "follower_id", "start
 @dataclass
 class _Carrier:
     agv: int
-    state: str = "parked"  # parked | home | free | held | held_road | waiting | unparking | driving | coupled
+    state: str = "parked"  # parked | home | free | held | held_road | waiting | unparking | driving | coupled | faulted
     task_id: str = ""
     t_state_s: float = 0.0
     bay: tuple[str, float] | None = None  # the bay it holds (parked or heading there)
@@ -87,7 +95,8 @@ class OpsDirector:
 
     def __init__(self, ops: TerminalOps, slots: list[tuple[str, float]], unpark_clearance_m: float = 25.0,
                  formation_timeout_s: float = 900.0, approach_zone_m: float = 40.0, points=None,
-                 energy: EnergySpec = SMALL_AGV_ENERGY, container_mass_kg=CONTAINER_MASS_KG, keep_pairs: bool = True):
+                 energy: EnergySpec = SMALL_AGV_ENERGY, container_mass_kg=CONTAINER_MASS_KG, keep_pairs: bool = True,
+                 reassign_after_s: float = 120.0):
         """slots: the buffer bays (edge, front-axle position), at least one per carrier; points:
         the network's handover points ({id: HandoverPoint}) when legs name stations; keep_pairs:
         a pair stays coupled after its job while the next work it gets is 40/45 ft."""
@@ -106,6 +115,7 @@ class OpsDirector:
         self.formation_timeout_s = formation_timeout_s
         self.approach_zone_m = approach_zone_m  # [m] before the stop: "docking", as in the baseline
         self.keep_pairs = keep_pairs
+        self.reassign_after_s = reassign_after_s  # [s] of a fault before an empty carrier's task goes to others
         self.carriers: dict[str, _Carrier] = {}
         self.runs: dict[str, _TaskRun] = {}
         self.coupled: dict[str, str] = {}  # idle pairs still coupled: leader id -> follower id
@@ -167,6 +177,58 @@ class OpsDirector:
         follower_id = self.coupled.pop(leader_id)
         sim.split(sim.index[leader_id], sim.index[follower_id])
 
+    def _idle(self, sim: DirectorHost) -> list[str]:
+        """Carriers the dispatcher may send: in a bay or where their task ended, not in a fault."""
+        return [cid for cid, c in self.carriers.items() if c.state in ("parked", "free") and not self._faulty(sim, c.agv)]
+
+    def task_of(self, agv_id: str) -> str:
+        return self.ops.carrier_task(agv_id) or ""
+
+    @staticmethod
+    def _faulty(sim: DirectorHost, *agvs) -> bool:
+        return any(a is not None and sim.fault_since_s(a) is not None for a in agvs)
+
+    def _reassign_faulty(self, sim: DirectorHost, t_s: float) -> None:
+        """Tasks on their empty run with a carrier in a fault longer than `reassign_after_s`."""
+        for tid, run in list(self.runs.items()):
+            agvs = [a for a in (run.leader, run.follower) if a is not None]
+            since = [sim.fault_since_s(a) for a in agvs]
+            if not any(s is not None and t_s - s >= self.reassign_after_s for s in since):
+                continue
+            if run.phase not in ("to_bay", "join", "leader_out", "to_pick") or not self.ops.can_reassign(tid):
+                continue
+            if not all(sim.stopped(a) for a in agvs):
+                continue
+            idle = self._idle(sim)
+            task = self.ops.reassign(t_s, tid, idle, lambda cid, pid: sim.dispatch_distance_m(
+                self.carriers[cid].agv, self._spots(sim).first(pid).point_id))
+            if task is None:
+                continue  # not enough parked carriers yet
+            coupled = run.follower is not None and self.carriers[sim.ids[run.follower]].state == "coupled"
+            in_bay = {a: self._in_bay(self.carriers[sim.ids[a]]) for a in agvs}
+            if coupled:
+                sim.halt(run.leader)
+                sim.split(run.leader, run.follower)
+            else:
+                for a in agvs:
+                    if not in_bay[a] and self.carriers[sim.ids[a]].state in ("driving", "home"):
+                        sim.halt(a)
+                if run.follower is not None:
+                    sim.join(run.follower, None)
+            for a in agvs:
+                c = self.carriers[sim.ids[a]]
+                c.task_id, c.t_state_s = "", t_s
+                if in_bay[a]:
+                    c.state = "parked"  # it never left its bay (and still holds it)
+                else:
+                    c.state = "faulted" if self._faulty(sim, a) else "free"
+                if self._faulty(sim, a):
+                    sim.log_fault_reassigned(a)
+            if run.formation_row is not None and math.isnan(run.formation_row["docked_s"]):
+                run.formation_row["failed"] = "reassigned: a carrier in a fault"
+            del self.runs[tid]
+            self._start(sim, task, t_s)
+
     # ------------------------------------------------------------------ per step
     def update(self, sim: DirectorHost, t_s: float) -> None:
         ops = self.ops
@@ -181,11 +243,12 @@ class OpsDirector:
             self.standstill.step(t_s, speeds, [self._in_bay(self.carriers[c]) for c in ids])
         self._odo_prev, self._t_prev_s = odo, t_s
         for c in self.carriers.values():  # AGVs with a task leave their bay when the lane is clear
-            if c.state == "unparking" and sim.clear_to_unpark(c.agv, self.unpark_clearance_m):
+            if c.state == "unparking" and not self._faulty(sim, c.agv) and sim.clear_to_unpark(c.agv, self.unpark_clearance_m):
                 sim.unpark(c.agv)
                 self.buffer.release(sim.ids[c.agv])
                 c.state, c.bay = "waiting", None
                 self._go(sim, self.runs[c.task_id], c.agv, t_s)
+        self._reassign_faulty(sim, t_s)
         for run in list(self.runs.values()):
             self._advance(sim, run, t_s)
         for c in self.carriers.values():  # AGVs at their bay park
@@ -193,8 +256,11 @@ class OpsDirector:
                 sim.park_here(c.agv)
                 sim.park(c.agv)
                 c.state = "parked"
+        for c in self.carriers.values():  # repaired after its task went to others
+            if c.state == "faulted" and not self._faulty(sim, c.agv):
+                c.state = "free"
         # dispatched where they stand: in a bay, or at the spot where their task just ended
-        idle = [cid for cid, c in self.carriers.items() if c.state in ("parked", "free")]
+        idle = self._idle(sim)
         if idle and ops.pending():
             spots = self._spots(sim)
             tasks = ops.dispatch(t_s, idle, lambda cid, pid: sim.dispatch_distance_m(
@@ -204,7 +270,7 @@ class OpsDirector:
         for leader_id in list(self.coupled):  # kept pairs without pair work: two single carriers
             self._split_kept(sim, leader_id)
         for c in self.carriers.values():
-            if c.state == "free":
+            if c.state == "free" and not self._faulty(sim, c.agv):
                 self._send_to_buffer(sim, c.agv, t_s)
 
     def _go(self, sim: DirectorHost, run: _TaskRun, agv: int, t_s: float) -> None:
@@ -298,7 +364,7 @@ class OpsDirector:
                 run.formation_row["failed"] = f"follower did not reach its leader within {self.formation_timeout_s:g} s"
             return
         if run.phase == "leader_out":
-            if sim.clear_to_unpark(leader, self.unpark_clearance_m, shield=follower):
+            if not self._faulty(sim, leader, follower) and sim.clear_to_unpark(leader, self.unpark_clearance_m, shield=follower):
                 sim.unpark(leader)
                 self.buffer.release(sim.ids[leader])
                 self.carriers[sim.ids[leader]].bay = None
@@ -321,7 +387,7 @@ class OpsDirector:
             if sim.settled(leader, run.t_phase_s, t_s):
                 self._dock(sim, run, t_s)
             return
-        if run.phase in ("pick_wait", "drop_wait") and ops.leg_done(t_s, tid):
+        if run.phase in ("pick_wait", "drop_wait") and not self._faulty(sim, leader, follower) and ops.leg_done(t_s, tid):
             self._spots(sim).release(tid)
             sim.park_here(leader)
             if ops.current_leg(tid) is not None:

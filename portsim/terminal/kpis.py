@@ -23,7 +23,11 @@ queues) and the loop's logs (lanes: time_s, lane_id, occupancy; dockings in
 * **queues**: per handover point, the number of units (a pair counts once) docking or docked and
   waiting there (ops queue_frame): max over positive-length intervals and time-weighted mean
   over the run; queue_max / queue_mean over points (max of maxima, mean of means).
-* **collisions**: rows of the collisions log; **emergency_stops**: count passed in.
+* **collisions**: rows of the collisions log; **emergency_stops**: episodes of braking harder
+  than 4 m/s^2 over one SUMO step in the vehicles' own speed traces, the same rule for both
+  fleets (`portsim.core.safety.emergency_stops`; the count passed in).
+* **faults** (faults.csv, `portsim.cosim.faults`): n_faults = rows; fault_downtime_s = sum of
+  (end, or the run's end while open) - start; reassigned = rows whose task went to other carriers.
 * **docking** by approach: n, mean and p95 pos_err_m, max |heading_err_rad|, within_tol share.
 * **unfinished_early_jobs**: jobs dispatched at least `EARLY_MARGIN_S` (10 min) before the run's
   end (the first 50 minutes of an hour) whose drop-off did not end within the run: a job that
@@ -60,6 +64,7 @@ METRICS: list[tuple[str, str]] = [
     ("docking_within_tol", "share"), ("agvs_per_crane", "vehicles"), ("empty_travel_per_move_m", "m"),
     ("energy_kwh", "kWh"), ("energy_kwh_per_move", "kWh"), ("energy_kwh_per_teu", "kWh"),
     ("unfinished_early_jobs", "jobs"), ("max_standstill_outside_buffer_s", "s"),
+    ("n_faults", "count"), ("fault_downtime_s", "s"), ("reassigned", "count"),
 ]
 EARLY_MARGIN_S = 600.0  # [s] a job dispatched this long before the run's end should be done by it
 COMPARISON_COLUMNS = ["metric", "unit", "dual", "single", "ratio"]
@@ -165,13 +170,22 @@ def docking_kpis(dockings: pd.DataFrame) -> dict[str, dict[str, float]]:
     return out
 
 
+def fault_kpis(faults: pd.DataFrame | None, end_s: float) -> dict[str, float]:
+    """n_faults, fault_downtime_s (a fault still open at `end_s` counts up to it), reassigned."""
+    if faults is None or faults.empty:
+        return {"n_faults": 0.0, "fault_downtime_s": 0.0, "reassigned": 0.0}
+    end = faults.end_s.astype(float).fillna(end_s).clip(upper=end_s)
+    return {"n_faults": float(len(faults)), "fault_downtime_s": float((end - faults.start_s.astype(float)).sum()),
+            "reassigned": float((faults.outcome == "reassigned").sum())}
+
+
 def compute_kpis(fleet: str, jobs: pd.DataFrame, cranes: pd.DataFrame, carriers: pd.DataFrame, tasks: pd.DataFrame,
                  queues: pd.DataFrame, lanes: pd.DataFrame, lane_lengths: Mapping[str, float], dockings: pd.DataFrame,
                  collisions: pd.DataFrame, duration_s: float, start_s: float = 0.0, emergency_stops: int = 0,
                  road_area_m2s: float | None = None, vehicle_width_m: float | None = None,
                  lane_interval_s: float | None = None, zones: Mapping[str, Sequence[str]] = DEFAULT_ZONES,
                  points: Sequence[str] | None = None, energy: Mapping[str, float] | None = None,
-                 n_cranes: int | None = None) -> dict:
+                 n_cranes: int | None = None, faults: pd.DataFrame | None = None) -> dict:
     """All KPIs of one fleet's run: {"fleet", "metrics" (flat, see METRICS), "cranes", "zones",
     "queues", "docking"}. duration_s: simulated time of the run from start_s.
     Only jobs whose drop-off handover ended within the run count as completed. energy: the fleet
@@ -227,6 +241,7 @@ def compute_kpis(fleet: str, jobs: pd.DataFrame, cranes: pd.DataFrame, carriers:
     early = jobs[jobs.assigned_s.notna() & (jobs.assigned_s <= end_s - EARLY_MARGIN_S + 1e-9)]
     m["unfinished_early_jobs"] = float(len(early) - int(early.job_id.isin(done.job_id).sum()))
     m["max_standstill_outside_buffer_s"] = float(e.get("max_standstill_outside_buffer_s", math.nan))
+    m.update(fault_kpis(faults, end_s))
     return {"fleet": fleet, "metrics": m,
             "cranes": {r.crane_id: {k: float(getattr(r, k)) for k in ck.columns if k != "crane_id"} for r in ck.itertuples()},
             "zones": occ, "queues": qk, "docking": dk}

@@ -59,6 +59,9 @@ Model
     a move dispatched near the end of a run would not be finished by it.
   - kept pairs: a pair still coupled from its last 40/45 ft job (`coupled` in `dispatch`) takes
     the round's next pair task before single carriers are paired for it.
+  - **reassignment** (`reassign`): a task whose carriers have no box on board (a carrier out of
+    service by a fault, `portsim.cosim.faults`) goes to other idle carriers chosen by the same
+    policy; it keeps its id, legs, jobs and the spots it holds; the old carriers become idle.
 * **Carrier states** (carrier_frame): idle (no task), empty / loaded (driving with a task,
   without / with a container), docking (final approach, reported by the loop), waiting (docked,
   handover not started), handover (being served). The ops sets all but docking itself:
@@ -651,6 +654,40 @@ class TerminalOps:
                 self._set_carrier(t, cid, "empty")
             out.append(task)
         return out
+
+    def can_reassign(self, task_id: str) -> bool:
+        """The task is on its way and none of its carriers has a box on board (a box stays with
+        its carrier: a loaded carrier's task waits for it)."""
+        ts = self.tasks[task_id]
+        return ts.status in ("driving", "approach") and all(self._carrier_load[c] == 0 for c in ts.task.carrier_ids)
+
+    def reassign(self, t: float, task_id: str, idle_ids: Sequence[str], distance_fn: DistanceFn) -> Task | None:
+        """Hand the task to as many idle carriers as it has (chosen by the policy for its current
+        leg's point; the first leads); None when there are not enough idle ones yet. The old
+        carriers become idle. Only when `can_reassign`."""
+        if not self.can_reassign(task_id):
+            raise ValueError(f"task {task_id}: cannot be reassigned (done, at a handover, or a box on board)")
+        ts = self.tasks[task_id]
+        old = ts.task.carrier_ids
+        free = [c for c in idle_ids if c not in self._carrier_task and c not in old]
+        if len(free) < len(old):
+            return None
+        leg = self.current_leg(task_id)
+        chosen = tuple(self.policy.assign([Request(leg.point_id, len(old), 0.0)], free, distance_fn)[0])
+        if len(chosen) != len(old) or len(set(chosen)) != len(old) or any(c not in free for c in chosen):
+            raise ValueError(f"policy {self.policy.name!r} chose {chosen} out of {free} (needed {len(old)})")
+        if ts.status == "approach":
+            self._set_status(ts, "driving", t)  # the new carriers start their run: out of the point's queue
+        ts.task = Task(task_id, chosen, chosen[0], ts.task.legs)
+        for jid in ts.task.job_ids:
+            self.jobs[jid].carrier_ids = chosen
+        for cid in old:
+            self._carrier_task.pop(cid, None)
+            self._set_carrier(t, cid, "idle")
+        for cid in chosen:
+            self._carrier_task[cid] = task_id
+            self._set_carrier(t, cid, "empty")
+        return ts.task
 
     # ------------------------------------------------------------------ logs
     def jobs_frame(self) -> pd.DataFrame:

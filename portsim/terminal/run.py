@@ -52,7 +52,8 @@ def run_dual(config: CosimConfig, net, sumo_dir: Path, gui: bool = False, progre
     slots = slot_front_axle(fleet_bays(config, net, len(ids), SMALL_AGV.length_m), config.geometry.front_overhang_m)
     director = OpsDirector(ops, slots, points=config.points, energy=config.workload.energy.small,
                            container_mass_kg=config.workload.energy.container_mass_kg,
-                           keep_pairs=config.workload.dispatch.keep_pairs)
+                           keep_pairs=config.workload.dispatch.keep_pairs,
+                           reassign_after_s=config.fault_settings.reassign_after_s)
     with SumoBridge(config.net_file, step_length_s=config.sumo_step_s, out_dir=sumo_dir, seed=config.seed, gui=gui,
                     extra_options={"device.fcd.period": config.fcd_period_s}) as bridge:
         r = Cosimulation(config, net, bridge, director=director).run(progress=progress)
@@ -71,7 +72,8 @@ def run_single(config: CosimConfig, net, sumo_dir: Path, gui: bool = False, prog
                         sumo_step_s=config.sumo_step_s, lane_interval_s=config.lane_interval_s,
                         pos_tol_m=config.docking.pos_tol_m, heading_tol_rad=config.docking.heading_tol_rad,
                         bays=tuple(fleet_bays(config, net, config.n_single_agvs, SINGLE_AGV.length_m)),
-                        energy=energy.single, container_mass_kg=dict(energy.container_mass_kg))
+                        energy=energy.single, container_mass_kg=dict(energy.container_mass_kg),
+                        faults=config.faults_of("single"), fault_settings=config.fault_settings)
     with SumoBridge(config.net_file, step_length_s=config.sumo_step_s, out_dir=sumo_dir, seed=config.seed, gui=gui,
                     extra_options={"device.fcd.period": config.fcd_period_s}) as bridge:
         r = run_baseline(bc, net, ops, bridge, progress=progress)
@@ -84,6 +86,7 @@ def fleet_kpis(run: FleetResult, config: CosimConfig, lane_lengths: dict[str, fl
     return compute_kpis(run.fleet, ops.jobs_frame(), ops.crane_frame(t_end), ops.carrier_frame(t_end), ops.tasks_frame(),
                         ops.queue_frame(), run.lanes, lane_lengths, run.dockings, run.collisions, t_end,
                         emergency_stops=len(run.emergency_stops), road_area_m2s=run.road_area_m2s, energy=run.stats,
+                        faults=run.faults,
                         n_cranes=len(config.workload.cranes),
                         points=sorted({hp.station_id for hp in config.points.values() if hp.kind in ("crane", "block")}))
 
@@ -111,6 +114,7 @@ def write_outputs(out: Path, runs: dict[str, FleetResult], config: CosimConfig, 
     write_csv(pd.concat([_with_fleet(runs[f].collisions, f) for f in order], ignore_index=True), out / "collisions.csv")
     write_csv(pd.concat([_with_fleet(runs[f].emergency_stops, f) for f in order], ignore_index=True),
               out / "emergency_stops.csv")
+    write_csv(pd.concat([_with_fleet(runs[f].faults, f) for f in order], ignore_index=True), out / "faults.csv")
     if "dual" in runs:
         write_csv(runs["dual"].formations, out / "formations.csv")
     note = (f"fleet sizes: {config.n_single_agvs} single 15 m AGVs against {config.n_small_agvs} small AGVs"

@@ -61,6 +61,53 @@ def read_dispatch(top: Table) -> DispatchSettings:
     keep = dp.get("keep_pairs", bool, DispatchSettings.keep_pairs)
     dp.done()
     return DispatchSettings(policy, float(horizon), keep)
+FAULT_FLEETS = ("dual", "single", "both")
+FAULT_SEED_SALT = 11  # the fault draws' own stream of the run's seed (the job list has another)
+
+
+def read_faults(path: Path, raw: dict, top: Table, fleet_ids: dict[str, list[str]], seed: int, duration_s: float,
+                max_decel_mps2: float):
+    """`[[faults]]` (agv: an id or "random", drawn with the run's seed; fleet: dual / single /
+    both; start_s; duration_s) and `[fault_handling]` (decel_mps2, reassign_after_s) ->
+    ((fleet, FaultSpec), ...), FaultSettings. `fleet_ids`: every AGV id per fleet."""
+    import numpy as np
+
+    from portsim.cosim.faults import FaultSettings, FaultSpec
+
+    defaults = FaultSettings()
+    fh = top.sub("fault_handling", {})
+    settings = FaultSettings(fh.get("decel_mps2", float, defaults.decel_mps2, lambda v: 0 < v <= max_decel_mps2,
+                                    f"in (0, {max_decel_mps2:g}] (-[limits] accel_min_mps2)"),
+                             fh.get("reassign_after_s", float, defaults.reassign_after_s, *POSITIVE))
+    fh.done()
+    top.seen.add("faults")
+    rows = raw.get("faults", [])
+    if not isinstance(rows, list):
+        raise top.err("faults", "expected [[faults]] tables")
+    out = []
+    for k, row in enumerate(rows):
+        t = Table(path, row, f"faults.{k}")
+        agv = t.get("agv", str, check=bool, what="an AGV id or \"random\"")
+        fleet = t.get("fleet", str, "both" if agv == "random" else "", lambda v: v in FAULT_FLEETS or (v == "" and agv != "random"),
+                      " or ".join(map(repr, FAULT_FLEETS)))
+        start = t.get("start_s", float, check=lambda v: 0 <= v < duration_s, what=f"in [0, duration_s = {duration_s:g})")
+        dur = t.get("duration_s", float, check=POSITIVE[0], what="> 0")
+        t.done()
+        if agv == "random":
+            fleets = [f for f in ("dual", "single") if fleet in (f, "both")]
+        else:
+            fleets = [f for f, ids in fleet_ids.items() if agv in ids and fleet in ("", f)]
+            if not fleets:
+                known = "; ".join(f"{f}: {ids[0]} .. {ids[-1]}" for f, ids in fleet_ids.items() if ids)
+                raise t.err("agv", f"no AGV {agv!r}" + (f" in the {fleet} fleet" if fleet in ("dual", "single") else "")
+                            + f" (AGVs: {known})")
+        for j, f in enumerate(fleets):
+            ids = fleet_ids.get(f, [])
+            if not ids:
+                raise t.err("fleet", f"the {f} fleet has no AGVs here")
+            who = agv if agv != "random" else ids[int(np.random.default_rng([seed, FAULT_SEED_SALT, k, j]).integers(len(ids)))]
+            out.append((f, FaultSpec(who, start, dur)))
+    return tuple(out), settings
 
 
 def load_terminal_scenario(path: Path, duration_s: float | None = None, seed: int | None = None):
@@ -181,14 +228,25 @@ def load_terminal_scenario(path: Path, duration_s: float | None = None, seed: in
                 raise t.err("missions", f"handover point {m!r} is not in {net_dir / 'handover_points.toml'}")
         t.done()
         units.append(UnitSpec(uid, kind == "pair", edge, pos, tuple(missions)))
+    run_seed = sd if seed is None else int(seed)
+    run_duration = dur if duration_s is None else float(duration_s)
+    if workload is not None:
+        from portsim.terminal.baseline import baseline_carrier_ids
+        from portsim.terminal.run import small_agv_ids
+        fleet_ids = {"dual": small_agv_ids(n_small), "single": baseline_carrier_ids(n_single)}
+    else:
+        fleet_ids = {"dual": [a for u in units for a in ((f"{u.unit_id}.L", f"{u.unit_id}.F") if u.paired else (u.unit_id,))],
+                     "single": []}
+    faults, fault_settings = read_faults(path, raw, top, fleet_ids, run_seed, run_duration, -limits.accel_min_mps2)
     top.done()
 
     fleet = FleetSettings(controller=name, gains=gains, limits=limits, supervisor=supervisor, spacing_m=spacing, dt_s=control_step,
                           body_reach_m=2.0 * geom.wheelbase_m + geom.front_overhang_m + geom.rear_overhang_m,
                           formation_mode=formation_mode)
     config = CosimConfig(net_file=net_file, points=points, units=tuple(units),
-                         duration_s=dur if duration_s is None else float(duration_s),
-                         sumo_step_s=sumo_step, control_substeps=int(round(substeps)), seed=sd if seed is None else int(seed),
+                         duration_s=run_duration,
+                         sumo_step_s=sumo_step, control_substeps=int(round(substeps)), seed=run_seed,
                          lane_interval_s=lane_interval, fcd_period_s=fcd_period, geometry=geom, fleet=fleet, driving=driving, yielding=yielding,
-                         docking=docking, workload=workload, n_small_agvs=n_small, n_single_agvs=n_single)
+                         docking=docking, workload=workload, n_small_agvs=n_small, n_single_agvs=n_single,
+                         faults=faults, fault_settings=fault_settings)
     return config, net, scenario_id
