@@ -210,6 +210,8 @@ def test_faults_in_a_terminal_scenario_are_drawn_by_the_seed(tmp_path):
     assert load_terminal_scenario(p)[0].faults == config.faults  # same seed, same draw
     draws = {load_terminal_scenario(p, seed=k)[0].faults[0][1].agv_id for k in range(1, 9)}
     assert len(draws) > 1  # another seed, another AGV
+    # a shorter run (--duration) keeps them: those after its end never strike
+    assert load_terminal_scenario(p, duration_s=50.0)[0].faults == config.faults
 
 
 @pytest.mark.parametrize("faults, key, words", [

@@ -90,7 +90,7 @@ def read_faults(path: Path, raw: dict, top: Table, fleet_ids: dict[str, list[str
         agv = t.get("agv", str, check=bool, what="an AGV id or \"random\"")
         fleet = t.get("fleet", str, "both" if agv == "random" else "", lambda v: v in FAULT_FLEETS or (v == "" and agv != "random"),
                       " or ".join(map(repr, FAULT_FLEETS)))
-        start = t.get("start_s", float, check=lambda v: 0 <= v < duration_s, what=f"in [0, duration_s = {duration_s:g})")
+        start = t.get("start_s", float, check=lambda v: 0 <= v < duration_s, what=f"in [0, [simulation] duration_s = {duration_s:g})")
         dur = t.get("duration_s", float, check=POSITIVE[0], what="> 0")
         t.done()
         if agv == "random":
@@ -237,7 +237,8 @@ def load_terminal_scenario(path: Path, duration_s: float | None = None, seed: in
     else:
         fleet_ids = {"dual": [a for u in units for a in ((f"{u.unit_id}.L", f"{u.unit_id}.F") if u.paired else (u.unit_id,))],
                      "single": []}
-    faults, fault_settings = read_faults(path, raw, top, fleet_ids, run_seed, run_duration, -limits.accel_min_mps2)
+    # starts are checked against the scenario's own duration: a shorter --duration runs the faults that fall in it
+    faults, fault_settings = read_faults(path, raw, top, fleet_ids, run_seed, dur, -limits.accel_min_mps2)
     top.done()
 
     fleet = FleetSettings(controller=name, gains=gains, limits=limits, supervisor=supervisor, spacing_m=spacing, dt_s=control_step,
