@@ -13,6 +13,7 @@ from portsim.core.control import control_step
 from portsim.core.controllers import CONTROLLER_NAMES, make_controller
 from portsim.core.controllers.rac import P_LIM
 from portsim.core.kinematics import LIM_ALPHA, ActuatorLimits, AgvState
+from portsim.core.noise import NoiseConfig
 from portsim.core.paths import path_from_polyline, speed_profile
 from portsim.core.supervisor import SupervisorConfig, supervise
 from portsim.cosim.fleet import AgvFleet, FleetSettings
@@ -20,6 +21,10 @@ from portsim.cosim.fleet import AgvFleet, FleetSettings
 TOL = 1e-12  # the bound; the two agree to a few ulp (measured: 0 on poses, 3e-17 on yaw rates)
 DT = 0.01  # [s]
 LIMITS = ActuatorLimits(ang_accel_max_radps2=5.0)
+# every disturbance of [noise] at once, large enough to matter: 5 cm / 1 deg, a 3-period delay,
+# 5% speed bias, gusts of 2 deg drift, 20% less yaw rate
+NOISE = NoiseConfig(position_std_m=0.05, heading_std_rad=np.radians(1.0), delay_s=0.03, speed_bias=0.05,
+                    gust_drift_std_rad=np.radians(2.0), gust_tau_s=1.0, yaw_rate_factor=0.8)
 GAINS = {"smc": {"eps1": 0.01, "eps2": 0.01, "xi1": 0.001, "xi2": 0.01, "k1": 1.5, "k2": 1.5}, "pid": {},
          "rac": {"filter_s": 0.05, "delay_s": 0.03}}  # rac with its error filter and a 3-period delay line
 
@@ -69,12 +74,14 @@ def test_control_step_matches_the_kernel(name):
     cap = np.where(rng.random(n) < 0.3, rng.uniform(0, 5, n), np.inf)
     fifo = rng.uniform(0, 5, (n, 4))  # a 2-period actuator delay line
     frozen, stop = rng.random(n) < 0.1, rng.random(n) < 0.1
+    gust = rng.normal(0, 0.03, n)  # [rad] drift angles, and a wet road with a speed bias
     ref = control_step(ctrl, state.copy(), LIMITS.as_array(), x, y, th, v, w, x_e, y_e, th_e, vr, wr, off, csp, DT,
-                       speed_cmd_cap_mps=cap, actuator_fifo=fifo.copy(), frozen=frozen, stop=stop, stop_decel_mps2=1.0)
+                       speed_cmd_cap_mps=cap, actuator_fifo=fifo.copy(), frozen=frozen, stop=stop, stop_decel_mps2=1.0,
+                       plant=NOISE.plant, gust_rad=gust)
     k = [a.copy() for a in (x, y, th, v, w)]
     kst, kfifo = state.copy(), fifo.copy()
     kernel.control_step(ctrl.code, ctrl.params, kst, LIMITS.as_array(), *k, x_e, y_e, th_e, vr, wr, off, csp, DT, cap,
-                        kfifo, frozen, stop, 1.0)
+                        kfifo, frozen, stop, 1.0, np.array(NOISE.plant), gust)
     for got, want in zip(k + [kst, kfifo], ref):
         np.testing.assert_allclose(got, want, rtol=0, atol=TOL)
 
@@ -140,11 +147,15 @@ def _clone(fleet, backend):
     return other
 
 
+@pytest.mark.parametrize("noise", [NoiseConfig(), NOISE], ids=["exact", "noise"])
 @pytest.mark.parametrize("mode", ["rigid", "path"])
 @pytest.mark.parametrize("name", CONTROLLER_NAMES)
-def test_fleet_kernel_matches_the_numpy_step(name, mode):
+def test_fleet_kernel_matches_the_numpy_step(name, mode, noise):
     rng = np.random.default_rng(11)
-    settings = FleetSettings(controller=name, gains=tuple(GAINS[name].items()), limits=LIMITS, formation_mode=mode)
+    # with [noise] the rac gets its delay from there
+    gains = {k: v for k, v in GAINS[name].items() if not (k == "delay_s" and noise.delay_s > 0)}
+    settings = FleetSettings(controller=name, gains=tuple(gains.items()), limits=LIMITS, formation_mode=mode,
+                             noise=noise, noise_seed=7)
     a = _random_fleet(rng, replace(settings, backend="numpy"))
     b = _clone(a, "kernel")
     moved = a.st.copy()
@@ -156,6 +167,7 @@ def test_fleet_kernel_matches_the_numpy_step(name, mode):
                 np.testing.assert_allclose(getattr(b.st, f.name), getattr(a.st, f.name), rtol=0, atol=TOL, err_msg=f.name)
     assert np.max(np.abs(a.st.x_m - moved.x_m)) > 1.0  # it drove
     assert a.st.hard_brake.any()  # the hard-braking branch ran
+    assert a.st.fifo.shape == (a.n, 2 * noise.delay_steps(DT))  # the delay line is wired
 
 
 def _spy_fleet(fleet):

@@ -7,6 +7,7 @@ The same section means the same keys, types, units, defaults and checks in every
 | `[vehicle]` | wheelbase_m (5.0), front_overhang_m (0.6), rear_overhang_m (0.6), width_m (2.5) [m] |
 | `[limits]` | speed_min_mps (0.0), speed_max_mps (10.0) [m/s]; steer_max_deg (35.0) [deg]; accel_min_mps2 (-6.0), accel_max_mps2 (1.0) [m/s^2]; ang_accel_max_radps2 (0.25) [rad/s^2] |
 | `[supervisor]` | feedback (false); x_e_upper_m (inf), x_e_lower_m (-inf), lateral_threshold_m (inf) [m]; heading_threshold_rad (inf); feedback_accel_mps2 (0.7), stop_decel_mps2 (1.0) [m/s^2]; posture_omega_scale (0.5) |
+| `[noise]` | position_std_m [m], heading_std_deg [deg], delay_s [s], speed_bias [fraction], gust_drift_std_deg [deg], gust_tau_s [s] (2.0), yaw_rate_factor (1.0); defaults: none in paper scenarios, `RIG_NOISE` (1 cm, 0.2 deg, 50 ms, no weather) in terminal scenarios |
 | controller gains | the fields of the gains type registered for the controller's name (`portsim.core.controllers.REGISTRY`), checked by that type |
 
 A missing `[supervisor]` table means no supervisor feedback (the `SupervisorConfig` defaults
@@ -27,12 +28,17 @@ from portsim.config.tables import NON_NEG, POSITIVE, Table
 from portsim.core.controllers import CONTROLLER_NAMES, REGISTRY
 from portsim.core.geometry import BodyGeometry
 from portsim.core.kinematics import ActuatorLimits
+from portsim.core.noise import NoiseConfig
 from portsim.core.supervisor import SupervisorConfig
 
 IMPLIED = "implied"  # [limits] ang_accel_max_radps2 = "implied" (paper scenarios only)
 DURATION_MAX_S = 1.0e6  # [s] longest simulated run (11.6 days): beyond it SUMO's millisecond clock and
 # the logs grow without purpose, and `inf` or 1e300 would overflow the step counts
 SEED_MAX = 2**31 - 1  # SUMO's --seed is a signed 32-bit int
+# the seed paper's rig-scale localisation and actuator figures (its S3-noisy setting: 1 cm, 0.2 deg,
+# 50 ms), the terminal scenarios' default; weather off
+RIG_NOISE = NoiseConfig(position_std_m=0.01, heading_std_rad=math.radians(0.2), delay_s=0.05)
+SPEED_BIAS_MAX = 0.5  # |speed_bias| at most (a speed-tracking error beyond 50% is a fault, not a bias)
 
 
 def read_vehicle(top: Table) -> BodyGeometry:
@@ -140,3 +146,35 @@ def read_duration(table: Table, key: str = "duration_s") -> float:
 def read_seed(table: Table, key: str = "seed", default: int = 1) -> int:
     """A random seed SUMO accepts: 0 .. 2**31 - 1."""
     return table.get(key, int, default, lambda v: 0 <= v <= SEED_MAX, f"in 0..{SEED_MAX}")
+
+
+def _upto(hi: float):
+    """A check for [0, hi] (noise beyond it is a fault or a typo, not a sensor)."""
+    return (lambda v: 0 <= v <= hi, f"in [0, {hi:g}]")
+
+
+def read_noise(top: Table, default: NoiseConfig, dt_s: float) -> NoiseConfig:
+    """`[noise]` -> NoiseConfig: localisation noise, actuator delay (a multiple of the control period
+    `dt_s`), speed-tracking bias and the weather (lateral gust, wet-road yaw-rate factor). A key
+    left out keeps `default`'s value; `[noise] enabled = false` is no noise at all."""
+    nz = top.sub("noise", {})
+    if not nz.get("enabled", bool, True):
+        nz.done()
+        return NoiseConfig()
+    out = NoiseConfig(
+        position_std_m=nz.get("position_std_m", float, default.position_std_m, *_upto(1.0)),
+        heading_std_rad=math.radians(nz.get("heading_std_deg", float, math.degrees(default.heading_std_rad), *_upto(10.0))),
+        delay_s=nz.get("delay_s", float, default.delay_s, *_upto(1.0)),
+        speed_bias=nz.get("speed_bias", float, default.speed_bias, lambda v: abs(v) <= SPEED_BIAS_MAX,
+                          f"in [-{SPEED_BIAS_MAX}, {SPEED_BIAS_MAX}]"),
+        gust_drift_std_rad=math.radians(nz.get("gust_drift_std_deg", float, math.degrees(default.gust_drift_std_rad),
+                                               *_upto(5.0))),
+        gust_tau_s=nz.get("gust_tau_s", float, default.gust_tau_s, lambda v: 0 < v <= 1e4, "in (0, 1e4]"),
+        yaw_rate_factor=nz.get("yaw_rate_factor", float, default.yaw_rate_factor, lambda v: 0 < v <= 1, "in (0, 1]"),
+    )
+    try:
+        out.delay_steps(dt_s)
+    except ValueError:
+        raise nz.err("delay_s", f"must be a multiple of the control period ({dt_s} s)") from None
+    nz.done()
+    return out

@@ -23,20 +23,25 @@ import numpy as np
 
 from portsim.core.controllers import Controller
 from portsim.core.formation import tracking_error, virtual_follower
-from portsim.core.kinematics import integrate_pose, limit_commands
+from portsim.core.kinematics import integrate_plant, limit_commands
 from portsim.core.supervisor import SupervisorConfig, supervise
 
 
 def control_step(ctrl: Controller, ctrl_state, limits_arr, x_m, y_m, theta_rad, speed_mps, omega_radps,
                  x_e, y_e, theta_e, speed_ref_mps, omega_ref_radps, course_offset_rad, course_speed_mps, dt_s,
-                 speed_cmd_cap_mps=None, actuator_fifo=None, frozen=None, stop=None, stop_decel_mps2=0.0):
+                 speed_cmd_cap_mps=None, actuator_fifo=None, frozen=None, stop=None, stop_decel_mps2=0.0,
+                 plant=(1.0, 1.0), gust_rad=0.0):
     """One control period of N AGVs. Returns (x, y, theta, speed, omega, ctrl_state, actuator_fifo).
+
+    x, y, theta are the TRUE poses (the plant integrates them); the errors x_e, y_e, theta_e are
+    what the controller sees (from the measured poses when there is localisation noise).
 
     `speed_cmd_cap_mps` (N,): upper bound on the commanded speed (None: none).
     `actuator_fifo` (N, 2 d): commands still in a delay line of d periods, speeds then yaw rates,
     oldest first; the command issued now acts d periods later (None or d = 0: no delay).
     `frozen` (N,) bool: actuators that hold their rates. `stop` (N,) bool: a latched fault stop,
-    braking at `stop_decel_mps2` along the current path curvature.
+    braking at `stop_decel_mps2` along the current path curvature. `plant` (speed factor, yaw-rate
+    factor) and `gust_rad` (N,) the gust's drift angle: the weather of `portsim.core.noise`.
     """
     v_cmd, w_cmd, ctrl_state = ctrl.law.command(ctrl.params, ctrl_state, x_e, y_e, theta_e, speed_ref_mps,
                                                 omega_ref_radps, speed_mps, omega_radps, course_offset_rad,
@@ -59,7 +64,7 @@ def control_step(ctrl: Controller, ctrl_state, limits_arr, x_m, y_m, theta_rad, 
         curvature = np.where(moving, omega_radps / np.where(moving, speed_mps, 1.0), 0.0)
         v = np.where(stop, braked, v)
         w = np.where(stop, braked * curvature, w)
-    x, y, th = integrate_pose(x_m, y_m, theta_rad, v, w, dt_s)
+    x, y, th = integrate_plant(x_m, y_m, theta_rad, v, w, dt_s, plant[0], plant[1], gust_rad)
     return x, y, th, v, w, ctrl_state, actuator_fifo
 
 
@@ -103,17 +108,18 @@ class FleetLaw:
     path_mode: bool  # followers on the leader's path (else the rigid P_vf of Eq. 7)
     pair_min_gap_m: float  # [m] a follower keeps at least this to its leader's body
     body_reach_m: float  # [m] leader rear reach + follower front reach from the control points
+    plant: tuple = (1.0, 1.0)  # (speed factor, yaw-rate factor): speed bias and wet-road slip (`core.noise`)
 
 
 # layout of `fleet_constants` (the kernel's copy of a FleetLaw's numbers)
 (F_SPACING, F_DT, F_CAP_BRAKE, F_CAP_SOFT, F_LAG_CREEP, F_PATH_MODE, F_MIN_GAP, F_BODY_REACH, F_LOOKAHEAD,
- F_CAP_EXCESS) = range(10)
+ F_CAP_EXCESS, F_SPEED_FACTOR, F_YAW_FACTOR) = range(12)
 
 
 def fleet_constants(law: FleetLaw) -> np.ndarray:
     return np.array([law.spacing_m, law.dt_s, law.cap_brake_mps2, law.cap_soft_brake_mps2, law.lag_creep_mps,
                      float(law.path_mode), law.pair_min_gap_m, law.body_reach_m, PROFILE_LOOKAHEAD_M,
-                     CAP_EXCESS_HARD_MPS])
+                     CAP_EXCESS_HARD_MPS, law.plant[0], law.plant[1]])
 
 
 @dataclass
@@ -143,13 +149,17 @@ class FleetState:
     hard_brake: np.ndarray  # bool: a driver braked hard for traffic since the last reset
     ctrl_state: np.ndarray  # (N, k) the controller's state
     seg_index: np.ndarray  # int: cached bank segment of each unit's virtual leader (kernel only)
+    fifo: np.ndarray  # (N, 2 d) commands in the actuator delay line (speeds, then yaw rates; oldest first)
 
     def copy(self) -> "FleetState":
         return FleetState(**{f.name: getattr(self, f.name).copy() for f in fields(self)})
 
 
-def fleet_substep(law: FleetLaw, st: FleetState, bank) -> FleetState:
+def fleet_substep(law: FleetLaw, st: FleetState, bank, pose_noise=None, gust_rad=0.0) -> FleetState:
     """One control period of the fleet (numpy reference). `bank`: (bank_s, bank_table, bank_offset).
+    `pose_noise` (N, 3): this period's localisation noise (x, y, heading) on every AGV's measured
+    pose (None: exact); `gust_rad` (N,): the gust's drift angle (`portsim.core.noise` draws both). The
+    controllers and a follower's rigid reference see the measured poses; the plant moves the true ones.
 
     A follower's reference rates are its leader's rates of the previous period (what a 100 Hz
     link delivers): rigid mode the leader's yaw rate, path mode the leader's speed times the
@@ -159,6 +169,10 @@ def fleet_substep(law: FleetLaw, st: FleetState, bank) -> FleetState:
     bs, bt, bo = bank
     fol = np.flatnonzero(st.leader_of >= 0)
     led = st.leader_of[fol]
+    if pose_noise is None:
+        mx, my, mth = st.x_m, st.y_m, st.theta_rad
+    else:
+        mx, my, mth = st.x_m + pose_noise[:, 0], st.y_m + pose_noise[:, 1], st.theta_rad + pose_noise[:, 2]
     x_vl, y_vl, h_vl, k_vl, v_prof = bank_interp(bs, bt, bo, st.s_vl_m, slice(None))
     hp = st.has_path
     ref_x = np.where(hp, x_vl, st.hold_x_m)
@@ -167,7 +181,7 @@ def fleet_substep(law: FleetLaw, st: FleetState, bank) -> FleetState:
     # followers: the rigid virtual follower of their leader (Eq. 7), or in path mode the point of
     # the leader's path L_lvf behind its virtual leader (stays in lane through turns; where the
     # path's last L_lvf are straight, as before every handover point, both are the same)
-    ref_x[fol], ref_y[fol], ref_h[fol] = virtual_follower(st.x_m[led], st.y_m[led], st.theta_rad[led], c.spacing_m)
+    ref_x[fol], ref_y[fol], ref_h[fol] = virtual_follower(mx[led], my[led], mth[led], c.spacing_m)
     k_fol = np.full(fol.size, np.nan)  # nan: the rigid reference (the leader's own yaw rate)
     if c.path_mode and fol.size:
         s_q = st.s_vl_m.copy()
@@ -178,7 +192,7 @@ def fleet_substep(law: FleetLaw, st: FleetState, bank) -> FleetState:
         ref_y[fol] = np.where(on_path, py[led], ref_y[fol])
         ref_h[fol] = np.where(on_path, ph[led], ref_h[fol])
         k_fol = np.where(on_path, pk[led], np.nan)
-    err = tracking_error(ref_x, ref_y, ref_h, st.x_m, st.y_m, st.theta_rad)  # Eq. 9, all AGVs
+    err = tracking_error(ref_x, ref_y, ref_h, mx, my, mth)  # Eq. 9, all AGVs, as measured
     x_e, y_e, th_e = np.zeros_like(st.x_e_m), np.zeros_like(st.y_e_m), np.zeros_like(st.theta_e_rad)
     x_e[led], y_e[led], th_e[led] = err.x_e[fol], err.y_e[fol], err.theta_e[fol]
 
@@ -236,11 +250,13 @@ def fleet_substep(law: FleetLaw, st: FleetState, bank) -> FleetState:
     cmd_cap = np.full(st.x_m.shape, np.inf)
     body_gap = c.spacing_m - c.body_reach_m + err.x_e[fol]
     cmd_cap[fol] = v_l + np.sqrt(2.0 * c.cap_brake_mps2 * np.maximum(body_gap - c.pair_min_gap_m, 0.0))
-    x, y, th, v, w, ctrl_state, _ = control_step(
+    x, y, th, v, w, ctrl_state, fifo = control_step(
         c.ctrl, st.ctrl_state, c.limits, st.x_m, st.y_m, st.theta_rad, st.speed_mps, st.omega_radps,
-        err.x_e, err.y_e, err.theta_e, ref_v, ref_w, course_offset, course_speed, dt, speed_cmd_cap_mps=cmd_cap)
+        err.x_e, err.y_e, err.theta_e, ref_v, ref_w, course_offset, course_speed, dt, speed_cmd_cap_mps=cmd_cap,
+        actuator_fifo=st.fifo, plant=c.plant, gust_rad=gust_rad)
     out = st.copy()
     out.x_m, out.y_m, out.theta_rad, out.speed_mps, out.omega_radps, out.ctrl_state = x, y, th, v, w, ctrl_state
+    out.fifo = fifo
     out.x_e_m, out.y_e_m, out.theta_e_rad = x_e, y_e, th_e
     out.v_vl_mps = v_vl_next
     out.s_vl_m = st.s_vl_m + v_mid * dt

@@ -24,7 +24,7 @@ from numba import njit
 from numba.core import event as _numba_event
 
 from portsim.core.control import (F_BODY_REACH, F_CAP_BRAKE, F_CAP_EXCESS, F_CAP_SOFT, F_DT, F_LAG_CREEP, F_LOOKAHEAD,
-                                  F_MIN_GAP, F_PATH_MODE, F_SPACING)
+                                  F_MIN_GAP, F_PATH_MODE, F_SPACING, F_SPEED_FACTOR, F_YAW_FACTOR)
 from portsim.core.controllers import CODE_PID, CODE_SMC
 
 # the layouts of the parameter arrays (numba reads module globals as compile-time constants; the
@@ -109,6 +109,17 @@ def _integrate(x, y, th, v, w, dt):
     chord = v * dt * sinc
     mid = th + h
     return x + chord * math.cos(mid), y + chord * math.sin(mid), th + 2.0 * h
+
+
+@njit(cache=True)
+def _plant(x, y, th, v, w, dt, speed_factor, yaw_factor, gust):
+    """`kinematics.integrate_plant` for one AGV."""
+    vp = speed_factor * v
+    wp = yaw_factor * w
+    xn, yn, thn = _integrate(x, y, th, vp, wp, dt)
+    mid = th + 0.5 * wp * dt
+    side = vp * gust * dt
+    return xn - side * math.sin(mid), yn + side * math.cos(mid), thn
 
 
 @njit(cache=True)
@@ -309,8 +320,9 @@ def supervise_arrays(sup, x_e, y_e, th_e, vl, plan, plan_next, plan_omega, fault
 # ---------------------------------------------------------------------------- control step
 @njit(cache=True)
 def control_step(code, p, ctrl_state, lim, x, y, th, v, w, x_e, y_e, th_e, vr, wr, off, v_course, dt,
-                 cmd_cap, fifo, frozen, stop, stop_decel):
-    """`control.control_step` for N AGVs, in place (x, y, th, v, w, ctrl_state, fifo)."""
+                 cmd_cap, fifo, frozen, stop, stop_decel, plant, gust):
+    """`control.control_step` for N AGVs, in place (x, y, th, v, w, ctrl_state, fifo). `plant`:
+    (speed factor, yaw-rate factor); `gust` (N,) the gust's drift angle [rad]."""
     n = x.shape[0]
     d = fifo.shape[1] // 2
     for i in range(n):
@@ -332,7 +344,7 @@ def control_step(code, p, ctrl_state, lim, x, y, th, v, w, x_e, y_e, th_e, vr, w
             braked = _max(v[i] - stop_decel * dt, 0.0)
             curvature = w[i] / v[i] if v[i] > 1e-12 else 0.0
             vn, wn = braked, braked * curvature
-        x[i], y[i], th[i] = _integrate(x[i], y[i], th[i], vn, wn, dt)
+        x[i], y[i], th[i] = _plant(x[i], y[i], th[i], vn, wn, dt, plant[0], plant[1], gust[i])
         v[i], w[i] = vn, wn
 
 
@@ -389,9 +401,15 @@ def bank_lookup(bank_s, bank_table, bank_offset, s_m, hint):
 @njit(cache=True)
 def fleet_advance(n_sub, code, p, lim, sup, fc, bank_s, bank_table, bank_offset, x, y, th, v, w, leader_of,
                   follower, s_vl, v_vl, s_stop, active, has_path, cap, hold_x, hold_y, hold_th, x_e_out, y_e_out,
-                  th_e_out, dist, hard_brake, ctrl_state, seg_index):
-    """`control.fleet_substep` n_sub times for all N AGVs, in place."""
+                  th_e_out, dist, hard_brake, ctrl_state, seg_index, fifo, pose_noise, gust):
+    """`control.fleet_substep` n_sub times for all N AGVs, in place. `pose_noise` (n_sub, N, 3) and
+    `gust` (n_sub, N): each period's draws (`portsim.core.noise`), or (0, N, ...) for none."""
     n = x.shape[0]
+    d = fifo.shape[1] // 2
+    noisy = pose_noise.shape[0] > 0
+    gusty = gust.shape[0] > 0
+    speed_factor, yaw_factor = fc[F_SPEED_FACTOR], fc[F_YAW_FACTOR]
+    mx, my, mth = x.copy(), y.copy(), th.copy()
     dt = fc[F_DT]
     spacing = fc[F_SPACING]
     path_mode = fc[F_PATH_MODE] > 0.5
@@ -400,7 +418,15 @@ def fleet_advance(n_sub, code, p, lim, sup, fc, bank_s, bank_table, bank_offset,
     ex, ey, eth = np.empty(n), np.empty(n), np.empty(n)
     ref_v, ref_w, off, csp, ccap = np.empty(n), np.empty(n), np.empty(n), np.empty(n), np.empty(n)
     v_mid = np.empty(n)
-    for _ in range(n_sub):
+    for sub in range(n_sub):
+        # the poses the controllers see
+        for i in range(n):
+            if noisy:
+                mx[i] = x[i] + pose_noise[sub, i, 0]
+                my[i] = y[i] + pose_noise[sub, i, 1]
+                mth[i] = th[i] + pose_noise[sub, i, 2]
+            else:
+                mx[i], my[i], mth[i] = x[i], y[i], th[i]
         # references: drivers their virtual leader (or the hold pose), followers from their leader
         for i in range(n):
             g = bank_offset[i] + s_vl[i]
@@ -418,9 +444,9 @@ def fleet_advance(n_sub, code, p, lim, sup, fc, bank_s, bank_table, bank_offset,
             led = leader_of[i]
             if led < 0:
                 continue
-            ref_x[i] = x[led] - spacing * math.cos(th[led])
-            ref_y[i] = y[led] - spacing * math.sin(th[led])
-            ref_h[i] = th[led]
+            ref_x[i] = mx[led] - spacing * math.cos(mth[led])
+            ref_y[i] = my[led] - spacing * math.sin(mth[led])
+            ref_h[i] = mth[led]
             k_f = np.nan
             if path_mode:
                 s_q = s_vl[led] - spacing
@@ -449,7 +475,7 @@ def fleet_advance(n_sub, code, p, lim, sup, fc, bank_s, bank_table, bank_offset,
                 off[i] = math.atan2(lat, v_l) if sp > 1e-9 else 0.0
                 csp[i] = sp
         for i in range(n):
-            ex[i], ey[i], eth[i] = _tracking_error(ref_x[i], ref_y[i], ref_h[i], x[i], y[i], th[i])
+            ex[i], ey[i], eth[i] = _tracking_error(ref_x[i], ref_y[i], ref_h[i], mx[i], my[i], mth[i])
         # virtual leaders: the supervisor on the profile under the traffic cap
         for i in range(n):
             f = follower[i]
@@ -507,8 +533,17 @@ def fleet_advance(n_sub, code, p, lim, sup, fc, bank_s, bank_table, bank_offset,
             vc, wc = _command(code, p, ctrl_state[i], ex[i], ey[i], eth[i], ref_v[i], ref_w[i], v[i], w[i], off[i],
                               csp[i], dt)
             vc = _min(vc, ccap[i])
+            if d > 0:
+                v_out, w_out = fifo[i, 0], fifo[i, d]
+                for k in range(d - 1):
+                    fifo[i, k] = fifo[i, k + 1]
+                    fifo[i, d + k] = fifo[i, d + k + 1]
+                fifo[i, d - 1] = vc
+                fifo[i, 2 * d - 1] = wc
+                vc, wc = v_out, w_out
             vn, wn = _limit(vc, wc, v[i], w[i], lim, dt)
-            x[i], y[i], th[i] = _integrate(x[i], y[i], th[i], vn, wn, dt)
+            g = gust[sub, i] if gusty else 0.0
+            x[i], y[i], th[i] = _plant(x[i], y[i], th[i], vn, wn, dt, speed_factor, yaw_factor, g)
             v[i], w[i] = vn, wn
             dist[i] += abs(vn) * dt
             s_vl[i] = s_vl[i] + v_mid[i] * dt

@@ -127,6 +127,20 @@ def integrate_pose(x_m, y_m, theta_rad, speed_mps, omega_radps, dt_s):
     )
 
 
+def integrate_plant(x_m, y_m, theta_rad, speed_mps, omega_radps, dt_s, speed_factor=1.0, yaw_factor=1.0, gust_rad=0.0):
+    """The true pose after dt from the actuators' speed and yaw rate, disturbed (`portsim.core.noise`):
+    the arc of (speed_factor v, yaw_factor w), then the gust's sideways drift: a side force makes
+    the tyres run at a drift angle `gust_rad`, a lateral velocity of speed x angle, so the step moves
+    speed_factor v gust dt perpendicular to the arc's mid heading (nothing at rest: the tyres hold).
+    Undisturbed (1, 1, 0) it is `integrate_pose` to the bit.
+    Compiled twin: `portsim.core.kernel._plant`."""
+    v, w = speed_factor * speed_mps, yaw_factor * omega_radps
+    x, y, th = integrate_pose(x_m, y_m, theta_rad, v, w, dt_s)
+    mid = theta_rad + 0.5 * w * dt_s
+    side = v * gust_rad * dt_s
+    return x - side * np.sin(mid), y + side * np.cos(mid), th
+
+
 def limit_commands(speed_cmd_mps, omega_cmd_radps, speed_prev_mps, omega_prev_radps, limits, dt_s):
     """Speed and yaw rate an AGV actually reaches in one step from the commanded ones.
 

@@ -13,6 +13,11 @@ twin `portsim.core.kernel.fleet_advance`, which runs every AGV through all contr
 SUMO step in one call (`AgvFleet.advance`). This module owns the explicit state
 (`portsim.core.control.FleetState`), the roles (`leader_of`, `follower`, arrays) and the bank.
 Same controllers, limits and supervisor as `portsim.paper.simulation`.
+
+Noise and weather (`FleetSettings.noise`, `portsim.core.noise`): the draws of each SUMO step are
+made here with numpy, seeded by `noise_seed`, and handed to whichever backend runs, so the
+kernel and the numpy reference see the same ones. `state` is always the TRUE pose (what SUMO,
+the traffic layer and the docking log get); the controllers see the measured one.
 """
 from __future__ import annotations
 
@@ -23,6 +28,7 @@ import numpy as np
 from portsim.core.control import FleetLaw, FleetState, bank_interp, fleet_constants, fleet_substep
 from portsim.core.controllers import make_controller
 from portsim.core.kinematics import ActuatorLimits, AgvState
+from portsim.core.noise import STREAM_FLEET, NoiseConfig, NoiseSource
 from portsim.core.paths import Path
 from portsim.core.supervisor import SupervisorConfig
 from portsim.cosim import traffic
@@ -94,19 +100,22 @@ class FleetSettings:
     pair_min_gap_m: float = 0.3  # [m] the follower keeps at least this to its leader's body
     body_reach_m: float = 11.2  # [m] leader rear reach + follower front reach from the control points
     backend: str = "kernel"  # "kernel" (compiled, portsim.core.kernel) or "numpy" (the reference)
+    noise: NoiseConfig = NoiseConfig()  # localisation noise, actuator delay, weather (default: none)
+    noise_seed: int = 0  # the scenario's seed
 
     def __post_init__(self):
         if self.backend not in BACKENDS:
             raise ValueError(f"backend must be one of {BACKENDS} (got {self.backend!r})")
+        self.noise.delay_steps(self.dt_s)  # a whole number of control periods
 
 
 def fleet_law(settings: FleetSettings) -> FleetLaw:
     """The control step's constants: the controller built with the fleet's limits, like everywhere."""
     c = settings
-    ctrl = make_controller(c.controller, dict(c.gains), c.limits, c.dt_s)
+    ctrl = make_controller(c.controller, dict(c.gains), c.limits, c.dt_s, c.noise.delay_s)
     return FleetLaw(ctrl, c.limits.as_array(), c.supervisor, c.spacing_m, c.dt_s, c.cap_brake_mps2,
                     c.cap_soft_brake_mps2, c.lag_creep_mps, c.formation_mode == "path", c.pair_min_gap_m,
-                    c.body_reach_m)
+                    c.body_reach_m, c.noise.plant)
 
 
 class AgvFleet:
@@ -126,7 +135,9 @@ class AgvFleet:
             has_path=np.zeros(n, dtype=bool), speed_cap_mps=np.full(n, np.inf), hold_x_m=s0.x_m.copy(),
             hold_y_m=s0.y_m.copy(), hold_theta_rad=s0.theta_rad.copy(), x_e_m=z.copy(), y_e_m=z.copy(),
             theta_e_rad=z.copy(), distance_m=z.copy(), hard_brake=np.zeros(n, dtype=bool),
-            ctrl_state=self.law.ctrl.init_state(n), seg_index=np.zeros((n, 2), dtype=np.int64))
+            ctrl_state=self.law.ctrl.init_state(n), seg_index=np.zeros((n, 2), dtype=np.int64),
+            fifo=np.zeros((n, 2 * settings.noise.delay_steps(settings.dt_s))))  # at rest: the line holds zeros
+        self.noise = NoiseSource(settings.noise, n, (settings.noise_seed, STREAM_FLEET), settings.dt_s)
         self.bank = PathBank(n)
         self._constants = (self.law.supervisor.as_array(), fleet_constants(self.law))  # the kernel's arrays
 
@@ -246,9 +257,11 @@ class AgvFleet:
     def advance(self, n_substeps: int) -> None:
         """Run every AGV through `n_substeps` control periods (one SUMO step)."""
         bank = self._bank()
+        pose_noise, gust = self.noise.pose(n_substeps), self.noise.gust(n_substeps)
         if self.cfg.backend == "numpy":
-            for _ in range(n_substeps):
-                self.st = fleet_substep(self.law, self.st, bank)
+            for k in range(n_substeps):
+                self.st = fleet_substep(self.law, self.st, bank, pose_noise[k] if len(pose_noise) else None,
+                                        gust[k] if len(gust) else 0.0)
             return
         from portsim.core import kernel  # compiled on first use (cached on disk)
 
@@ -256,7 +269,8 @@ class AgvFleet:
         kernel.fleet_advance(n_substeps, law.ctrl.code, law.ctrl.params, law.limits, *self._constants, *bank, st.x_m, st.y_m, st.theta_rad, st.speed_mps, st.omega_radps,
                              st.leader_of, st.follower, st.s_vl_m, st.v_vl_mps, st.s_stop_m, st.active, st.has_path,
                              st.speed_cap_mps, st.hold_x_m, st.hold_y_m, st.hold_theta_rad, st.x_e_m, st.y_e_m,
-                             st.theta_e_rad, st.distance_m, st.hard_brake, st.ctrl_state, st.seg_index)
+                             st.theta_e_rad, st.distance_m, st.hard_brake, st.ctrl_state, st.seg_index, st.fifo,
+                             pose_noise, gust)
 
     def step(self) -> None:
         """One control period."""

@@ -6,13 +6,14 @@ or as "pi/4", "-pi/20", "0.5*pi".
 """
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field
 from pathlib import Path
 
 
 from portsim.core.controllers import CONTROLLER_NAMES
-from portsim.config.sections import read_duration, read_id, read_gains, read_limits, read_supervisor, read_vehicle
+from portsim.config.sections import (read_duration, read_gains, read_id, read_limits, read_noise, read_seed,
+                                     read_supervisor, read_vehicle)
+from portsim.core.noise import NoiseConfig
 from portsim.util.errors import PortsimInputError
 from portsim.util.resources import shipped_dir
 from portsim.config.tables import NON_NEG, POSITIVE, Table, read_toml
@@ -21,6 +22,8 @@ from portsim.core.plans import LeaderPlan, Segment
 
 PAPER_SCENARIO_DIR = shipped_dir("scenarios") / "paper"
 MAX_STEPS = 1e6  # [simulation] duration_s / dt_s at most (the shipped maximum is 3e4, S2a)
+MIGRATED = {"sensors": "position_noise_m -> position_std_m, heading_noise_deg -> heading_std_deg",
+            "actuators": "delay_s"}  # sections of earlier scenario files, now in [noise]
 MAX_SAMPLES = 1e7  # steps x pairs at most: each is a row of every state array (S3-noisy: 1.5e5)
 
 
@@ -58,6 +61,7 @@ def load_paper_scenario(path: Path) -> PaperScenario:
     dt_s = sim.get("dt_s", float, 0.01, *POSITIVE)
     duration_s = read_duration(sim)
     n_pairs = sim.get("pairs", int, 1, lambda v: 1 <= v <= 1000, "in 1..1000")
+    noise_seed = read_seed(sim, default=0)  # the [noise] draws (pair i of M: its own stream)
     sim.done()
     if duration_s < 10 * dt_s:
         raise sim.err("duration_s", f"must be at least 10 steps of dt_s={dt_s}")
@@ -76,16 +80,10 @@ def load_paper_scenario(path: Path) -> PaperScenario:
     dock_blend_m = form.get("dock_blend_m", float, None, *POSITIVE) if "dock_blend_m" in form.data else None
     form.done()
 
-    sens = top.sub("sensors", {})
-    position_noise_m = sens.get("position_noise_m", float, 0.0, *NON_NEG)
-    heading_noise_rad = math.radians(sens.get("heading_noise_deg", float, 0.0, *NON_NEG))
-    noise_seed = sens.get("seed", int, 0, lambda v: v >= 0, ">= 0")
-    sens.done()
-    act = top.sub("actuators", {})
-    delay_s = act.get("delay_s", float, 0.0, *NON_NEG)
-    act.done()
-    if abs(delay_s / dt_s - round(delay_s / dt_s)) > 1e-9:
-        raise act.err("delay_s", f"must be a multiple of [simulation] dt_s ({dt_s})")
+    for old, keys in MIGRATED.items():
+        if old in raw:
+            raise PortsimInputError(f"{path}: [{old}]: is now [noise] ({keys}; the seed is [simulation] seed)")
+    noise = read_noise(top, NoiseConfig(), dt_s)  # paper scenarios: no noise unless asked
 
     poses = {}
     for who in ("leader", "follower"):
@@ -173,8 +171,7 @@ def load_paper_scenario(path: Path) -> PaperScenario:
         leader_speed_mps=poses["leader"][1], follower_speed_mps=poses["follower"][1],
         leader_limits=limits, follower_limits=limits, body=body, supervisor=supervisor, faults=tuple(faults),
         dt_s=dt_s, duration_s=duration_s, formation_mode=mode, dock_blend_m=dock_blend_m,
-        position_noise_m=position_noise_m, heading_noise_rad=heading_noise_rad, noise_seed=noise_seed,
-        actuator_delay_s=delay_s,
+        noise=noise, noise_seed=noise_seed,
     )
     return PaperScenario(scenario_id, description, path, config, controllers, implied, band, top_window, paper,
                          n_pairs, modes)

@@ -25,6 +25,7 @@ from portsim.core.formation import TrackingError, tracking_error, virtual_follow
 from portsim.core.geometry import BodyGeometry, body_corners, polygon_clearance
 from portsim.core.geometry import wrap_angle
 from portsim.core.kinematics import ActuatorLimits, AgvState, integrate_pose
+from portsim.core.noise import STREAM_PAPER_GUST, NoiseConfig, NoiseSource
 from portsim.core.path_follow import PathBuffer, path_reference
 from portsim.core.plans import LeaderPlan
 from portsim.core.supervisor import Mode, SupervisorConfig, supervise
@@ -60,10 +61,12 @@ class PairConfig:
     # beyond the paper (defaults reproduce the paper's setting exactly)
     formation_mode: str = "rigid"  # "rigid": P_vf of Eq. 7; "path": the leader's travelled path (portsim.core.path_follow)
     dock_blend_m: float | None = None  # [m] path mode: virtual-leader distance to go over which the rigid geometry (with a planned docking path: the measured-minus-predicted leader term) is blended in (None: L_lvf / 4)
-    position_noise_m: float = 0.0  # [m] std of Gaussian noise on each measured x, y (both AGVs)
-    heading_noise_rad: float = 0.0  # [rad] std of Gaussian noise on each measured heading
+    noise: NoiseConfig = field(default_factory=NoiseConfig)  # localisation noise, actuator delay, weather ([noise])
     noise_seed: int = 0  # numpy default_rng seed; pair i of M draws its own stream
-    actuator_delay_s: float = 0.0  # [s] commands reach the actuators this late (FIFO, multiple of dt_s)
+
+    @property
+    def actuator_delay_s(self) -> float:
+        return self.noise.delay_s
 
     def __post_init__(self):
         if self.formation_mode not in FORMATION_MODES:
@@ -314,8 +317,10 @@ class PairSimulation:
         can_plan = self.path is not None and not c.faults and not c.supervisor.feedback
         self._needs_plan = np.array([can_plan and np.isfinite(t) and needs_docking_path(p, c.spacing_m)
                                      for p, t in zip(plans, self._t_dock)], dtype=bool)
-        self._noisy = c.position_noise_m > 0 or c.heading_noise_rad > 0
+        self._noisy = c.noise.sensing
         self._rngs = [np.random.default_rng([c.noise_seed, i]) for i in range(n_pairs)] if self._noisy else None
+        # the lateral gust on the leaders (first M) and the followers (last M); its own generator
+        self._gust = NoiseSource(c.noise, 2 * n_pairs, (c.noise_seed, STREAM_PAPER_GUST), c.dt_s)
         # the plans depend on time only: tabulate them once per step (and one past the end), (steps, M)
         n = int(round(c.duration_s / c.dt_s)) + 2
         t_grid = np.arange(n + 1) * c.dt_s
@@ -371,13 +376,13 @@ class PairSimulation:
         """The pose the controllers see: the true one plus Gaussian sensor noise (rates exact)."""
         if not noisy:
             return state
-        c = self.cfg
+        nz = self.cfg.noise
         draw = np.array([r.standard_normal(3) for r in self._rngs])  # (M, 3), one stream per pair
-        return AgvState.raw(state.x_m + c.position_noise_m * draw[:, 0], state.y_m + c.position_noise_m * draw[:, 1],
-                            state.theta_rad + c.heading_noise_rad * draw[:, 2], state.speed_mps, state.omega_radps)
+        return AgvState.raw(state.x_m + nz.position_std_m * draw[:, 0], state.y_m + nz.position_std_m * draw[:, 1],
+                            state.theta_rad + nz.heading_std_rad * draw[:, 2], state.speed_mps, state.omega_radps)
 
     def _control(self, ctrl: Controller, ctrl_state, lim, agv: AgvState, err, v_ref, w_ref, course_offset, course_speed,
-                 fifo, frozen, stop):
+                 fifo, frozen, stop, gust_rad, plant):
         """The control step (one implementation for both simulations, compiled or numpy)."""
         m, dt = agv.x_m.shape[0], self.cfg.dt_s
         arr = lambda a: np.ascontiguousarray(np.broadcast_to(np.asarray(a, float), (m,)))  # noqa: E731
@@ -385,13 +390,13 @@ class PairSimulation:
                 arr(err.theta_e), arr(v_ref), arr(w_ref), arr(course_offset), arr(course_speed))
         if self.backend == "numpy":
             return control_step(ctrl, ctrl_state, lim, *args, dt, actuator_fifo=fifo, frozen=frozen, stop=stop,
-                                stop_decel_mps2=self.cfg.supervisor.stop_decel_mps2)
+                                stop_decel_mps2=self.cfg.supervisor.stop_decel_mps2, plant=plant, gust_rad=gust_rad)
         from portsim.core import kernel  # compiled on first use (cached on disk)
 
         x, y, th, v, w = (a.copy() for a in args[:5])
         ctrl_state, fifo = ctrl_state.copy(), fifo.copy()
         kernel.control_step(ctrl.code, ctrl.params, ctrl_state, lim, x, y, th, v, w, *args[5:], dt, np.full(m, np.inf),
-                            fifo, frozen, stop, self.cfg.supervisor.stop_decel_mps2)
+                            fifo, frozen, stop, self.cfg.supervisor.stop_decel_mps2, np.array(plant), arr(gust_rad))
         return x, y, th, v, w, ctrl_state, fifo
 
     def _dock_weight(self, s: PairState, path, t_s: float, vl_speed_mps, vl_accel_mps2):
@@ -516,6 +521,9 @@ class PairSimulation:
 
         k = min(s.k, len(self._plan_speed) - 2)
         speed_tab, omega_tab = (self._pred_speed, self._pred_omega) if predict else (self._plan_speed, self._plan_omega)
+        # the weather of this period (the noise-free prediction: calm, as the plan assumes)
+        gust = self._gust.gust(1)[0] if (c.noise.gust_drift_std_rad > 0 and not predict) else np.zeros(2 * m)
+        plant = (1.0, 1.0) if predict else c.noise.plant  # the prediction assumes the nominal plant
         accel_vl, omega_vl, mode, latched = supervise(
             c.supervisor, err_f.x_e, err_f.y_e, err_f.theta_e, VL.speed_mps, speed_tab[k, cols], speed_tab[k + 1, cols],
             omega_tab[k, cols], reported, s.latched_stop, dt)
@@ -525,7 +533,7 @@ class PairSimulation:
         # the leader tracks the virtual leader (its velocity points along its heading)
         xl, yl, thl, v_l, w_l, ctrl_l, fifo_l = self._control(
             self.leader_ctrl, s.ctrl_leader, self._lim_l, L, err_l, speed_vl, omega_vl, 0.0, speed_vl, s.fifo_leader,
-            frozen_l, latched)
+            frozen_l, latched, gust[:m], plant)
 
         # reference rates: P_vf is rigid with the leader (velocity (v_l, -L_lvf omega_l) in the leader's
         # frame); on the path the point moves along its heading at v_l with yaw rate v_l kappa
@@ -548,7 +556,7 @@ class PairSimulation:
         course_offset = np.where(speed_course > 1e-9, wrap_angle(np.arctan2(vy, vx) - thref), 0.0)
         xf, yf, thf, v_f, w_f, ctrl_f, fifo_f = self._control(
             self.follower_ctrl, s.ctrl_follower, self._lim_f, F, err_f, v_l, w_ref, course_offset, speed_course,
-            s.fifo_follower, frozen_f, latched)
+            s.fifo_follower, frozen_f, latched, gust[m:], plant)
         if path is not None:
             path.append(s.leader_s_m, Lm.x_m, Lm.y_m, Lm.theta_rad, v_l, w_l)
 

@@ -22,11 +22,18 @@ Design choices
   those edges, deterministic (`depot_slots`). AGVs start parked at their slots; an AGV whose
   task ends with no job to take drives back to its slot. Parked AGVs and AGVs on their way home
   (on a normal edge) are offered to the dispatcher.
-* **Docking accuracy.** At the moment SUMO reports the stop reached: container centre = vehicle
-  centre (front bumper minus half the length along the heading) against the point; heading
-  against the lane's. Rows in `cosim.recorder.DOCKING_COLUMNS`, fleet "single", follower fields empty;
-  leader_* = the front bumper against its stop pose. Approach (straight / turning) as in the
-  co-simulation: heading swing of the route over the last 60 m before the point.
+* **Docking accuracy: the AGV docks like a vehicle.** SUMO's stop placement is exact by
+  construction, so it is not reported as a measurement. When SUMO reports the stop reached, its
+  placement error (container centre = vehicle centre against the point, heading against the
+  point's) is the start of the AGV's own final approach over the last `approach.approach_m`,
+  simulated by `portsim.core.approach.final_approach` with the scenario's controller, limits,
+  localisation noise, delay and weather (`[noise]`), seeded with the run's seed and the docking's
+  number. The row gets the TRUE final errors of that approach; all rows of a run are simulated in
+  one vectorised call at its end (each docking has its own noise stream, so this changes no
+  number). The SUMO vehicle stays where SUMO stopped it (the difference is centimetres). Rows in
+  `cosim.recorder.DOCKING_COLUMNS`, fleet "single", follower fields empty; leader_* = the front
+  bumper against its stop pose. Approach (straight / turning) as in the co-simulation: heading
+  swing of the route over the last 60 m before the point.
 * **Emergency stops.** From the AGVs' own speeds every step, by the same rule as the small AGVs
   (`portsim.core.safety`: braking beyond 4 m/s^2 over a step, one event per episode).
 * **Faults** (`portsim.cosim.faults`). From the fault's start the AGV is held by
@@ -48,18 +55,21 @@ from __future__ import annotations
 
 import math
 import time
-
-import numpy as np
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Mapping, Sequence
 
+import numpy as np
 
+from portsim.core.approach import ApproachSettings, final_approach
+from portsim.core.controllers import make_controller
+from portsim.core.kinematics import ActuatorLimits
+from portsim.core.noise import NoiseConfig
 from portsim.cosim.faults import FaultSettings, FaultSpec, active_faults
 from portsim.cosim.recorder import FleetResult, Recorder
 from portsim.util.errors import PortsimInputError
 from portsim.core.geometry import wrap_angle
-from portsim.network.net import HandoverPoint, lane_pose_at
+from portsim.network.net import HandoverPoint
 from portsim.network.routes import Router, approach_of, conflict_junctions, route_path
 from portsim.sumo.bridge import SINGLE_AGV, SumoBridge, VehicleTypeSpec
 from portsim.terminal.energy import CONTAINER_MASS_KG, SINGLE_AGV_ENERGY, EnergyMeter, EnergySpec
@@ -91,6 +101,13 @@ class BaselineConfig:
     container_mass_kg: Mapping[int, float] = field(default_factory=lambda: dict(CONTAINER_MASS_KG))
     faults: tuple[FaultSpec, ...] = ()
     fault_settings: FaultSettings = FaultSettings()
+    # the final approach (docking) under the AGV's own control: the scenario's controller and limits
+    controller: str = "smc"
+    gains: tuple = ()  # ((name, value), ...)
+    limits: ActuatorLimits = ActuatorLimits()
+    noise: NoiseConfig = NoiseConfig()
+    seed: int = 0  # the run's seed (each docking draws from (seed, stream, docking number))
+    approach: ApproachSettings = ApproachSettings()
 
 
 def baseline_carrier_ids(n_agvs: int, prefix: str = "S") -> list[str]:
@@ -177,6 +194,7 @@ class Baseline:
             raise ValueError(f"fault on {unknown[0]!r}: no such single AGV")
         self.energy = EnergyMeter(config.energy, len(self.agvs))
         self.standstill = StandstillMeter(len(self.agvs))
+        self._approaches: list[tuple[dict, tuple[float, float, float]]] = []  # (docking row, SUMO's placement error)
 
     # ------------------------------------------------------------------ routing
     def _route(self, road: str, pos_m: float, speed_mps: float, to_edge: str, to_pos_m: float):
@@ -241,20 +259,40 @@ class Baseline:
         return approach_of(rp.path, rp.edge_start_s_m[len(edges) - 1] + p.pos_m)
 
     def _log_docking(self, t_s: float, agv: _Agv) -> None:
+        """Log the docking; its errors come from the final approach (`_dock_approaches`)."""
         p = agv.point
         L = self.cfg.vehicle.length_m
         fx, fy, fh = (float(a[0]) for a in self.bridge.positions([agv.veh_id]))
-        cx, cy = fx - 0.5 * L * math.cos(fh), fy - 0.5 * L * math.sin(fh)
-        tx, ty, th = lane_pose_at(self.net.getEdge(p.edge_id).getLane(p.lane_index), agv.stop_end_m)
-        pos_err = math.hypot(cx - p.x_m, cy - p.y_m)
-        head_err = float(wrap_angle(fh - p.heading_rad))
-        self.recorder.docking({
+        dx, dy = fx - 0.5 * L * math.cos(fh) - p.x_m, fy - 0.5 * L * math.sin(fh) - p.y_m
+        ch, sh = math.cos(p.heading_rad), math.sin(p.heading_rad)
+        placed = (ch * dx + sh * dy, -sh * dx + ch * dy, float(wrap_angle(fh - p.heading_rad)))  # along, lateral, heading
+        row = self.recorder.docking({
             "time_s": round(t_s, 3), "point_id": p.point_id,
-            "approach": agv.approach, "leader_id": agv.veh_id, "follower_id": "", "pos_err_m": pos_err,
-            "heading_err_rad": head_err, "leader_pos_err_m": math.hypot(fx - tx, fy - ty),
-            "leader_heading_err_rad": float(wrap_angle(fh - th)), "follower_pos_err_m": math.nan,
-            "follower_heading_err_rad": math.nan, "gap_m": math.nan, "gap_err_m": math.nan,
-            "within_tol": bool(pos_err <= self.cfg.pos_tol_m and abs(head_err) <= self.cfg.heading_tol_rad)})
+            "approach": agv.approach, "leader_id": agv.veh_id, "follower_id": "", "pos_err_m": math.nan,
+            "heading_err_rad": math.nan, "leader_pos_err_m": math.nan, "leader_heading_err_rad": math.nan,
+            "follower_pos_err_m": math.nan, "follower_heading_err_rad": math.nan, "gap_m": math.nan,
+            "gap_err_m": math.nan, "within_tol": False})
+        self._approaches.append((row, placed))
+
+    def _dock_approaches(self) -> None:
+        """The final approach of every docking of the run, in one vectorised call: the rows get the
+        true errors of the container centre (the control point) and the front bumper."""
+        if not self._approaches:
+            return
+        c = self.cfg
+        ctrl = make_controller(c.controller, dict(c.gains), c.limits, c.approach.dt_s, c.noise.delay_s)
+        rows = [r for r, _ in self._approaches]
+        out = final_approach(ctrl, c.limits.as_array(), c.noise, c.seed, [r["docking_id"] for r in rows],
+                             np.array([e for _, e in self._approaches]), c.approach)
+        half = 0.5 * c.vehicle.length_m
+        for j, row in enumerate(rows):
+            x, y, th = float(out["x_m"][j]), float(out["y_m"][j]), float(out["theta_rad"][j])
+            pos_err, head_err = math.hypot(x, y), float(wrap_angle(th))
+            row.update({"pos_err_m": pos_err, "heading_err_rad": head_err,
+                        "leader_pos_err_m": math.hypot(x + half * math.cos(th) - half, y + half * math.sin(th)),
+                        "leader_heading_err_rad": head_err,
+                        "within_tol": bool(pos_err <= c.pos_tol_m and abs(head_err) <= c.heading_tol_rad)})
+        self._approaches.clear()
 
     # ------------------------------------------------------------------ per step
     def _read_safety(self, t_s: float) -> None:
@@ -391,6 +429,7 @@ class Baseline:
                 progress.update(c.sumo_step_s)
             if c.stop_when_done and self.ops.all_done():
                 break
+        self._dock_approaches()
         return rec.result(t_s, time.perf_counter() - wall0, ids=ids, stats=
                           {"n_agvs": c.n_agvs, "depot": [list(a.home) for a in self.agvs], "all_done": self.ops.all_done(),
                            **self.standstill.totals(), **self.energy.totals()})

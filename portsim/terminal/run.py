@@ -10,6 +10,7 @@ from pathlib import Path
 
 import pandas as pd
 
+from portsim.core.approach import ApproachSettings
 from portsim.terminal.baseline import BaselineConfig, baseline_carrier_ids, depot_slots, run_baseline
 from portsim.cosim.loop import Cosimulation, CosimConfig
 from portsim.cosim.recorder import FleetResult
@@ -61,6 +62,15 @@ def run_dual(config: CosimConfig, net, sumo_dir: Path, gui: bool = False, progre
     return r
 
 
+def baseline_docking(config: CosimConfig) -> dict:
+    """The baseline's final approach settings from the scenario: the small AGVs' controller, limits,
+    noise, control period, braking and settle rule, and the run's seed (`BaselineConfig`)."""
+    f, dk = config.fleet, config.docking
+    return dict(controller=f.controller, gains=f.gains, limits=f.limits, noise=f.noise, seed=config.seed,
+                approach=ApproachSettings(decel_mps2=config.driving.decel_mps2, settle_speed_mps=dk.settle_speed_mps,
+                                          settle_timeout_s=dk.settle_timeout_s, dt_s=f.dt_s))
+
+
 def run_single(config: CosimConfig, net, sumo_dir: Path, gui: bool = False, progress=None) -> FleetResult:
     cranes, blocks = _cranes_blocks(config)
     ids = baseline_carrier_ids(config.n_single_agvs)
@@ -73,7 +83,8 @@ def run_single(config: CosimConfig, net, sumo_dir: Path, gui: bool = False, prog
                         pos_tol_m=config.docking.pos_tol_m, heading_tol_rad=config.docking.heading_tol_rad,
                         bays=tuple(fleet_bays(config, net, config.n_single_agvs, SINGLE_AGV.length_m)),
                         energy=energy.single, container_mass_kg=dict(energy.container_mass_kg),
-                        faults=config.faults_of("single"), fault_settings=config.fault_settings)
+                        faults=config.faults_of("single"), fault_settings=config.fault_settings,
+                        **baseline_docking(config))
     with SumoBridge(config.net_file, step_length_s=config.sumo_step_s, out_dir=sumo_dir, seed=config.seed, gui=gui,
                     extra_options={"device.fcd.period": config.fcd_period_s}) as bridge:
         r = run_baseline(bc, net, ops, bridge, progress=progress)

@@ -11,7 +11,8 @@ from pathlib import Path
 
 
 from portsim.core.controllers import CONTROLLER_NAMES
-from portsim.config.sections import read_duration, read_id, read_gains, read_limits, read_seed, read_supervisor, read_vehicle
+from portsim.config.sections import (RIG_NOISE, read_duration, read_gains, read_id, read_limits, read_noise, read_seed,
+                                     read_supervisor, read_vehicle)
 from portsim.cosim.loop import CosimConfig, DockingSettings, DrivingSettings, UnitSpec
 from portsim.util.resources import find, resolve_toml, shipped_dir
 from portsim.terminal.energy import read_energy
@@ -162,6 +163,7 @@ def load_terminal_scenario(path: Path, duration_s: float | None = None, seed: in
     form.done()
 
     supervisor = read_supervisor(top, limits.speed_max_mps)
+    noise = read_noise(top, RIG_NOISE, control_step)  # on by default: the paper's rig-scale figures
 
     drv = top.sub("driving", {})
     driving = DrivingSettings(drv.get("cruise_speed_mps", float, 6.0, *POSITIVE), drv.get("accel_mps2", float, 1.0, *POSITIVE),
@@ -243,7 +245,7 @@ def load_terminal_scenario(path: Path, duration_s: float | None = None, seed: in
 
     fleet = FleetSettings(controller=name, gains=gains, limits=limits, supervisor=supervisor, spacing_m=spacing, dt_s=control_step,
                           body_reach_m=2.0 * geom.wheelbase_m + geom.front_overhang_m + geom.rear_overhang_m,
-                          formation_mode=formation_mode)
+                          formation_mode=formation_mode, noise=noise, noise_seed=sd if seed is None else int(seed))
     config = CosimConfig(net_file=net_file, points=points, units=tuple(units),
                          duration_s=run_duration,
                          sumo_step_s=sumo_step, control_substeps=int(round(substeps)), seed=run_seed,
