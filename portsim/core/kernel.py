@@ -319,6 +319,19 @@ def supervise_arrays(sup, x_e, y_e, th_e, vl, plan, plan_next, plan_omega, fault
 
 # ---------------------------------------------------------------------------- control step
 @njit(cache=True)
+def _delay_line(fifo, i, d, v_cmd, w_cmd):
+    """AGV i's actuator delay line of d periods (row: speeds, then yaw rates; oldest first), as
+    `control.control_step`: push the new commands, return the ones leaving it."""
+    v_out, w_out = fifo[i, 0], fifo[i, d]
+    for k in range(d - 1):
+        fifo[i, k] = fifo[i, k + 1]
+        fifo[i, d + k] = fifo[i, d + k + 1]
+    fifo[i, d - 1] = v_cmd
+    fifo[i, 2 * d - 1] = w_cmd
+    return v_out, w_out
+
+
+@njit(cache=True)
 def control_step(code, p, ctrl_state, lim, x, y, th, v, w, x_e, y_e, th_e, vr, wr, off, v_course, dt,
                  cmd_cap, fifo, frozen, stop, stop_decel, plant, gust):
     """`control.control_step` for N AGVs, in place (x, y, th, v, w, ctrl_state, fifo). `plant`:
@@ -330,13 +343,7 @@ def control_step(code, p, ctrl_state, lim, x, y, th, v, w, x_e, y_e, th_e, vr, w
                           v_course[i], dt)
         vc = _min(vc, cmd_cap[i])
         if d > 0:
-            v_out, w_out = fifo[i, 0], fifo[i, d]
-            for k in range(d - 1):
-                fifo[i, k] = fifo[i, k + 1]
-                fifo[i, d + k] = fifo[i, d + k + 1]
-            fifo[i, d - 1] = vc
-            fifo[i, 2 * d - 1] = wc
-            vc, wc = v_out, w_out
+            vc, wc = _delay_line(fifo, i, d, vc, wc)
         vn, wn = _limit(vc, wc, v[i], w[i], lim, dt)
         if frozen[i]:
             vn, wn = v[i], w[i]
@@ -534,13 +541,7 @@ def fleet_advance(n_sub, code, p, lim, sup, fc, bank_s, bank_table, bank_offset,
                               csp[i], dt)
             vc = _min(vc, ccap[i])
             if d > 0:
-                v_out, w_out = fifo[i, 0], fifo[i, d]
-                for k in range(d - 1):
-                    fifo[i, k] = fifo[i, k + 1]
-                    fifo[i, d + k] = fifo[i, d + k + 1]
-                fifo[i, d - 1] = vc
-                fifo[i, 2 * d - 1] = wc
-                vc, wc = v_out, w_out
+                vc, wc = _delay_line(fifo, i, d, vc, wc)
             vn, wn = _limit(vc, wc, v[i], w[i], lim, dt)
             g = gust[sub, i] if gusty else 0.0
             x[i], y[i], th[i] = _plant(x[i], y[i], th[i], vn, wn, dt, speed_factor, yaw_factor, g)
