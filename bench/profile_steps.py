@@ -2,20 +2,27 @@
 part of the loop is timed with perf_counter around it (a few 0.1 us per step of timer cost).
 
     python bench/profile_steps.py [--scenario terminal_a] [--duration 600] [--fleet dual|single]
+    python bench/profile_steps.py --agvs 24 [--duration 120]
 
 Prints us per SUMO step and share for each part of the small-AGV loop (`Cosimulation`) or of the
-15 m baseline (`Baseline`). Timings only: compare shares within one run; report the load.
+15 m baseline (`Baseline`). `--agvs N`: the benchmark's fleet instead (`bench_kernel.py`: N small
+AGVs in pairs cycling through handover points, the mission director), followed by the SUMO-side
+floor of the same run (its placements replayed without control). Timings only: compare shares
+within one run; report the load.
 """
 from __future__ import annotations
 
 import argparse
 import os
+import sys
 import tempfile
 import time
 from collections import defaultdict
+from dataclasses import replace
 from pathlib import Path
 
 from portsim.cosim import loop
+from portsim.cosim.fleet import AgvFleet
 from portsim.sumo.bridge import SumoBridge
 from portsim.terminal import baseline, run
 from portsim.terminal.scenario import load_terminal_scenario, resolve_scenario
@@ -36,22 +43,57 @@ def _timed(owner, name: str, label: str) -> None:
     setattr(owner, name, wrapper)
 
 
+COSIM_PARTS = [(AgvFleet, "advance", "control kernel (fleet.advance)"), (loop.Cosimulation, "_place", "placement (bridge.place)"),
+               (SumoBridge, "step", "SUMO step"), (loop.Cosimulation, "_check_collisions", "collisions + outline overlap"),
+               (loop.Cosimulation, "_update_traffic", "traffic (gap, junctions)"),
+               (loop.Cosimulation, "front_bumpers", "front bumpers")]
+
+
+def _report(title: str, wall: float, steps: float) -> None:
+    print(f"{title} in {wall:.1f} s wall, load {os.getloadavg()[0]:.1f}")
+    rest = wall - sum(TOTALS.values())
+    for label, t in sorted(TOTALS.items(), key=lambda kv: -kv[1]) + [("the rest (loop, recorder)", rest)]:
+        print(f"  {label:34s} {t / steps * 1e6:8.0f} us/step {100 * t / wall:5.1f}%")
+
+
+def bench_fleet(n_agvs: int, duration_s: float) -> None:
+    """The benchmark's fleet: the loop's parts, then the floor of the same placements."""
+    sys.path.insert(0, str(Path(__file__).resolve().parent))
+    from bench_kernel import run_cosim, run_floor
+    from bench_cosim import fleet_config
+
+    base, net, _ = load_terminal_scenario(resolve_scenario("terminal_a"))
+    run_cosim(fleet_config(base, net, 8, 1.0), net, None)  # the kernel loaded before timing
+    for owner, name, label in COSIM_PARTS + [(loop.MissionDirector, "update", "director (missions)")]:
+        _timed(owner, name, label)
+    with tempfile.TemporaryDirectory() as tmp:
+        config = fleet_config(base, net, n_agvs, duration_s)
+        TOTALS.clear()
+        wall, ids, starts, poses = run_cosim(config, net, Path(tmp) / "cosim")
+        steps = len(poses)
+        _report(f"terminal_a, {n_agvs} AGVs (bench fleet), {duration_s:g} s simulated ({duration_s / wall:.0f}x real time)",
+                wall, steps)
+        TOTALS.clear()
+        floor = run_floor(config, ids, starts, poses, Path(tmp) / "floor")
+    print(f"  floor (placements replayed, SUMO step) {floor / steps * 1e6:5.0f} us/step: cosim/floor {wall / floor:.2f}, "
+          f"above the floor {(wall - floor) / steps * 1e6:.0f} us/step")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--scenario", default="terminal_a")
-    ap.add_argument("--duration", type=float, default=600.0)
+    ap.add_argument("--duration", type=float, default=None, help="simulated seconds [default: 600, 120 with --agvs]")
     ap.add_argument("--fleet", choices=("dual", "single"), default="dual")
+    ap.add_argument("--agvs", type=int, default=None, help="the benchmark's fleet of this many small AGVs instead")
     args = ap.parse_args()
+    if args.agvs is not None:
+        bench_fleet(args.agvs, 120.0 if args.duration is None else args.duration)
+        return
     config, net, _ = load_terminal_scenario(resolve_scenario(args.scenario))
-    from dataclasses import replace
-    config = replace(config, duration_s=args.duration)
+    config = replace(config, duration_s=600.0 if args.duration is None else args.duration)
     if args.fleet == "dual":
-        from portsim.cosim.fleet import AgvFleet
         from portsim.terminal.dual_fleet import OpsDirector
-        parts = [(AgvFleet, "advance", "control kernel (fleet.advance)"), (loop.Cosimulation, "_place", "placement (bridge.place)"),
-                 (SumoBridge, "step", "SUMO step"), (loop.Cosimulation, "_check_collisions", "collisions + outline overlap"),
-                 (loop.Cosimulation, "_update_traffic", "traffic (gap, junctions)"),
-                 (OpsDirector, "update", "director (ops, energy)"), (loop.Cosimulation, "front_bumpers", "front bumpers")]
+        parts = COSIM_PARTS + [(OpsDirector, "update", "director (ops, energy)")]
         go = run.run_dual
     else:
         parts = [(SumoBridge, "step", "SUMO step"), (baseline.Baseline, "_read_safety", "collisions, e-stops"),
@@ -65,11 +107,7 @@ def main() -> None:
         r = go(config, net, Path(tmp) / "sumo")
         wall = time.perf_counter() - t0
     steps = r.sim_time_s / config.sumo_step_s
-    print(f"{args.scenario} {args.fleet}, {r.sim_time_s:g} s simulated in {wall:.1f} s wall "
-          f"({r.sim_time_s / wall:.0f}x real time), load {os.getloadavg()[0]:.1f}")
-    rest = wall - sum(TOTALS.values())
-    for label, t in sorted(TOTALS.items(), key=lambda kv: -kv[1]) + [("the rest (loop, start-up)", rest)]:
-        print(f"  {label:34s} {t / steps * 1e6:8.0f} us/step {100 * t / wall:5.1f}%")
+    _report(f"{args.scenario} {args.fleet}, {r.sim_time_s:g} s simulated ({r.sim_time_s / wall:.0f}x real time)", wall, steps)
 
 
 if __name__ == "__main__":

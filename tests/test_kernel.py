@@ -289,6 +289,63 @@ def test_gap_ahead_and_body_samples_match_the_numpy_reference():
     assert np.isfinite(want).sum() >= 3 and np.isinf(want).sum() >= 3  # blocked and free units both
 
 
+def _traffic_case(seed):
+    """A random fleet (numpy and kernel twins) with front bumpers, some AGVs parked, some lone ones
+    joining a leader, and lone AGVs put 5-40 m ahead on other drivers' paths (obstacles)."""
+    from portsim.core.geometry import BodyGeometry
+    rng = np.random.default_rng(100 + seed)
+    a = _random_fleet(rng, FleetSettings(backend="numpy"), n_pairs=int(rng.integers(2, 12)), n_lone=int(rng.integers(8, 24)))
+    b = _clone(a, "kernel")
+    b.advance(1)  # a real step's cached segment index (the kernel's hint), then back to the same state
+    b.st = a.st.copy()
+    n, st, g = a.n, a.st, BodyGeometry()
+    reach = np.where(st.leader_of >= 0, g.wheelbase_m + g.front_overhang_m, g.front_overhang_m)
+    xf, yf, hf = st.x_m + reach * np.cos(st.theta_rad), st.y_m + reach * np.sin(st.theta_rad), st.theta_rad.copy()
+    lone = np.flatnonzero((st.leader_of < 0) & (st.follower < 0))
+    drivers = np.flatnonzero(st.active & (st.leader_of < 0))
+    obstacles = rng.choice(lone, size=lone.size // 2, replace=False)
+    for k in obstacles:
+        d = rng.choice(drivers[drivers != k])
+        x, y, h, _ = a.bank.paths[d].pose_at(st.s_vl_m[d] + g.front_overhang_m + rng.uniform(5.0, 40.0))
+        xf[k], yf[k], hf[k] = x + rng.normal(0, 1.0), y + rng.normal(0, 1.0), h + rng.normal(0, 0.3)
+    parked = rng.random(n) < 0.15
+    partner = np.full(n, -1)
+    joining = rng.choice(lone, size=min(3, lone.size), replace=False)
+    partner[joining] = rng.choice(lone, size=joining.size)
+    return a, b, xf, yf, hf, partner, parked, g
+
+
+@pytest.mark.parametrize("seed", range(8))
+def test_fleet_gap_ahead_in_one_call_matches_the_numpy_composition(seed):
+    """`AgvFleet.traffic_gap`: owners, samples of the bodies on the road and the gap ahead in one
+    kernel call, against the numpy composition (body_samples + gap_ahead), with parked AGVs and
+    joining followers (a partner's body is not an obstacle to the leader it joins)."""
+    from portsim.cosim.traffic import YieldSettings
+    a, b, xf, yf, hf, partner, parked, g = _traffic_case(seed)
+    ys = YieldSettings()
+    want = a.traffic_gap(xf, yf, hf, partner, parked, g, ys)
+    np.testing.assert_array_equal(b.traffic_gap(xf, yf, hf, partner, parked, g, ys), want)
+    st = a.st
+    drivers = st.active & (st.leader_of < 0) & ~parked
+    assert np.isinf(want[~drivers]).all()  # only active drivers on the road get a gap
+    everyone = a.traffic_gap(xf, yf, hf, np.full(a.n, -1), np.zeros(a.n, dtype=bool), g, ys)
+    np.testing.assert_array_equal(b.traffic_gap(xf, yf, hf, np.full(a.n, -1), np.zeros(a.n, dtype=bool), g, ys), everyone)
+    assert (everyone[drivers] <= want[drivers]).all()  # more bodies on the road, no partners: never more room
+
+
+def test_fleet_gap_ahead_cases_block_and_free():
+    """Across the family of cases above, drivers are both blocked and free (the comparison is not vacuous)."""
+    from portsim.cosim.traffic import YieldSettings
+    finite = infinite = 0
+    for seed in range(8):
+        a, _b, xf, yf, hf, partner, parked, g = _traffic_case(seed)
+        gap = a.traffic_gap(xf, yf, hf, partner, parked, g, YieldSettings())
+        drivers = a.st.active & (a.st.leader_of < 0) & ~parked
+        finite += np.isfinite(gap[drivers]).sum()
+        infinite += np.isinf(gap[drivers]).sum()
+    assert finite >= 40 and infinite >= 40  # measured: 49 and 106
+
+
 def test_junction_cursor_visits_fewer_spans_with_the_same_answers():
     from portsim.cosim.traffic import JunctionReservations, YieldSettings
     rng = np.random.default_rng(17)

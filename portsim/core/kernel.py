@@ -716,6 +716,41 @@ def gap_ahead(bank_s, bank_table, bank_offset, hint, s_front, half_width, ox, oy
     return gap
 
 
+@njit(cache=True)
+def fleet_gap_ahead(bank_s, bank_table, bank_offset, hint, x_front, y_front, heading, s_vl, leader_of, partner, parked,
+                    active, length_m, front_overhang_m, half_width_m, n_seg, lookahead_m, step_m, margin_m):
+    """The gap ahead of every driver of the fleet in one call, as `AgvFleet.traffic_gap` composes it
+    in numpy: each body's owner (its driver; a joining follower's is the leader it joins), the
+    centre-line samples of the bodies on the road (`body_samples`), and `gap_ahead` from every
+    active driver's front (front axle + `front_overhang_m`) against the samples of other owners."""
+    n = x_front.shape[0]
+    owner = np.empty(n, np.int64)
+    m = 0
+    for i in range(n):
+        owner[i] = leader_of[i] if leader_of[i] >= 0 else i
+        if partner[i] >= 0:
+            owner[i] = partner[i]
+        if not parked[i]:
+            m += 1
+    on = np.empty(m, np.int64)
+    m = 0
+    for i in range(n):
+        if not parked[i]:
+            on[m] = i
+            m += 1
+    xs, ys, sv = body_samples(x_front[on], y_front[on], heading[on], np.full(m, length_m), n_seg)
+    s_owner = np.empty(sv.shape[0], np.int64)
+    for q in range(sv.shape[0]):
+        s_owner[q] = owner[on[sv[q]]]
+    s_front = np.empty(n)
+    drive = np.empty(n, np.bool_)
+    for i in range(n):
+        s_front[i] = s_vl[i] + front_overhang_m
+        drive[i] = active[i] and leader_of[i] < 0 and not parked[i]
+    return gap_ahead(bank_s, bank_table, bank_offset, hint, s_front, np.full(n, half_width_m), xs, ys,
+                     np.full(xs.shape[0], half_width_m), s_owner, owner, drive, lookahead_m, step_m, margin_m)
+
+
 # ---------------------------------------------------------------------------- route planning
 # C's pow, as numpy's float64 scalar `x ** 2` calls it (it differs from x * x in the last bit in
 # about 1 case in 1000, so the compiled profile must square the same way to match)

@@ -276,6 +276,33 @@ class AgvFleet:
         """One control period."""
         self.advance(1)
 
+    def traffic_gap(self, x_front_m, y_front_m, heading_rad, partner, parked, geometry,
+                    settings: traffic.YieldSettings) -> np.ndarray:
+        """Free distance [m] ahead of every active driver on the road along its path (inf: clear or
+        not driving), against the bodies of other owners on the road: front bumpers (x, y, heading)
+        of every AGV, `partner` (N,) a joining follower's leader (-1 none: its body belongs to the
+        leader it joins, not an obstacle to it), `parked` (N,) off the road. The kernel backend
+        runs it as one call (`kernel.fleet_gap_ahead`); numpy composes `traffic.body_samples` and
+        `gap_ahead`."""
+        st, g = self.st, geometry
+        if self.cfg.backend == "kernel":
+            from portsim.core import kernel
+
+            return kernel.fleet_gap_ahead(*self._bank(), st.seg_index[:, 0], x_front_m, y_front_m, heading_rad, st.s_vl_m,
+                                          st.leader_of, partner, parked, st.active, g.length_m, g.front_overhang_m,
+                                          0.5 * g.width_m, traffic.body_sample_segments(g.length_m),
+                                          settings.lookahead_m, settings.sample_step_m, settings.corridor_margin_m)
+        n = self.n
+        owner = np.where(st.leader_of >= 0, st.leader_of, np.arange(n))  # the driver each body belongs to
+        owner = np.where(partner >= 0, partner, owner)  # a joining follower and its leader
+        on_road = ~parked
+        sx, sy, sv = traffic.body_samples(x_front_m[on_road], y_front_m[on_road], heading_rad[on_road],
+                                          np.full(int(on_road.sum()), g.length_m))
+        s_owner = owner[np.flatnonzero(on_road)[sv]] if sv.size else sv
+        return self.gap_ahead(st.s_vl_m + g.front_overhang_m, np.full(n, 0.5 * g.width_m), sx, sy,
+                              np.full(sx.size, 0.5 * g.width_m), s_owner, settings,
+                              active=st.active & (st.leader_of < 0) & on_road, row_owner=owner)
+
     def gap_ahead(self, s_front_m, half_width_m, obstacle_x, obstacle_y, obstacle_half_width_m, obstacle_owner_unit,
                   settings: traffic.YieldSettings, active, row_owner):
         """`traffic.gap_ahead` along every unit's own path in the bank (compiled: a grid of the samples)."""

@@ -29,8 +29,7 @@ from portsim.cosim.faults import FaultSettings, FaultSpec, active_faults, brakin
 from portsim.cosim.recorder import FleetResult, Recorder
 from portsim.network.routes import Router, RoutePath, approach_of, conflict_junctions, route_path
 from portsim.sumo.bridge import SMALL_AGV, SumoBridge
-from portsim.cosim.traffic import (JunctionReservations, YieldSettings, body_overlaps, body_samples, braking_cap_mps,
-                                   speed_cap_from_gap)
+from portsim.cosim.traffic import JunctionReservations, YieldSettings, body_overlaps, braking_cap_mps, speed_cap_from_gap
 
 
 
@@ -150,6 +149,8 @@ class Cosimulation:
         self.parked = np.zeros(len(self.ids), dtype=bool)  # off the road, out of SUMO
         for i in director.parked_at_start():
             self.parked[i] = True
+        self._body_length_m = np.full(len(self.ids), config.geometry.length_m)  # [m] per body, for the overlap check
+        self._body_width_m = np.full(len(self.ids), config.geometry.width_m)  # [m]
         self._last_route: dict[int, RoutePath] = {}
         self._dist_cache: dict[tuple[str, float, str], float] = {}
         self.t_s = 0.0
@@ -347,17 +348,8 @@ class Cosimulation:
     # ------------------------------------------------------------------ traffic
     def _update_traffic(self, xf, yf, hf) -> None:
         c, g, f = self.cfg, self.cfg.geometry, self.fleet
-        n = len(self.ids)
-        owner = np.where(f.leader_of >= 0, f.leader_of, np.arange(n))  # the driver each body belongs to
-        owner = np.where(self.partner >= 0, self.partner, owner)  # a joining follower and its leader
-        on_road = ~self.parked
-        sx, sy, sv = body_samples(xf[on_road], yf[on_road], hf[on_road], np.full(int(on_road.sum()), g.length_m),
-                                  backend=c.fleet.backend)
-        s_owner = owner[np.flatnonzero(on_road)[sv]] if sv.size else sv
+        gap = f.traffic_gap(xf, yf, hf, self.partner, self.parked, g, c.yielding)
         s_front = f.s_vl + g.front_overhang_m
-        drivers = f.leader_of < 0
-        gap = f.gap_ahead(s_front, np.full(n, 0.5 * g.width_m), sx, sy, np.full(sx.size, 0.5 * g.width_m),
-                          s_owner, c.yielding, active=f.active & drivers & on_road, row_owner=owner)
         pair_len = c.fleet.spacing_m + g.front_overhang_m + g.rear_overhang_m
         # Python lists once, not numpy scalars per drive: this loop runs every step
         active, fronts, gaps, paired = f.active.tolist(), s_front.tolist(), gap.tolist(), (f.st.follower >= 0).tolist()
@@ -414,9 +406,13 @@ class Cosimulation:
         rec, ids = self.recorder, self.ids
         rec.sumo_collisions(t_s, self.bridge.collisions())
         g = self.cfg.geometry
-        on = np.flatnonzero(~self.parked)
-        n = len(on)
-        for a, b, clearance in body_overlaps(xf[on], yf[on], hf[on], np.full(n, g.length_m), np.full(n, g.width_m),
+        if self.parked.any():
+            on = np.flatnonzero(~self.parked)
+            xf, yf, hf = xf[on], yf[on], hf[on]
+        else:
+            on = range(len(ids))
+        m = len(xf)
+        for a, b, clearance in body_overlaps(xf, yf, hf, self._body_length_m[:m], self._body_width_m[:m],
                                              backend=self.cfg.fleet.backend):
             rec.collision(t_s, ids[on[a]], ids[on[b]], "outline", f"overlap {-clearance:.3f} m")
 

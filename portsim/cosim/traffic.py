@@ -14,6 +14,7 @@ Pure numpy and Python, each with a compiled twin in `portsim.core.kernel`; posit
 """
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -32,6 +33,11 @@ class YieldSettings:
     stop_line_m: float = 1.0  # [m] wait this far before an unreserved junction's entry
 
 
+def body_sample_segments(length_max_m: float, spacing_m: float = 1.5) -> int:
+    """Segments per body in `body_samples`: the longest body cut into pieces at most `spacing_m` long."""
+    return max(int(np.ceil(length_max_m / spacing_m)), 1)
+
+
 def body_samples(x_front_m, y_front_m, heading_rad, length_m, spacing_m: float = 1.5, backend: str = "numpy"):
     """Points along each body's centre line from front bumper to rear bumper, at most
     `spacing_m` apart: flat arrays (x, y, owner index). `backend` "kernel": the compiled twin
@@ -40,7 +46,7 @@ def body_samples(x_front_m, y_front_m, heading_rad, length_m, spacing_m: float =
     if x.size == 0:
         return np.zeros(0), np.zeros(0), np.zeros(0, dtype=int)
     length = np.broadcast_to(np.asarray(length_m, dtype=float), x.shape)
-    n = max(int(np.ceil(length.max() / spacing_m)), 1)
+    n = body_sample_segments(float(length.max()), spacing_m)
     if backend == "kernel":
         from portsim.core import kernel
 
@@ -65,10 +71,19 @@ def body_overlaps(x_front_m, y_front_m, heading_rad, length_m, width_m, pairs_ex
     x = np.ascontiguousarray(x_front_m, dtype=float)
     if x.size < 2:
         return []
-    c = lambda a: np.ascontiguousarray(np.broadcast_to(np.asarray(a, dtype=float), x.shape))  # noqa: E731
-    hits = zip(*(a.tolist() for a in kernel.body_overlaps(x, c(y_front_m), c(heading_rad), c(length_m), c(width_m))))
+    c = lambda a: _f64_like(a, x.shape)  # noqa: E731
+    i, j, sep = kernel.body_overlaps(x, c(y_front_m), c(heading_rad), c(length_m), c(width_m))
+    if not i.size:  # the usual step: no overlap
+        return []
     exempt = {(min(int(a), int(b)), max(int(a), int(b))) for a, b in pairs_exempt}
-    return [(i, j, sep) for i, j, sep in hits if (i, j) not in exempt]
+    return [(a, b, d) for a, b, d in zip(i.tolist(), j.tolist(), sep.tolist()) if (a, b) not in exempt]
+
+
+def _f64_like(a, shape) -> np.ndarray:
+    """`a` as a contiguous float64 array of `shape` (a scalar broadcast); no copy when it is one."""
+    if isinstance(a, np.ndarray) and a.dtype == np.float64 and a.shape == shape and a.flags.c_contiguous:
+        return a
+    return np.ascontiguousarray(np.broadcast_to(np.asarray(a, dtype=float), shape))
 
 
 def gap_ahead(bank_lookup, s_front_m, half_width_m, obstacle_x, obstacle_y, obstacle_half_width_m,
@@ -123,25 +138,20 @@ class JunctionReservations:
     """Which unit holds which conflict junction."""
 
     holder: dict[str, int] = field(default_factory=dict)
-    # per unit: (its spans, their order by entry, the first one its rear has not left): each update
-    # visits only the spans between the unit's rear and its request distance
-    _cursor: dict[int, tuple] = field(default_factory=dict)
+    # per unit: [its spans, their order by entry, the first one its rear has not left, its rear at
+    # the last update, that first span's entry (inf: none left)]: each update visits only the
+    # spans between the unit's rear and its request distance
+    _cursor: dict[int, list] = field(default_factory=dict)
 
     def _near(self, unit: int, spans, s_rear_m: float, s_reach_m: float):
         cur = self._cursor.get(unit)
-        if cur is not None and cur[0] is spans and s_rear_m >= cur[3]:
-            order, start = cur[1], cur[2]
-            if start == len(order) or spans[order[start]][1] > s_reach_m:
-                # the next span starts beyond reach: nothing near and nothing held (a held span's
-                # entry was within reach when requested), so the walk below would find nothing
-                self._cursor[unit] = (spans, order, start, s_rear_m)
-                return ()
         if cur is None or cur[0] is not spans or s_rear_m < cur[3]:  # a new route, or a longer unit (coupled)
-            cur = (spans, sorted(range(len(spans)), key=lambda k: spans[k][1]), 0, s_rear_m)
-        spans_, order, start, _ = cur
+            cur = self._cursor[unit] = [spans, sorted(range(len(spans)), key=lambda k: spans[k][1]), 0, s_rear_m, 0.0]
+        order, start = cur[1], cur[2]
         while start < len(order) and spans[order[start]][2] < s_rear_m and self.holder.get(spans[order[start]][0]) != unit:
             start += 1  # left behind and not held: never wanted again while s_rear only grows
-        self._cursor[unit] = (spans_, order, start, s_rear_m)
+        cur[2], cur[3] = start, s_rear_m
+        cur[4] = spans[order[start]][1] if start < len(order) else math.inf
         out = []
         for k in order[start:]:
             if spans[k][1] > s_reach_m:
@@ -155,7 +165,14 @@ class JunctionReservations:
         from its front to the first junction it may not enter (inf if none). `gap_m`: free
         distance ahead; a junction with a vehicle before its entry is not requested (first in
         line asks first: otherwise the one behind could hold it while the one ahead waits)."""
-        spans = self._near(unit, spans, s_rear_m, s_front_m + settings.request_distance_m + 1.0)  # 1 m: no rounding edge
+        s_reach_m = s_front_m + settings.request_distance_m + 1.0  # 1 m: no rounding edge
+        cur = self._cursor.get(unit)
+        if cur is not None and cur[0] is spans and s_rear_m >= cur[3] and cur[4] > s_reach_m:
+            # the next span starts beyond reach: nothing near and nothing held (a held span's entry
+            # was within reach when requested), so there is nothing to release or to ask for
+            cur[3] = s_rear_m
+            return math.inf
+        spans = self._near(unit, spans, s_rear_m, s_reach_m)
         if not spans:
             return np.inf
         for junction, _s_in, s_out in spans:
