@@ -1,5 +1,7 @@
 """Per-step breakdown of `portsim run` on a terminal scenario, without a profiler's overhead: each
-part of the loop is timed with perf_counter around it (a few 0.1 us per step of timer cost).
+part of the loop is timed around it with the thread's CPU clock (`time.thread_time`: on a shared
+machine the wall clock also counts the time other processes hold the core; about 1 us of timer
+cost per part and step).
 
     python bench/profile_steps.py [--scenario terminal_a] [--duration 600] [--fleet dual|single]
     python bench/profile_steps.py --agvs 24 [--duration 120]
@@ -34,11 +36,11 @@ def _timed(owner, name: str, label: str) -> None:
     fn = getattr(owner, name)
 
     def wrapper(*args, **kwargs):
-        t0 = time.perf_counter()
+        t0 = time.thread_time()
         try:
             return fn(*args, **kwargs)
         finally:
-            TOTALS[label] += time.perf_counter() - t0
+            TOTALS[label] += time.thread_time() - t0
 
     setattr(owner, name, wrapper)
 
@@ -49,11 +51,11 @@ COSIM_PARTS = [(AgvFleet, "advance", "control kernel (fleet.advance)"), (loop.Co
                (loop.Cosimulation, "front_bumpers", "front bumpers")]
 
 
-def _report(title: str, wall: float, steps: float) -> None:
-    print(f"{title} in {wall:.1f} s wall, load {os.getloadavg()[0]:.1f}")
-    rest = wall - sum(TOTALS.values())
+def _report(title: str, wall: float, cpu: float, steps: float) -> None:
+    print(f"{title} in {wall:.1f} s wall, {cpu:.1f} s CPU, load {os.getloadavg()[0]:.1f}; CPU time per part:")
+    rest = cpu - sum(TOTALS.values())
     for label, t in sorted(TOTALS.items(), key=lambda kv: -kv[1]) + [("the rest (loop, recorder)", rest)]:
-        print(f"  {label:34s} {t / steps * 1e6:8.0f} us/step {100 * t / wall:5.1f}%")
+        print(f"  {label:34s} {t / steps * 1e6:8.0f} us/step {100 * t / cpu:5.1f}%")
 
 
 def bench_fleet(n_agvs: int, duration_s: float) -> None:
@@ -69,14 +71,19 @@ def bench_fleet(n_agvs: int, duration_s: float) -> None:
     with tempfile.TemporaryDirectory() as tmp:
         config = fleet_config(base, net, n_agvs, duration_s)
         TOTALS.clear()
+        c0 = time.thread_time()
         wall, ids, starts, poses = run_cosim(config, net, Path(tmp) / "cosim")
+        cpu = time.thread_time() - c0  # start-up of SUMO included
         steps = len(poses)
         _report(f"terminal_a, {n_agvs} AGVs (bench fleet), {duration_s:g} s simulated ({duration_s / wall:.0f}x real time)",
-                wall, steps)
+                wall, cpu, steps)
         TOTALS.clear()
+        c0 = time.thread_time()
         floor = run_floor(config, ids, starts, poses, Path(tmp) / "floor")
-    print(f"  floor (placements replayed, SUMO step) {floor / steps * 1e6:5.0f} us/step: cosim/floor {wall / floor:.2f}, "
-          f"above the floor {(wall - floor) / steps * 1e6:.0f} us/step")
+        floor_cpu = time.thread_time() - c0
+    print(f"  floor (placements replayed, SUMO step): {floor / steps * 1e6:.0f} us/step wall, cosim/floor {wall / floor:.2f}, "
+          f"above the floor {(wall - floor) / steps * 1e6:.0f} us/step; CPU: floor {floor_cpu / steps * 1e6:.0f} us/step, "
+          f"cosim/floor {cpu / floor_cpu:.2f}")
 
 
 def main() -> None:
@@ -103,11 +110,12 @@ def main() -> None:
     for owner, name, label in parts:
         _timed(owner, name, label)
     with tempfile.TemporaryDirectory() as tmp:
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.thread_time()
         r = go(config, net, Path(tmp) / "sumo")
-        wall = time.perf_counter() - t0
+        wall, cpu = time.perf_counter() - t0, time.thread_time() - c0
     steps = r.sim_time_s / config.sumo_step_s
-    _report(f"{args.scenario} {args.fleet}, {r.sim_time_s:g} s simulated ({r.sim_time_s / wall:.0f}x real time)", wall, steps)
+    _report(f"{args.scenario} {args.fleet}, {r.sim_time_s:g} s simulated ({r.sim_time_s / wall:.0f}x real time)", wall, cpu,
+            steps)
 
 
 if __name__ == "__main__":

@@ -79,3 +79,35 @@ def test_all_jobs_done_docked_and_formed(run):
     assert f.formed_s.notna().all() and (f.failed == "").all()
     assert (f.start_s <= f.formed_s).all() and (f.formed_s <= f.docked_s).all()
     assert (f.formed_distance_m > 0).all()
+
+
+def test_energy_meter_gets_the_ops_payloads_of_every_step():
+    """The director reads payloads and duties from the ops only after the ops loaded, unloaded or
+    (re)assigned a carrier; the meter must still get, at every step, what the ops says then."""
+    net = load_net(net_file_of(LOOP))
+    points = {p.point_id: p for p in load_handover_points(LOOP, net)}
+    jobs = [Job("J1", "discharge", 40, "crane_0", "block_0"), Job("J2", "load", 20, "crane_0", "block_0")]
+    ids = ["A01", "A02", "A03", "A04"]
+    ops = TerminalOps(jobs, [CraneSpec("crane_0", 36.0, 15.0)], [BlockSpec("block_0", 10.0)], "dual", ids)
+    slots = depot_slots(net, points, len(ids), SMALL_AGV.length_m)
+    config = CosimConfig(net_file_of(LOOP), points, duration_s=600.0,
+                         fleet=FleetSettings(controller="smc", gains=GAINS, limits=ActuatorLimits(ang_accel_max_radps2=5.0)))
+    steps = []
+
+    class Checked(OpsDirector):
+        def update(self, sim, t_s):
+            self.ops.step(t_s)  # as update does first (idempotent)
+            fresh = ([self.ops.carrier_payload_kg(c, self.container_mass_kg) for c in ids], [self.ops.on_duty(c) for c in ids])
+            meter_step = self.energy.step
+            self.energy.step = lambda v, payload, duty, dt: (steps.append((fresh, list(payload), list(duty))),
+                                                              meter_step(v, payload, duty, dt))
+            super().update(sim, t_s)
+            del self.energy.step
+
+    director = Checked(ops, slot_front_axle(slots, config.geometry.front_overhang_m))
+    with SumoBridge(config.net_file, step_length_s=config.sumo_step_s, seed=1) as bridge:
+        Cosimulation(config, net, bridge, director=director).run()
+    assert len(steps) == 6000
+    assert all(fresh == (payload, duty) for fresh, payload, duty in steps)
+    loaded = sum(max(payload) > 0.0 for _, payload, _ in steps)
+    assert 0 < loaded < len(steps) and any(any(d) for *_, d in steps) and not all(all(d) for *_, d in steps)

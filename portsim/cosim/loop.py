@@ -193,6 +193,10 @@ class Cosimulation:
     def odometer_m(self, agv: int) -> float:
         return float(self.fleet.distance_m[agv])
 
+    def odometers_m(self, agvs) -> np.ndarray:
+        """Distances driven [m] of the AGVs `agvs` (index array), a copy."""
+        return self.fleet.distance_m[agvs]
+
     def clear_to_unpark(self, agv: int, radius_m: float, shield: int | None = None) -> bool:
         """No other on-road AGV within `radius_m` of the AGV; with a `shield` (an AGV waiting
         behind it) only AGVs ahead of its rear count."""
@@ -214,6 +218,10 @@ class Cosimulation:
         """Start of the AGV's current fault [s], None when it is in service."""
         t = self.fault_since_s_[agv]
         return None if np.isnan(t) else float(t)
+
+    def agvs_in_fault(self) -> set[int]:
+        """The AGVs in a fault now (faults begin and end before the director's update)."""
+        return set(np.flatnonzero(~np.isnan(self.fault_since_s_)).tolist()) if self.faults else set()
 
     def log_fault_reassigned(self, agv: int) -> None:
         """The director gave the faulty AGV's task to others (faults.csv outcome)."""

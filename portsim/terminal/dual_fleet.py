@@ -57,6 +57,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+import numpy as np
 import pandas as pd
 
 from portsim.core.docking import leader_stop_offset
@@ -109,8 +110,16 @@ class OpsDirector:
         self.energy = EnergyMeter(energy, len(ops.carrier_ids))
         self.standstill = StandstillMeter(len(ops.carrier_ids))
         self.container_mass_kg = dict(container_mass_kg)
-        self._odo_prev: list[float] = [0.0] * len(ops.carrier_ids)
+        self._agvs = None  # AGV index of each carrier, in `ops.carrier_ids` order (set at the first update)
+        self._odo_prev = np.zeros(len(ops.carrier_ids))  # [m] odometers at the last update
         self._t_prev_s = 0.0
+        # payload [kg] and duty of each carrier for the energy meter: they change only when the
+        # ops loads, unloads or (re)assigns carriers (leg_done, task_done, dispatch, reassign), so
+        # they are read again only after one of those (`_ops_changed`), not every step
+        self._payload_kg = np.zeros(len(ops.carrier_ids))
+        self._on_duty = np.zeros(len(ops.carrier_ids), dtype=bool)
+        self._ops_changed = True
+        self._in_fault: set[int] = set()  # AGVs in a fault during this update (`DirectorHost.agvs_in_fault`)
         self.unpark_clearance_m = unpark_clearance_m
         self.formation_timeout_s = formation_timeout_s
         self.approach_zone_m = approach_zone_m  # [m] before the stop: "docking", as in the baseline
@@ -184,12 +193,14 @@ class OpsDirector:
     def task_of(self, agv_id: str) -> str:
         return self.ops.carrier_task(agv_id) or ""
 
-    @staticmethod
-    def _faulty(sim: DirectorHost, *agvs) -> bool:
-        return any(a is not None and sim.fault_since_s(a) is not None for a in agvs)
+    def _faulty(self, sim: DirectorHost, *agvs) -> bool:
+        """Any of `agvs` in a fault (the set read once per update: faults change between updates only)."""
+        return bool(self._in_fault) and any(a in self._in_fault for a in agvs if a is not None)
 
     def _reassign_faulty(self, sim: DirectorHost, t_s: float) -> None:
         """Tasks on their empty run with a carrier in a fault longer than `reassign_after_s`."""
+        if not self._in_fault:
+            return
         for tid, run in list(self.runs.items()):
             agvs = [a for a in (run.leader, run.follower) if a is not None]
             since = [sim.fault_since_s(a) for a in agvs]
@@ -204,6 +215,7 @@ class OpsDirector:
                 self.carriers[cid].agv, self._spots(sim).first(pid).point_id))
             if task is None:
                 continue  # not enough parked carriers yet
+            self._ops_changed = True
             coupled = run.follower is not None and self.carriers[sim.ids[run.follower]].state == "coupled"
             in_bay = {a: self._in_bay(self.carriers[sim.ids[a]]) for a in agvs}
             if coupled:
@@ -234,12 +246,18 @@ class OpsDirector:
         ops = self.ops
         ops.step(t_s)
         ids = self.ops.carrier_ids
-        odo = [sim.odometer_m(self.carriers[c].agv) for c in ids]
+        self._in_fault = sim.agvs_in_fault()
+        if self._agvs is None:
+            self._agvs = np.array([self.carriers[c].agv for c in ids], dtype=np.int64)
+        odo = sim.odometers_m(self._agvs)
         dt_s = t_s - self._t_prev_s
         if dt_s > 0.0:  # one meter step per loop step, speeds from the AGVs' own odometers
-            speeds = [(o - q) / dt_s for o, q in zip(odo, self._odo_prev)]
-            self.energy.step(speeds, [ops.carrier_payload_kg(c, self.container_mass_kg) for c in ids],
-                             [ops.on_duty(c) for c in ids], dt_s)
+            speeds = (odo - self._odo_prev) / dt_s
+            if self._ops_changed:
+                self._payload_kg = np.array([ops.carrier_payload_kg(c, self.container_mass_kg) for c in ids], dtype=float)
+                self._on_duty = np.array([ops.on_duty(c) for c in ids], dtype=bool)
+                self._ops_changed = False
+            self.energy.step(speeds, self._payload_kg, self._on_duty, dt_s)
             self.standstill.step(t_s, speeds, [self._in_bay(self.carriers[c]) for c in ids])
         self._odo_prev, self._t_prev_s = odo, t_s
         for c in self.carriers.values():  # AGVs with a task leave their bay when the lane is clear
@@ -265,6 +283,7 @@ class OpsDirector:
             spots = self._spots(sim)
             tasks = ops.dispatch(t_s, idle, lambda cid, pid: sim.dispatch_distance_m(
                 self.carriers[cid].agv, spots.first(pid).point_id), coupled=self.coupled)
+            self._ops_changed |= bool(tasks)
             for task in tasks:
                 self._start(sim, task, t_s)
         for leader_id in list(self.coupled):  # kept pairs without pair work: two single carriers
@@ -388,6 +407,7 @@ class OpsDirector:
                 self._dock(sim, run, t_s)
             return
         if run.phase in ("pick_wait", "drop_wait") and not self._faulty(sim, leader, follower) and ops.leg_done(t_s, tid):
+            self._ops_changed = True  # a box loaded or unloaded
             self._spots(sim).release(tid)
             sim.park_here(leader)
             if ops.current_leg(tid) is not None:
@@ -395,6 +415,7 @@ class OpsDirector:
                 self._send(sim, run, t_s)
                 return
             ops.task_done(t_s, tid)
+            self._ops_changed = True
             if follower is not None:
                 if self.keep_pairs:
                     self.coupled[sim.ids[leader]] = sim.ids[follower]
