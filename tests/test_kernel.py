@@ -369,6 +369,57 @@ def test_junction_cursor_visits_fewer_spans_with_the_same_answers():
     assert left > 0 and fast._cursor[0][2] == left
 
 
+def _random_spans(rng, n_junctions, s0_m=0.0):
+    """A route's conflict-junction spans: (junction id, s_in, s_out), chained ones overlapping, a
+    junction met twice now and then, not always in entry order."""
+    spans, s = [], s0_m
+    for _ in range(int(rng.integers(0, 12))):
+        s += rng.uniform(0.0, 40.0)
+        spans.append((f"J{rng.integers(n_junctions)}", s, s + rng.uniform(2.0, 25.0)))
+    if rng.random() < 0.3:
+        rng.shuffle(spans)
+    return tuple(spans)
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_junction_reservations_kernel_matches_python(seed):
+    """`CompiledJunctionReservations` (kernel.reserve_junctions, state in arrays) against the Python
+    `JunctionReservations` on generated traffic: units in a changing order asking for a few shared
+    junctions, standing or creeping, coupling (a longer unit: its rear jumps back), new routes after
+    release_all, inactive units skipped. Same stops and holders at every step."""
+    from portsim.cosim.traffic import CompiledJunctionReservations, JunctionReservations, YieldSettings
+    rng = np.random.default_rng(200 + seed)
+    n_units, n_junctions = int(rng.integers(3, 9)), int(rng.integers(2, 8))
+    ys = YieldSettings()
+    ref, got = JunctionReservations(), CompiledJunctionReservations(n_units, [f"J{k}" for k in range(n_junctions)])
+    spans = [_random_spans(rng, n_junctions) for _ in range(n_units)]
+    front = rng.uniform(0.0, 30.0, n_units)
+    length = np.full(n_units, 6.2)
+    order = list(range(n_units))
+    stats = {"stops": 0, "held": 0}
+    for _ in range(1500):
+        for u in range(n_units):
+            r = rng.random()
+            if r < 0.004:  # trip over: release, a new route from where it stands
+                ref.release_all(u)
+                got.release_all(u)
+                spans[u] = _random_spans(rng, n_junctions, front[u] - rng.uniform(0.0, 10.0))
+            elif r < 0.008:  # coupled or split at rest: the unit's length changes
+                length[u] = 18.4 if length[u] == 6.2 else 6.2
+        if rng.random() < 0.01:
+            rng.shuffle(order)  # another trip began
+        front += np.where(rng.random(n_units) < 0.3, 0.0, rng.uniform(0.0, 1.5, n_units))
+        rear = front - length
+        gap = np.where(rng.random(n_units) < 0.5, np.inf, rng.uniform(0.0, 40.0, n_units))
+        units = [u for u in order if rng.random() < 0.95]
+        want = ref.update_all(units, [spans[u] for u in units], front, rear, gap, ys)
+        np.testing.assert_array_equal(got.update_all(units, [spans[u] for u in units], front, rear, gap, ys), want)
+        assert got.holder == ref.holder
+        stats["stops"] += int(np.isfinite(want).sum())
+        stats["held"] += len(ref.holder)
+    assert stats["stops"] > 500 and stats["held"] > 3000, stats  # stopped and holding (measured: >= 822, >= 3835)
+
+
 def test_speed_profile_passes_match_the_numpy_reference():
     rng = np.random.default_rng(19)
     for (p, _) in _paths(rng, 6):

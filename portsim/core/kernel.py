@@ -751,6 +751,62 @@ def fleet_gap_ahead(bank_s, bank_table, bank_offset, hint, x_front, y_front, hea
                      np.full(xs.shape[0], half_width_m), s_owner, owner, drive, lookahead_m, step_m, margin_m)
 
 
+@njit(cache=True)
+def reserve_junctions(units, s_front, s_rear, gap, span_lo, span_hi, span_junction, span_in, span_out, holder,
+                      cur_valid, cur_start, cur_rear, cur_next, request_m, stop_line_m):
+    """`portsim.cosim.traffic.JunctionReservations.update` for each unit of `units` in turn (the
+    first to ask gets a junction), state in arrays, in place: unit u's spans are
+    span_lo[u]:span_hi[u] of the span tables, in order of entry; `holder` (J,) the unit holding each
+    junction (-1 none); the cursor (`cur_*`, per unit): valid, the first span its rear has not
+    left, its rear at the last update, that span's entry. Returns the stop distance per unit (N,),
+    inf where none."""
+    stops = np.full(s_front.shape[0], np.inf)
+    for q in range(units.shape[0]):
+        u = units[q]
+        front, rear = s_front[u], s_rear[u]
+        reach = front + request_m + 1.0
+        if cur_valid[u] and rear >= cur_rear[u] and cur_next[u] > reach:
+            cur_rear[u] = rear  # the next span starts beyond reach: nothing to release or to ask for
+            continue
+        if not cur_valid[u] or rear < cur_rear[u]:  # a new route, or a longer unit (coupled)
+            cur_valid[u] = True
+            cur_start[u] = 0
+        lo, m = span_lo[u], span_hi[u] - span_lo[u]
+        start = cur_start[u]
+        while start < m and span_out[lo + start] < rear and holder[span_junction[lo + start]] != u:
+            start += 1  # left behind and not held: never wanted again while the rear only grows
+        cur_start[u], cur_rear[u] = start, rear
+        cur_next[u] = span_in[lo + start] if start < m else np.inf
+        end = start
+        while end < m and not span_in[lo + end] > reach:
+            end += 1
+        if end == start:
+            continue
+        for k in range(lo + start, lo + end):
+            if holder[span_junction[k]] == u and rear > span_out[k]:
+                holder[span_junction[k]] = -1
+        ask = min(request_m, gap[u])  # as Python's min (the first on a tie)
+        wanted = np.zeros(end - start, np.bool_)
+        blocked = False
+        for k in range(start, end):
+            s_in, s_out = span_in[lo + k], span_out[lo + k]
+            if (s_out > rear and s_in - front <= ask and s_in > front - 1e-9) or (s_in <= front and front < s_out):
+                wanted[k - start] = True
+                h = holder[span_junction[lo + k]]
+                blocked = blocked or (h != -1 and h != u)
+        if not blocked:
+            for k in range(start, end):
+                if wanted[k - start]:
+                    holder[span_junction[lo + k]] = u
+            continue
+        first_in = np.inf
+        for k in range(start, end):
+            if wanted[k - start] and holder[span_junction[lo + k]] != u:
+                first_in = min(first_in, span_in[lo + k])
+        stops[u] = first_in - stop_line_m - front
+    return stops
+
+
 # ---------------------------------------------------------------------------- route planning
 # C's pow, as numpy's float64 scalar `x ** 2` calls it (it differs from x * x in the last bit in
 # about 1 case in 1000, so the compiled profile must square the same way to match)

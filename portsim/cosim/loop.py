@@ -29,7 +29,8 @@ from portsim.cosim.faults import FaultSettings, FaultSpec, active_faults, brakin
 from portsim.cosim.recorder import FleetResult, Recorder
 from portsim.network.routes import Router, RoutePath, approach_of, conflict_junctions, route_path
 from portsim.sumo.bridge import SMALL_AGV, SumoBridge
-from portsim.cosim.traffic import JunctionReservations, YieldSettings, body_overlaps, braking_cap_mps, speed_cap_from_gap
+from portsim.cosim.traffic import (CompiledJunctionReservations, JunctionReservations, YieldSettings, body_overlaps,
+                                   braking_cap_mps, speed_cap_from_gap)
 
 
 
@@ -135,7 +136,8 @@ class Cosimulation:
         for leader, follower in couples:
             self.fleet.couple(leader, follower)
         self.drives: dict[int, Drive] = {}
-        self.reservations = JunctionReservations()
+        self.reservations = (CompiledJunctionReservations(len(self.ids), self.conflicts) if config.fleet.backend == "kernel"
+                             else JunctionReservations())
         self.lane_ids = [lane.getID() for e in net.getEdges(withInternal=False) for lane in e.getLanes()]
         self.recorder = Recorder("dual", self.lane_ids, config.lane_interval_s, config.sumo_step_s)  # the small-AGV fleet
         self.faults = config.faults_of("dual")
@@ -358,16 +360,16 @@ class Cosimulation:
         c, g, f = self.cfg, self.cfg.geometry, self.fleet
         gap = f.traffic_gap(xf, yf, hf, self.partner, self.parked, g, c.yielding)
         s_front = f.s_vl + g.front_overhang_m
-        pair_len = c.fleet.spacing_m + g.front_overhang_m + g.rear_overhang_m
-        # Python lists once, not numpy scalars per drive: this loop runs every step
-        active, fronts, gaps, paired = f.active.tolist(), s_front.tolist(), gap.tolist(), (f.st.follower >= 0).tolist()
-        for i, drv in self.drives.items():
-            if not active[i]:
-                continue
-            unit_len = pair_len if paired[i] else g.length_m
-            stop = self.reservations.update(i, drv.route.junctions, fronts[i], fronts[i] - unit_len, c.yielding, gaps[i])
-            if stop < math.inf:
-                gap[i] = min(gaps[i], stop + c.yielding.standstill_gap_m)
+        active = f.active.tolist()
+        units = [i for i in self.drives if active[i]]  # in the order the trips began: first to ask, first served
+        if units:
+            pair_len = c.fleet.spacing_m + g.front_overhang_m + g.rear_overhang_m
+            s_rear = s_front - np.where(f.st.follower >= 0, pair_len, g.length_m)
+            stops = self.reservations.update_all(units, [self.drives[i].route.junctions for i in units], s_front, s_rear,
+                                                 gap, c.yielding)
+            held = stops < math.inf  # a junction ahead it may not enter yet: a stop line
+            if held.any():
+                gap = np.where(held, np.minimum(gap, stops + c.yielding.standstill_gap_m), gap)
         cap = np.minimum(speed_cap_from_gap(gap, c.yielding), self.extra_cap)
         faulty = ~np.isnan(self.fault_stop_m)
         if faulty.any():  # a faulty unit brakes to its stop at the fault deceleration, then stands

@@ -193,7 +193,74 @@ class JunctionReservations:
         first_in = min(s_in for j, s_in in wanted if self.holder.get(j) != unit)
         return first_in - settings.stop_line_m - s_front_m
 
+    def update_all(self, units, spans_of, s_front_m, s_rear_m, gap_m, settings: YieldSettings) -> np.ndarray:
+        """`update` for each unit of `units` in turn (the order matters: the first to ask gets a
+        junction), `spans_of` their spans; s_front_m, s_rear_m, gap_m (N,) by unit. Returns the
+        stop distances (N,), inf where none."""
+        stops = np.full(len(s_front_m), np.inf)
+        fronts, rears, gaps = np.asarray(s_front_m).tolist(), np.asarray(s_rear_m).tolist(), np.asarray(gap_m).tolist()
+        for u, spans in zip(units, spans_of):
+            stops[u] = self.update(u, spans, fronts[u], rears[u], settings, gaps[u])
+        return stops
+
     def release_all(self, unit: int) -> None:
         for j in [j for j, u in self.holder.items() if u == unit]:
             del self.holder[j]
         self._cursor.pop(unit, None)
+
+
+class CompiledJunctionReservations:
+    """`JunctionReservations` with its state in arrays and `update_all` in one compiled call
+    (`portsim.core.kernel.reserve_junctions`): the same grants, stops and cursor. `n_units`
+    units; `junction_ids` every conflict junction a route may name."""
+
+    def __init__(self, n_units: int, junction_ids):
+        self.junction_ids = sorted(junction_ids)
+        self._index = {j: k for k, j in enumerate(self.junction_ids)}
+        self.holder_of = np.full(len(self.junction_ids), -1, dtype=np.int64)  # unit per junction, -1 none
+        self.cur_valid = np.zeros(n_units, dtype=bool)
+        self.cur_start = np.zeros(n_units, dtype=np.int64)
+        self.cur_rear = np.zeros(n_units)  # [m]
+        self.cur_next = np.zeros(n_units)  # [m]
+        self._spans: list = [None] * n_units  # the spans object each unit's table was built from
+        self._tables = None
+
+    @property
+    def holder(self) -> dict[str, int]:
+        """Junction id -> the unit holding it (as `JunctionReservations.holder`)."""
+        return {self.junction_ids[k]: int(u) for k, u in enumerate(self.holder_of) if u >= 0}
+
+    def _set_spans(self, unit: int, spans) -> None:
+        self._spans[unit] = spans
+        self.cur_valid[unit] = False  # a new route: the cursor starts over
+        self._tables = None
+
+    def _build(self):
+        lo, hi, junction, s_in, s_out = [], [], [], [], []
+        for spans in self._spans:
+            lo.append(len(junction))
+            for k in sorted(range(len(spans or ())), key=lambda k: spans[k][1]):  # by entry, as the cursor orders them
+                j, a, b = spans[k]
+                junction.append(self._index[j])
+                s_in.append(a)
+                s_out.append(b)
+            hi.append(len(junction))
+        i64 = lambda a: np.array(a, dtype=np.int64)  # noqa: E731
+        self._tables = (i64(lo), i64(hi), i64(junction), np.array(s_in, dtype=float), np.array(s_out, dtype=float))
+
+    def update_all(self, units, spans_of, s_front_m, s_rear_m, gap_m, settings: YieldSettings) -> np.ndarray:
+        for u, spans in zip(units, spans_of):
+            if spans is not self._spans[u]:
+                self._set_spans(u, spans)
+        if self._tables is None:
+            self._build()
+        from portsim.core import kernel
+
+        f64 = lambda a: np.ascontiguousarray(a, dtype=np.float64)  # noqa: E731
+        return kernel.reserve_junctions(np.asarray(units, dtype=np.int64), f64(s_front_m), f64(s_rear_m), f64(gap_m),
+                                        *self._tables, self.holder_of, self.cur_valid, self.cur_start, self.cur_rear,
+                                        self.cur_next, settings.request_distance_m, settings.stop_line_m)
+
+    def release_all(self, unit: int) -> None:
+        self.holder_of[self.holder_of == unit] = -1
+        self.cur_valid[unit] = False
