@@ -256,10 +256,11 @@ class Cosimulation:
     def front_bumpers(self):
         """(ids, x, y, heading, speed) of every AGV's front bumper."""
         g = self.cfg.geometry
-        st = self.fleet.state
-        reach = np.where(self.fleet.leader_of >= 0, g.wheelbase_m + g.front_overhang_m, g.front_overhang_m)
-        return (self.ids, st.x_m + reach * np.cos(st.theta_rad), st.y_m + reach * np.sin(st.theta_rad),
-                st.theta_rad, st.speed_mps)
+        st = self.fleet.st  # the live state: every array returned is new (the kernel moves the state on in place)
+        reach = np.where(st.leader_of >= 0, g.wheelbase_m + g.front_overhang_m, g.front_overhang_m)
+        heading = st.theta_rad.copy()
+        return (self.ids, st.x_m + reach * np.cos(heading), st.y_m + reach * np.sin(heading), heading,
+                st.speed_mps.copy())
 
     # ------------------------------------------------------------------ trips
     def route_to(self, agv: int, edge_id: str, stop_pos_m: float):
@@ -298,7 +299,8 @@ class Cosimulation:
     def arrived(self, agv: int) -> bool:
         """The driver's reference has reached its stop (the AGVs may still be settling)."""
         f = self.fleet
-        return agv in self.drives and f.s_vl[agv] >= self.drives[agv].s_stop_m - 1e-6 and f.v_vl[agv] == 0.0
+        # the speed first: while driving it is not 0, and the rest is not looked at
+        return agv in self.drives and f.v_vl[agv] == 0.0 and f.s_vl[agv] >= self.drives[agv].s_stop_m - 1e-6
 
     def settled(self, agv: int, since_s: float, t_s: float) -> bool:
         dk = self.cfg.docking
@@ -371,8 +373,8 @@ class Cosimulation:
             if held.any():
                 gap = np.where(held, np.minimum(gap, stops + c.yielding.standstill_gap_m), gap)
         cap = np.minimum(speed_cap_from_gap(gap, c.yielding), self.extra_cap)
-        faulty = ~np.isnan(self.fault_stop_m)
-        if faulty.any():  # a faulty unit brakes to its stop at the fault deceleration, then stands
+        faulty = ~np.isnan(self.fault_stop_m) if self.faults else None  # stops are set only by faults
+        if faulty is not None and faulty.any():  # a faulty unit brakes to its stop at the fault deceleration, then stands
             cap[faulty] = np.minimum(cap[faulty], braking_cap_mps(self.fault_stop_m[faulty] - f.s_vl[faulty],
                                                                   c.fault_settings.decel_mps2))
         f.speed_cap = cap
@@ -461,7 +463,7 @@ class Cosimulation:
                 record_poses.append((xf, yf, hf, vf))
             self.bridge.step()
             t_s = self.t_s = (k + 1) * c.sumo_step_s
-            rec.road_area(int((~self.parked).sum()), footprint_m2s)
+            rec.road_area(len(self.ids) - int(np.count_nonzero(self.parked)), footprint_m2s)
             rec.speeds(t_s, self.fleet.st.speed_mps)
             self._check_collisions(t_s, xf, yf, hf)
             self._update_faults(t_s)

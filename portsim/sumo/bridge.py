@@ -413,7 +413,8 @@ class SumoBridge:
                 move(vid, edge, lane, xk, yk, nk, KEEP_ROUTE_EXACT, MATCH_THRESHOLD_M)
             return
         set_prev = self.api.vehicle.setPreviousSpeed
-        speeds = np.broadcast_to(np.asarray(speed_mps, dtype=float), (n,)).tolist()
+        speeds = np.asarray(speed_mps, dtype=float)
+        speeds = (speeds if speeds.shape == (n,) else np.broadcast_to(speeds, (n,))).tolist()
         for vid, edge, lane, xk, yk, nk, vk in zip(veh_ids, edges, lanes, xs, ys, navs, speeds):
             move(vid, edge, lane, xk, yk, nk, KEEP_ROUTE_EXACT, MATCH_THRESHOLD_M)
             set_prev(vid, vk)
