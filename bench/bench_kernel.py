@@ -12,8 +12,10 @@ cache filled (cached start-up), each timing import + the first fleet call.
 
     python bench/bench_kernel.py [--duration 120] [--numpy-duration 30] [--sizes 8 16 24 32 64 128]
 
-us/AGV-step: wall time per SUMO step per AGV (all of it, and above the floor). Timings only,
-no assertions: machines are noisy, compare the ratios within one run.
+us/AGV-step: wall time per SUMO step per AGV (all of it, and above the floor). "CPU ratio": the
+same co-simulation / floor ratio on the process's CPU clock (`time.thread_time`), which on a
+shared machine does not count the time other processes hold the core. Timings only, no
+assertions: machines are noisy, compare the ratios within one run.
 """
 from __future__ import annotations
 
@@ -43,10 +45,10 @@ def run_cosim(config, net, out_dir):
     poses = []
     with _bridge(config, out_dir) as bridge:
         sim = Cosimulation(config, net, bridge)
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.thread_time()
         sim.run(record_poses=poses)
-        wall = time.perf_counter() - t0
-        return wall, list(sim.ids), list(sim.start_edges), poses
+        wall, cpu = time.perf_counter() - t0, time.thread_time() - c0
+        return (wall, cpu), list(sim.ids), list(sim.start_edges), poses
 
 
 def run_floor(config, ids, starts, poses, out_dir):
@@ -56,11 +58,11 @@ def run_floor(config, ids, starts, poses, out_dir):
         x, y, h, v = poses[0]
         bridge.place(ids, x, y, h, speed_mps=v)
         bridge.step()
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.thread_time()
         for x, y, h, v in poses:
             bridge.place(ids, x, y, h, speed_mps=v)
             bridge.step()
-        return time.perf_counter() - t0
+        return time.perf_counter() - t0, time.thread_time() - c0
 
 
 STARTUP = """
@@ -96,23 +98,25 @@ def main() -> None:
     print(f"terminal_a, {args.duration:g} s simulated ({args.numpy_duration:g} s for numpy), control at "
           f"{1 / base.fleet.dt_s:g} Hz, SUMO step {base.sumo_step_s:g} s, FCD every {base.fcd_period_s:g} s")
     print(f"kernel compile (first run, empty cache): {first:.1f} s; cached start-up: {cached:.2f} s")
+    print(f"load average at the start {os.getloadavg()[0]:.1f}")
     print(f"{'AGVs':>5} {'RTF':>6} {'floor RTF':>9} {'cosim/floor':>11} {'us/AGV-step':>11} {'above floor':>11} "
-          f"{'numpy RTF':>9} {'numpy us/AGV-step':>17}")
+          f"{'CPU ratio':>9} {'numpy RTF':>9} {'numpy us/AGV-step':>17}")
     # warm the kernel (compiled or loaded from the cache) before timing
     run_cosim(fleet_config(base, net, 8, 1.0), net, None)
     for n in args.sizes:
         with tempfile.TemporaryDirectory() as tmp:
             config = fleet_config(base, net, n, args.duration)
-            wall, ids, starts, poses = run_cosim(config, net, Path(tmp) / "cosim")
-            floor = run_floor(config, ids, starts, poses, Path(tmp) / "floor")
+            (wall, cpu), ids, starts, poses = run_cosim(config, net, Path(tmp) / "cosim")
+            floor, floor_cpu = run_floor(config, ids, starts, poses, Path(tmp) / "floor")
             np_config = fleet_config(base, net, n, args.numpy_duration)
             np_config = replace(np_config, fleet=replace(np_config.fleet, backend="numpy"))
-            np_wall, _, _, np_poses = run_cosim(np_config, net, Path(tmp) / "numpy")
+            (np_wall, _), _, _, np_poses = run_cosim(np_config, net, Path(tmp) / "numpy")
         steps = len(poses)
         d = args.duration
         print(f"{n:>5} {d / wall:6.0f} {d / floor:9.0f} {wall / floor:11.2f} {wall / steps / n * 1e6:11.1f} "
-              f"{(wall - floor) / steps / n * 1e6:11.1f} {args.numpy_duration / np_wall:9.0f} "
+              f"{(wall - floor) / steps / n * 1e6:11.1f} {cpu / floor_cpu:9.2f} {args.numpy_duration / np_wall:9.0f} "
               f"{np_wall / len(np_poses) / n * 1e6:17.1f}", flush=True)
+    print(f"load average at the end {os.getloadavg()[0]:.1f}")
 
 
 if __name__ == "__main__":

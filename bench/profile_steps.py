@@ -71,16 +71,12 @@ def bench_fleet(n_agvs: int, duration_s: float) -> None:
     with tempfile.TemporaryDirectory() as tmp:
         config = fleet_config(base, net, n_agvs, duration_s)
         TOTALS.clear()
-        c0 = time.thread_time()
-        wall, ids, starts, poses = run_cosim(config, net, Path(tmp) / "cosim")
-        cpu = time.thread_time() - c0  # start-up of SUMO included
+        (wall, cpu), ids, starts, poses = run_cosim(config, net, Path(tmp) / "cosim")
         steps = len(poses)
         _report(f"terminal_a, {n_agvs} AGVs (bench fleet), {duration_s:g} s simulated ({duration_s / wall:.0f}x real time)",
                 wall, cpu, steps)
         TOTALS.clear()
-        c0 = time.thread_time()
-        floor = run_floor(config, ids, starts, poses, Path(tmp) / "floor")
-        floor_cpu = time.thread_time() - c0
+        floor, floor_cpu = run_floor(config, ids, starts, poses, Path(tmp) / "floor")
     print(f"  floor (placements replayed, SUMO step): {floor / steps * 1e6:.0f} us/step wall, cosim/floor {wall / floor:.2f}, "
           f"above the floor {(wall - floor) / steps * 1e6:.0f} us/step; CPU: floor {floor_cpu / steps * 1e6:.0f} us/step, "
           f"cosim/floor {cpu / floor_cpu:.2f}")
