@@ -44,23 +44,19 @@ class PathBank:
         self.n = n_units
         self.paths: list[Path | None] = [None] * n_units
         self.profiles: list[np.ndarray | None] = [None] * n_units
+        # each unit's part of the bank, (s, rows), made once per path: a rebuild only concatenates
+        self._parts = [(u * PATH_GAP_M + np.array([0.0, 1.0]), np.zeros((5, 2))) for u in range(n_units)]  # 1 m stubs
         self._dirty = True
 
     def set(self, unit: int, path: Path, speed_profile_mps: np.ndarray) -> None:
         self.paths[unit] = path
         self.profiles[unit] = speed_profile_mps
+        self._parts[unit] = (unit * PATH_GAP_M + path.s_m,
+                             np.vstack([path.x_m, path.y_m, path.heading_rad, path.curvature_per_m, speed_profile_mps]))
         self._dirty = True
 
     def _build(self):
-        s, fields = [], []
-        for u in range(self.n):
-            p = self.paths[u]
-            if p is None:  # placeholder: a 1 m stub
-                s.append(u * PATH_GAP_M + np.array([0.0, 1.0]))
-                fields.append(np.zeros((5, 2)))
-                continue
-            s.append(u * PATH_GAP_M + p.s_m)
-            fields.append(np.vstack([p.x_m, p.y_m, p.heading_rad, p.curvature_per_m, self.profiles[u]]))
+        s, fields = [a for a, _ in self._parts], [b for _, b in self._parts]
         self.start_index = np.concatenate([[0], np.cumsum([len(a) for a in s])[:-1]]).astype(np.int64)
         self.s = np.concatenate(s)
         self.table = np.ascontiguousarray(np.concatenate(fields, axis=1))  # rows: x, y, heading, curvature, profile
