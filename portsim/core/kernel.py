@@ -6,8 +6,10 @@ virtual leader moves a few samples per period, so the search walks from where it
 on the rigid virtual follower (Eq. 7) or the leader's path, the supervisor's rules, the traffic
 cap, the controller (SMC, PID or rac by `Law.code`), the actuator limits and the exact arc
 integration. `control_step` is one control period of N AGVs with given references, as the pair
-simulation uses it. `body_samples` puts the traffic layer's body centre-line samples in the
-kernel too.
+simulation uses it. The traffic layer's twins: `body_samples` (body centre-line samples),
+`gap_ahead` and `fleet_gap_ahead` (owners, samples and the gap of the whole fleet in one call),
+`body_overlaps` (outline overlaps) and `reserve_junctions` (the junction reservations of every
+unit in one call, state in arrays).
 
 Every function here mirrors one numpy function of `portsim.core` operation for operation (same
 expressions, same order), so the two agree to rounding (tests: random states, every controller and
