@@ -1,9 +1,6 @@
 """The rac's docking on generated approaches (issue 11 item 1): the generator, the feasibility
-check, the vectorised per-pair plans, the study command's option checks.
-
-Not here yet: the targets over a fixed sample (>= 95% within 5 mm / 5 mrad, 100% within 20 mm /
-0.035 rad under the literal limits). The rac does not meet them (docs/paper.md, "Generated
-approaches"), and the study is too slow for a test (its per-pair docking paths)."""
+check, the vectorised per-pair plans, the targets over a fixed sample of generated approaches,
+the study command's option checks."""
 
 import numpy as np
 import pytest
@@ -12,7 +9,7 @@ from portsim.cli import main
 from portsim.core.controllers.rac import docking_feasibility
 from portsim.core.kinematics import ActuatorLimits
 from portsim.paper import approaches as ap
-from portsim.paper.docking_study import SETTINGS, TIGHT_TOL, run_setting
+from portsim.paper.docking_study import NETWORK_TOL, SETTINGS, TIGHT_TOL, run_setting
 
 SAMPLE_SEED = 7
 
@@ -57,18 +54,24 @@ def test_plan_drives_the_approach_geometry(index):
 
 def test_feasibility_flags_impossible_approaches():
     lim = ActuatorLimits()  # the literal limits, 0.25 rad/s^2
-    kw = dict(spacing_m=12.2, limits=lim, tol_pos_m=TIGHT_TOL[0], tol_heading_rad=TIGHT_TOL[1], turn_rad=1.0)
+    kw = dict(spacing_m=12.2, limits=lim, tol_pos_m=TIGHT_TOL[0], tol_heading_rad=TIGHT_TOL[1], turn_rad=1.0,
+              reference_yaw_accel_radps2=0.125)
     # comfortable: slow, wide, long final straight
     assert docking_feasibility(speed_mps=2.0, decel_mps2=0.5, radius_m=40.0, final_straight_m=40.0, **kw) == ""
     # below the steering bound 5 / tan(35 deg) = 7.14 m
     why = docking_feasibility(speed_mps=2.0, decel_mps2=0.5, radius_m=6.0, final_straight_m=40.0, **kw)
     assert why.startswith("radius below steering bound") and f"{lim.min_turn_radius_m:.2f}" in why
-    # 6 m/s on R = 12 m: v^2 / (R alpha) = 36 / 3 = 12 m of turn exit, longer than a 5 m straight
+    # 6 m/s on R = 12 m, the reference unwinding at 0.125 rad/s^2: v^2 / (2 R a_r) = 36 / 3 = 12 m of
+    # turn exit, longer than a 5 m straight
     why = docking_feasibility(speed_mps=6.0, decel_mps2=1.5, radius_m=12.0, final_straight_m=5.0, **kw)
     assert why.startswith("final straight shorter than the turn exit") and "12.0 m" in why
-    # the same approach is feasible at 5 rad/s^2 (the bound comes from the limit)
+    # the same approach is feasible with a reference unwinding at 1 rad/s^2 (36 / 24 = 1.5 m) on AGVs that
+    # can follow it (5 rad/s^2), not on the literal ones (the reference is bounded by the limit too)
+    fast = {**kw, "reference_yaw_accel_radps2": 1.0}
     assert docking_feasibility(speed_mps=6.0, decel_mps2=1.5, radius_m=12.0, final_straight_m=5.0,
-                               **{**kw, "limits": lim.with_(ang_accel_max_radps2=5.0)}) == ""
+                               **{**fast, "limits": lim.with_(ang_accel_max_radps2=5.0)}) == ""
+    why = docking_feasibility(speed_mps=6.0, decel_mps2=1.5, radius_m=12.0, final_straight_m=5.0, **fast)
+    assert "= 6.0 m" in why  # 36 / (2 12 0.25)
     why = docking_feasibility(speed_mps=11.0, decel_mps2=0.5, radius_m=40.0, final_straight_m=40.0, **kw)
     assert why.startswith("speed above limit")
 
@@ -77,7 +80,9 @@ def test_batch_equals_single_runs():
     """A pair's result does not depend on the other pairs of the vectorised run (a plan per pair,
     the docking prediction on the pairs that plan): the batch against each approach alone."""
     a = ap.generate_approaches(40, SAMPLE_SEED)
-    picked = [x for x in a if x.turning and x.final_straight_m < 12.2][:1] + [x for x in a if x.final_straight_m > 20][:1]
+    # a docking path the follower can drive (9 to 12 m of final straight), and a long final straight
+    picked = ([x for x in a if x.turning and 9.0 < x.final_straight_m < 12.2][:1]
+              + [x for x in a if x.final_straight_m > 20][:1])
     batch = run_setting(picked, SETTINGS[0], SAMPLE_SEED)
     for i, x in enumerate(picked):
         alone = run_setting([x], SETTINGS[0], SAMPLE_SEED)
@@ -93,3 +98,29 @@ def test_cli_rejects_bad_options(tmp_path, capsys):
     (tmp_path / "f").write_text("")
     assert main(["docking-study", "--n", "1", "--out", str(tmp_path / "f")]) == 2
     assert not (tmp_path / "o").exists()
+
+
+TARGET_SEED = 11  # a sample the controller was not developed on (the study's figures in the README are seed 7)
+
+
+def test_targets_on_generated_approaches():
+    """Issue 11's targets under the literal limits (0.25 rad/s^2) over 40 generated approaches: among
+    the feasible ones >= 95% dock within 5 mm / 5 mrad and all within 20 mm / 0.035 rad; the check
+    leaves most of them feasible (0.94 of seed 7's 200) and every infeasible one names its reason."""
+    df = run_setting(ap.generate_approaches(40, TARGET_SEED), SETTINGS[0], TARGET_SEED)
+    f = df[df["feasible"]]
+    assert len(f) >= 0.8 * len(df)
+    tight = (f["stop_pos_err_m"] <= TIGHT_TOL[0]) & (f["stop_heading_err_rad"] <= TIGHT_TOL[1])
+    loose = (f["stop_pos_err_m"] <= NETWORK_TOL[0]) & (f["stop_heading_err_rad"] <= NETWORK_TOL[1])
+    assert tight.mean() >= 0.95
+    assert loose.all()
+    assert (df.loc[~df["feasible"], "reason"].str.len() > 0).all()
+    # the docking-path checks are the follower's own limits: what they flag needs more than 0.25 rad/s^2
+    # or a tighter turn than the steering bound; what they pass needs neither
+    r_min = ActuatorLimits().min_turn_radius_m
+    accel_flag = df["reason"].str.startswith("docking path beyond")
+    steer_flag = df["reason"].str.startswith("docking path tighter")
+    assert (df.loc[accel_flag, "docking_yaw_accel_radps2"] > 0.25).all()
+    assert (df.loc[steer_flag, "docking_min_radius_m"] < r_min).all()
+    assert (df.loc[df["feasible"], "docking_yaw_accel_radps2"] <= 0.25).all()
+    assert (df.loc[df["feasible"], "docking_min_radius_m"] >= r_min).all()

@@ -6,7 +6,7 @@ import pytest
 
 from fixture_paths import FIXTURE_NETWORKS_DIR
 from portsim.network.net import load_net
-from portsim.core.paths import path_from_polyline, speed_profile
+from portsim.core.paths import Path, path_from_polyline, speed_profile
 from portsim.network.routes import conflict_junctions, route_path, shortest_route
 from portsim.cosim.traffic import JunctionReservations, YieldSettings, body_samples, gap_ahead, speed_cap_from_gap
 
@@ -52,6 +52,28 @@ def test_speed_profile_respects_lateral_acceleration_in_the_arc():
     inside = (p.s_m > 55) & (p.s_m < 60)
     assert np.all(v[inside] ** 2 * np.abs(p.curvature_per_m[inside]) <= 1.0 + 1e-9)
     assert v[inside].max() == pytest.approx(np.sqrt(20.0), rel=0.02)
+
+
+@pytest.mark.parametrize("backend", ["numpy", "kernel"])
+def test_speed_profile_bounds_the_yaw_acceleration_of_a_clothoid(backend):
+    """On a clothoid (curvature rising linearly, dkappa/ds = c) a vehicle at v needs the yaw
+    acceleration v^2 c: the profile holds v <= sqrt(a_yaw / c) there and reaches it where nothing else
+    binds; without the bound (inf) it is the lateral bound alone."""
+    s = np.arange(0.0, 200.0, 0.25)
+    c = 1.0 / (12.0 * 20.0)  # [1/m^2] from straight to R = 12 m over 20 m
+    kappa = np.clip((s - 60.0) * c, 0.0, 1.0 / 12.0)
+    heading = np.concatenate([[0.0], np.cumsum(0.5 * (kappa[1:] + kappa[:-1]) * np.diff(s))])
+    x = np.concatenate([[0.0], np.cumsum(np.cos(heading[:-1]) * np.diff(s))])
+    y = np.concatenate([[0.0], np.cumsum(np.sin(heading[:-1]) * np.diff(s))])
+    p = Path(s, x, y, heading, kappa)
+    a_yaw = 0.125
+    v = speed_profile(p, 190.0, 6.0, 1.0, 0.5, lateral_accel_mps2=10.0, backend=backend, yaw_accel_radps2=a_yaw)
+    ramp = (s > 61.0) & (s < 79.0)
+    bound = np.sqrt(a_yaw / c)  # 5.48 m/s
+    assert np.all(v[ramp] <= bound * (1 + 1e-9))
+    assert v[ramp].max() == pytest.approx(bound, rel=1e-6)
+    free = speed_profile(p, 190.0, 6.0, 1.0, 0.5, lateral_accel_mps2=10.0, backend=backend)
+    assert free[ramp].min() == pytest.approx(6.0)
 
 
 def test_route_path_follows_the_junction_and_marks_conflicts():

@@ -1,6 +1,7 @@
-"""The rate-aware controller ("rac", portsim/rate_aware.py) and the path-following formation mode
-(portsim/path_follow.py): issue 5's figures read from `portsim paper` output, limits never exceeded,
-the path reference as a pure function."""
+"""The rate-aware controller ("rac", portsim/core/controllers/rac.py), its shaped reference
+(portsim/core/plans.shape_yaw_rate) and the path-following formation mode (portsim/core/path_follow.py):
+issue 5's figures read from `portsim paper` output, limits never exceeded, the path reference and the
+distance to a path as pure functions."""
 from __future__ import annotations
 
 from dataclasses import replace
@@ -13,6 +14,7 @@ from portsim.cli import main
 from portsim.paper.simulation import PairSimulation
 from portsim.core.kinematics import integrate_pose
 from portsim.core.path_follow import PathBuffer, distance_to_polyline, path_reference
+from portsim.core.plans import shape_yaw_rate
 from portsim.core.controllers import REGISTRY
 from portsim.core.controllers.rac import RacGains
 from portsim.paper.scenario import PAPER_SCENARIO_DIR, load_paper_scenario
@@ -121,6 +123,48 @@ def test_distance_to_polyline():
     lx, ly = np.array([0.0, 10.0, 10.0]), np.array([0.0, 0.0, 10.0])
     d = distance_to_polyline(np.array([5.0, 12.0, 5.0]), np.array([1.0, 5.0, -2.0]), lx, ly)
     assert np.allclose(d, [1.0, 2.0, 2.0])
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_distance_to_polyline_equals_brute_force(seed):
+    """The k-d tree search against every segment: a dense driven path (a long straight behind it, a
+    standstill that repeats its last vertex), points near it and far from it."""
+    rng = np.random.default_rng(seed)
+    t = np.arange(3000) * 0.01
+    x, y, th = np.zeros(1), np.zeros(1), np.zeros(1)
+    xs, ys = [0.0], [0.0]
+    for w in np.where(t < 15, 0.3 * np.sin(0.4 * t), 0.0):
+        x, y, th = integrate_pose(x, y, th, 4.0, w, 0.01)
+        xs.append(float(x[0]))
+        ys.append(float(y[0]))
+    lx = np.concatenate([[-1000.0], xs, np.full(300, xs[-1])])
+    ly = np.concatenate([[0.0], ys, np.full(300, ys[-1])])
+    i = rng.integers(1, len(xs), 400)
+    px = np.concatenate([np.asarray(xs)[i] + rng.normal(0, 0.3, 400), rng.uniform(-60, 160, 100)])
+    py = np.concatenate([np.asarray(ys)[i] + rng.normal(0, 0.3, 400), rng.uniform(-60, 60, 100)])
+    ax, ay, dx, dy = lx[:-1], ly[:-1], np.diff(lx), np.diff(ly)
+    len2 = np.maximum(dx * dx + dy * dy, 1e-18)
+    tt = np.clip(((px[:, None] - ax) * dx + (py[:, None] - ay) * dy) / len2, 0.0, 1.0)
+    brute = np.sqrt((ax + tt * dx - px[:, None]) ** 2 + (ay + tt * dy - py[:, None]) ** 2).min(axis=1)
+    assert np.array_equal(distance_to_polyline(px, py, lx, ly), brute)
+
+
+@pytest.mark.parametrize("omega_radps, accel_radps2", [((0.0, 0.5, 0.0), 0.125), ((0.0, 0.3, -0.2, 0.0), 0.25),
+                                                       ((0.1, 0.1), 0.5), ((0.0, -0.46, 0.0), 0.125)])
+def test_shaped_yaw_rate_keeps_the_turn_and_the_limit(omega_radps, accel_radps2):
+    """A plan's yaw-rate steps become ramps: never faster than the limit, the heading turned the same
+    (centred ramps), each step's ramp centred on it (a single turn: symmetric about the arc's middle)."""
+    dt = 0.01
+    steps = np.repeat(np.asarray(omega_radps), 700)
+    shaped = shape_yaw_rate(steps, dt, accel_radps2)
+    assert np.abs(np.diff(shaped)).max() / dt <= accel_radps2 * (1 + 1e-9)
+    assert shaped.sum() * dt == pytest.approx(steps.sum() * dt, abs=1e-12)
+    if len(omega_radps) == 3:
+        assert np.allclose(shaped, shaped[::-1], atol=1e-12)
+        ramp_s = abs(omega_radps[1]) / accel_radps2
+        moving = np.flatnonzero(np.abs(np.diff(shaped)) > 1e-12)
+        assert (moving[-1] - moving[0] + 1) * dt == pytest.approx(700 * dt + ramp_s, abs=2 * dt)
+    assert np.array_equal(shape_yaw_rate(steps, dt, np.inf), steps)
 
 
 def test_rac_gains_validated():

@@ -196,18 +196,20 @@ def _rac(p, st, x_e, y_e, th_e, vr, wr, v_own, w_own, off, v_course, dt):
         v, w = v_own, w_own
         for i in range(n_delay):
             v, w = _limit(st[R_Q + i], st[R_Q + n_delay + i], v, w, lim, dt)
-            dx = y * w - v + v_course * math.cos(th + off)
-            dy = -x * w + v_course * math.sin(th + off)
-            dth = wr - w
+            v_r = v_course + a_ref * (i * dt)
+            dx = y * w - v + v_r * math.cos(th + off)
+            dy = -x * w + v_r * math.sin(th + off)
+            dth = wr + wdot_ref * (i * dt) - w
             x, y, th = x + dx * dt, y + dy * dt, th + dth * dt
         x_e, y_e, th_e = x, y, _wrap(th)
         v_own, w_own = v, w
     if p[6] > 0:
         if st[3] > 0.5:
             x, y, th = st[4], st[5], st[6]
-            px = x + (y * w_own - v_own + v_course * math.cos(th + off)) * dt
-            py = y + (-x * w_own + v_course * math.sin(th + off)) * dt
-            pth = th + (wr - w_own) * dt
+            v_d = v_course + a_ref * delay_s  # the reference's rates when the error acts (delay_s ahead)
+            px = x + (y * w_own - v_own + v_d * math.cos(th + off)) * dt
+            py = y + (-x * w_own + v_d * math.sin(th + off)) * dt
+            pth = th + (wr + wdot_ref * delay_s - w_own) * dt
             gain = dt / (p[6] + dt)
             x_e = px + gain * (x_e - px)
             y_e = py + gain * (y_e - py)

@@ -97,14 +97,45 @@ def path_reference(buffer, s_leader_m, offset_m):
     return xr, yr, thr, kappa
 
 
-def distance_to_polyline(px, py, lx, ly, chunk: int = 512) -> np.ndarray:
-    """Distance of each point (px, py) to the polyline through (lx, ly) (1-D arrays)."""
+def _segment_distance(qx, qy, ax, ay, dx, dy, len2):
+    """Distance of points (qx, qy) (..., 1) to segments (a, a + d) (..., S), smallest over S."""
+    t = np.clip(((qx - ax) * dx + (qy - ay) * dy) / len2, 0.0, 1.0)
+    return np.sqrt(((ax + t * dx - qx) ** 2 + (ay + t * dy - qy) ** 2).min(axis=-1))
+
+
+def distance_to_polyline(px, py, lx, ly, candidates: int = 16) -> np.ndarray:
+    """Distance of each point (px, py) to the polyline through (lx, ly) (1-D arrays), exact.
+
+    A k-d tree (scipy) over the vertices gives each point its `candidates` nearest; the nearest
+    point of the polyline lies on a segment with an end within d0 + h of the point (d0: the nearest
+    vertex, h: the longest segment), so where those candidates reach that far the segments at them
+    decide; elsewhere (and on the first segment, which may be long) every segment is checked."""
+    from scipy.spatial import cKDTree
+
+    px, py = np.asarray(px, float), np.asarray(py, float)
+    lx, ly = np.asarray(lx, float), np.asarray(ly, float)
+    keep = np.concatenate([[True], np.hypot(np.diff(lx), np.diff(ly)) > 0.0])  # a standstill repeats vertices
+    lx, ly = lx[keep], ly[keep]
+    if len(lx) < 2:
+        return np.hypot(px - lx[0], py - ly[0])
     ax, ay = lx[:-1], ly[:-1]
     dx, dy = lx[1:] - ax, ly[1:] - ay
     len2 = np.maximum(dx * dx + dy * dy, 1e-18)
-    out = np.empty(len(px))
-    for k in range(0, len(px), chunk):
-        qx, qy = px[k:k + chunk, None], py[k:k + chunk, None]
-        t = np.clip(((qx - ax) * dx + (qy - ay) * dy) / len2, 0.0, 1.0)
-        out[k:k + chunk] = np.sqrt(((ax + t * dx - qx) ** 2 + (ay + t * dy - qy) ** 2).min(axis=1))
+    # the first segment against every point; the rest through the tree over vertices 1..
+    out = _segment_distance(px[:, None], py[:, None], ax[:1], ay[:1], dx[:1], dy[:1], len2[:1])
+    n_seg = len(ax)
+    if n_seg == 1:
+        return out
+    h_max = float(np.sqrt(len2[1:].max()))
+    verts = np.stack([lx[1:], ly[1:]], axis=1)  # vertex j + 1 ends segment j and starts segment j + 1
+    k = min(candidates, len(verts))
+    dist, near = cKDTree(verts).query(np.stack([px, py], axis=1), k=k)
+    dist, near = dist.reshape(len(px), k), near.reshape(len(px), k)
+    seg = np.concatenate([near, near + 1], axis=1)  # the segments on either side of each candidate vertex
+    seg = np.clip(seg, 1, n_seg - 1)
+    d = _segment_distance(px[:, None], py[:, None], ax[seg], ay[seg], dx[seg], dy[seg], len2[seg])
+    out = np.minimum(out, d)
+    short = (k < len(verts)) & (dist[:, -1] < dist[:, 0] + h_max)  # candidates do not reach d0 + h
+    for i in np.flatnonzero(short):
+        out[i] = min(out[i], _segment_distance(px[i], py[i], ax[1:], ay[1:], dx[1:], dy[1:], len2[1:]))
     return out

@@ -55,3 +55,30 @@ class LeaderPlan:
         v = self.speed_at(t_s)
         w = self.omega_at(t_s)
         return np.where(np.abs(v) > 1e-9, w / np.where(np.abs(v) > 1e-9, v, 1.0), 0.0)
+
+
+
+def shape_yaw_rate(omega_radps, dt_s: float, yaw_accel_max_radps2: float) -> np.ndarray:
+    """A plan's yaw rate tabulated in time (K, M) (or (K,)), made feasible for an angular-acceleration
+    limit: the centred moving average over T = (max - min) / yaw_accel_max of each column. Its slope
+    (f(t + T/2) - f(t - T/2)) / T never exceeds the limit, and each step becomes a linear ramp
+    centred on it, so the heading turned is unchanged (the plan is known ahead, so the ramp can start
+    before the step: a clothoid-like entry and exit in time). Identity for an infinite limit."""
+    w = np.asarray(omega_radps, float)
+    if not np.isfinite(yaw_accel_max_radps2):
+        return w.copy()
+    flat = w.reshape(len(w), -1)
+    out = np.empty_like(flat)
+    for j in range(flat.shape[1]):
+        col = flat[:, j]
+        n = int(np.ceil((col.max() - col.min()) / (yaw_accel_max_radps2 * dt_s)))
+        if n < 1:
+            out[:, j] = col
+            continue
+        # window of n + 1 samples with half weights at its two ends: exactly T = n dt wide
+        pad = n // 2 + 1
+        padded = np.concatenate([np.full(pad, col[0]), col, np.full(pad, col[-1])])
+        kern = np.ones(n + 1)
+        kern[0] = kern[-1] = 0.5
+        out[:, j] = np.convolve(padded, kern / n, mode="same")[pad:pad + len(col)]
+    return out.reshape(w.shape)

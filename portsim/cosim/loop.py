@@ -40,6 +40,7 @@ class DrivingSettings:
     accel_mps2: float = 1.0  # [m/s^2] of the reference profile
     decel_mps2: float = 0.5  # [m/s^2] braking to a handover point
     lateral_accel_mps2: float = 1.0  # [m/s^2] speed bound in curves
+    yaw_accel_radps2: float = np.inf  # [rad/s^2] speed bound where the curvature changes (v^2 |dkappa/ds|)
 
 
 @dataclass(frozen=True)
@@ -288,7 +289,7 @@ class Cosimulation:
         limits = self.cfg.fleet.limits
         profile = speed_profile(rp.path, s_stop, min(d.cruise_speed_mps, limits.speed_max_mps), d.accel_mps2,
                                 d.decel_mps2, d.lateral_accel_mps2, speed_start_mps=0.0, s_start_m=s_start,
-                                backend=self.cfg.fleet.backend)
+                                backend=self.cfg.fleet.backend, yaw_accel_radps2=d.yaw_accel_radps2)
         self.fleet.assign_path(agv, rp.path, profile, s_start, s_stop)
         if not np.isnan(self.fault_stop_m[agv]):
             self.fault_stop_m[agv] = s_start  # a faulty unit sent on stays where it is

@@ -2,6 +2,14 @@
 vectorised pair simulation over all approaches (`PairSimulation` with a plan per pair), the
 feasibility check before the run, per-approach errors and a summary table.
 
+The leader's plan is shaped the same way in every setting (`reference_yaw_accel_radps2` of the base
+scenario's rac: its yaw-rate steps become ramps), so a setting changes only what the actuators can
+do. Feasibility, before the run: the controller's necessary conditions (`rac.docking_feasibility`:
+steering bound, speed and braking limits, the turn exit on the final straight) and, where the
+follower needs a docking path off the leader's path, that path as the run plans it
+(`PairSimulation.docking_demand`): within the follower's steering bound and angular-acceleration
+limit, and ending at the docking pose.
+
 Settings: the paper's printed angular-acceleration limit (0.25 rad/s^2), 1 and 5 rad/s^2, none
 (inf), and the literal limit with a model mismatch (the leader's true speed and final deceleration
 10% off, each sign drawn per approach, while the follower's docking prediction assumes the plan).
@@ -75,7 +83,12 @@ def run_setting(approaches: list[Approach], setting: Setting, seed: int, cfg: Pa
     v0 = np.array([p.initial_speed_mps for p in plans])
     leader0 = AgvState(lp[:, 0], lp[:, 1], lp[:, 2], v0)
     follower0 = AgvState(fp[:, 0], fp[:, 1], fp[:, 2], v0)
-    res = PairSimulation(run_cfg, n, leader0, follower0, backend=backend, plans=plans, predicted_plans=nominal).run()
+    sim = PairSimulation(run_cfg, n, leader0, follower0, backend=backend, plans=plans, predicted_plans=nominal)
+    # before the run: what the follower's docking path would need, against what its actuators have
+    demand = sim.docking_demand()
+    yaw_budget = lim_f.ang_accel_max_radps2
+    curvature_max = 1.0 / lim_f.min_turn_radius_m
+    res = sim.run()
     xd, yd, thd = virtual_follower(res["leader_x_m"][-1], res["leader_y_m"][-1], res["leader_theta_rad"][-1], spacing)
     fx, fy, fth = res["follower_x_m"][-1], res["follower_y_m"][-1], res["follower_theta_rad"][-1]
     pos = np.hypot(fx - xd, fy - yd)
@@ -89,29 +102,39 @@ def run_setting(approaches: list[Approach], setting: Setting, seed: int, cfg: Pa
         reason = docking_feasibility(
             speed_mps=plans[i].initial_speed_mps, decel_mps2=a.decel_mps2 * scales[i, 1], radius_m=a.radius_m,
             turn_rad=a.turn_rad, final_straight_m=a.final_straight_m, spacing_m=spacing, limits=lim_f,
-            tol_pos_m=TIGHT_TOL[0], tol_heading_rad=TIGHT_TOL[1])
+            tol_pos_m=TIGHT_TOL[0], tol_heading_rad=TIGHT_TOL[1], reference_yaw_accel_radps2=run_cfg.reference_yaw_accel_radps2)
+        if not reason and demand[i, 2] > 1e-6:
+            reason = (f"docking path ends past the docking pose: by {demand[i, 2]:.2f} m (the follower's way "
+                      f"is shorter than the leader's; final straight {a.final_straight_m:.1f} m < L_lvf)")
+        if not reason and demand[i, 1] > curvature_max:
+            reason = (f"docking path tighter than the steering bound: R = {1.0 / demand[i, 1]:.2f} m < "
+                      f"{lim_f.min_turn_radius_m:.2f} m (final straight {a.final_straight_m:.1f} m < L_lvf)")
+        if not reason and demand[i, 0] > yaw_budget:
+            reason = (f"docking path beyond the follower's yaw acceleration: {demand[i, 0]:.2f} > {yaw_budget:.3g} rad/s^2 "
+                      f"(final straight {a.final_straight_m:.1f} m < L_lvf)")
         row = a.row()
         row.update(setting=setting.name, ang_accel_max_radps2=setting.ang_accel_max_radps2,
                    speed_scale=scales[i, 0], decel_scale=scales[i, 1], feasible=reason == "", reason=reason,
                    stop_pos_err_m=pos[i], stop_heading_err_rad=head[i],
                    max_lateral_dev_m=float(lateral_dev[t_turn[i]:, i].max()),
-                   leader_stop_speed_mps=float(res["leader_v_mps"][-1, i]), spacing_m=spacing)
+                   leader_stop_speed_mps=float(res["leader_v_mps"][-1, i]), spacing_m=spacing,
+                   docking_path=bool(sim.docking_path_due[i]), docking_yaw_accel_radps2=demand[i, 0],
+                   docking_min_radius_m=1.0 / max(demand[i, 1], 1e-12))
         rows.append(row)
     return pd.DataFrame(rows)
 
 
 def summarise(per_approach: pd.DataFrame) -> pd.DataFrame:
     """One row per setting: shares within the tolerances among the feasible approaches, stop-error
-    percentiles, the largest lateral deviation on turns of radius >= 15 m whose final straight holds
-    the docking pose on the leader's path (>= L_lvf: elsewhere the docking pose is off the path by
-    construction), the infeasible count with reasons."""
+    percentiles, the largest lateral deviation on turns of radius >= 15 m where the follower stays on
+    the leader's path (no docking path: where there is one, it leaves the path by construction), the
+    infeasible count with reasons."""
     out = []
     for name, g in per_approach.groupby("setting", sort=False):
         f = g[g["feasible"]]
         tight = (f["stop_pos_err_m"] <= TIGHT_TOL[0]) & (f["stop_heading_err_rad"] <= TIGHT_TOL[1])
         loose = (f["stop_pos_err_m"] <= NETWORK_TOL[0]) & (f["stop_heading_err_rad"] <= NETWORK_TOL[1])
-        lat = f[(f["radius_m"] >= LATERAL_RADIUS_M) & np.isfinite(f["radius_m"])
-                & (f["final_straight_m"] >= f["spacing_m"])]
+        lat = f[(f["radius_m"] >= LATERAL_RADIUS_M) & np.isfinite(f["radius_m"]) & ~f["docking_path"]]
         reasons = g.loc[~g["feasible"], "reason"].str.split(":").str[0].value_counts()
         out.append({
             "setting": name, "n": len(g), "feasible": len(f),

@@ -40,12 +40,13 @@ class PaperScenario:
     turn_window_s: tuple[float, float] | None
     paper: dict[str, dict[str, float]] = field(default_factory=dict)  # controller -> metric -> value
     n_pairs: int = 1  # [simulation] pairs: independent runs (noise seeds) in one vectorised simulation
-    modes: dict[str, str] = field(default_factory=dict)  # controller -> formation mode when not the scenario's
+    # controller -> its own reference settings (PairConfig fields formation_mode, reference_yaw_accel_radps2)
+    reference: dict[str, dict] = field(default_factory=dict)
 
     def config_for(self, controller: str, **overrides) -> PairConfig:
         from dataclasses import replace
-        mode = self.modes.get(controller, self.config.formation_mode)
-        return replace(self.config, controller=controller, gains=self.controllers[controller], formation_mode=mode, **overrides)
+        fields = {**self.reference.get(controller, {}), **overrides}
+        return replace(self.config, controller=controller, gains=self.controllers[controller], **fields)
 
 
 
@@ -129,14 +130,18 @@ def load_paper_scenario(path: Path) -> PaperScenario:
 
     ctrl = top.sub("controllers")
     controllers = {}
-    modes = {}
+    reference = {}
     for name in list(ctrl.data):
         if name not in CONTROLLER_NAMES:
             raise ctrl.err(name, f"unknown controller (known: {', '.join(CONTROLLER_NAMES)})")
         g = ctrl.sub(name)
-        if "formation_mode" in g.data:  # how this controller's follower is referenced, if not the scenario's mode
-            modes[name] = g.get("formation_mode", str, check=lambda v: v in FORMATION_MODES,
-                                what=" or ".join(map(repr, FORMATION_MODES)))
+        # how this controller's follower and leader are referenced, where not as the scenario's
+        ref = reference.setdefault(name, {})
+        if "formation_mode" in g.data:
+            ref["formation_mode"] = g.get("formation_mode", str, check=lambda v: v in FORMATION_MODES,
+                                          what=" or ".join(map(repr, FORMATION_MODES)))
+        if "reference_yaw_accel_radps2" in g.data:
+            ref["reference_yaw_accel_radps2"] = g.get("reference_yaw_accel_radps2", float, check=lambda v: v > 0, what="> 0")
         gains = read_gains(g, name)
         g.done()
         controllers[name] = gains
@@ -174,7 +179,7 @@ def load_paper_scenario(path: Path) -> PaperScenario:
         noise=noise, noise_seed=noise_seed,
     )
     return PaperScenario(scenario_id, description, path, config, controllers, implied, band, top_window, paper,
-                         n_pairs, modes)
+                         n_pairs, reference)
 
 
 def load_paper_scenarios(directory: Path = PAPER_SCENARIO_DIR) -> list[PaperScenario]:

@@ -8,13 +8,13 @@ Per control period (100 Hz by default), for M pairs at once:
 4. actuator limits, frozen actuators (injected faults), exact arc integration.
 Steps 2-4 are the control step the network fleet uses too (`portsim.core.control.control_step`,
 compiled in `portsim.core.kernel`). The state is explicit (`PairState`, plain arrays): the docking
-planner's prediction is `advance` on a copy of it.
+planner predicts the leader as its virtual leader on the plan (`_predict_leader`).
 
 No SUMO here; `run()` returns a `FormationResult` of arrays, `to_frame()` gives a table.
 """
 from __future__ import annotations
 
-from dataclasses import dataclass, field, fields
+from dataclasses import dataclass, field, fields, replace
 
 import numpy as np
 import pandas as pd
@@ -27,7 +27,7 @@ from portsim.core.geometry import wrap_angle
 from portsim.core.kinematics import ActuatorLimits, AgvState, integrate_pose
 from portsim.core.noise import STREAM_PAPER_GUST, NoiseConfig, NoiseSource
 from portsim.core.path_follow import PathBuffer, path_reference
-from portsim.core.plans import LeaderPlan
+from portsim.core.plans import LeaderPlan, shape_yaw_rate
 from portsim.core.supervisor import Mode, SupervisorConfig, supervise
 
 
@@ -63,12 +63,18 @@ class PairConfig:
     dock_blend_m: float | None = None  # [m] path mode: virtual-leader distance to go over which the rigid geometry (with a planned docking path: the measured-minus-predicted leader term) is blended in (None: L_lvf / 4)
     noise: NoiseConfig = field(default_factory=NoiseConfig)  # localisation noise, actuator delay, weather ([noise])
     noise_seed: int = 0  # numpy default_rng seed; pair i of M draws its own stream
+    # [rad/s^2] the virtual leader's yaw rate changes at no more than this: the plan's yaw-rate steps
+    # become centred ramps before the run (`plans.shape_yaw_rate`), the same whatever the actuators
+    # can do; inf: the plan's steps as printed (the paper)
+    reference_yaw_accel_radps2: float = np.inf
 
     @property
     def actuator_delay_s(self) -> float:
         return self.noise.delay_s
 
     def __post_init__(self):
+        if not self.reference_yaw_accel_radps2 > 0:
+            raise ValueError(f"reference_yaw_accel_radps2 must be > 0 (got {self.reference_yaw_accel_radps2})")
         if self.formation_mode not in FORMATION_MODES:
             raise ValueError(f"formation_mode must be one of {FORMATION_MODES} (got {self.formation_mode!r})")
 
@@ -87,25 +93,14 @@ def docking_start_s(plan: LeaderPlan) -> float:
     return np.inf
 
 
-def final_straight_m(plan: LeaderPlan) -> float:
-    """[m] the plan's travel after its last turning segment (all of it for a plan without turns)."""
-    starts, speeds = plan._edges()
-    dist = 0.0
-    for i in range(len(plan.segments) - 1, -1, -1):
-        seg = plan.segments[i]
-        if abs(seg.omega_radps) > 0:
-            break
-        dist += 0.5 * (speeds[i] + speeds[i + 1]) * seg.duration_s
-    return float(dist)
-
-
-def needs_docking_path(plan: LeaderPlan, spacing_m: float) -> bool:
-    """Path mode: a docking path is planned only where the leader's path cannot hold the docking pose:
-    its final straight is shorter than DOCK_NEEDS_SPACINGS L_lvf, so at the stop the follower's path
-    reference would still be on (or just off) the arc while the rigid docking pose is on the tangent
-    line. On a longer straight the path reference at the stop is the docking pose itself, and leaving
-    the path earlier would only cut the arc."""
-    return final_straight_m(plan) < DOCK_NEEDS_SPACINGS * spacing_m
+def final_straight_m(omega_radps, left_m) -> np.ndarray:
+    """[m] per pair, the travel after the last turning step: omega_radps (K, M) the (shaped) plan's yaw
+    rate per step, left_m (K, M) its travel still to go from each step (all of it for no turn)."""
+    turning = np.abs(omega_radps) > 1e-12
+    any_turn = turning.any(axis=0)
+    last = len(turning) - 1 - np.argmax(turning[::-1], axis=0)  # the last turning step of each pair
+    after = np.minimum(last + 1, len(left_m) - 1)
+    return np.where(any_turn, left_m[after, np.arange(left_m.shape[1])], left_m[0])
 
 
 def smoothstep(u):
@@ -119,6 +114,8 @@ DOCK_PLAN_SPACINGS = 2.0  # the docking path is planned when the plan has this m
 DOCK_STRAIGHT_SPACINGS = 0.1  # the planned transition ends with this many L_lvf of straight to go
 DOCK_GRID = 4000  # samples of the planned docking path
 DOCK_IRLS = 30  # reweighting passes (the first is least squares)
+DOCK_NEWTON = 20  # at most this many Newton passes after them, with the weights fixed
+DOCK_RESID = 1e-9  # [m, rad] the end conditions hold to this
 DOCK_BASIS = 12  # curvature shapes of the transition (two fix its end, the rest minimise the yaw acceleration)
 
 
@@ -166,11 +163,15 @@ def plan_docking_path(p0, kappa_base, dock_pose, sig_tr, v_tr, t_tr):
     n = DOCK_BASIS
     c = np.zeros(n)
     wts = np.ones(len(u))
-    for it in range(DOCK_IRLS):
+    for it in range(DOCK_IRLS + DOCK_NEWTON):
         r = resid(c)
-        if it > 0:  # iteratively reweighted: from the least-squares shape towards the smallest peak (L^p, p = 6)
+        if it >= DOCK_IRLS and np.all(np.abs(r) < DOCK_RESID):
+            break
+        if 0 < it < DOCK_IRLS:  # iteratively reweighted: from the least-squares shape towards the smallest peak (L^p, p = 6)
             alpha = np.abs(a0 + amat @ c)
             wts = 0.5 * wts + 0.5 * (alpha / alpha.max()) ** 4 + 1e-4
+        # (then, with the weights fixed, Newton until the end conditions hold: a transition that ends
+        # off the docking line would send the reference sideways along the final straight)
         jac = np.empty((2, n))
         for i in range(n):
             dc = np.zeros(n)
@@ -223,8 +224,7 @@ class FormationResult:
 
 @dataclass
 class PairState:
-    """Everything a pair simulation changes from step to step: plain arrays over M pairs.
-    A prediction is `PairSimulation.advance` on a `copy()`."""
+    """Everything a pair simulation changes from step to step: plain arrays over M pairs."""
 
     leader: AgvState  # control point: front axle
     follower: AgvState  # control point: rear axle
@@ -239,16 +239,6 @@ class PairState:
     leader_s_m: np.ndarray  # [m] arc length of the leader's control point
     docked: np.ndarray  # bool: path mode, the docking blend has reached the rigid geometry
     k: int = 0  # steps done
-
-    def take(self, idx) -> "PairState":
-        """The pairs `idx` only (copies)."""
-        out = {}
-        for f in fields(self):
-            v = getattr(self, f.name)
-            out[f.name] = v if isinstance(v, int) else (
-                AgvState.raw(*(getattr(v, n)[idx] for n in ("x_m", "y_m", "theta_rad", "speed_mps", "omega_radps")))
-                if isinstance(v, AgvState) else v[idx].copy())
-        return PairState(**out)
 
     def copy(self) -> "PairState":
         out = {}
@@ -309,14 +299,9 @@ class PairSimulation:
         self.path = PathBuffer(int(round(c.duration_s / c.dt_s)) + 2, n_pairs) if c.formation_mode == "path" else None
         self._t_dock = np.array([docking_start_s(p) for p in plans])  # (M,)
         self._dock_len = c.dock_blend_m if c.dock_blend_m is not None else 0.25 * c.spacing_m
-        # path mode: a docking path is planned, per pair, when the plan has DOCK_PLAN_SPACINGS L_lvf of
-        # travel left, onto the leader's predicted final straight, if that straight is too short to hold
-        # the rigid docking pose on the leader's path (`needs_docking_path`); it needs a leader that does
-        # not depend on the follower
+        # path mode: a docking path is planned, per pair where one is due (`_needs_plan`, below), when
+        # the plan has DOCK_PLAN_SPACINGS L_lvf of travel left, onto the leader's predicted final straight
         self._dock_plans: list[dict | None] = [None] * n_pairs
-        can_plan = self.path is not None and not c.faults and not c.supervisor.feedback
-        self._needs_plan = np.array([can_plan and np.isfinite(t) and needs_docking_path(p, c.spacing_m)
-                                     for p, t in zip(plans, self._t_dock)], dtype=bool)
         self._noisy = c.noise.sensing
         self._rngs = [np.random.default_rng([c.noise_seed, i]) for i in range(n_pairs)] if self._noisy else None
         # the lateral gust on the leaders (first M) and the followers (last M); its own generator
@@ -328,11 +313,27 @@ class PairSimulation:
         self._plan_omega = np.stack([p.omega_at(t_grid) for p in plans], axis=1)
         self._pred_speed = np.stack([p.speed_at(t_grid) for p in predicted_plans], axis=1)
         self._pred_omega = np.stack([p.omega_at(t_grid) for p in predicted_plans], axis=1)
+        # the plans made feasible for an angular-acceleration limit, ahead of the run
+        self._plan_omega = shape_yaw_rate(self._plan_omega, c.dt_s, c.reference_yaw_accel_radps2)
+        self._pred_omega = shape_yaw_rate(self._pred_omega, c.dt_s, c.reference_yaw_accel_radps2)
         self._pred_end_k = np.array([int(np.ceil(p.end_s / c.dt_s)) for p in predicted_plans])
         step_m = 0.5 * (self._pred_speed[1:] + self._pred_speed[:-1]) * c.dt_s
         n_end = int(round(c.duration_s / c.dt_s))
         left = np.cumsum(step_m[:n_end][::-1], axis=0)[::-1]
         self._plan_left_m = np.concatenate([left, np.zeros((len(t_grid) - n_end, n_pairs))])  # predicted travel left
+        # the predicted plan's travel at every step, (steps, M): the prediction is synchronised to the
+        # leader's measured progress along the path, not to the clock (a leader faster or slower than
+        # its plan is on the same path, elsewhere in time)
+        self._pred_travel_m = np.concatenate([np.zeros((1, n_pairs)), np.cumsum(step_m, axis=0)])
+        # path mode: a docking path is due only where the leader's (shaped) path cannot hold the docking
+        # pose: its final straight is shorter than DOCK_NEEDS_SPACINGS L_lvf, so at the stop the
+        # follower's path reference would still be on (or just off) the turn while the rigid docking pose
+        # is on the straight's line. On a longer straight the path reference at the stop is the docking
+        # pose itself, and leaving the path earlier would only cut the turn. It needs a leader that does
+        # not depend on the follower
+        can_plan = self.path is not None and not c.faults and not c.supervisor.feedback
+        straight_m = final_straight_m(self._pred_omega[:n_end], self._plan_left_m[:n_end])
+        self._needs_plan = can_plan & np.isfinite(self._t_dock) & (straight_m < DOCK_NEEDS_SPACINGS * c.spacing_m)
 
     # views of the state (read by tests and the reproduction)
     @property
@@ -419,31 +420,37 @@ class PairSimulation:
         return w, np.where(docking & (u < 1.0), dw_du * v / self._dock_len, 0.0), docked
 
     def _plan_docking(self, s: PairState, idx: np.ndarray, xp, yp, thp) -> None:
-        """For the pairs `idx`: predict the leader to the end of its plan (a noise-free run of those pairs
-        on a copy of the state, with the predicted plans: the leader tracks its time plan and does not
-        depend on the follower) and plan the follower's docking path from its current path reference
-        (xp, yp, thp, (M,)) onto the backward extension of the leader's predicted final straight, ending
-        L_lvf behind the leader's predicted final pose."""
-        c = self.cfg
-        pred = s.take(idx)
-        # the leader is at rest once its plan has ended and it has settled: no need to predict further
-        n_end = min(int(round(c.duration_s / c.dt_s)), int(self._pred_end_k[idx].max()) + int(round(2.0 / c.dt_s)))
-        rows = []
-        while pred.k < n_end:
-            pred, held = self.advance(pred, predict=True, idx=idx)
-            rows.append((held["leader_x_m"], held["leader_y_m"], held["leader_theta_rad"],
-                         held["leader_v_mps"], held["leader_omega_radps"]))
-        L = pred.leader
-        rows.append((L.x_m, L.y_m, L.theta_rad, L.speed_mps, L.omega_radps))
-        lx, ly, lth, lv, lw = (np.stack(a) for a in zip(*rows))  # (steps to the end + 1, len(idx))
-        dist = pred.leader_s_m - s.leader_s_m[idx]  # the leader's remaining travel
-        xd, yd, thd = virtual_follower(L.x_m, L.y_m, L.theta_rad, c.spacing_m)
-        travelled = np.concatenate([np.zeros((1, len(idx))), np.cumsum(lv[:-1] * c.dt_s, axis=0)])  # (steps + 1, .)
-        t_rel = np.arange(travelled.shape[0]) * c.dt_s
+        """For the pairs `idx`: plan the follower's docking path from its current path reference
+        (xp, yp, thp, (M,)) (`_docking_paths`)."""
         sb, _, _, _, vb, wb = self.path.view()
+        vl = s.vl
+        plans = self._docking_paths(s.k, idx, (vl.x_m[idx], vl.y_m[idx], vl.theta_rad[idx]),
+                                    s.leader_s_m[idx], sb[:, idx], vb[:, idx], wb[:, idx], xp[idx], yp[idx], thp[idx])
+        for i, plan in zip(idx, plans):
+            self._dock_plans[i] = plan
+
+    def _docking_paths(self, k: int, idx, vl0, leader_s_m, sb, vb, wb, xp, yp, thp) -> list[dict]:
+        """The docking path of each pair in `idx`, planned at step k: predict the leader to the end of its
+        plan (`_predict_leader` from the virtual leaders' poses vl0 = (x, y, theta)) and plan from the
+        follower's path reference (xp, yp, thp) onto the backward extension of the leader's predicted
+        final straight, ending L_lvf behind the leader's predicted final pose (`plan_docking_path`).
+        leader_s_m: the leaders' arc length now; sb, vb, wb (steps, len(idx)): their recorded path
+        (arc length, speed, yaw rate). Each result a dict (k0, s0, ratio, path, lead: the predicted
+        leader's rows, demand: the peak yaw acceleration [rad/s^2] the follower needs on the transition)."""
+        c = self.cfg
+        # where the predicted plan has the leader's progress; from there to its end (the leader is at
+        # rest once its plan has ended and it has settled: no need to predict further)
+        k_from = np.array([int(np.searchsorted(self._pred_travel_m[:, i], s_l)) for i, s_l in zip(idx, leader_s_m)])
+        n_steps = int((self._pred_end_k[idx] - k_from).max()) + int(round(2.0 / c.dt_s))
+        lx, ly, lth, lv, lw = self._predict_leader(k_from, idx, *vl0, n_steps)  # (n_steps + 1, len(idx))
+        xd, yd, thd = virtual_follower(lx[-1], ly[-1], lth[-1], c.spacing_m)
+        travelled = np.concatenate([np.zeros((1, len(idx))), np.cumsum(lv[:-1] * c.dt_s, axis=0)])  # (steps + 1, .)
+        dist = travelled[-1]  # the leader's remaining travel (a cumulative sum: the same bits for any batch)
+        t_rel = np.arange(travelled.shape[0]) * c.dt_s
         kb = np.where(vb > 1e-12, wb / np.where(vb > 1e-12, vb, 1.0), 0.0)  # recorded curvature
         kl = np.where(lv > 1e-12, lw / np.where(lv > 1e-12, lv, 1.0), 0.0)  # predicted curvature
-        for j, i in enumerate(idx):
+        out = []
+        for j in range(len(idx)):
             # the transition is uniform in time (the yaw acceleration is what is bounded), until the
             # leader has DOCK_STRAIGHT_SPACINGS L_lvf left
             t1 = np.interp(dist[j] - DOCK_STRAIGHT_SPACINGS * c.spacing_m, travelled[:, j], t_rel)
@@ -451,12 +458,76 @@ class PairSimulation:
             sig_tr = np.interp(t_tr, t_rel, travelled[:, j])
             v_tr = np.interp(t_tr, t_rel, lv[:, j])
             # the leader's path ahead of the reference point: recorded up to the leader, then predicted
-            s_all = np.concatenate([sb[:, i], s.leader_s_m[i] + travelled[:, j]])
-            k_all = np.concatenate([kb[:, i], kl[:, j]])
-            k_tr = np.interp(s.leader_s_m[i] - c.spacing_m + sig_tr, s_all, k_all)
-            path = plan_docking_path((xp[i], yp[i], thp[i]), k_tr, (xd[j], yd[j], thd[j]), sig_tr, v_tr, t_tr)
-            self._dock_plans[i] = dict(k0=s.k, s0=float(s.leader_s_m[i]), ratio=path[0][-1] / max(dist[j], 1e-12),
-                                       path=path, lead=np.stack([lx[:, j], ly[:, j], lth[:, j], lv[:, j], lw[:, j]]))
+            s_all = np.concatenate([sb[:, j], leader_s_m[j] + travelled[:, j]])
+            k_all = np.concatenate([kb[:, j], kl[:, j]])
+            k_tr = np.interp(leader_s_m[j] - c.spacing_m + sig_tr, s_all, k_all)
+            path = plan_docking_path((xp[j], yp[j], thp[j]), k_tr, (xd[j], yd[j], thd[j]), sig_tr, v_tr, t_tr)
+            ratio = path[0][-1] / max(dist[j], 1e-12)  # the follower's speed along the path over the leader's
+            demand = float(np.abs(np.gradient(ratio * v_tr * path[4][:len(t_tr)], t_tr)).max())
+            out.append(dict(k0=k, s0=float(leader_s_m[j]), ratio=ratio, path=path,
+                            lead=np.stack([lx[:, j], ly[:, j], lth[:, j], lv[:, j], lw[:, j]]),
+                            lead_travel=travelled[:, j], demand=demand, curvature=float(np.abs(path[4]).max()),
+                            overshoot_m=float(np.hypot(path[1][-1] - xd[j], path[2][-1] - yd[j]))))
+        return out
+
+    @property
+    def docking_path_due(self) -> np.ndarray:
+        """(M,) bool: pairs whose follower leaves the leader's path on a planned docking path."""
+        return self._needs_plan.copy()
+
+    def docking_demand(self) -> np.ndarray:
+        """Before the run: the peak yaw acceleration [rad/s^2] and the largest curvature [1/m] each pair's
+        follower would need on its docking path, and how far [m] the path ends from the docking pose
+        (the transition has the leader's travel for its length: where the follower's way is shorter it
+        runs past the pose), (M, 3). Where one is due (`needs_docking_path`) it is planned as in the run, at the
+        step the run plans it, from the noise-free prediction of the leader from its initial state and
+        the follower's reference on that predicted path; elsewhere the follower drives the leader's
+        (shaped) path and both are reported as 0."""
+        c, vl = self.cfg, self.state.vl
+        out = np.zeros((self.m, 3))
+        idx = np.flatnonzero(self._needs_plan)
+        if idx.size == 0:
+            return out
+        n_all = int(round(c.duration_s / c.dt_s))
+        lx, ly, lth, lv, lw = self._predict_leader(np.zeros(len(idx), dtype=int), idx, vl.x_m[idx], vl.y_m[idx],
+                                                   vl.theta_rad[idx], n_all)
+        s_m = np.concatenate([np.zeros((1, len(idx))), np.cumsum(lv[:-1] * c.dt_s, axis=0)])
+        for j, i in enumerate(idx):
+            k = int(np.argmax(s_m[-1, j] - s_m[:, j] <= DOCK_PLAN_SPACINGS * c.spacing_m))
+            buf = PathBuffer(k + 1, 1)  # the leader's path up to step k, as the run records it
+            for r in range(k):
+                buf.append(*(a[r:r + 1, j] for a in (s_m, lx, ly, lth, lv, lw)))
+            xp, yp, thp, _ = path_reference(buf, s_m[k:k + 1, j], c.spacing_m)
+            sb, _, _, _, vb, wb = buf.view()
+            plan, = self._docking_paths(k, idx[j:j + 1], tuple(a[k:k + 1, j] for a in (lx, ly, lth)), s_m[k:k + 1, j],
+                                        sb, vb, wb, xp, yp, thp)
+            out[i] = plan["demand"], plan["curvature"], plan["overshoot_m"]
+        return out
+
+    def _predict_leader(self, k_from: np.ndarray, idx: np.ndarray, x, y, th, n_steps: int):
+        """The leaders of the pairs `idx` predicted over n_steps as their virtual leaders on the predicted
+        plans from the plans' steps k_from (len(idx),) on (the supervisor without feedback, exact arcs),
+        starting at the pose x, y, th at the plans' speed there: the leader tracks a reference that is
+        feasible for it (`reference_yaw_accel_radps2`), and its tracking residual is what the docking blend's
+        measured-minus-predicted term takes up. Returns (x, y, theta, v, omega), each (n_steps + 1,
+        len(idx)): row r the pose after r steps and the rates held over the step after it."""
+        c, dt = self.cfg, self.cfg.dt_s
+        no = np.zeros(len(idx), dtype=bool)
+        sup = replace(c.supervisor, feedback=False)
+        last = len(self._pred_speed) - 2
+        v = self._pred_speed[np.minimum(k_from, last), idx]
+        rows = []
+        for r in range(n_steps):
+            kk = np.minimum(k_from + r, last)
+            accel, omega, _, _ = supervise(sup, no, no, no, v, self._pred_speed[kk, idx], self._pred_speed[kk + 1, idx],
+                                           self._pred_omega[kk, idx], no, no, dt)
+            v_mid = v + 0.5 * accel * dt
+            omega = np.broadcast_to(omega, x.shape)
+            rows.append((x, y, th, v_mid, omega))
+            x, y, th = integrate_pose(x, y, th, v_mid, omega, dt)
+            v = v + accel * dt
+        rows.append((x, y, th, np.zeros_like(x), np.zeros_like(x)))
+        return tuple(np.stack(a) for a in zip(*rows))
 
     def _anchor(self, s: PairState, xp, yp, thp, kp):
         """The follower's reference before the docking blend, per pair: the planned docking path where
@@ -473,7 +544,10 @@ class PairSimulation:
             sig = (s.leader_s_m[i] - p["s0"]) * p["ratio"]
             ref[:, i] = [np.interp(sig, ss, x), np.interp(sig, ss, y), np.interp(sig, ss, th), np.interp(sig, ss, kap)]
             ratio[i] = p["ratio"]
-            lead[:, i] = p["lead"][:, min(s.k - p["k0"], p["lead"].shape[1] - 1)]
+            # the predicted leader at the real leader's progress since the plan (interpolated: one step
+            # of the prediction is v dt, centimetres)
+            d = s.leader_s_m[i] - p["s0"]
+            lead[:, i] = [np.interp(d, p["lead_travel"], row) for row in p["lead"]]
         return ref, ratio, lead, planned
 
     def step(self) -> dict[str, np.ndarray]:
@@ -481,14 +555,11 @@ class PairSimulation:
         self.state, held = self.advance(self.state)
         return held
 
-    def advance(self, s: PairState, predict: bool = False, idx=None) -> tuple[PairState, dict[str, np.ndarray]]:
-        """One control period from state `s`: (next state, what held over it). `predict`: the noise-free
-        leader prediction of `_plan_docking` (no sensor noise, no path buffer, no docking plan, the
-        predicted plans) of the pairs `idx` (`s` holds those pairs only; None: all)."""
+    def advance(self, s: PairState) -> tuple[PairState, dict[str, np.ndarray]]:
+        """One control period from state `s`: (next state, what held over it)."""
         c, dt, t = self.cfg, self.cfg.dt_s, s.k * self.cfg.dt_s
-        path = None if predict else self.path
-        noisy = self._noisy and not predict
-        cols = slice(None) if idx is None else idx
+        path = self.path
+        noisy = self._noisy
         m = s.leader.x_m.shape[0]
         L, F, VL = s.leader, s.follower, s.vl
         Lm, Fm = self._measured(L, noisy), self._measured(F, noisy)
@@ -500,7 +571,8 @@ class PairSimulation:
                 xp, yp, thp, kp = xvf, yvf, thvf, np.zeros(m)
             else:
                 xp, yp, thp, kp = path_reference(path, s.leader_s_m, c.spacing_m)
-            due = self._needs_plan & (self._plan_left_m[min(s.k, len(self._plan_left_m) - 1)] <= DOCK_PLAN_SPACINGS * c.spacing_m)
+            left_m = self._pred_travel_m[-1] - s.leader_s_m  # the predicted plan's travel left from the leader's progress
+            due = self._needs_plan & (left_m <= DOCK_PLAN_SPACINGS * c.spacing_m)
             due &= np.array([p is None for p in self._dock_plans])
             if due.any():
                 self._plan_docking(s, np.flatnonzero(due), xp, yp, thp)
@@ -520,13 +592,13 @@ class PairSimulation:
         frozen_l, frozen_f, reported = self._faults(t, m)
 
         k = min(s.k, len(self._plan_speed) - 2)
-        speed_tab, omega_tab = (self._pred_speed, self._pred_omega) if predict else (self._plan_speed, self._plan_omega)
+        speed_tab, omega_tab = self._plan_speed, self._plan_omega
         # the weather of this period (the noise-free prediction: calm, as the plan assumes)
-        gust = self._gust.gust(1)[0] if (c.noise.gust_drift_std_rad > 0 and not predict) else np.zeros(2 * m)
-        plant = (1.0, 1.0) if predict else c.noise.plant  # the prediction assumes the nominal plant
+        gust = self._gust.gust(1)[0] if c.noise.gust_drift_std_rad > 0 else np.zeros(2 * m)
+        plant = c.noise.plant
         accel_vl, omega_vl, mode, latched = supervise(
-            c.supervisor, err_f.x_e, err_f.y_e, err_f.theta_e, VL.speed_mps, speed_tab[k, cols], speed_tab[k + 1, cols],
-            omega_tab[k, cols], reported, s.latched_stop, dt)
+            c.supervisor, err_f.x_e, err_f.y_e, err_f.theta_e, VL.speed_mps, speed_tab[k], speed_tab[k + 1],
+            omega_tab[k], reported, s.latched_stop, dt)
         speed_vl = VL.speed_mps + 0.5 * accel_vl * dt  # midpoint: exact for constant acceleration
         vl_accel = np.broadcast_to(np.asarray(accel_vl, float), (m,)).copy()
 
@@ -542,10 +614,13 @@ class PairSimulation:
         if path is not None:
             # the anchor's velocity and yaw rate: the predicted leader's rigid point on a docking path,
             # the path point (speed v_l, yaw rate v_l kappa) elsewhere
+            # (the predicted leader is indexed by the real leader's progress, so its point moves at the
+            # real leader's speed along the predicted path: v_l times the predicted curvature)
             cp, sp = np.cos(thvp), np.sin(thvp)
-            vax = np.where(planned, pl[3] * cp + c.spacing_m * pl[4] * sp, v_l * np.cos(thp))
-            vay = np.where(planned, pl[3] * sp - c.spacing_m * pl[4] * cp, v_l * np.sin(thp))
-            wa = np.where(planned, pl[4], v_l * kp)
+            k_pred = np.where(np.abs(pl[3]) > 1e-9, pl[4] / np.where(np.abs(pl[3]) > 1e-9, pl[3], 1.0), 0.0)
+            vax = np.where(planned, v_l * (cp + c.spacing_m * k_pred * sp), v_l * np.cos(thp))
+            vay = np.where(planned, v_l * (sp - c.spacing_m * k_pred * cp), v_l * np.sin(thp))
+            wa = np.where(planned, v_l * k_pred, v_l * kp)
             u = dock_dw  # d(weight)/dt
             vx = ratio * v_l * np.cos(thp) + dock_w * (vrx - vax) + u * (xvf - xa)
             vy = ratio * v_l * np.sin(thp) + dock_w * (vry - vay) + u * (yvf - ya)

@@ -124,19 +124,20 @@ def state_size(p) -> int:
 
 
 def predict_error(p, queue_v, queue_w, x_e, y_e, theta_e, speed_mps, omega_radps, speed_ref_mps, omega_ref_radps,
-                  dt_s, course_offset_rad=0.0):
+                  dt_s, course_offset_rad=0.0, accel_ref_mps2=0.0, yaw_accel_ref_radps2=0.0):
     """Error after the commands in the delay line (lists, oldest first) have acted (reference
-    extrapolated at its rates; its velocity, of magnitude speed_ref_mps, points course_offset_rad
-    off its heading). Returns (x_e, y_e, theta_e, speed, omega)."""
+    extrapolated at its rates and their rates of change; its velocity, of magnitude speed_ref_mps,
+    points course_offset_rad off its heading). Returns (x_e, y_e, theta_e, speed, omega)."""
     x, y, th = np.array(x_e, float), np.array(y_e, float), np.array(theta_e, float)
     v, w = speed_mps, omega_radps
     lim = p[P_LIM:P_LIM + N_LIMITS]
-    for v_cmd, w_cmd in zip(queue_v, queue_w):
+    for i, (v_cmd, w_cmd) in enumerate(zip(queue_v, queue_w)):
         v, w = limit_commands(v_cmd, w_cmd, v, w, lim, dt_s)
-        # Eq. 10 integrated one step (Euler): the reference keeps its rates
-        dx = y * w - v + speed_ref_mps * np.cos(th + course_offset_rad)
-        dy = -x * w + speed_ref_mps * np.sin(th + course_offset_rad)
-        dth = omega_ref_radps - w
+        # Eq. 10 integrated one step (Euler), the reference's rates extrapolated linearly
+        v_r = speed_ref_mps + accel_ref_mps2 * (i * dt_s)
+        dx = y * w - v + v_r * np.cos(th + course_offset_rad)
+        dy = -x * w + v_r * np.sin(th + course_offset_rad)
+        dth = omega_ref_radps + yaw_accel_ref_radps2 * (i * dt_s) - w
         x, y, th = x + dx * dt_s, y + dy * dt_s, th + dth * dt_s
     return x, y, wrap_angle(th), v, w
 
@@ -167,15 +168,18 @@ def command(p, state, x_e, y_e, theta_e, speed_ref_mps, omega_ref_radps, speed_m
         qv = [np.where(primed, state[:, S_QUEUE + i], v_own) for i in range(n_delay)]
         qw = [np.where(primed, state[:, S_QUEUE + n_delay + i], w_own) for i in range(n_delay)]
         x_e, y_e, theta_e, v_own, w_own = predict_error(p, qv, qw, x_e, y_e, theta_e, v_own, w_own, v_course, w_ref,
-                                                        dt_s, course_offset_rad)
+                                                        dt_s, course_offset_rad, a_ref, wdot_ref)
     if p[P_FILTER] > 0:
         raw = np.stack([x_e, y_e, theta_e])
         have_filt = state[:, S_HAVE_FILT] > 0.5
-        # predict the filtered error with Eq. 10 at the current rates, then correct
+        # predict the filtered error with Eq. 10, then correct; the error filtered is the one delay_s
+        # ahead, so the reference's rates are those of that moment (with the rates of now a reference
+        # that decelerates at a leaves a lag of a delay_s filter_s)
         x, y, th = state[:, S_FX], state[:, S_FY], state[:, S_FTH]
-        pred = np.stack([x + (y * w_own - v_own + v_course * np.cos(th + course_offset_rad)) * dt_s,
-                         y + (-x * w_own + v_course * np.sin(th + course_offset_rad)) * dt_s,
-                         th + (w_ref - w_own) * dt_s])
+        v_d = v_course + a_ref * delay_s
+        pred = np.stack([x + (y * w_own - v_own + v_d * np.cos(th + course_offset_rad)) * dt_s,
+                         y + (-x * w_own + v_d * np.sin(th + course_offset_rad)) * dt_s,
+                         th + (w_ref + wdot_ref * delay_s - w_own) * dt_s])
         gain = dt_s / (p[P_FILTER] + dt_s)
         resid = raw - pred
         resid[2] = wrap_angle(resid[2])
@@ -222,17 +226,19 @@ def command(p, state, x_e, y_e, theta_e, speed_ref_mps, omega_ref_radps, speed_m
 
 
 def docking_feasibility(*, speed_mps, decel_mps2, radius_m, turn_rad, final_straight_m, spacing_m, limits,
-                        tol_pos_m, tol_heading_rad) -> str:
+                        tol_pos_m, tol_heading_rad, reference_yaw_accel_radps2: float = np.inf) -> str:
     """Can the rac dock a pair within (tol_pos_m, tol_heading_rad) on this approach under `limits`
     (the follower's `ActuatorLimits`)? "" if so, else the reason (first the name, then ': ' and figures).
 
     Necessary conditions, from the limits (no fitted margins):
     - the arc's radius is not below the steering bound L / tan(delta_max);
     - the plan's speed and deceleration are inside the speed and braking limits;
-    - the turn exit: at the arc's end the reference yaw rate v / R must be unwound at no more than
-      alpha, which takes (v / R) / alpha and covers v^2 / (R alpha) of travel; a final straight shorter
-      than that ends with the leader still turning, so the pair stops before either AGV is on the
-      straight its docking pose lies on."""
+    - the turn exit: the reference's yaw rate v / R is unwound at a_r = min(reference_yaw_accel_radps2,
+      alpha) (the ramp is centred on the arc's end, so half of it lies on the final straight), which
+      covers v^2 / (2 R a_r) of the straight; a final straight
+      shorter than that ends with the leader still turning, so the pair stops before either AGV is on
+      the straight its docking pose lies on. (Whether the follower can reach a docking pose off the
+      leader's path is the docking path's own check: `PairSimulation.docking_demand`.)"""
     if np.isfinite(radius_m) and turn_rad != 0 and radius_m < limits.min_turn_radius_m:
         return f"radius below steering bound: R = {radius_m:.1f} m < {limits.min_turn_radius_m:.2f} m"
     if speed_mps > limits.speed_max_mps:
@@ -240,8 +246,9 @@ def docking_feasibility(*, speed_mps, decel_mps2, radius_m, turn_rad, final_stra
     if decel_mps2 > -limits.accel_min_mps2:
         return f"deceleration above braking limit: {decel_mps2:.2f} > {-limits.accel_min_mps2:.2f} m/s^2"
     if np.isfinite(radius_m) and turn_rad != 0:
-        unwind_m = speed_mps ** 2 / (radius_m * limits.ang_accel_max_radps2)  # [m] v * (v / R) / alpha
+        a_r = min(reference_yaw_accel_radps2, limits.ang_accel_max_radps2)
+        unwind_m = speed_mps ** 2 / (2.0 * radius_m * a_r)  # [m] v (v / R) / (2 a_r)
         if final_straight_m < unwind_m:
-            return (f"final straight shorter than the turn exit at alpha: {final_straight_m:.1f} m < "
-                    f"v^2 / (R alpha) = {unwind_m:.1f} m")
+            return (f"final straight shorter than the turn exit: {final_straight_m:.1f} m < "
+                    f"v^2 / (2 R a_r) = {unwind_m:.1f} m")
     return ""
