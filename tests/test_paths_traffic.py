@@ -76,6 +76,25 @@ def test_speed_profile_bounds_the_yaw_acceleration_of_a_clothoid(backend):
     assert free[ramp].min() == pytest.approx(6.0)
 
 
+def test_speed_profile_holds_the_bound_over_the_trailing_pair():
+    """A pair drives at one speed: where its leader has left a curve, its follower (trailing_m behind)
+    is still in it, so the curve's bound holds until the follower is out too; for s < trailing_m the
+    path's first bound stands for the road behind."""
+    s = np.arange(0.0, 120.0, 0.25)
+    kappa = np.where((s >= 40.0) & (s < 50.0), 1.0 / 16.0, 0.0)  # 10 m of R = 16 m
+    heading = np.concatenate([[0.0], np.cumsum(0.5 * (kappa[1:] + kappa[:-1]) * np.diff(s))])
+    x = np.concatenate([[0.0], np.cumsum(np.cos(heading[:-1]) * np.diff(s))])
+    y = np.concatenate([[0.0], np.cumsum(np.sin(heading[:-1]) * np.diff(s))])
+    p = Path(s, x, y, heading, kappa)
+    lone = speed_profile(p, 115.0, 6.0, 10.0, 10.0, lateral_accel_mps2=1.0, speed_start_mps=6.0)
+    pair = speed_profile(p, 115.0, 6.0, 10.0, 10.0, lateral_accel_mps2=1.0, speed_start_mps=6.0, trailing_m=12.2)
+    curve = 4.0  # [m/s] sqrt(a_lat R)
+    assert lone[(s > 40.5) & (s < 49.5)].max() == pytest.approx(curve) and lone[(s > 53) & (s < 100)].min() > curve
+    held = (s >= 40.0) & (s < 50.0 + 12.2 - 0.25)
+    assert np.all(pair[held] <= curve + 1e-12) and pair[(s > 41.0) & (s < 61.0)].min() == pytest.approx(curve)
+    assert pair[s > 50.0 + 12.2 + 3.0].max() > curve
+
+
 def test_route_path_follows_the_junction_and_marks_conflicts():
     net = load_net(FIXTURE_NETWORKS_DIR / "merge" / "merge.net.xml")
     assert conflict_junctions(net) == {"join"}

@@ -9,6 +9,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from numpy.lib.stride_tricks import sliding_window_view
 
 DEFAULT_SPACING_M = 0.25  # [m] resampling step
 DEFAULT_SMOOTHING_M = 3.0  # [m] window of the heading / curvature moving average
@@ -86,12 +87,13 @@ def path_from_polyline(points_xy, spacing_m: float = DEFAULT_SPACING_M, smoothin
 
 def speed_profile(path: Path, s_stop_m: float, speed_max_mps: float, accel_mps2: float, decel_mps2: float,
                   lateral_accel_mps2: float, speed_start_mps: float = 0.0, s_start_m: float = 0.0,
-                  backend: str = "numpy", yaw_accel_radps2: float = np.inf) -> np.ndarray:
+                  backend: str = "numpy", yaw_accel_radps2: float = np.inf, trailing_m: float = 0.0) -> np.ndarray:
     """Fastest speed at every path sample within the limits that starts at `speed_start_mps` at
     `s_start_m` and stops at `s_stop_m`: curvature bound v <= sqrt(a_lat / |kappa|), the bound of
     the yaw acceleration a curvature change asks for, v^2 |dkappa/ds| <= yaw_accel_radps2 (a vehicle
-    with an angular-acceleration limit cannot follow a curve entered faster), then a forward
-    (acceleration) and a backward (braking) pass. Zero beyond the stop. `backend`
+    with an angular-acceleration limit cannot follow a curve entered faster), both over the last
+    `trailing_m` of path too (a pair's follower drives the curve its leader has left at the pair's
+    speed), then a forward (acceleration) and a backward (braking) pass. Zero beyond the stop. `backend`
     "kernel": the two passes compiled (`portsim.core.kernel.speed_profile_passes`), same numbers."""
     s = path.s_m
     kappa = np.abs(path.curvature_per_m)
@@ -99,6 +101,9 @@ def speed_profile(path: Path, s_stop_m: float, speed_max_mps: float, accel_mps2:
     if np.isfinite(yaw_accel_radps2) and len(s) > 1:
         dkappa = np.abs(np.gradient(path.curvature_per_m, s))
         v = np.minimum(v, np.sqrt(yaw_accel_radps2 / np.maximum(dkappa, 1e-12)))
+    if trailing_m > 0 and len(s) > 1:  # the smallest bound over [s - trailing_m, s] (the path's start before it)
+        n = int(np.ceil(trailing_m / (s[1] - s[0]))) + 1
+        v = sliding_window_view(np.concatenate([np.full(n - 1, v[0]), v]), n).min(axis=1)
     v[s >= s_stop_m] = 0.0
     ds = np.diff(s)
     i_start = int(np.searchsorted(s, s_start_m))

@@ -289,7 +289,8 @@ class Cosimulation:
         limits = self.cfg.fleet.limits
         profile = speed_profile(rp.path, s_stop, min(d.cruise_speed_mps, limits.speed_max_mps), d.accel_mps2,
                                 d.decel_mps2, d.lateral_accel_mps2, speed_start_mps=0.0, s_start_m=s_start,
-                                backend=self.cfg.fleet.backend, yaw_accel_radps2=d.yaw_accel_radps2)
+                                backend=self.cfg.fleet.backend, yaw_accel_radps2=d.yaw_accel_radps2,
+                                trailing_m=self.cfg.fleet.spacing_m if self.fleet.follower_of(agv) is not None else 0.0)
         self.fleet.assign_path(agv, rp.path, profile, s_start, s_stop)
         if not np.isnan(self.fault_stop_m[agv]):
             self.fault_stop_m[agv] = s_start  # a faulty unit sent on stays where it is
