@@ -21,6 +21,8 @@ from portsim.network.net import HandoverPoint, load_handover_points, load_net, n
 from portsim.terminal.baseline import depot_slots
 from portsim.terminal.dual_fleet import OpsDirector, slot_front_axle
 from portsim.terminal.ops import TerminalOps
+from portsim.terminal.run import small_agv_travel
+from portsim.cosim.loop import DrivingSettings
 from portsim.terminal.scenario import load_terminal_scenario
 from portsim.terminal.workload import BlockSpec, CraneSpec, Job
 from portsim.sumo.bridge import SMALL_AGV
@@ -67,7 +69,8 @@ def ops_run():
     points = {p.point_id: p for p in load_handover_points(LOOP, net)}
     jobs = [Job("J1", "discharge", 40, "crane_0", "block_0"), Job("J2", "load", 20, "crane_0", "block_0")]
     ids = ["A01", "A02", "A03", "A04"]
-    ops = TerminalOps(jobs, [CraneSpec("crane_0", 36.0, 15.0)], [BlockSpec("block_0", 10.0)], "dual", ids)
+    ops = TerminalOps(jobs, [CraneSpec("crane_0", 36.0, 15.0)], [BlockSpec("block_0", 10.0)], "dual", ids,
+                      travel=small_agv_travel(DrivingSettings()))
     slots = depot_slots(net, points, len(ids), SMALL_AGV.length_m)
     config = CosimConfig(net_file_of(LOOP), points, duration_s=700.0,
                          fleet=FleetSettings(controller="smc", gains=GAINS, limits=ActuatorLimits(ang_accel_max_radps2=5.0)))
@@ -91,3 +94,77 @@ def test_ops_director_dispatches_pairs_and_lone_agvs(ops_run):
     # AGVs left their slots onto the road and came back off it: the fake SUMO saw exactly that
     assert sorted(v for v, _ in bridge.added) == ["A02", "A03", "A04"]
     assert sorted(bridge.removed) == ["A02", "A03", "A04"] and bridge.vehicles == {}
+
+
+# ---------------------------------------------------------------- where a new pair meets
+def _meeting_host():
+    net = load_net(net_file_of(LOOP))
+    points = {p.point_id: p for p in load_handover_points(LOOP, net)}
+    ids = ["A01", "A02", "A03", "A04"]
+    ops = TerminalOps([Job("J1", "discharge", 40, "crane_0", "block_0")], [CraneSpec("crane_0", 36.0, 15.0)],
+                      [BlockSpec("block_0", 10.0)], "dual", ids, travel=small_agv_travel(DrivingSettings()))
+    slots = depot_slots(net, points, len(ids), SMALL_AGV.length_m)
+    config = CosimConfig(net_file_of(LOOP), points, duration_s=10.0)
+    director = OpsDirector(ops, slot_front_axle(slots, config.geometry.front_overhang_m))
+    return director, Cosimulation(config, net, FakeBridge(), director=director)
+
+
+def _brute_force(director, sim, pair, station):
+    """Every role and candidate bay (the loop's depot slots are never one behind the other: the
+    follower comes once its leader is parked), ETA by the same drive times: (ETA, leader, bay) sorted."""
+    spot = sim.points[station]
+    back = sim.spacing_m - sim.geometry.wheelbase_m
+    out = []
+    for lead, fol in (pair, pair[::-1]):
+        lc, fc = director.carriers[lead], director.carriers[fol]
+        for k in ([director.buffer.bay_of(lead)] if lc.state == "parked" else director.buffer.free()):
+            edge, pos = director.buffer.bays[k]
+            t_lead = 0.0 if lc.state == "parked" else sim.drive_time_to_s(lc.agv, edge, pos)
+            out.append((t_lead + sim.drive_time_to_s(fc.agv, edge, pos - back)
+                        + sim.drive_time_s(edge, pos, spot.edge_id, spot.pos_m), lead, (edge, pos)))
+    return sorted(out)
+
+
+def test_a_parked_pair_meets_at_the_bay_nearer_the_pick_up():
+    # A02 in west 15.6, A04 in west 35.6 (the west lane runs south into the quay lane): A04 leads
+    # from its bay and A02 closes up 12.8 m behind it; the other way round A04 would drive the loop
+    director, sim = _meeting_host()
+    leader, follower, k, k_follower, eta = director._meeting(sim, ("A02", "A04"), "crane_0")
+    assert (leader, follower, director.buffer.bays[k], k_follower) == ("A04", "A02", ("west", 35.6), None)
+    best = _brute_force(director, sim, ("A02", "A04"), "crane_0")
+    assert eta == pytest.approx(best[0][0], rel=1e-12) and best[1][0] > eta + 60.0
+    assert eta == pytest.approx(sim.drive_time_s("west", 15.6, "west", 28.4)
+                                + sim.drive_time_s("west", 35.6, "quay", 150.0), rel=1e-12)
+
+
+def test_a_road_carrier_meets_a_parked_one_at_its_bay_or_the_best_free_one():
+    director, sim = _meeting_host()
+    # A04 leaves its bay: on the road at the block (yard 150); A02 parked in west 15.6
+    director.buffer.release("A04")
+    director.carriers["A04"].state, director.carriers["A04"].bay = "free", None
+    sim.where[3] = ("yard", 150.0)
+    sim.parked[3] = False
+    leader, follower, k, _, eta = director._meeting(sim, ("A02", "A04"), "crane_0")
+    bay = director.buffer.bays[k]
+    best = _brute_force(director, sim, ("A02", "A04"), "crane_0")
+    # the parked A02 leads from its bay; A04 comes down the west lane to close up behind it
+    assert (leader, follower, bay) == ("A02", "A04", ("west", 15.6)) and (leader, bay) == best[0][1:]
+    assert eta == pytest.approx(best[0][0], rel=1e-12)
+    # with the roles fixed, the road carrier leads to the free bay that is best for the pair
+    fixed = director._meeting(sim, ("A04", "A02"), "crane_0", fixed=True)
+    assert fixed[:2] == ("A04", "A02")
+    assert fixed[4] == pytest.approx(min(e for e, lead, _ in best if lead == "A04"), rel=1e-12)
+
+
+def test_a_follower_holding_on_the_road_is_never_in_its_leaders_way():
+    # a pair split at the block: A04 (front axle yard 156.1) ahead of A02 (yard 148.9), both on
+    # the road. A02 leading would have to pass A04 standing still: only A04 may lead
+    director, sim = _meeting_host()
+    for cid, agv, pos in (("A02", 1, 148.9), ("A04", 3, 156.1)):
+        director.buffer.release(cid)
+        director.carriers[cid].state, director.carriers[cid].bay = "free", None
+        sim.where[agv], sim.parked[agv] = ("yard", pos), False
+    margin = sim.spacing_m + 1.2
+    for edge, pos in (director.buffer.bays[k] for k in director.buffer.free()):
+        assert sim.stands_in_way(1, edge, pos, 3, margin) and not sim.stands_in_way(3, edge, pos, 1, margin)
+    assert director._meeting(sim, ("A02", "A04"), "crane_0")[:2] == ("A04", "A02")

@@ -12,6 +12,8 @@ from fixture_paths import FIXTURE_NETWORKS_DIR
 from portsim.network.net import load_handover_points, load_net, net_file_of
 from portsim.sumo.bridge import SMALL_AGV, SumoBridge
 from portsim.terminal.ops import TerminalOps
+from portsim.terminal.run import small_agv_travel
+from portsim.cosim.loop import DrivingSettings
 from portsim.terminal.workload import BlockSpec, CraneSpec, Job
 
 LOOP = FIXTURE_NETWORKS_DIR / "loop"
@@ -25,7 +27,8 @@ def run(request):
     jobs = [Job("J1", "discharge", 40, "crane_0", "block_0"), Job("J2", "load", 20, "crane_0", "block_0"),
             Job("J3", "discharge", 40, "crane_0", "block_0")]
     ids = ["A01", "A02", "A03", "A04"]
-    ops = TerminalOps(jobs, [CraneSpec("crane_0", 36.0, 15.0)], [BlockSpec("block_0", 10.0)], "dual", ids)
+    ops = TerminalOps(jobs, [CraneSpec("crane_0", 36.0, 15.0)], [BlockSpec("block_0", 10.0)], "dual", ids,
+                      travel=small_agv_travel(DrivingSettings()))
     slots = depot_slots(net, points, len(ids), SMALL_AGV.length_m)
     config = CosimConfig(net_file_of(LOOP), points, duration_s=900.0,
                          fleet=FleetSettings(controller="smc", gains=GAINS, limits=ActuatorLimits(ang_accel_max_radps2=5.0)))

@@ -23,6 +23,8 @@ from portsim.terminal.baseline import BaselineConfig, Baseline, baseline_carrier
 from portsim.terminal.dual_fleet import OpsDirector, slot_front_axle
 from portsim.terminal.kpis import fault_kpis
 from portsim.terminal.ops import TerminalOps
+from portsim.terminal.run import small_agv_travel
+from portsim.cosim.loop import DrivingSettings
 from portsim.terminal.scenario import load_terminal_scenario
 from portsim.terminal.workload import BlockSpec, CraneSpec, Job
 from portsim.util.errors import PortsimInputError
@@ -119,7 +121,8 @@ def _ops_run(fault: FaultSpec, reassign_after_s: float, n_agvs: int = 6, duratio
     points = {p.point_id: p for p in load_handover_points(LOOP, net)}
     jobs = [Job("J1", "discharge", 40, "crane_0", "block_0"), Job("J2", "load", 20, "crane_0", "block_0")]
     ids = [f"A{i:02d}" for i in range(1, n_agvs + 1)]
-    ops = TerminalOps(jobs, [CraneSpec("crane_0", 36.0, 15.0)], [BlockSpec("block_0", 10.0)], "dual", ids)
+    ops = TerminalOps(jobs, [CraneSpec("crane_0", 36.0, 15.0)], [BlockSpec("block_0", 10.0)], "dual", ids,
+                      travel=small_agv_travel(DrivingSettings()))
     slots = depot_slots(net, points, len(ids), SMALL_AGV.length_m)
     fs = FaultSettings(1.0, reassign_after_s)
     config = CosimConfig(net_file_of(LOOP), points, duration_s=duration_s,

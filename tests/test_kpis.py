@@ -96,12 +96,13 @@ def test_unfinished_early_jobs_and_standstill():
 def test_standstill_meter_by_hand():
     # dt 0.5 s; vehicle 0 stops at 0.5 s and stands until 2.0 s (1.5 s), then 1 s more from 2.5 s;
     # vehicle 1 stands still the whole time but in a bay from 1.0 s on (0.5 s outside)
-    meter = StandstillMeter(2)
+    meter = StandstillMeter(2, ids=["X", "Y"])
     for t, v0, bay1 in [(0.5, 1.0, False), (1.0, 0.0, True), (1.5, 0.0, True), (2.0, 0.0, True), (2.5, 2.0, True),
                         (3.0, 0.0, True), (3.5, 0.0, True)]:
         meter.step(t, [v0, 0.0], [False, bay1])
     assert meter.max_s.tolist() == [1.5, 0.5]
-    assert meter.totals() == {"max_standstill_outside_buffer_s": 1.5}
+    assert meter.totals() == {"max_standstill_outside_buffer_s": 1.5, "max_standstill_vehicle": "X",
+                              "max_standstill_start_s": 0.5}
 
 
 def test_queue_window():

@@ -61,7 +61,11 @@ def test_dispatch_horizon_and_keep_pairs(tmp_path):
     assert (config.workload.dispatch.horizon_s, config.workload.dispatch.keep_pairs) == (600.0, True)
     config, _, _ = load_terminal_scenario(_with(tmp_path, "[dispatch]\nhorizon_s = inf\nkeep_pairs = false\n"))
     assert (config.workload.dispatch.horizon_s, config.workload.dispatch.keep_pairs) == (float("inf"), False)
-    for extra, message in [("[dispatch]\nhorizon_s = 0\n", "[dispatch] horizon_s: must be a number > 0 (inf: no horizon), got 0"),
+    dp = load_terminal_scenario(_with(tmp_path, "[dispatch]\nslack_s = 90\nkeep_slack_s = inf\n"))[0].workload.dispatch
+    assert (dp.slack_s, dp.keep_slack_s) == (90.0, float("inf"))
+    for extra, message in [("[dispatch]\nslack_s = -1\n", "[dispatch] slack_s: must be a number > 0 (inf: no slack rule), got -1"),
+                           ("[dispatch]\nkeep_slack_s = true\n",
+                            "[dispatch] keep_slack_s: must be a number > 0 (inf: no slack rule), got True"),("[dispatch]\nhorizon_s = 0\n", "[dispatch] horizon_s: must be a number > 0 (inf: no horizon), got 0"),
                            ("[dispatch]\nhorizon_s = nan\n", "[dispatch] horizon_s: must be a number > 0 (inf: no horizon), got nan"),
                            ('[dispatch]\nkeep_pairs = "yes"\n', "[dispatch] keep_pairs: expected bool, got str 'yes'")]:
         p = _with(tmp_path, extra)

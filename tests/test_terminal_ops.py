@@ -5,7 +5,7 @@ import math
 
 import pytest
 
-from portsim.terminal.ops import Assignment, FirstIdle, Leg, NearestFirst, Request, TerminalOps, make_policy
+from portsim.terminal.ops import Assignment, FirstIdle, Leg, NearestFirst, Request, TerminalOps, TravelTime, make_policy
 from portsim.terminal.workload import BlockSpec, CraneSpec, Job
 
 BLOCKS = [BlockSpec("block_0", 10.0), BlockSpec("block_1", 10.0)]
@@ -203,7 +203,7 @@ def _three_jobs(size_ft=20):
 
 @pytest.mark.parametrize("policy, expected, empty_m", [
     (NearestFirst(), [("A",), ("B",), ("C",)], 800.0),
-    (Assignment(speed_mps=5.0), [("B",), ("A",), ("C",)], 470.0),
+    (Assignment(TravelTime(5.0)), [("B",), ("A",), ("C",)], 470.0),
 ])
 def test_policies_on_a_3x3_case_where_greedy_is_not_optimal(policy, expected, empty_m):
     ops = TerminalOps(_three_jobs(), THREE_CRANES, BLOCKS, "dual", ["A", "B", "C"], policy=policy)
@@ -218,7 +218,7 @@ def test_assignment_cost_is_drive_plus_crane_wait():
     cranes = [CraneSpec("crane_0", 36.0, 10.0)]
     jobs = [Job("J0", "discharge", 20, "crane_0", "block_0"), Job("J1", "discharge", 20, "crane_0", "block_1")]
     d = {"A": {"crane_0": 50.0}, "B": {"crane_0": 250.0}}  # eta 10 s and 50 s at 5 m/s
-    pol = Assignment(speed_mps=5.0)
+    pol = Assignment(TravelTime(5.0))
     reqs = [Request("crane_0", 1, 0.0), Request("crane_0", 1, 100.0)]
     cost = pol.cost_matrix(reqs, ["A", "B"], dist_table(d))
     # eta + max(0, eta - lead): A 10 + 10 | 10 + 0, B 50 + 50 | 50 + 0
@@ -231,7 +231,7 @@ def test_assignment_cost_is_drive_plus_crane_wait():
 
 def test_assignment_pairs_take_two_columns_and_the_nearer_leads():
     jobs = [Job("J0", "discharge", 40, "crane_0", "block_0"), Job("J1", "discharge", 20, "crane_1", "block_0")]
-    ops = TerminalOps(jobs, THREE_CRANES[:2], BLOCKS, "dual", ["A", "B", "C"], policy=Assignment(speed_mps=5.0))
+    ops = TerminalOps(jobs, THREE_CRANES[:2], BLOCKS, "dual", ["A", "B", "C"], policy=Assignment(TravelTime(5.0)))
     tasks = ops.dispatch(0.0, ["A", "B", "C"], dist_table(THREE_BY_THREE))
     # J0 needs two of A (100), B (120), C (400); J1 then one: {A, B} + C = 1020 m against
     # {B, C} + A = 670 m and {A, C} + B = 1000 m; B (120 m) is nearer than C (400 m) and leads
@@ -240,20 +240,21 @@ def test_assignment_pairs_take_two_columns_and_the_nearer_leads():
 
 def test_assignment_serves_what_the_free_carriers_cover_in_urgency_order():
     # two free carriers, three 20 ft jobs: the two most urgent (J0, J1) are dispatched, J2 waits
-    ops = TerminalOps(_three_jobs(), THREE_CRANES, BLOCKS, "single", ["A", "B"], policy=Assignment(speed_mps=5.0))
+    ops = TerminalOps(_three_jobs(), THREE_CRANES, BLOCKS, "single", ["A", "B"], policy=Assignment(TravelTime(5.0)))
     tasks = ops.dispatch(0.0, ["A", "B"], dist_table(THREE_BY_THREE))
     assert [(t.job_ids, t.carrier_ids) for t in tasks] == [(("J0",), ("B",)), (("J1",), ("A",))]
     assert ops.pending() == ("J2",)
 
 
 def test_make_policy_names():
-    assert isinstance(make_policy("nearest", 6.0), NearestFirst)
-    assert make_policy("assignment", 6.0).speed_mps == 6.0
+    travel = TravelTime(6.0)
+    assert isinstance(make_policy("nearest", travel), NearestFirst)
+    assert make_policy("assignment", travel).travel is travel
     with pytest.raises(ValueError):
-        make_policy("auction", 6.0)
+        make_policy("auction", travel)
 
 
-@pytest.mark.parametrize("policy", [NearestFirst(), Assignment(speed_mps=5.0)])
+@pytest.mark.parametrize("policy", [NearestFirst(), Assignment(TravelTime(5.0))])
 def test_a_coupled_pair_takes_the_next_pair_task(policy):
     # J0 (40 ft, crane_0) and J1 (20 ft, crane_1); A+B still coupled (A leads), C alone: J0 keeps
     # A+B as they are (810 m of empty run) and C takes J1
@@ -284,5 +285,16 @@ def test_horizon_holds_moves_due_later():
     ops = TerminalOps(jobs, cranes, BLOCKS, "dual", ["A", "B", "C"], horizon_s=150.0)
     tasks = ops.dispatch(0.0, ["A", "B", "C"], lambda c, p: 0.0)
     assert [t.job_ids for t in tasks] == [("J0",), ("J1",)]  # J2 is 200 s ahead: held
+    ops.carrier_docked(0.0, tasks[0].task_id, "crane_0")  # J0 served at once: the crane keeps its cycle
     assert ops.dispatch(49.0, ["C"], lambda c, p: 0.0) == []  # 151 s ahead
     assert [t.job_ids for t in ops.dispatch(50.0, ["C"], lambda c, p: 0.0)] == [("J2",)]  # 150 s ahead
+
+
+def test_a_waiting_crane_is_ready_at_the_earliest_now():
+    # nobody docked for J0: at 120 s the crane waits since 0 s, J1 can be ready at 120 + 100 s at the earliest
+    cranes = [CraneSpec("crane_0", 36.0, 10.0)]
+    jobs = [Job(f"J{k}", "discharge", 20, "crane_0", "block_0") for k in range(2)]
+    ops = TerminalOps(jobs, cranes, BLOCKS, "dual", ["A", "B"], horizon_s=99.0)
+    assert [t.job_ids for t in ops.dispatch(0.0, ["A", "B"], lambda c, p: 0.0)] == [("J0",)]
+    assert ops.dispatch(120.0, ["B"], lambda c, p: 0.0) == []  # J1 is 100 s ahead (before: 20 s)
+    assert ops._candidate(120.0)[1] == pytest.approx(220.0)

@@ -122,3 +122,15 @@ def speed_profile(path: Path, s_stop_m: float, speed_max_mps: float, accel_mps2:
         remaining = max(s_stop_m - s[i], 0.0)
         v[i] = min(v[i], np.sqrt(v[i + 1] ** 2 + 2.0 * decel_mps2 * ds[i]), np.sqrt(2.0 * decel_mps2 * remaining))
     return v
+
+
+def profile_time_s(s_m: np.ndarray, speed_mps: np.ndarray) -> float:
+    """Seconds to drive a speed profile sampled at arc lengths `s_m` (from `speed_profile`):
+    each sample interval at the mean of its end speeds, dt = 2 ds / (v_i + v_i+1), which is exact
+    under constant acceleration; intervals standing still at both ends (before the start, beyond
+    the stop) take no time."""
+    s = np.asarray(s_m, dtype=float)
+    v = np.asarray(speed_mps, dtype=float)
+    ds, vsum = np.diff(s), v[:-1] + v[1:]
+    moving = vsum > 0.0
+    return float(np.sum(2.0 * ds[moving] / vsum[moving]))

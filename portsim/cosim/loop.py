@@ -23,7 +23,7 @@ from portsim.core.docking import docking_errors, leader_stop_offset, within_tole
 from portsim.core.geometry import BodyGeometry
 from portsim.core.kinematics import AgvState
 from portsim.network.net import HandoverPoint, lane_pose_at
-from portsim.core.paths import speed_profile
+from portsim.core.paths import profile_time_s, speed_profile
 from portsim.cosim.director import Director
 from portsim.cosim.faults import FaultSettings, FaultSpec, active_faults, braking_distance_m
 from portsim.cosim.recorder import FleetResult, Recorder
@@ -156,6 +156,7 @@ class Cosimulation:
         self._body_width_m = np.full(len(self.ids), config.geometry.width_m)  # [m]
         self._last_route: dict[int, RoutePath] = {}
         self._dist_cache: dict[tuple[str, float, str], float] = {}
+        self._time_cache: dict[tuple[str, float, str, float], float] = {}
         self.t_s = 0.0
 
     # ------------------------------------------------------------------ the director's view (DirectorHost)
@@ -181,9 +182,53 @@ class Cosimulation:
 
     def distance_to_m(self, agv: int, edge_id: str, pos_m: float) -> float:
         """Route length from a resting driver's front axle to `pos_m` on `edge_id` [m] (inf: no way)."""
+        return self.route_m(*self.where[agv], edge_id, pos_m)
+
+    def drive_time_s(self, from_edge: str, from_pos_m: float, to_edge: str, to_pos_m: float) -> float:
+        """Seconds a driver resting at `from_pos_m` on `from_edge` needs to stop at `to_pos_m` on
+        `to_edge` by the reference speed profile `drive` would give it (curves, acceleration and
+        braking; not traffic); inf: no way. Cached: AGVs rest at few places (spots, bays)."""
+        key = (from_edge, round(from_pos_m, 1), to_edge, round(to_pos_m, 1))
+        if key not in self._time_cache:
+            routed = self.router.route(from_edge, from_pos_m, to_edge, to_pos_m, min_ahead_m=ROUTE_MIN_AHEAD_M)
+            if routed is None:
+                self._time_cache[key] = math.inf
+            else:
+                edges = routed[0]
+                rp = route_path(self.net, edges, conflicts=self.conflicts, extend_m=20.0)
+                s_stop = rp.edge_start_s_m[len(edges) - 1] + to_pos_m
+                d, limits = self.cfg.driving, self.cfg.fleet.limits
+                v = speed_profile(rp.path, s_stop, min(d.cruise_speed_mps, limits.speed_max_mps), d.accel_mps2,
+                                  d.decel_mps2, d.lateral_accel_mps2, speed_start_mps=0.0, s_start_m=from_pos_m,
+                                  backend=self.cfg.fleet.backend)
+                self._time_cache[key] = profile_time_s(rp.path.s_m, v)
+        return self._time_cache[key]
+
+    def drive_time_to_s(self, agv: int, edge_id: str, pos_m: float) -> float:
+        """`drive_time_s` from where the driver rests."""
+        return self.drive_time_s(*self.where[agv], edge_id, pos_m)
+
+    def route_m(self, from_edge: str, from_pos_m: float, to_edge: str, to_pos_m: float) -> float:
+        """Route length from one lane position to another [m] (inf: no way), as a resting AGV drives it."""
+        routed = self.router.route(from_edge, from_pos_m, to_edge, to_pos_m, min_ahead_m=ROUTE_MIN_AHEAD_M)
+        return math.inf if routed is None else routed[1]
+
+    def stands_in_way(self, agv: int, edge_id: str, pos_m: float, other: int, margin_m: float) -> bool:
+        """The resting AGV `other` stands on the stretch that `agv` would drive from where it rests
+        to `pos_m` on `edge_id`: its control point ahead of agv's start and at most `margin_m`
+        beyond the stop (its body reaches back that far)."""
         edge, pos = self.where[agv]
         routed = self.router.route(edge, pos, edge_id, pos_m, min_ahead_m=ROUTE_MIN_AHEAD_M)
-        return math.inf if routed is None else routed[1]
+        if routed is None or self.parked[other]:
+            return False
+        edges = routed[0]
+        other_edge, other_pos = self.where[other]
+        for k, e in enumerate(edges):
+            lo = pos if k == 0 else -math.inf
+            hi = pos_m if k == len(edges) - 1 else math.inf
+            if e == other_edge and lo < other_pos <= hi + margin_m:
+                return True
+        return False
 
     def stopped(self, agv: int) -> bool:
         """The AGV (and its follower) slower than the docking settle speed."""

@@ -100,7 +100,7 @@ class Router:
         """(edge ids, length [m]) from `from_pos_m` on `from_edge` to `to_pos_m` on `to_edge`.
         On the same edge the route goes straight on when the target is at least `min_ahead_m`
         ahead (a moving vehicle passes its braking distance here), else round. None: no way."""
-        if from_edge == to_edge and to_pos_m >= from_pos_m + min_ahead_m:
+        if from_edge == to_edge and to_pos_m >= from_pos_m + min_ahead_m - 1e-6:  # a float hair short still counts
             return [from_edge], to_pos_m - from_pos_m
         best = None
         rest_m = self.edge_len[from_edge] - from_pos_m

@@ -193,7 +193,7 @@ class Baseline:
         if unknown:
             raise ValueError(f"fault on {unknown[0]!r}: no such single AGV")
         self.energy = EnergyMeter(config.energy, len(self.agvs))
-        self.standstill = StandstillMeter(len(self.agvs))
+        self.standstill = StandstillMeter(len(self.agvs), ids=[a.veh_id for a in self.agvs])
         self._approaches: list[tuple[dict, tuple[float, float, float]]] = []  # (docking row, SUMO's placement error)
 
     # ------------------------------------------------------------------ routing
@@ -211,8 +211,16 @@ class Baseline:
         return point.pos_m + 0.5 * self.cfg.vehicle.length_m
 
     def distance(self, veh_id: str, point_id: str) -> float:
-        """Route length [m] from the AGV's front to its stop at the point (the dispatcher's metric)."""
+        """Route length [m] from the AGV's front to its stop at the point (the dispatcher's metric);
+        0 when it stands at a spot of that station already (it is served there without moving,
+        `_send_to_leg`)."""
+        if self._at_station(self.by_id[veh_id], point_id):
+            return 0.0
         road, _lane, pos = self.bridge.vehicle_lane_position(veh_id)
+        for spot in self.spots.spots.get(point_id, ()):  # just leaving it: SUMO stops it there again at once
+            q = self.spots.points[spot]
+            if road == q.edge_id and abs(pos - self._stop_of(q)) <= self.cfg.stop_window_m:
+                return 0.0
         speed = float(self.bridge.speeds([veh_id])[0])
         p = self.spots.first(point_id)
         return self._route(road, pos, speed, p.edge_id, self._stop_of(p))[1]
@@ -238,10 +246,15 @@ class Baseline:
             b.resume(agv.veh_id)
         return edges
 
+    @staticmethod
+    def _at_station(agv: _Agv, station: str) -> bool:
+        """The AGV stands at a spot of the station (its last leg ended there)."""
+        return agv.state in ("free", "docked") and agv.point is not None and agv.point.station_id == station
+
     def _send_to_leg(self, t_s: float, agv: _Agv, task: Task) -> None:
         leg = self.ops.current_leg(task.task_id)
         self.buffer.release(agv.veh_id)
-        if agv.state in ("free", "docked") and agv.point is not None and agv.point.station_id == leg.point_id:
+        if self._at_station(agv, leg.point_id):
             # already standing at this point (e.g. a load drop-off then a discharge pick-up at the
             # same crane): docked again at once, without moving and without a new docking row
             agv.state, agv.task_id = "docked", task.task_id
@@ -377,10 +390,38 @@ class Baseline:
                 idle.append(agv.veh_id)
         return idle
 
+    def _dispatch_distance(self, veh_id: str, point_id: str) -> float:
+        """The dispatcher's route length [m]: from where an idle AGV is, or, for one about to
+        finish its task (soon-free), from the station of its last leg."""
+        task_id = self.ops.carrier_task(veh_id)
+        if task_id is not None:
+            return self.point_distance(self.ops.task(task_id).legs[-1].point_id, point_id)
+        return self.distance(veh_id, point_id)
+
+    def _soon_free(self, t_s: float) -> dict[str, float]:
+        """AGVs on their task's last leg -> seconds until they are free (`TerminalOps.free_in_s`;
+        the rest of the drive at the fleet's `travel_s`)."""
+        out = {}
+        for agv in self.agvs:
+            if agv.task_id is None or agv.state not in ("to_leg", "docked") or agv.fault_since_s is not None:
+                continue
+            if self.ops.current_leg(agv.task_id) is not self.ops.task(agv.task_id).legs[-1]:
+                continue
+            arrive_s = 0.0
+            if agv.state == "to_leg":
+                road, _lane, pos = self.bridge.vehicle_lane_position(agv.veh_id)
+                if road.startswith(":"):
+                    continue  # inside a junction: no route from there, offered again a step later
+                speed = float(self.bridge.speeds([agv.veh_id])[0])
+                arrive_s = self.ops.travel_s(self._route(road, pos, speed, agv.stop_edge, agv.stop_end_m)[1])
+            out[agv.veh_id] = self.ops.free_in_s(t_s, agv.veh_id, arrive_s)
+        return out
+
     def _dispatch(self, t_s: float) -> None:
         idle = self._idle()
         if idle and self.ops.pending():
-            for task in self.ops.dispatch(t_s, idle, self.distance):
+            soon = self._soon_free(t_s) if self.ops.policy.uses_soon_free else None
+            for task in self.ops.dispatch(t_s, idle, self._dispatch_distance, soon_free=soon):
                 self._send_to_leg(t_s, self.by_id[task.leader_id], task)
         for agv in self.agvs:
             if agv.state == "free" and agv.fault_since_s is None:  # no work: the nearest free buffer bay

@@ -1,8 +1,8 @@
 """The small-AGV fleet on terminal work: jobs from `TerminalOps`, lone AGVs and paired formations.
 
 A director for `portsim.cosim.loop.Cosimulation`. The same `TerminalOps` (fleet "dual") that the
-15 m baseline uses dispatches the jobs: a 20 ft job to one small AGV, a 40/45 ft job to two, the
-one nearer to the pick-up being the leader.
+15 m baseline uses dispatches the jobs: a 20 ft job to one small AGV, a 40/45 ft job to two (who
+leads: where the pair meets, below).
 
 No depot trips
 --------------
@@ -10,22 +10,33 @@ A carrier that finishes a task is offered to the dispatcher where it stands (at 
 spot) in the same step; only when there is no work for it does it drive to the nearest free
 buffer bay, park there off the road and wait to be dispatched from the bay. The 15 m baseline
 does the same (`portsim.terminal.baseline`). Lone AGVs and pairs kept coupled set off from the
-drop-off spot; a *new* pair whose leader stands on the road still costs the leader a trip to
-the nearest free bay first (step 1 below).
+drop-off spot.
+
+Dispatch estimates. The dispatcher (`TerminalOps.dispatch`) sends a task only when its unit
+would reach the pick-up at most `slack_s` before it is needed there; the director gives it the
+unit's ETA (`_unit`): the reference speed profile of the drive (`DirectorHost.drive_time_s`:
+curves, acceleration, braking; not traffic) for a lone AGV or a kept pair, and for a new pair
+the formation below. It also fills in the station-to-station times of loads (`point_time_fn`)
+and, for the assignment policy, the carriers about to finish (`_soon_free`).
 
 Life of a pair task
 -------------------
-1. **Formation in the buffer.** A new pair forms at its leader's buffer bay: a leader on the
-   road (where its last task ended) first drives to the nearest free bay and parks (its
-   follower holds where it stands meanwhile); then the follower drives from its bay or straight
-   from where it stands on the road to the pose right behind the leader's bay (rear axle
-   L_lvf behind the leader's front axle). When it has settled there, the leader comes out onto
-   the lane in front of it and the two couple: the pair is *formed* (the follower's control
-   point moves to its rear axle and it tracks P_vf from then on). The leader off the road while
-   the follower closes up is what keeps this safe: a pair meeting on the apron would stand on a
-   handover lane sticking into the crane road's merge for as long as the later one needs to
-   arrive (measured on terminal_a: every crane road jammed within minutes, no job done), and a
-   follower blind to its leader on the way (the joining rule) ran into it when the leader slowed.
+1. **Formation in the buffer, where the pair reaches the pick-up soonest** (`_meeting`). A new
+   pair forms at a buffer bay: its leader parks there (or stays in the bay it is parked in),
+   then its follower drives from its bay or from where it stands on the road to the pose right
+   behind the bay (rear axle L_lvf behind the leader's front axle). When it has settled there,
+   the leader comes out onto the lane in front of it and the two couple: the pair is *formed*
+   (the follower's control point moves to its rear axle and it tracks P_vf from then on). Of
+   every choice of leader (either carrier) and bay (the leader's own if it is parked, else any
+   free one) the director takes the one with the earliest arrival at the pick-up: leader to the
+   bay + follower to the pose behind it + pair from the bay to the pick-up. A follower waiting
+   on the road for its leader to park must not stand on the leader's way there (a pair split at
+   a block spot: only the front one may lead, `DirectorHost.stands_in_way`). The leader off the
+   road while the follower closes up is what keeps this safe: a pair meeting on the apron would
+   stand on a handover lane sticking into the crane road's merge for as long as the later one
+   needs to arrive (measured on terminal_a: every crane road jammed within minutes, no job
+   done), and a follower blind to its leader on the way (the joining rule) ran into it when the
+   leader slowed. Here the follower sets off only once its leader is parked, off the road.
 2. **Loaded run.** Coupled: the leader drives to the pick-up, then the drop-off, the follower
    by the formation controller, the supervisor active; formation dockings at both.
 3. **After the drop-off** the pair stays coupled (`keep_pairs`, on by default) and is offered
@@ -62,6 +73,7 @@ import pandas as pd
 
 from portsim.core.docking import leader_stop_offset
 from portsim.cosim.director import DirectorHost
+from portsim.cosim.loop import ROUTE_MIN_AHEAD_M
 from portsim.terminal.energy import CONTAINER_MASS_KG, SMALL_AGV_ENERGY, EnergyMeter, EnergySpec
 from portsim.terminal.ops import Task, TerminalOps
 from portsim.terminal.spots import BufferBays, SpotBook, StandstillMeter
@@ -103,12 +115,14 @@ class OpsDirector:
         a pair stays coupled after its job while the next work it gets is 40/45 ft."""
         if ops.fleet != "dual":
             raise ValueError("OpsDirector drives the dual (small-AGV) fleet")
+        if ops.travel is None:
+            raise ValueError("OpsDirector needs the fleet's travel times (TerminalOps travel=): pairs meet by them")
         self.ops = ops
         self.buffer = BufferBays(slots, "small", len(ops.carrier_ids))
         self.slots = self.buffer.assign_in_order(ops.carrier_ids)
         self.spots = SpotBook(points) if points is not None else None
         self.energy = EnergyMeter(energy, len(ops.carrier_ids))
-        self.standstill = StandstillMeter(len(ops.carrier_ids))
+        self.standstill = StandstillMeter(len(ops.carrier_ids), ids=ops.carrier_ids)
         self.container_mass_kg = dict(container_mass_kg)
         self._agvs = None  # AGV index of each carrier, in `ops.carrier_ids` order (set at the first update)
         self._odo_prev = np.zeros(len(ops.carrier_ids))  # [m] odometers at the last update
@@ -130,6 +144,7 @@ class OpsDirector:
         self.coupled: dict[str, str] = {}  # idle pairs still coupled: leader id -> follower id
         self.formation_rows: list[dict] = []
         self.kept_pair_tasks = 0
+        self._meetings: dict = {}  # `_meeting` plans by (pair, station, buffer epoch, where they stand)
 
     # ------------------------------------------------------------------ layout
     def agv_layout(self, spacing_m: float, wheelbase_m: float = 5.0):
@@ -167,12 +182,14 @@ class OpsDirector:
         sim.join(run.follower, run.leader)  # the leader is off the road: nothing to run into
         self.carriers[sim.ids[run.follower]].state = "driving"
 
-    def _send_to_buffer(self, sim: DirectorHost, agv: int, t_s: float, task_id: str = "") -> None:
-        """To the nearest free buffer bay (route length from where it stands): no work, or a new
-        pair's leader (`task_id`) on the road."""
+    def _send_to_buffer(self, sim: DirectorHost, agv: int, t_s: float, task_id: str = "",
+                        bay: int | None = None) -> None:
+        """To the nearest free buffer bay (route length from where it stands) when there is no
+        work, or to bay number `bay`, where a new pair (`task_id`) meets."""
         cid = sim.ids[agv]
         c = self.carriers[cid]
-        c.bay = self.buffer.nearest_free(cid, lambda edge, pos: sim.distance_to_m(agv, edge, pos))
+        c.bay = (self.buffer.take(cid, bay) if bay is not None
+                 else self.buffer.nearest_free(cid, lambda edge, pos: sim.distance_to_m(agv, edge, pos)))
         if not sim.drive(agv, None, 0.0, t_s, edge_id=c.bay[0], pos_m=c.bay[1]):
             raise RuntimeError(f"{cid}: no route to buffer bay {c.bay}")
         c.state, c.t_state_s, c.task_id = "home", t_s, task_id
@@ -241,6 +258,105 @@ class OpsDirector:
             del self.runs[tid]
             self._start(sim, task, t_s)
 
+    # ------------------------------------------------------------------ dispatch estimates
+    def _point_distance_m(self, sim: DirectorHost, a: str, b: str) -> float:
+        """Route length from station a's first spot to station b's [m] (container centres)."""
+        pa, pb = self._spots(sim).first(a), self._spots(sim).first(b)
+        return sim.route_m(pa.edge_id, pa.pos_m, pb.edge_id, pb.pos_m)
+
+    def _point_time_s(self, sim: DirectorHost, a: str, b: str) -> float:
+        """Seconds of the drive from station a's first spot to station b's (`drive_time_s`)."""
+        pa, pb = self._spots(sim).first(a), self._spots(sim).first(b)
+        return sim.drive_time_s(pa.edge_id, pa.pos_m, pb.edge_id, pb.pos_m)
+
+    def _eta_s(self, sim: DirectorHost, cid: str, station: str) -> float:
+        """Seconds an idle carrier (a lone one or a kept pair's leader) needs from where it
+        stands to the station's first spot, by the reference profile it will drive."""
+        spot = self._spots(sim).first(station)
+        return sim.drive_time_to_s(self.carriers[cid].agv, spot.edge_id, spot.pos_m)
+
+    def _distance_m(self, sim: DirectorHost, cid: str, station: str) -> float:
+        """The dispatcher's route length [m]: from where an idle carrier stands, or, for one
+        about to finish its task (soon-free), from the station of its last leg."""
+        task_id = self.ops.carrier_task(cid)
+        if task_id is not None:
+            return self.ops.point_distance_fn(self.ops.task(task_id).legs[-1].point_id, station)
+        return sim.dispatch_distance_m(self.carriers[cid].agv, self._spots(sim).first(station).point_id)
+
+    def _soon_free(self, sim: DirectorHost, t_s: float) -> dict[str, float]:
+        """Carriers on their task's last leg (a drop-off) -> seconds until they are free."""
+        out = {}
+        for tid, run in self.runs.items():
+            if self.ops.current_leg(tid) is not run.task.legs[-1]:
+                continue
+            # left of its drive: the remaining reference at cruise speed (it is on its way)
+            arrive_s = self.ops.travel_s(sim.remaining_m(run.leader)) if run.phase == "to_drop" else 0.0
+            for cid in run.task.carrier_ids:
+                out[cid] = self.ops.free_in_s(t_s, cid, arrive_s)
+        return out
+
+    def _unit(self, sim: DirectorHost, chosen: tuple[str, ...], station: str) -> tuple[tuple[str, ...], float]:
+        """(carriers leader first, ETA at the station's first spot [s]) of the unit the chosen
+        carriers make: a lone carrier or a kept pair drives there; a new pair meets first
+        (`_meeting`)."""
+        if len(chosen) == 1 or self.coupled.get(chosen[0]) == chosen[1]:
+            return chosen, self._eta_s(sim, chosen[0], station)
+        if self.coupled.get(chosen[1]) == chosen[0]:
+            return chosen[::-1], self._eta_s(sim, chosen[1], station)
+        leader, follower, *_bays, eta_s = self._meeting(sim, chosen, station)
+        return (leader, follower), eta_s
+
+    def _meeting(self, sim: DirectorHost, pair: tuple[str, str], station: str, fixed: bool = False):
+        """Where and how a new pair meets so that it reaches the pick-up soonest: (leader id,
+        follower id, the leader's bay, the follower's bay or None, ETA [s]); bays by index.
+
+        The pair forms at a buffer bay, off the road (module docstring). The leader's bay: the
+        one it is parked in, or, on the road, any free one; either carrier may lead. The
+        follower, when it is on the road and the bay right behind the leader's is free, parks
+        there meanwhile (both drive at once, each to its own bay: neither stands on the lane
+        waiting) and then closes up the last metre: ETA = the longer of the two runs + the pair's
+        run from the bay to the pick-up. Otherwise it sets off once its leader is parked: ETA =
+        leader's run + the follower's to the pose behind the bay + the pair's run; a follower
+        holding on the road meanwhile must not stand on its leader's way there. Runs by
+        `drive_time_s` (the reference profiles they will drive). `fixed`: the first of `pair`
+        leads. Cached until a carrier moves or a bay changes hands."""
+        spot = self._spots(sim).first(station)
+        pair = pair if fixed else tuple(sorted(pair))
+        coupled = set(self.coupled) | set(self.coupled.values())  # a split moves a follower's resting place
+        key = (pair, fixed, station, self.buffer.epoch,
+               tuple((sim.odometer_m(self.carriers[c].agv), c in coupled) for c in pair))
+        if key in self._meetings:
+            return self._meetings[key]
+        back = sim.spacing_m - sim.geometry.wheelbase_m  # [m] the follower's front axle behind its leader's
+        margin = sim.spacing_m + sim.geometry.front_overhang_m + sim.geometry.rear_overhang_m  # [m] a pair's length
+        free = self.buffer.free()
+        bays = self.buffer.bays
+        best = blocked = None
+        for leader, follower in ((pair,) if fixed else (pair, pair[::-1])):
+            lc, fc = self.carriers[leader], self.carriers[follower]
+            for k in ([self.buffer.bay_of(leader)] if lc.state == "parked" else free):
+                edge, pos = bays[k]
+                t_lead = 0.0 if lc.state == "parked" else sim.drive_time_to_s(lc.agv, edge, pos)
+                t_pair = sim.drive_time_s(edge, pos, spot.edge_id, spot.pos_m)
+                kb = self.buffer.behind(k)
+                if (lc.state != "parked" and fc.state == "free" and kb is not None and kb in free
+                        and pos - back - bays[kb][1] >= ROUTE_MIN_AHEAD_M - 1e-6):
+                    plan = (leader, follower, k, kb,
+                            max(t_lead, sim.drive_time_to_s(fc.agv, *bays[kb])) + t_pair)
+                else:
+                    plan = (leader, follower, k, None, t_lead + sim.drive_time_to_s(fc.agv, edge, pos - back) + t_pair)
+                    if lc.state != "parked" and sim.stands_in_way(lc.agv, edge, pos, fc.agv, margin):
+                        if blocked is None or plan[4] < blocked[4] - 1e-9:
+                            blocked = plan
+                        continue
+                if best is None or plan[4] < best[4] - 1e-9:
+                    best = plan
+        best = best or blocked  # every way blocked (roles fixed): the leader waits for its follower to leave
+        if len(self._meetings) > 4096:
+            self._meetings.clear()
+        self._meetings[key] = best
+        return best
+
     # ------------------------------------------------------------------ per step
     def update(self, sim: DirectorHost, t_s: float) -> None:
         ops = self.ops
@@ -280,9 +396,12 @@ class OpsDirector:
         # dispatched where they stand: in a bay, or at the spot where their task just ended
         idle = self._idle(sim)
         if idle and ops.pending():
-            spots = self._spots(sim)
-            tasks = ops.dispatch(t_s, idle, lambda cid, pid: sim.dispatch_distance_m(
-                self.carriers[cid].agv, spots.first(pid).point_id), coupled=self.coupled)
+            if ops.point_distance_fn is None:
+                ops.point_distance_fn = lambda a, b: self._point_distance_m(sim, a, b)
+                ops.point_time_fn = lambda a, b: self._point_time_s(sim, a, b)
+            soon = self._soon_free(sim, t_s) if ops.policy.uses_soon_free else None
+            tasks = ops.dispatch(t_s, idle, lambda cid, pid: self._distance_m(sim, cid, pid), coupled=self.coupled,
+                                 unit_fn=lambda chosen, pid: self._unit(sim, chosen, pid), soon_free=soon)
             self._ops_changed |= bool(tasks)
             for task in tasks:
                 self._start(sim, task, t_s)
@@ -308,6 +427,9 @@ class OpsDirector:
                 if cid in (lead_id, fol_id) and not kept:
                     self._split_kept(sim, lead_id)
         new_pair = follower is not None and not kept
+        bays = (None, None)
+        if new_pair:  # the meeting bays, with the roles the dispatcher was given
+            bays = self._meeting(sim, (task.leader_id, task.follower_id), task.legs[0].point_id, fixed=True)[2:4]
         run = _TaskRun(task, "to_bay" if new_pair else "to_pick", leader, follower, t_s)
         self.runs[task.task_id] = run
         for agv in (leader, follower):
@@ -316,7 +438,9 @@ class OpsDirector:
                 c.task_id = task.task_id
                 if new_pair:  # held until the leader is parked in a bay, where the pair forms
                     if agv == leader and c.state != "parked":
-                        self._send_to_buffer(sim, agv, t_s, task_id=task.task_id)
+                        self._send_to_buffer(sim, agv, t_s, task_id=task.task_id, bay=bays[0])
+                    elif agv == follower and bays[1] is not None:  # meanwhile in the bay behind
+                        self._send_to_buffer(sim, agv, t_s, task_id=task.task_id, bay=bays[1])
                     else:
                         c.state = "held" if c.state == "parked" else "held_road"
                 else:
@@ -359,13 +483,14 @@ class OpsDirector:
     def _advance(self, sim: DirectorHost, run: _TaskRun, t_s: float) -> None:
         ops, tid = self.ops, run.task.task_id
         leader, follower = run.leader, run.follower
-        if run.phase == "to_bay":  # a new pair: its leader parked in a bay before it forms
+        if run.phase == "to_bay":  # a new pair: its leader (and its follower, if it can) parked in bays
             lc, fc = self.carriers[sim.ids[leader]], self.carriers[sim.ids[follower]]
-            if lc.state == "home" and sim.arrived(leader) and sim.settled(leader, lc.t_state_s, t_s):
-                sim.park_here(leader)
-                sim.park(leader)
-                lc.state = "held"
-            if lc.state == "held":
+            for agv, c in ((leader, lc), (follower, fc)):
+                if c.state == "home" and sim.arrived(agv) and sim.settled(agv, c.t_state_s, t_s):
+                    sim.park_here(agv)
+                    sim.park(agv)
+                    c.state = "held"
+            if lc.state == "held" and fc.state != "home":
                 lc.state = "waiting"  # in its bay, for its follower
                 run.phase, run.t_phase_s = "join", t_s
                 if fc.state == "held":  # parked: out when the lane is clear

@@ -242,7 +242,9 @@ def compute_kpis(fleet: str, jobs: pd.DataFrame, cranes: pd.DataFrame, carriers:
     m["unfinished_early_jobs"] = float(len(early) - int(early.job_id.isin(done.job_id).sum()))
     m["max_standstill_outside_buffer_s"] = float(e.get("max_standstill_outside_buffer_s", math.nan))
     m.update(fault_kpis(faults, end_s))
-    return {"fleet": fleet, "metrics": m,
+    standstill = {"s": m["max_standstill_outside_buffer_s"], "vehicle": str(e.get("max_standstill_vehicle", "")),
+                  "start_s": float(e.get("max_standstill_start_s", math.nan))}
+    return {"fleet": fleet, "metrics": m, "longest_standstill": standstill,
             "cranes": {r.crane_id: {k: float(getattr(r, k)) for k in ck.columns if k != "crane_id"} for r in ck.itertuples()},
             "zones": occ, "queues": qk, "docking": dk}
 

@@ -36,8 +36,7 @@ Model
   stacking-crane queueing model (blocks serve any number of carriers at once; the network's one
   transfer lane per block serialises them physically).
 * **Dispatch.** Candidates are the next undispatched job of each crane, taken in order of the
-  crane's estimated ready time for that job (crane's next ready time + cycle x moves still ahead
-  of it in its queue; ties by crane order): earliest first, so cranes get carriers round-robin
+  crane's estimated ready time for that job (`_ready_estimate_s`, ties by crane order): earliest first, so cranes get carriers round-robin
   by urgency. Strict priority: if the first candidate needs more idle carriers than there are,
   dispatch stops for this step (a 40 ft job is not starved by 20 ft jobs).
   - dual fleet (small AGVs): 20 ft -> one carrier; 40/45 ft -> two, chosen by the policy; the
@@ -53,10 +52,22 @@ Model
     task by task, the smallest `distance_fn(carrier, point)` to the pick-up, ties by the order
     of the idle list), `Assignment` (all at once, least empty drive plus crane wait, scipy's
     linear_sum_assignment) or `FirstIdle` (the idle list's order; tests).
-  - horizon (`horizon_s`, scenario `[dispatch] horizon_s`): a move is dispatched only once its
-    crane's estimated ready time is at most that far ahead (the most urgent first, so nothing
-    is then due): carriers sent for moves due much later would stand in the crane's queue, and
-    a move dispatched near the end of a run would not be finished by it.
+  - horizon (`horizon_s`, scenario `[dispatch] horizon_s`): a move is a candidate only once its
+    crane's estimated ready time is at most that far ahead.
+  - slack (`slack_s`, scenario `[dispatch] slack_s`): a candidate is dispatched only once its
+    carriers' estimated arrival at the pick-up (`travel`, or the loop's `unit_fn`: a new pair's
+    formation included; times `traffic_factor`, the fleet's last empty runs against their
+    ETAs) is at most `slack_s` before they are needed there (a load: the crane's
+    ready time less the block handover and the loaded run, `_pickup_to_crane_s`); until then it
+    waits, and so do its crane's later moves. Carriers sent earlier would stand at (or queue
+    for) the crane's spots, and a move dispatched long before its crane is ready would not be
+    finished by a run's end. The crane's ready estimate (`_ready_estimate_s`) runs its queue
+    forward from its next ready time (not before now): each move ahead starts when its carrier
+    is there (docked, or its dispatch ETA) and the next is ready a cycle later, so a late carrier
+    delays the moves behind it.
+  - soon-free carriers: a policy that uses them (`Assignment`) is also offered the carriers on
+    their task's last leg with the seconds until they are free (`free_in_s`); a task given one
+    waits for it.
   - kept pairs: a pair still coupled from its last 40/45 ft job (`coupled` in `dispatch`) takes
     the round's next pair task before single carriers are paired for it.
   - **reassignment** (`reassign`): a task whose carriers have no box on board (a carrier out of
@@ -85,7 +96,7 @@ CARRIER_STATES = ("idle", "empty", "loaded", "docking", "waiting", "handover")
 EPS_S = 1e-9
 JOB_COLUMNS = ["job_id", "kind", "size_ft", "teu", "crane_id", "block_id", "fleet", "task_id", "carrier_ids",
                "assigned_s", "pickup_docked_s", "pickup_done_s", "dropoff_docked_s", "dropoff_done_s",
-               "crane_seq", "crane_ready_s", "crane_start_s", "crane_done_s"]
+               "crane_seq", "crane_ready_s", "crane_start_s", "crane_done_s", "pickup_eta_s"]
 CRANE_COLUMNS = ["crane_id", "moves", "teu", "work_start_s", "work_end_s", "busy_s", "wait_s", "idle_s",
                  "resequenced", "out_of_sequence", "moves_left"]
 CARRIER_COLUMNS = ["carrier_id", "state", "start_s", "end_s"]
@@ -94,6 +105,7 @@ QUEUE_COLUMNS = ["time_s", "point_id", "queue"]
 
 DistanceFn = Callable[[str, str], float]  # (carrier_id, point_id) -> route length [m]
 PointDistanceFn = Callable[[str, str], float]  # (from point_id, to point_id) -> route length [m]
+UnitFn = Callable[[tuple, str], tuple]  # (carrier ids, point_id) -> (carrier ids leader first, ETA at the point [s])
 
 
 @dataclass(frozen=True)
@@ -124,20 +136,50 @@ class Task:
 
 @dataclass(frozen=True)
 class Request:
-    """One task the dispatcher is about to start: `n` carriers to the pick-up `point_id`, whose
-    crane (or, for loads, the crane the box goes to) is estimated ready in `lead_s` [s]."""
+    """One task the dispatcher is about to start: `n` carriers to the pick-up `point_id`, needed
+    there in `lead_s` [s] (a discharge: its crane's estimated ready time; a load: the time that
+    leaves for the block handover and the loaded run to the crane before the crane is ready)."""
 
     point_id: str
     n: int
     lead_s: float
 
 
+@dataclass(frozen=True)
+class TravelTime:
+    """Seconds a carrier needs for a route of `d` metres from rest to rest: a trapezoidal speed
+    profile at `speed_mps` (accelerating at `accel_mps2`, braking at `decel_mps2`; inf: at once),
+    triangular when the route is too short to reach the speed. The dispatcher's ETA."""
+
+    speed_mps: float
+    accel_mps2: float = math.inf
+    decel_mps2: float = math.inf
+
+    def __post_init__(self):
+        if not (self.speed_mps > 0 and self.accel_mps2 > 0 and self.decel_mps2 > 0):
+            raise ValueError(f"speed, acceleration and deceleration must be > 0, got {self}")
+
+    def __call__(self, d_m):
+        import numpy as np
+
+        d = np.asarray(d_m, dtype=float)
+        v = self.speed_mps
+        k = 1.0 / self.accel_mps2 + 1.0 / self.decel_mps2  # [s^2/m] time lost per m/s of speed gained and shed
+        ramp_m = 0.5 * v * v * k  # [m] to reach v and stop again
+        out = np.where(d >= ramp_m, d / v + 0.5 * v * k, np.sqrt(2.0 * np.maximum(d, 0.0) * k))
+        return float(out) if out.ndim == 0 else out
+
+
 class DispatchPolicy(Protocol):
     name: str
+    uses_soon_free: bool  # also offered carriers that finish their task soon (`soon` below)
 
-    def assign(self, requests: Sequence[Request], idle: Sequence[str], distance_fn: DistanceFn) -> list[tuple[str, ...]]:
-        """Distinct carriers out of `idle` for every request (sum of n <= len(idle)), in request
-        order; within a request the first is the leader."""
+    def assign(self, requests: Sequence[Request], idle: Sequence[str], distance_fn: DistanceFn,
+               soon: Mapping[str, float] | None = None) -> list[tuple[str, ...]]:
+        """Distinct carriers for every request (sum of n <= len(idle)), in request order; within
+        a request the first is the leader. Out of `idle`, and, for a policy that uses them, out
+        of `soon` (carrier -> seconds until it is free; `distance_fn` then measures from where
+        it will be free): a request given a soon-free carrier waits for it."""
 
 
 def _leader_first(point_id: str, chosen: Sequence[str], distance_fn: DistanceFn) -> tuple[str, ...]:
@@ -149,7 +191,9 @@ def _leader_first(point_id: str, chosen: Sequence[str], distance_fn: DistanceFn)
 class _Sequential:
     """Requests served one after the other, each by `choose` out of the carriers still free."""
 
-    def assign(self, requests, idle, distance_fn):
+    uses_soon_free = False
+
+    def assign(self, requests, idle, distance_fn, soon=None):
         free, out = list(idle), []
         for r in requests:
             chosen = self.choose(r.point_id, r.n, free, distance_fn)
@@ -184,39 +228,44 @@ class Assignment:
 
     A request for n carriers is n columns; carrier i in column j costs
 
-        eta_ij + max(0, eta_ij - lead_j),   eta_ij = distance_fn(i, point_j) / speed_mps
+        eta_ij + max(0, eta_ij - lead_j),   eta_ij = free_i + travel(distance_fn(i, point_j))
 
-    [s]: the empty drive plus the crane's wait for it. While every carrier can be there in time
-    this minimises the fleet's total empty driving (greedy nearest-first, job by job, does not);
-    a carrier that would make a crane wait counts that wait on top. A pair's leader is its
-    carrier nearer to the pick-up."""
+    [s]: the carrier's arrival (`TravelTime` of its empty drive, after `free_i`, the seconds
+    until it finishes its task: 0 for an idle carrier, `soon` for one about to finish) plus the
+    wait it would cost the crane. While every carrier can be there in time this minimises the
+    fleet's total empty driving (greedy nearest-first, job by job, does not); a carrier that
+    would make a crane wait counts that wait on top. A request given a soon-free carrier waits
+    for it (the dispatcher holds it this round). A pair's leader is its carrier nearer to the
+    pick-up."""
 
     name = "assignment"
+    uses_soon_free = True
 
-    def __init__(self, speed_mps: float):
-        if not speed_mps > 0:
-            raise ValueError(f"speed_mps must be > 0, got {speed_mps}")
-        self.speed_mps = float(speed_mps)
+    def __init__(self, travel: TravelTime):
+        self.travel = travel
 
-    def cost_matrix(self, requests: Sequence[Request], idle: Sequence[str], distance_fn: DistanceFn):
-        """[s], one row per idle carrier, one column per carrier slot (request r repeated r.n times)."""
+    def cost_matrix(self, requests: Sequence[Request], carriers: Sequence[str], distance_fn: DistanceFn,
+                    soon: Mapping[str, float] | None = None):
+        """[s], one row per carrier, one column per carrier slot (request r repeated r.n times)."""
         import numpy as np
 
         cols = [r for r in requests for _ in range(r.n)]
-        eta = np.array([[float(distance_fn(c, r.point_id)) for r in cols] for c in idle]).reshape(len(idle), len(cols))
-        eta /= self.speed_mps
+        d = np.array([[float(distance_fn(c, r.point_id)) for r in cols] for c in carriers]).reshape(len(carriers), len(cols))
+        free = np.array([float((soon or {}).get(c, 0.0)) for c in carriers])[:, None]
+        eta = free + self.travel(d)
         lead = np.array([r.lead_s for r in cols], dtype=float)
         return eta + np.maximum(0.0, eta - lead)
 
-    def assign(self, requests, idle, distance_fn):
+    def assign(self, requests, idle, distance_fn, soon=None):
         from scipy.optimize import linear_sum_assignment
 
-        cost = self.cost_matrix(requests, idle, distance_fn)
+        carriers = list(idle) + [c for c in (soon or {}) if c not in idle]
+        cost = self.cost_matrix(requests, carriers, distance_fn, soon)
         rows, cols = linear_sum_assignment(cost)
         carrier_of_col = dict(zip(cols.tolist(), rows.tolist()))
         out, k = [], 0
         for r in requests:
-            chosen = [idle[carrier_of_col[k + i]] for i in range(r.n)]
+            chosen = [carriers[carrier_of_col[k + i]] for i in range(r.n)]
             out.append(_leader_first(r.point_id, chosen, distance_fn))
             k += r.n
         return out
@@ -225,12 +274,12 @@ class Assignment:
 POLICY_NAMES = ("nearest", "assignment")  # the scenario's [dispatch] policy
 
 
-def make_policy(name: str, speed_mps: float) -> DispatchPolicy:
-    """The policy a scenario names; `speed_mps`: the fleet's cruise speed (assignment's ETAs)."""
+def make_policy(name: str, travel: TravelTime) -> DispatchPolicy:
+    """The policy a scenario names; `travel`: the fleet's travel times (assignment's ETAs)."""
     if name == "nearest":
         return NearestFirst()
     if name == "assignment":
-        return Assignment(speed_mps)
+        return Assignment(travel)
     raise ValueError(f"dispatch policy must be one of {POLICY_NAMES}, got {name!r}")
 
 
@@ -248,6 +297,8 @@ class _JobRec:
     crane_ready_s: float = math.nan
     crane_start_s: float = math.nan
     crane_done_s: float = math.nan
+    pickup_eta_s: float = math.nan  # the dispatcher's estimate of pickup_docked_s
+    crane_eta_s: float = math.nan  # and of the carrier's docking at the crane (the pick-up, or a load's drop-off)
 
 
 @dataclass
@@ -280,6 +331,11 @@ class _TaskState:
     docked_s: float = math.nan
     handover_end_s: float = math.nan  # block legs
     done_s: float = math.nan
+    raw_eta_s: float = math.nan  # [s] the loop's ETA for the empty run, before `traffic_factor`
+
+
+TRAFFIC_WINDOW = 20  # empty runs the traffic factor is taken over (about 10 minutes of a fleet's work)
+TRAFFIC_MIN_RUNS = 5  # fewer: factor 1
 
 
 class TerminalOps:
@@ -292,7 +348,8 @@ class TerminalOps:
     def __init__(self, jobs: Sequence[Job], cranes: Sequence[CraneSpec], blocks: Sequence[BlockSpec], fleet: str,
                  carrier_ids: Sequence[str], policy: DispatchPolicy | None = None, start_s: float = 0.0,
                  point_distance_fn: PointDistanceFn | None = None, resequence_after_s: float = 60.0,
-                 max_in_flight_per_crane: int | None = None, horizon_s: float = math.inf):
+                 max_in_flight_per_crane: int | None = None, horizon_s: float = math.inf,
+                 travel: TravelTime | None = None, slack_s: float = math.inf, keep_slack_s: float | None = None):
         if fleet not in FLEETS:
             raise ValueError(f"fleet must be one of {FLEETS}, got {fleet!r}")
         if not carrier_ids:
@@ -303,9 +360,15 @@ class TerminalOps:
         self.policy = policy or NearestFirst()
         self.start_s = float(start_s)
         self.point_distance_fn = point_distance_fn
+        self.point_time_fn: PointDistanceFn | None = None  # (from point, to point) -> [s], set by a loop that knows better
         self.resequence_after_s = float(resequence_after_s)
         self.max_in_flight_per_crane = max_in_flight_per_crane
         self.horizon_s = float(horizon_s)  # [s] dispatch a move only this long before its crane is ready
+        if math.isfinite(slack_s) and travel is None:
+            raise ValueError("a finite slack_s needs the fleet's travel times (travel=)")
+        self.travel = travel  # the fleet's ETAs (the slack rule, loads' time from block to crane)
+        self.slack_s = float(slack_s)  # [s] a task's carriers are sent at most this early for it
+        self.keep_slack_s = self.slack_s if keep_slack_s is None else float(keep_slack_s)  # [s] a kept pair's
         self.carrier_ids = tuple(carrier_ids)
         self.cranes: dict[str, _CraneState] = {}
         for k, spec in enumerate(cranes):
@@ -331,6 +394,7 @@ class TerminalOps:
         self._carrier_rows: list[tuple[str, str, float, float]] = []
         self._queue_len: dict[str, int] = {}
         self._queue_rows: list[tuple[float, str, int]] = []
+        self._runs_s: list[tuple[float, float]] = []  # (ETA, actual) [s] of the last empty runs
         self._t_s = self.start_s
 
     # ------------------------------------------------------------------ queries
@@ -467,6 +531,9 @@ class TerminalOps:
         if ts.status not in ("driving", "approach"):
             raise ValueError(f"task {task_id}: docked twice at {point_id!r}")
         ts.docked_s = t
+        if ts.leg_k == 0 and ts.raw_eta_s > 0.0:  # an empty run ends: its time against its ETA
+            self._runs_s.append((ts.raw_eta_s, t - ts.assigned_s))
+            del self._runs_s[:-TRAFFIC_WINDOW]
         for jid in leg.job_ids:
             rec = self.jobs[jid]
             if leg.action == "pickup":
@@ -539,8 +606,22 @@ class TerminalOps:
     def _in_flight(self, c: _CraneState) -> int:
         return sum(1 for j in c.queue if self.jobs[j].task_id)
 
-    def _candidate(self) -> tuple[_CraneState, float] | tuple[None, float]:
-        """The crane whose next undispatched job is most urgent and that job's estimated ready time [s]."""
+    def _ready_estimate_s(self, c: _CraneState, t: float, n_ahead: int) -> float:
+        """When the crane will be ready for the move behind the first `n_ahead` of its queue [s]:
+        from its next ready time (not before now: a waiting crane is ready at the earliest now),
+        each move ahead starts when both the crane and its carrier are there (docked, or its
+        dispatch ETA at the crane, not before now; a move without a carrier yet: now) and the
+        next is ready a cycle later."""
+        ready = c.current_end_s + c.rest_s if c.current is not None else max(c.ready_s, t)
+        for jid in c.queue[:n_ahead]:
+            rec = self.jobs[jid]
+            arrive = c.docked.get(jid, max(rec.crane_eta_s, t) if not math.isnan(rec.crane_eta_s) else t)
+            ready = max(ready, arrive) + c.spec.cycle_s
+        return ready
+
+    def _candidate(self, t: float) -> tuple[_CraneState, float] | tuple[None, float]:
+        """The crane whose next undispatched job is most urgent and that job's estimated ready
+        time [s] (`_ready_estimate_s`)."""
         best, best_key = None, None
         for c in self.cranes.values():
             if c.next_dispatch >= len(c.jobs):
@@ -548,9 +629,7 @@ class TerminalOps:
             if self.max_in_flight_per_crane is not None and self._in_flight(c) >= self.max_in_flight_per_crane:
                 continue
             jid = c.jobs[c.next_dispatch]
-            base = c.current_end_s + c.rest_s if c.current is not None else c.ready_s
-            ahead = c.queue.index(jid) if jid in c.queue else 0
-            key = (base + ahead * c.spec.cycle_s, c.order)
+            key = (self._ready_estimate_s(c, t, c.queue.index(jid) if jid in c.queue else 0), c.order)
             if best_key is None or key < best_key:
                 best, best_key = c, key
         return (best, best_key[0]) if best is not None else (None, math.nan)
@@ -591,15 +670,82 @@ class TerminalOps:
             return (Leg(crane, "pickup", ids),) + tuple(Leg(p, "dropoff", js) for p, js in block_legs)
         return tuple(Leg(p, "pickup", js) for p, js in block_legs) + (Leg(crane, "dropoff", ids),)
 
+    def travel_s(self, d_m: float) -> float:
+        """[s] for an empty or loaded run of `d_m` metres (the fleet's `TravelTime`; 0 without)."""
+        return 0.0 if self.travel is None else float(self.travel(d_m))
+
+    @property
+    def traffic_factor(self) -> float:
+        """How much longer than their ETAs the fleet's last empty runs took: sum of actual over
+        sum of estimated times of the last `TRAFFIC_WINDOW` (1 before `TRAFFIC_MIN_RUNS`). The
+        ETAs leave out traffic (queues, yielding at junctions); the dispatcher scales them by it."""
+        if len(self._runs_s) < TRAFFIC_MIN_RUNS:
+            return 1.0
+        return sum(a for _, a in self._runs_s) / sum(e for e, _ in self._runs_s)
+
+    def _pickup_to_crane_s(self, jobs: list[Job]) -> float:
+        """[s] from docking at a task's first pick-up to docking at its crane: 0 for a discharge
+        (the crane is the pick-up); for a load the block handovers and the loaded runs between."""
+        if jobs[0].kind == "discharge":
+            return 0.0
+        route = list(dict.fromkeys(j.block_id for j in jobs)) + [jobs[0].crane_id]
+        return sum(self.blocks[j.block_id].handover_s for j in jobs) + self.traffic_factor * sum(
+            self.point_time_s(a, b) for a, b in zip(route[:-1], route[1:]))
+
+    def point_time_s(self, a: str, b: str) -> float:
+        """[s] of the run from point a to point b: the loop's `point_time_fn` when it gives one,
+        else `travel_s` of `point_distance_fn`'s route (0 without either)."""
+        if a == b:
+            return 0.0
+        if self.point_time_fn is not None:
+            return float(self.point_time_fn(a, b))
+        return self.travel_s(self._pd(a, b)) if self.point_distance_fn is not None else 0.0
+
+    def free_in_s(self, t: float, carrier_id: str, arrive_in_s: float = 0.0) -> float:
+        """[s] until the carrier's task is over when it is on its last leg (a drop-off), given
+        that it docks there in `arrive_in_s` (0 when docked); inf when it has more legs or no
+        task. Blocks: the handover; cranes: the crane's estimated ready time for it, handling."""
+        tid = self._carrier_task.get(carrier_id)
+        if tid is None:
+            return math.inf
+        ts = self.tasks[tid]
+        if ts.leg_k != len(ts.task.legs) - 1:
+            return math.inf
+        leg = ts.task.legs[ts.leg_k]
+        arrive_in_s *= self.traffic_factor
+        if leg.point_id in self.blocks:
+            if ts.status == "handover":
+                return max(0.0, ts.handover_end_s - t)
+            return arrive_in_s + self.blocks[leg.point_id].handover_s * len(leg.job_ids)
+        c = self.cranes[leg.point_id]
+        ends = [self.jobs[j].crane_done_s for j in leg.job_ids]
+        if c.current in leg.job_ids:
+            return max(0.0, c.current_end_s - t)
+        if all(not math.isnan(e) for e in ends):
+            return 0.0
+        ahead = min(c.queue.index(j) for j in leg.job_ids if j in c.queue)
+        return max(self._ready_estimate_s(c, t, ahead) - t, arrive_in_s) + c.spec.handling_s * len(leg.job_ids)
+
     def dispatch(self, t: float, idle_ids: Sequence[str], distance_fn: DistanceFn,
-                 coupled: Mapping[str, str] | None = None) -> list[Task]:
+                 coupled: Mapping[str, str] | None = None, unit_fn: UnitFn | None = None,
+                 soon_free: Mapping[str, float] | None = None) -> list[Task]:
         """Assign jobs to idle carriers. `idle_ids`: carriers the loop can send now, in a
         deterministic order (carriers the ops knows to be busy are skipped). `coupled`: idle
         pairs still coupled from their last 40/45 ft job (leader -> follower, both in idle_ids):
         the round's pair tasks, in urgency order, take the coupled pair whose leader is nearest
         to the pick-up (ties: the mapping's order) before the policy pairs single carriers; a
-        coupled pair not taken is two single carriers to the policy. Returns the new tasks, in
-        dispatch order; each task's carriers are busy until `task_done`."""
+        coupled pair not taken is two single carriers to the policy.
+
+        Timing (`slack_s`): a task is started only when its carriers would reach the pick-up at
+        most `slack_s` (a kept pair: `keep_slack_s`, it saves a formation) before they are
+        needed there (`Request.lead_s`); else it waits, and so do its crane's later moves
+        (cranes work in order). `unit_fn(carriers, point)` gives the
+        loop's (carriers leader first, ETA [s]) of a unit made of the chosen carriers (a new
+        pair forms before it drives); default: the nearer leads, ETA = the longer `travel_s`.
+        `soon_free` (carrier -> seconds until it is free, see `free_in_s`; `distance_fn` then
+        measures from its last leg's point) is offered to a policy that uses it: a task given a
+        soon-free carrier waits for it. Returns the new tasks, in dispatch order; each task's
+        carriers are busy until `task_done`."""
         self.step(t)
         unknown = [c for c in idle_ids if c not in self._carrier_state]
         if unknown:
@@ -611,17 +757,17 @@ class TerminalOps:
         requests: list[Request] = []
         budget = len(free)
         while budget:
-            crane, ready_s = self._candidate()
+            crane, ready_s = self._candidate(t)
             if crane is None or ready_s - t > self.horizon_s + EPS_S:
                 break
             jobs = self._jobs_of_next_task(crane)
             n = 2 if self.fleet == "dual" and jobs[0].size_ft != 20 else 1
             if n > budget:
                 break
-            crane.next_dispatch += len(jobs)  # committed: every request of the round is served
+            crane.next_dispatch += len(jobs)  # taken back below for a task that waits
             budget -= n
             batch.append((crane, jobs))
-            requests.append(Request(jobs[0].pickup_point, n, ready_s - t))
+            requests.append(Request(jobs[0].pickup_point, n, ready_s - t - self._pickup_to_crane_s(jobs)))
         if not batch:
             return []
         assigned: list[tuple[str, ...] | None] = [None] * len(requests)
@@ -632,28 +778,54 @@ class TerminalOps:
                 best = min(range(len(pairs)), key=lambda i: (float(distance_fn(pairs[i][0], r.point_id)), i))
                 assigned[k] = pairs.pop(best)
                 pool = [c for c in pool if c not in assigned[k]]
+        soon = ({c: float(s) for c, s in (soon_free or {}).items() if c not in free and math.isfinite(s)}
+                if self.policy.uses_soon_free else {})
         rest = [k for k, a in enumerate(assigned) if a is None]
         if rest:
-            for k, chosen in zip(rest, self.policy.assign([requests[k] for k in rest], pool, distance_fn)):
+            for k, chosen in zip(rest, self.policy.assign([requests[k] for k in rest], pool, distance_fn, soon or None)):
                 assigned[k] = chosen
         flat = [c for chosen in assigned for c in chosen]
         if (len(assigned) != len(requests) or any(len(a) != r.n for a, r in zip(assigned, requests))
-                or len(set(flat)) != len(flat) or any(c not in free for c in flat)):
+                or len(set(flat)) != len(flat) or any(c not in free and c not in soon for c in flat)):
             raise ValueError(f"policy {self.policy.name!r} chose {assigned} out of {free} (needed {[r.n for r in requests]})")
         out: list[Task] = []
-        for (crane, jobs), chosen in zip(batch, assigned):
-            chosen = tuple(chosen)
-            legs = self._legs(jobs, chosen[0], distance_fn)
-            task = Task(f"T{len(self.tasks) + 1:04d}", chosen, chosen[0], legs)
-            self.tasks[task.task_id] = _TaskState(task, t)
-            for j in jobs:
-                rec = self.jobs[j.job_id]
-                rec.task_id, rec.carrier_ids, rec.assigned_s = task.task_id, chosen, t
-            for cid in chosen:
-                self._carrier_task[cid] = task.task_id
-                self._set_carrier(t, cid, "empty")
-            out.append(task)
+        factor = self.traffic_factor
+        waiting: set[str] = set()  # cranes whose next move waits this round
+        for (crane, jobs), chosen, r in zip(batch, assigned, requests):
+            key = crane.spec.point_id
+            if key not in waiting and all(c in free for c in chosen):
+                if unit_fn is not None:
+                    ordered, eta_s = unit_fn(tuple(chosen), r.point_id)
+                    if sorted(ordered) != sorted(chosen):
+                        raise ValueError(f"unit_fn turned carriers {chosen} into {ordered}")
+                    chosen = ordered
+                else:
+                    eta_s = max(self.travel_s(distance_fn(c, r.point_id)) for c in chosen)
+                kept = r.n == 2 and (coupled or {}).get(chosen[0]) == chosen[1]
+                # needed when: again, with the ETAs of this round's earlier moves of the crane
+                lead_s = (self._ready_estimate_s(crane, t, crane.queue.index(jobs[0].job_id)) - t
+                          - self._pickup_to_crane_s(jobs))
+                if lead_s <= eta_s * factor + (self.keep_slack_s if kept else self.slack_s) + EPS_S:
+                    out.append(self._start_task(t, jobs, tuple(chosen), distance_fn, eta_s, factor))
+                    continue
+            waiting.add(key)
+            crane.next_dispatch -= len(jobs)  # not yet: this move and the crane's later ones
         return out
+
+    def _start_task(self, t: float, jobs: list[Job], chosen: tuple[str, ...], distance_fn: DistanceFn,
+                    raw_eta_s: float, factor: float) -> Task:
+        legs = self._legs(jobs, chosen[0], distance_fn)
+        task = Task(f"T{len(self.tasks) + 1:04d}", chosen, chosen[0], legs)
+        self.tasks[task.task_id] = _TaskState(task, t, raw_eta_s=raw_eta_s)
+        eta_s = t + raw_eta_s * factor
+        for j in jobs:
+            rec = self.jobs[j.job_id]
+            rec.task_id, rec.carrier_ids, rec.assigned_s, rec.pickup_eta_s = task.task_id, chosen, t, eta_s
+            rec.crane_eta_s = eta_s + self._pickup_to_crane_s(jobs)
+        for cid in chosen:
+            self._carrier_task[cid] = task.task_id
+            self._set_carrier(t, cid, "empty")
+        return task
 
     def can_reassign(self, task_id: str) -> bool:
         """The task is on its way and none of its carriers has a box on board (a box stays with
@@ -697,7 +869,8 @@ class TerminalOps:
             j = r.job
             rows.append([j.job_id, j.kind, j.size_ft, j.teu, j.crane_id, j.block_id, self.fleet, r.task_id,
                          " ".join(r.carrier_ids), r.assigned_s, r.pickup_docked_s, r.pickup_done_s, r.dropoff_docked_s,
-                         r.dropoff_done_s, r.crane_seq, r.crane_ready_s, r.crane_start_s, r.crane_done_s])
+                         r.dropoff_done_s, r.crane_seq, r.crane_ready_s, r.crane_start_s, r.crane_done_s,
+                         r.pickup_eta_s])
         return pd.DataFrame(rows, columns=JOB_COLUMNS)
 
     def crane_frame(self, t_end: float) -> pd.DataFrame:

@@ -12,7 +12,7 @@ import pandas as pd
 
 from portsim.core.approach import ApproachSettings
 from portsim.terminal.baseline import BaselineConfig, baseline_carrier_ids, depot_slots, run_baseline
-from portsim.cosim.loop import Cosimulation, CosimConfig
+from portsim.cosim.loop import Cosimulation, CosimConfig, DrivingSettings
 from portsim.cosim.recorder import FleetResult
 from portsim.terminal.dual_fleet import OpsDirector, slot_front_axle
 from portsim.terminal.kpis import comparison_frame, compute_kpis
@@ -20,7 +20,7 @@ from portsim.util.output import write_csv
 from portsim.network.net import load_buffers
 from portsim.sumo.bridge import SINGLE_AGV, SMALL_AGV, SumoBridge
 from portsim.terminal.spots import buffer_bays
-from portsim.terminal.ops import TerminalOps, make_policy
+from portsim.terminal.ops import TerminalOps, TravelTime, make_policy
 
 FLEETS = ("dual", "single")
 
@@ -44,12 +44,23 @@ def fleet_bays(config: CosimConfig, net, n: int, vehicle_length_m: float) -> lis
     return depot_slots(net, config.points, n, vehicle_length_m, fleet="single" if vehicle_length_m == SINGLE_AGV.length_m else "small")
 
 
+def small_agv_travel(driving: DrivingSettings) -> TravelTime:
+    """The small AGVs' travel times: their reference profile's cruise speed, acceleration and braking."""
+    return TravelTime(min(driving.cruise_speed_mps, SMALL_AGV.max_speed_mps), driving.accel_mps2, driving.decel_mps2)
+
+
+def single_agv_travel() -> TravelTime:
+    """The 15 m AGVs' travel times: SUMO drives them by their vehicle type."""
+    return TravelTime(SINGLE_AGV.max_speed_mps, SINGLE_AGV.accel_mps2, SINGLE_AGV.decel_mps2)
+
+
 def run_dual(config: CosimConfig, net, sumo_dir: Path, gui: bool = False, progress=None) -> FleetResult:
     cranes, blocks = _cranes_blocks(config)
     ids = small_agv_ids(config.n_small_agvs)
-    policy = make_policy(config.workload.dispatch.policy, min(config.driving.cruise_speed_mps, SMALL_AGV.max_speed_mps))
-    ops = TerminalOps(config.workload.jobs, cranes, blocks, "dual", ids, policy=policy,
-                      horizon_s=config.workload.dispatch.horizon_s)
+    dp = config.workload.dispatch
+    travel = small_agv_travel(config.driving)
+    ops = TerminalOps(config.workload.jobs, cranes, blocks, "dual", ids, policy=make_policy(dp.policy, travel),
+                      horizon_s=dp.horizon_s, travel=travel, slack_s=dp.slack_s, keep_slack_s=dp.keep_slack_s)
     slots = slot_front_axle(fleet_bays(config, net, len(ids), SMALL_AGV.length_m), config.geometry.front_overhang_m)
     director = OpsDirector(ops, slots, points=config.points, energy=config.workload.energy.small,
                            container_mass_kg=config.workload.energy.container_mass_kg,
@@ -74,9 +85,10 @@ def baseline_docking(config: CosimConfig) -> dict:
 def run_single(config: CosimConfig, net, sumo_dir: Path, gui: bool = False, progress=None) -> FleetResult:
     cranes, blocks = _cranes_blocks(config)
     ids = baseline_carrier_ids(config.n_single_agvs)
-    ops = TerminalOps(config.workload.jobs, cranes, blocks, "single", ids,
-                      policy=make_policy(config.workload.dispatch.policy, SINGLE_AGV.max_speed_mps),
-                      horizon_s=config.workload.dispatch.horizon_s)
+    dp = config.workload.dispatch
+    travel = single_agv_travel()
+    ops = TerminalOps(config.workload.jobs, cranes, blocks, "single", ids, policy=make_policy(dp.policy, travel),
+                      horizon_s=dp.horizon_s, travel=travel, slack_s=dp.slack_s, keep_slack_s=dp.keep_slack_s)
     energy = config.workload.energy
     bc = BaselineConfig(config.net_file, config.points, config.n_single_agvs, duration_s=config.duration_s,
                         sumo_step_s=config.sumo_step_s, lane_interval_s=config.lane_interval_s,

@@ -51,17 +51,20 @@ def _check_buffer_room(fl: Table, net_dir: Path, net, points, sizes: dict[str, i
 
 def read_dispatch(top: Table) -> DispatchSettings:
     """`[dispatch]` of a terminal scenario: policy "nearest" (default) | "assignment",
-    horizon_s (> 0, inf allowed: no horizon), keep_pairs (true)."""
+    horizon_s, slack_s and keep_slack_s (> 0, inf allowed: no limit), keep_pairs (true)."""
     dp = top.sub("dispatch", {})
     policy = dp.get("policy", str, DispatchSettings.policy, lambda v: v in POLICY_NAMES,
                     " | ".join(f"{n!r}" for n in POLICY_NAMES))
-    dp.seen.add("horizon_s")
-    horizon = dp.data.get("horizon_s", DispatchSettings.horizon_s)
-    if isinstance(horizon, bool) or not isinstance(horizon, (int, float)) or not horizon > 0:
-        raise dp.err("horizon_s", f"must be a number > 0 (inf: no horizon), got {horizon!r}")
+    limits = {}
+    for key, what in (("horizon_s", "no horizon"), ("slack_s", "no slack rule"), ("keep_slack_s", "no slack rule")):
+        dp.seen.add(key)
+        value = dp.data.get(key, getattr(DispatchSettings, key))
+        if isinstance(value, bool) or not isinstance(value, (int, float)) or not value > 0:
+            raise dp.err(key, f"must be a number > 0 (inf: {what}), got {value!r}")
+        limits[key] = float(value)
     keep = dp.get("keep_pairs", bool, DispatchSettings.keep_pairs)
     dp.done()
-    return DispatchSettings(policy, float(horizon), keep)
+    return DispatchSettings(policy, limits["horizon_s"], limits["slack_s"], keep, limits["keep_slack_s"])
 FAULT_FLEETS = ("dual", "single", "both")
 FAULT_SEED_SALT = 11  # the fault draws' own stream of the run's seed (the job list has another)
 

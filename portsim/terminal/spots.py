@@ -71,6 +71,7 @@ class BufferBays:
         self.bays = list(bays)
         self.occupant: list[str | None] = [None] * len(self.bays)
         self._bay_of: dict[str, int] = {}
+        self.epoch = 0  # counts changes of who holds which bay (callers cache on it)
 
     def assign_in_order(self, carrier_ids: Sequence[str]) -> list[tuple[str, float]]:
         """Start: carrier k in bay k' (bays spread over the stretches round-robin)."""
@@ -101,12 +102,36 @@ class BufferBays:
         if best is None:
             raise RuntimeError(f"{carrier_id}: no free buffer bay")
         self.occupant[best], self._bay_of[carrier_id] = carrier_id, best
+        self.epoch += 1
         return self.bays[best]
+
+    def free(self) -> list[int]:
+        """Indices of the bays nobody holds, in bay order."""
+        return [k for k, occ in enumerate(self.occupant) if occ is None]
+
+    def behind(self, k: int) -> int | None:
+        """The bay right behind bay k in its row (same edge, the next position upstream), if any."""
+        if k > 0 and self.bays[k - 1][0] == self.bays[k][0] and self.bays[k - 1][1] < self.bays[k][1]:
+            return k - 1
+        return None
+
+    def take(self, carrier_id: str, k: int) -> tuple[str, float]:
+        """Take free bay k (the carrier's old one is given up)."""
+        if self.occupant[k] is not None and self.occupant[k] != carrier_id:
+            raise RuntimeError(f"{carrier_id}: buffer bay {self.bays[k]} is held by {self.occupant[k]}")
+        self.release(carrier_id)
+        self.occupant[k], self._bay_of[carrier_id] = carrier_id, k
+        self.epoch += 1
+        return self.bays[k]
+
+    def bay_of(self, carrier_id: str) -> int | None:
+        return self._bay_of.get(carrier_id)
 
     def release(self, carrier_id: str) -> None:
         k = self._bay_of.pop(carrier_id, None)
         if k is not None:
             self.occupant[k] = None
+            self.epoch += 1
 
     def holds(self, carrier_id: str) -> bool:
         return carrier_id in self._bay_of
@@ -115,18 +140,27 @@ class BufferBays:
 class StandstillMeter:
     """Longest standstill outside the buffer per vehicle [s], one `step` per simulation step."""
 
-    def __init__(self, n: int, speed_mps: float = STANDSTILL_SPEED_MPS):
+    def __init__(self, n: int, speed_mps: float = STANDSTILL_SPEED_MPS, ids: Sequence[str] | None = None):
         self.speed_mps = speed_mps
+        self.ids = list(ids) if ids is not None else [str(k) for k in range(n)]
         self.since_s = np.full(n, np.nan)  # start of the current standstill outside a bay
         self.max_s = np.zeros(n)
+        self.max_start_s = np.full(n, np.nan)  # when each vehicle's longest one began
         self._t_prev_s = 0.0
 
     def step(self, t_s: float, speed_mps, in_buffer) -> None:
         """Speeds at time t_s and whether each vehicle stands parked in a bay."""
         still = (np.abs(np.asarray(speed_mps, dtype=float)) < self.speed_mps) & ~np.asarray(in_buffer, dtype=bool)
         self.since_s = np.where(still, np.where(np.isnan(self.since_s), self._t_prev_s, self.since_s), np.nan)
-        self.max_s = np.where(still, np.maximum(self.max_s, t_s - self.since_s), self.max_s)
+        longer = still & (t_s - self.since_s > self.max_s)
+        self.max_s = np.where(longer, t_s - self.since_s, self.max_s)
+        self.max_start_s = np.where(longer, self.since_s, self.max_start_s)
         self._t_prev_s = t_s
 
     def totals(self) -> dict[str, float]:
-        return {"max_standstill_outside_buffer_s": float(self.max_s.max()) if self.max_s.size else 0.0}
+        """The longest standstill [s], the vehicle and when it began [s]."""
+        if not self.max_s.size or not self.max_s.max() > 0.0:
+            return {"max_standstill_outside_buffer_s": 0.0, "max_standstill_vehicle": "", "max_standstill_start_s": math.nan}
+        k = int(np.argmax(self.max_s))
+        return {"max_standstill_outside_buffer_s": float(self.max_s[k]), "max_standstill_vehicle": self.ids[k],
+                "max_standstill_start_s": float(self.max_start_s[k])}

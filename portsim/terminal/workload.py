@@ -106,11 +106,16 @@ class DispatchSettings:
     """The scenario's `[dispatch]` (portsim.terminal.ops): policy "nearest" | "assignment";
     horizon_s: a move is dispatched at most this long before its crane is ready (a small pair's
     formation, empty run and, for a load, block handover and loaded run take up to about 10
-    minutes on terminal_a); keep_pairs: a pair stays coupled for its next 40/45 ft job."""
+    minutes on terminal_a); slack_s: and only once its carriers would reach the pick-up at most
+    this long before they are needed there (inf: as soon as the horizon allows); keep_pairs: a
+    pair stays coupled for its next 40/45 ft job; keep_slack_s: the slack of such a pair (it
+    saves a new pair's formation: about 60-100 s on terminal_a, formations.csv)."""
 
     policy: str = "nearest"
     horizon_s: float = 600.0
+    slack_s: float = 120.0
     keep_pairs: bool = True
+    keep_slack_s: float = 240.0
 
 
 @dataclass(frozen=True)
