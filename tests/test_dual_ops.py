@@ -91,7 +91,8 @@ def test_energy_meter_gets_the_ops_payloads_of_every_step():
     points = {p.point_id: p for p in load_handover_points(LOOP, net)}
     jobs = [Job("J1", "discharge", 40, "crane_0", "block_0"), Job("J2", "load", 20, "crane_0", "block_0")]
     ids = ["A01", "A02", "A03", "A04"]
-    ops = TerminalOps(jobs, [CraneSpec("crane_0", 36.0, 15.0)], [BlockSpec("block_0", 10.0)], "dual", ids)
+    ops = TerminalOps(jobs, [CraneSpec("crane_0", 36.0, 15.0)], [BlockSpec("block_0", 10.0)], "dual", ids,
+                      travel=small_agv_travel(DrivingSettings()))
     slots = depot_slots(net, points, len(ids), SMALL_AGV.length_m)
     config = CosimConfig(net_file_of(LOOP), points, duration_s=600.0,
                          fleet=FleetSettings(controller="smc", gains=GAINS, limits=ActuatorLimits(ang_accel_max_radps2=5.0)))
