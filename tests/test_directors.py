@@ -16,13 +16,13 @@ from fixture_paths import FIXTURE_NETWORKS_DIR, FIXTURE_SCENARIOS_DIR
 from portsim.core.kinematics import ActuatorLimits
 from portsim.cosim.director import Director
 from portsim.cosim.fleet import FleetSettings
-from portsim.cosim.loop import CosimConfig, Cosimulation, MissionDirector, UnitSpec
+from portsim.cosim.loop import CosimConfig, Cosimulation, DrivingSettings, MissionDirector, UnitSpec
 from portsim.network.net import HandoverPoint, load_handover_points, load_net, net_file_of
 from portsim.terminal.baseline import depot_slots
 from portsim.terminal.dual_fleet import OpsDirector, slot_front_axle
 from portsim.terminal.ops import TerminalOps
 from portsim.terminal.run import small_agv_travel
-from portsim.cosim.loop import DrivingSettings
+
 from portsim.terminal.scenario import load_terminal_scenario
 from portsim.terminal.workload import BlockSpec, CraneSpec, Job
 from portsim.sumo.bridge import SMALL_AGV
@@ -168,3 +168,20 @@ def test_a_follower_holding_on_the_road_is_never_in_its_leaders_way():
     for edge, pos in (director.buffer.bays[k] for k in director.buffer.free()):
         assert sim.stands_in_way(1, edge, pos, 3, margin) and not sim.stands_in_way(3, edge, pos, 1, margin)
     assert director._meeting(sim, ("A02", "A04"), "crane_0")[:2] == ("A04", "A02")
+
+
+@pytest.mark.parametrize("start, target", [(("west", 15.6), "crane_0"), (("east", 35.6), "block_0"),
+                                           (("quay", 160.0), "crane_0")])
+def test_drive_time_is_when_a_lone_agv_docks(start, target):
+    # the dispatcher's ETA of a small AGV (the reference profile it will be given) against the
+    # docking time of one alone on the loop, SMC driving it: within 3 s (measured 0.8-2.5 s early:
+    # the docking is logged once the AGV has settled, the profile's last metres are the slowest)
+    net = load_net(net_file_of(LOOP))
+    points = {p.point_id: p for p in load_handover_points(LOOP, net)}
+    cfg = CosimConfig(net_file_of(LOOP), points, duration_s=200.0, units=(UnitSpec("U1", False, *start, (target,)),),
+                      fleet=FleetSettings(controller="smc", gains=GAINS, limits=ActuatorLimits(ang_accel_max_radps2=5.0)))
+    sim = Cosimulation(cfg, net, FakeBridge())
+    p = points[target]
+    eta = sim.drive_time_s(*start, p.edge_id, p.pos_m)
+    docked = sim.run().dockings.time_s.iloc[0]
+    assert abs(docked - eta) <= 3.0
