@@ -22,7 +22,6 @@ from portsim.terminal.baseline import depot_slots
 from portsim.terminal.dual_fleet import OpsDirector, slot_front_axle
 from portsim.terminal.ops import TerminalOps
 from portsim.terminal.run import small_agv_travel
-
 from portsim.terminal.scenario import load_terminal_scenario
 from portsim.terminal.workload import BlockSpec, CraneSpec, Job
 from portsim.sumo.bridge import SMALL_AGV
