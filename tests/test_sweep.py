@@ -190,10 +190,14 @@ def test_sweep_on_a_running_cluster(sizes):
     assert (runs.status == "ok").all() and runs.error.isna().all()
     assert list(runs.fleet_size) == [2, 1, 2, 1, 4, 2, 4, 2]
     assert (runs.agv_count == runs.fleet_size).all() and (runs.gross_rate_moves_per_h == 120.0).all()
-    # each run is the terminal's own KPIs: with seed 1's job list the first crane move ends at
-    # about 125 s of 150 s; the seed draws the job list (issue 12), seed 2's gives two moves
+    # each run is the terminal's own KPIs: the same as the fleet run in this process (the seed
+    # draws the job list, issue 12: seed 1's and seed 2's differ)
     two = runs[runs.point == 1]
-    assert list(two.moves_per_hour) == pytest.approx([1 / (150 / 3600)] * 2 + [2 / (150 / 3600)] * 2)
+    scenario = (SWEEPS / "loop_sizes.toml").parent / "../scenarios/loop_ops.toml"
+    direct = [adapter.run_fleet(scenario.resolve(), {"fleets.single_agvs": 2, "fleets.small_agvs": 4}, seed, 150.0,
+                                fleet)["metrics"]["moves_per_hour"] for seed in (1, 2) for fleet in ("dual", "single")]
+    assert list(two.moves_per_hour) == pytest.approx(direct, rel=1e-12)
+    assert direct[:2] != direct[2:]  # seed 2 draws another job list
     assert list(runs.crane_work_period_h) == pytest.approx([150 / 3600] * 8)
     assert len(set(runs.worker)) == 2  # both worker processes ran some
     # no SUMO output, no logs: run.json and kpis.json only
