@@ -120,7 +120,7 @@ def _brute_force(director, sim, pair, station):
             edge, pos = director.buffer.bays[k]
             t_lead = 0.0 if lc.state == "parked" else sim.drive_time_to_s(lc.agv, edge, pos)
             out.append((t_lead + sim.drive_time_to_s(fc.agv, edge, pos - back)
-                        + sim.drive_time_s(edge, pos, spot.edge_id, spot.pos_m), lead, (edge, pos)))
+                        + sim.drive_time_s(edge, pos, spot.edge_id, spot.pos_m, paired=True), lead, (edge, pos)))
     return sorted(out)
 
 
@@ -133,7 +133,7 @@ def test_a_parked_pair_meets_at_the_bay_nearer_the_pick_up():
     best = _brute_force(director, sim, ("A02", "A04"), "crane_0")
     assert eta == pytest.approx(best[0][0], rel=1e-12) and best[1][0] > eta + 60.0
     assert eta == pytest.approx(sim.drive_time_s("west", 15.6, "west", 28.4)
-                                + sim.drive_time_s("west", 35.6, "quay", 150.0), rel=1e-12)
+                                + sim.drive_time_s("west", 35.6, "quay", 150.0, paired=True), rel=1e-12)
 
 
 def test_a_road_carrier_meets_a_parked_one_at_its_bay_or_the_best_free_one():

@@ -156,7 +156,7 @@ class Cosimulation:
         self._body_width_m = np.full(len(self.ids), config.geometry.width_m)  # [m]
         self._last_route: dict[int, RoutePath] = {}
         self._dist_cache: dict[tuple[str, float, str], float] = {}
-        self._time_cache: dict[tuple[str, float, str, float], float] = {}
+        self._time_cache: dict[tuple[str, float, str, float, bool], float] = {}
         self.t_s = 0.0
 
     # ------------------------------------------------------------------ the director's view (DirectorHost)
@@ -184,11 +184,12 @@ class Cosimulation:
         """Route length from a resting driver's front axle to `pos_m` on `edge_id` [m] (inf: no way)."""
         return self.route_m(*self.where[agv], edge_id, pos_m)
 
-    def drive_time_s(self, from_edge: str, from_pos_m: float, to_edge: str, to_pos_m: float) -> float:
+    def drive_time_s(self, from_edge: str, from_pos_m: float, to_edge: str, to_pos_m: float,
+                     paired: bool = False) -> float:
         """Seconds a driver resting at `from_pos_m` on `from_edge` needs to stop at `to_pos_m` on
         `to_edge` by the reference speed profile `drive` would give it (curves, acceleration and
         braking; not traffic); inf: no way. Cached: AGVs rest at few places (spots, bays)."""
-        key = (from_edge, round(from_pos_m, 1), to_edge, round(to_pos_m, 1))
+        key = (from_edge, round(from_pos_m, 1), to_edge, round(to_pos_m, 1), paired)
         if key not in self._time_cache:
             routed = self.router.route(from_edge, from_pos_m, to_edge, to_pos_m, min_ahead_m=ROUTE_MIN_AHEAD_M)
             if routed is None:
@@ -197,16 +198,12 @@ class Cosimulation:
                 edges = routed[0]
                 rp = route_path(self.net, edges, conflicts=self.conflicts, extend_m=20.0)
                 s_stop = rp.edge_start_s_m[len(edges) - 1] + to_pos_m
-                d, limits = self.cfg.driving, self.cfg.fleet.limits
-                v = speed_profile(rp.path, s_stop, min(d.cruise_speed_mps, limits.speed_max_mps), d.accel_mps2,
-                                  d.decel_mps2, d.lateral_accel_mps2, speed_start_mps=0.0, s_start_m=from_pos_m,
-                                  backend=self.cfg.fleet.backend)
-                self._time_cache[key] = profile_time_s(rp.path.s_m, v)
+                self._time_cache[key] = profile_time_s(rp.path.s_m, self._profile(rp, from_pos_m, s_stop, paired))
         return self._time_cache[key]
 
     def drive_time_to_s(self, agv: int, edge_id: str, pos_m: float) -> float:
-        """`drive_time_s` from where the driver rests."""
-        return self.drive_time_s(*self.where[agv], edge_id, pos_m)
+        """`drive_time_s` from where the driver rests (as a pair when it leads one)."""
+        return self.drive_time_s(*self.where[agv], edge_id, pos_m, paired=self.fleet.follower_of(agv) is not None)
 
     def route_m(self, from_edge: str, from_pos_m: float, to_edge: str, to_pos_m: float) -> float:
         """Route length from one lane position to another [m] (inf: no way), as a resting AGV drives it."""
@@ -320,6 +317,15 @@ class Cosimulation:
         rp = route_path(self.net, edges, conflicts=self.conflicts, extend_m=20.0)
         return rp, pos, rp.edge_start_s_m[len(edges) - 1] + stop_pos_m
 
+    def _profile(self, rp: RoutePath, s_start_m: float, s_stop_m: float, paired: bool) -> np.ndarray:
+        """The reference speed profile of a trip from rest at s_start to rest at s_stop (`drive`,
+        and `drive_time_s` for the dispatcher); a pair holds each bound until its follower is past."""
+        d, limits = self.cfg.driving, self.cfg.fleet.limits
+        return speed_profile(rp.path, s_stop_m, min(d.cruise_speed_mps, limits.speed_max_mps), d.accel_mps2,
+                             d.decel_mps2, d.lateral_accel_mps2, speed_start_mps=0.0, s_start_m=s_start_m,
+                             backend=self.cfg.fleet.backend, yaw_accel_radps2=d.yaw_accel_radps2,
+                             trailing_m=self.cfg.fleet.spacing_m if paired else 0.0)
+
     def drive(self, agv: int, point: HandoverPoint | None, stop_offset_m: float, t_s: float,
               edge_id: str | None = None, pos_m: float | None = None) -> bool:
         """Send a driver (and its follower) to stop with its front axle `stop_offset_m` past the
@@ -330,12 +336,7 @@ class Cosimulation:
         if routed is None:
             return False
         rp, s_start, s_stop = routed
-        d = self.cfg.driving
-        limits = self.cfg.fleet.limits
-        profile = speed_profile(rp.path, s_stop, min(d.cruise_speed_mps, limits.speed_max_mps), d.accel_mps2,
-                                d.decel_mps2, d.lateral_accel_mps2, speed_start_mps=0.0, s_start_m=s_start,
-                                backend=self.cfg.fleet.backend, yaw_accel_radps2=d.yaw_accel_radps2,
-                                trailing_m=self.cfg.fleet.spacing_m if self.fleet.follower_of(agv) is not None else 0.0)
+        profile = self._profile(rp, s_start, s_stop, paired=self.fleet.follower_of(agv) is not None)
         self.fleet.assign_path(agv, rp.path, profile, s_start, s_stop)
         if not np.isnan(self.fault_stop_m[agv]):
             self.fault_stop_m[agv] = s_start  # a faulty unit sent on stays where it is

@@ -337,7 +337,7 @@ class OpsDirector:
             for k in ([self.buffer.bay_of(leader)] if lc.state == "parked" else free):
                 edge, pos = bays[k]
                 t_lead = 0.0 if lc.state == "parked" else sim.drive_time_to_s(lc.agv, edge, pos)
-                t_pair = sim.drive_time_s(edge, pos, spot.edge_id, spot.pos_m)
+                t_pair = sim.drive_time_s(edge, pos, spot.edge_id, spot.pos_m, paired=True)
                 kb = self.buffer.behind(k)
                 if (lc.state != "parked" and fc.state == "free" and kb is not None and kb in free
                         and pos - back - bays[kb][1] >= ROUTE_MIN_AHEAD_M - 1e-6):
