@@ -57,7 +57,6 @@ class LeaderPlan:
         return np.where(np.abs(v) > 1e-9, w / np.where(np.abs(v) > 1e-9, v, 1.0), 0.0)
 
 
-
 def shape_yaw_rate(omega_radps, dt_s: float, yaw_accel_max_radps2: float) -> np.ndarray:
     """A plan's yaw rate tabulated in time (K, M) (or (K,)), made feasible for an angular-acceleration
     limit: the centred moving average over T = (max - min) / yaw_accel_max of each column. Its slope

@@ -59,6 +59,25 @@ def mismatch_scales(approaches: list[Approach], seed: int) -> np.ndarray:
     return 1.0 + MISMATCH * np.array(signs).reshape(-1, 2)
 
 
+def docking_path_reason(overshoot_m: float, curvature_per_m: float, yaw_accel_radps2: float, limits,
+                        final_straight_m: float) -> str:
+    """Can the follower drive its planned docking path (`PairSimulation.docking_demand`) with `limits`
+    (its `ActuatorLimits`)? "" if so, else the reason (first the name, then ': ' and figures)."""
+    note = ""
+    if overshoot_m > 1e-6:
+        name, figures = "docking path ends past the docking pose", f"by {overshoot_m:.2f} m"
+        note = "the follower's way is shorter than the leader's; "
+    elif curvature_per_m > 1.0 / limits.min_turn_radius_m:
+        name = "docking path tighter than the steering bound"
+        figures = f"R = {1.0 / curvature_per_m:.2f} m < {limits.min_turn_radius_m:.2f} m"
+    elif yaw_accel_radps2 > limits.ang_accel_max_radps2:
+        name = "docking path beyond the follower's yaw acceleration"
+        figures = f"{yaw_accel_radps2:.2f} > {limits.ang_accel_max_radps2:.3g} rad/s^2"
+    else:
+        return ""
+    return f"{name}: {figures} ({note}final straight {final_straight_m:.1f} m < L_lvf)"
+
+
 def run_setting(approaches: list[Approach], setting: Setting, seed: int, cfg: PairConfig | None = None,
                 backend: str = "kernel") -> pd.DataFrame:
     """One vectorised simulation of all approaches under `setting`: a row per approach (final errors of
@@ -86,8 +105,6 @@ def run_setting(approaches: list[Approach], setting: Setting, seed: int, cfg: Pa
     sim = PairSimulation(run_cfg, n, leader0, follower0, backend=backend, plans=plans, predicted_plans=nominal)
     # before the run: what the follower's docking path would need, against what its actuators have
     demand = sim.docking_demand()
-    yaw_budget = lim_f.ang_accel_max_radps2
-    curvature_max = 1.0 / lim_f.min_turn_radius_m
     res = sim.run()
     xd, yd, thd = virtual_follower(res["leader_x_m"][-1], res["leader_y_m"][-1], res["leader_theta_rad"][-1], spacing)
     fx, fy, fth = res["follower_x_m"][-1], res["follower_y_m"][-1], res["follower_theta_rad"][-1]
@@ -103,23 +120,17 @@ def run_setting(approaches: list[Approach], setting: Setting, seed: int, cfg: Pa
             speed_mps=plans[i].initial_speed_mps, decel_mps2=a.decel_mps2 * scales[i, 1], radius_m=a.radius_m,
             turn_rad=a.turn_rad, final_straight_m=a.final_straight_m, spacing_m=spacing, limits=lim_f,
             tol_pos_m=TIGHT_TOL[0], tol_heading_rad=TIGHT_TOL[1], reference_yaw_accel_radps2=run_cfg.reference_yaw_accel_radps2)
-        if not reason and demand[i, 2] > 1e-6:
-            reason = (f"docking path ends past the docking pose: by {demand[i, 2]:.2f} m (the follower's way "
-                      f"is shorter than the leader's; final straight {a.final_straight_m:.1f} m < L_lvf)")
-        if not reason and demand[i, 1] > curvature_max:
-            reason = (f"docking path tighter than the steering bound: R = {1.0 / demand[i, 1]:.2f} m < "
-                      f"{lim_f.min_turn_radius_m:.2f} m (final straight {a.final_straight_m:.1f} m < L_lvf)")
-        if not reason and demand[i, 0] > yaw_budget:
-            reason = (f"docking path beyond the follower's yaw acceleration: {demand[i, 0]:.2f} > {yaw_budget:.3g} rad/s^2 "
-                      f"(final straight {a.final_straight_m:.1f} m < L_lvf)")
+        if not reason:
+            reason = docking_path_reason(demand["overshoot_m"][i], demand["curvature_per_m"][i],
+                                         demand["yaw_accel_radps2"][i], lim_f, a.final_straight_m)
         row = a.row()
         row.update(setting=setting.name, ang_accel_max_radps2=setting.ang_accel_max_radps2,
                    speed_scale=scales[i, 0], decel_scale=scales[i, 1], feasible=reason == "", reason=reason,
                    stop_pos_err_m=pos[i], stop_heading_err_rad=head[i],
                    max_lateral_dev_m=float(lateral_dev[t_turn[i]:, i].max()),
                    leader_stop_speed_mps=float(res["leader_v_mps"][-1, i]), spacing_m=spacing,
-                   docking_path=bool(sim.docking_path_due[i]), docking_yaw_accel_radps2=demand[i, 0],
-                   docking_min_radius_m=1.0 / max(demand[i, 1], 1e-12))
+                   docking_path=bool(sim.docking_path_due[i]), docking_yaw_accel_radps2=demand["yaw_accel_radps2"][i],
+                   docking_min_radius_m=1.0 / max(demand["curvature_per_m"][i], 1e-12))
         rows.append(row)
     return pd.DataFrame(rows)
 

@@ -14,7 +14,7 @@ No SUMO here; `run()` returns a `FormationResult` of arrays, `to_frame()` gives 
 """
 from __future__ import annotations
 
-from dataclasses import dataclass, field, fields, replace
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 import pandas as pd
@@ -240,13 +240,6 @@ class PairState:
     docked: np.ndarray  # bool: path mode, the docking blend has reached the rigid geometry
     k: int = 0  # steps done
 
-    def copy(self) -> "PairState":
-        out = {}
-        for f in fields(self):
-            v = getattr(self, f.name)
-            out[f.name] = v if isinstance(v, int) else v.copy()
-        return PairState(**out)
-
 
 BACKENDS = ("kernel", "numpy")
 
@@ -317,14 +310,12 @@ class PairSimulation:
         self._plan_omega = shape_yaw_rate(self._plan_omega, c.dt_s, c.reference_yaw_accel_radps2)
         self._pred_omega = shape_yaw_rate(self._pred_omega, c.dt_s, c.reference_yaw_accel_radps2)
         self._pred_end_k = np.array([int(np.ceil(p.end_s / c.dt_s)) for p in predicted_plans])
-        step_m = 0.5 * (self._pred_speed[1:] + self._pred_speed[:-1]) * c.dt_s
-        n_end = int(round(c.duration_s / c.dt_s))
-        left = np.cumsum(step_m[:n_end][::-1], axis=0)[::-1]
-        self._plan_left_m = np.concatenate([left, np.zeros((len(t_grid) - n_end, n_pairs))])  # predicted travel left
         # the predicted plan's travel at every step, (steps, M): the prediction is synchronised to the
         # leader's measured progress along the path, not to the clock (a leader faster or slower than
         # its plan is on the same path, elsewhere in time)
+        step_m = 0.5 * (self._pred_speed[1:] + self._pred_speed[:-1]) * c.dt_s
         self._pred_travel_m = np.concatenate([np.zeros((1, n_pairs)), np.cumsum(step_m, axis=0)])
+        n_end = int(round(c.duration_s / c.dt_s))
         # path mode: a docking path is due only where the leader's (shaped) path cannot hold the docking
         # pose: its final straight is shorter than DOCK_NEEDS_SPACINGS L_lvf, so at the stop the
         # follower's path reference would still be on (or just off) the turn while the rigid docking pose
@@ -332,7 +323,8 @@ class PairSimulation:
         # pose itself, and leaving the path earlier would only cut the turn. It needs a leader that does
         # not depend on the follower
         can_plan = self.path is not None and not c.faults and not c.supervisor.feedback
-        straight_m = final_straight_m(self._pred_omega[:n_end], self._plan_left_m[:n_end])
+        left_m = self._pred_travel_m[n_end] - self._pred_travel_m[:n_end]  # the predicted travel still to go
+        straight_m = final_straight_m(self._pred_omega[:n_end], left_m)
         self._needs_plan = can_plan & np.isfinite(self._t_dock) & (straight_m < DOCK_NEEDS_SPACINGS * c.spacing_m)
 
     # views of the state (read by tests and the reproduction)
@@ -360,10 +352,10 @@ class PairSimulation:
     def t_s(self) -> float:
         return self.state.k * self.cfg.dt_s
 
-    def _faults(self, t_s: float, m: int):
-        frozen_l = np.zeros(m, dtype=bool)
-        frozen_f = np.zeros(m, dtype=bool)
-        reported = np.zeros(m, dtype=bool)
+    def _faults(self, t_s: float):
+        frozen_l = np.zeros(self.m, dtype=bool)
+        frozen_f = np.zeros(self.m, dtype=bool)
+        reported = np.zeros(self.m, dtype=bool)
         for f in self.cfg.faults:
             if f.start_s <= t_s < f.end_s:
                 if f.agent == "leader":
@@ -385,7 +377,7 @@ class PairSimulation:
     def _control(self, ctrl: Controller, ctrl_state, lim, agv: AgvState, err, v_ref, w_ref, course_offset, course_speed,
                  fifo, frozen, stop, gust_rad, plant):
         """The control step (one implementation for both simulations, compiled or numpy)."""
-        m, dt = agv.x_m.shape[0], self.cfg.dt_s
+        m, dt = self.m, self.cfg.dt_s
         arr = lambda a: np.ascontiguousarray(np.broadcast_to(np.asarray(a, float), (m,)))  # noqa: E731
         args = (agv.x_m, agv.y_m, agv.theta_rad, agv.speed_mps, agv.omega_radps, arr(err.x_e), arr(err.y_e),
                 arr(err.theta_e), arr(v_ref), arr(w_ref), arr(course_offset), arr(course_speed))
@@ -436,7 +428,8 @@ class PairSimulation:
         final straight, ending L_lvf behind the leader's predicted final pose (`plan_docking_path`).
         leader_s_m: the leaders' arc length now; sb, vb, wb (steps, len(idx)): their recorded path
         (arc length, speed, yaw rate). Each result a dict (k0, s0, ratio, path, lead: the predicted
-        leader's rows, demand: the peak yaw acceleration [rad/s^2] the follower needs on the transition)."""
+        leader's rows and their travel, and what the follower needs on the path: yaw_accel_radps2 (its
+        peak), curvature_per_m (its largest), overshoot_m (how far the path ends from the docking pose))."""
         c = self.cfg
         # where the predicted plan has the leader's progress; from there to its end (the leader is at
         # rest once its plan has ended and it has settled: no need to predict further)
@@ -463,10 +456,11 @@ class PairSimulation:
             k_tr = np.interp(leader_s_m[j] - c.spacing_m + sig_tr, s_all, k_all)
             path = plan_docking_path((xp[j], yp[j], thp[j]), k_tr, (xd[j], yd[j], thd[j]), sig_tr, v_tr, t_tr)
             ratio = path[0][-1] / max(dist[j], 1e-12)  # the follower's speed along the path over the leader's
-            demand = float(np.abs(np.gradient(ratio * v_tr * path[4][:len(t_tr)], t_tr)).max())
+            yaw_accel = float(np.abs(np.gradient(ratio * v_tr * path[4][:len(t_tr)], t_tr)).max())
             out.append(dict(k0=k, s0=float(leader_s_m[j]), ratio=ratio, path=path,
                             lead=np.stack([lx[:, j], ly[:, j], lth[:, j], lv[:, j], lw[:, j]]),
-                            lead_travel=travelled[:, j], demand=demand, curvature=float(np.abs(path[4]).max()),
+                            lead_travel=travelled[:, j], yaw_accel_radps2=yaw_accel,
+                            curvature_per_m=float(np.abs(path[4]).max()),
                             overshoot_m=float(np.hypot(path[1][-1] - xd[j], path[2][-1] - yd[j]))))
         return out
 
@@ -475,16 +469,17 @@ class PairSimulation:
         """(M,) bool: pairs whose follower leaves the leader's path on a planned docking path."""
         return self._needs_plan.copy()
 
-    def docking_demand(self) -> np.ndarray:
-        """Before the run: the peak yaw acceleration [rad/s^2] and the largest curvature [1/m] each pair's
-        follower would need on its docking path, and how far [m] the path ends from the docking pose
-        (the transition has the leader's travel for its length: where the follower's way is shorter it
-        runs past the pose), (M, 3). Where one is due (`needs_docking_path`) it is planned as in the run, at the
-        step the run plans it, from the noise-free prediction of the leader from its initial state and
+    def docking_demand(self) -> dict[str, np.ndarray]:
+        """Before the run, per pair ((M,) arrays): what its follower would need on its docking path, the
+        peak yaw acceleration (`yaw_accel_radps2`) and the largest curvature (`curvature_per_m`), and how
+        far the path ends from the docking pose (`overshoot_m`: the transition has the leader's travel for
+        its length; where the follower's way is shorter it runs past the pose). Where one is due
+        (`docking_path_due`) it is planned as in the run, at the step the run plans it, from the noise-free prediction of the leader from its initial state and
         the follower's reference on that predicted path; elsewhere the follower drives the leader's
         (shaped) path and both are reported as 0."""
         c, vl = self.cfg, self.state.vl
-        out = np.zeros((self.m, 3))
+        keys = ("yaw_accel_radps2", "curvature_per_m", "overshoot_m")
+        out = {k: np.zeros(self.m) for k in keys}
         idx = np.flatnonzero(self._needs_plan)
         if idx.size == 0:
             return out
@@ -501,7 +496,8 @@ class PairSimulation:
             sb, _, _, _, vb, wb = buf.view()
             plan, = self._docking_paths(k, idx[j:j + 1], tuple(a[k:k + 1, j] for a in (lx, ly, lth)), s_m[k:k + 1, j],
                                         sb, vb, wb, xp, yp, thp)
-            out[i] = plan["demand"], plan["curvature"], plan["overshoot_m"]
+            for k in keys:
+                out[k][i] = plan[k]
         return out
 
     def _predict_leader(self, k_from: np.ndarray, idx: np.ndarray, x, y, th, n_steps: int):
@@ -560,7 +556,7 @@ class PairSimulation:
         c, dt, t = self.cfg, self.cfg.dt_s, s.k * self.cfg.dt_s
         path = self.path
         noisy = self._noisy
-        m = s.leader.x_m.shape[0]
+        m = self.m
         L, F, VL = s.leader, s.follower, s.vl
         Lm, Fm = self._measured(L, noisy), self._measured(F, noisy)
         xvf, yvf, thvf = virtual_follower(Lm.x_m, Lm.y_m, Lm.theta_rad, c.spacing_m)
@@ -589,7 +585,7 @@ class PairSimulation:
         else:
             xref, yref, thref = xvf, yvf, thvf
         err_f = tracking_error(xref, yref, thref, Fm.x_m, Fm.y_m, Fm.theta_rad)
-        frozen_l, frozen_f, reported = self._faults(t, m)
+        frozen_l, frozen_f, reported = self._faults(t)
 
         k = min(s.k, len(self._plan_speed) - 2)
         speed_tab, omega_tab = self._plan_speed, self._plan_omega
