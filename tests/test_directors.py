@@ -12,7 +12,8 @@ from dataclasses import replace
 import pytest
 
 from fakes import FakeBridge
-from fixture_paths import FIXTURE_NETWORKS_DIR, FIXTURE_SCENARIOS_DIR
+from loop_ops import GAINS, LOOP, dual_ops_on_loop
+from fixture_paths import FIXTURE_SCENARIOS_DIR
 from portsim.core.kinematics import ActuatorLimits
 from portsim.cosim.director import Director
 from portsim.cosim.fleet import FleetSettings
@@ -26,8 +27,6 @@ from portsim.terminal.scenario import load_terminal_scenario
 from portsim.terminal.workload import BlockSpec, CraneSpec, Job
 from portsim.sumo.bridge import SMALL_AGV
 
-LOOP = FIXTURE_NETWORKS_DIR / "loop"
-GAINS = (("eps1", 0.01), ("eps2", 0.01), ("xi1", 0.001), ("xi2", 0.01), ("k1", 1.5), ("k2", 1.5))
 
 
 def test_directors_implement_the_protocol():
@@ -64,15 +63,8 @@ def test_mission_to_a_parking_spot_waits_there_without_a_handover_time():
 
 @pytest.fixture(scope="module")
 def ops_run():
-    net = load_net(net_file_of(LOOP))
-    points = {p.point_id: p for p in load_handover_points(LOOP, net)}
     jobs = [Job("J1", "discharge", 40, "crane_0", "block_0"), Job("J2", "load", 20, "crane_0", "block_0")]
-    ids = ["A01", "A02", "A03", "A04"]
-    ops = TerminalOps(jobs, [CraneSpec("crane_0", 36.0, 15.0)], [BlockSpec("block_0", 10.0)], "dual", ids,
-                      travel=small_agv_travel(DrivingSettings()))
-    slots = depot_slots(net, points, len(ids), SMALL_AGV.length_m)
-    config = CosimConfig(net_file_of(LOOP), points, duration_s=700.0,
-                         fleet=FleetSettings(controller="smc", gains=GAINS, limits=ActuatorLimits(ang_accel_max_radps2=5.0)))
+    net, ops, slots, config = dual_ops_on_loop(jobs, 700.0)
     director = OpsDirector(ops, slot_front_axle(slots, config.geometry.front_overhang_m))
     bridge = FakeBridge()
     result = Cosimulation(config, net, bridge, director=director).run()

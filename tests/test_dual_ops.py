@@ -3,35 +3,19 @@ from __future__ import annotations
 
 import pytest
 
-from portsim.terminal.baseline import depot_slots
-from portsim.cosim.loop import CosimConfig, Cosimulation
+from portsim.cosim.loop import Cosimulation
 from portsim.terminal.dual_fleet import OpsDirector, slot_front_axle
-from portsim.cosim.fleet import FleetSettings
-from portsim.core.kinematics import ActuatorLimits
-from fixture_paths import FIXTURE_NETWORKS_DIR
-from portsim.network.net import load_handover_points, load_net, net_file_of
-from portsim.sumo.bridge import SMALL_AGV, SumoBridge
-from portsim.terminal.ops import TerminalOps
-from portsim.terminal.run import small_agv_travel
-from portsim.cosim.loop import DrivingSettings
-from portsim.terminal.workload import BlockSpec, CraneSpec, Job
+from portsim.sumo.bridge import SumoBridge
+from portsim.terminal.workload import Job
+from loop_ops import AGV_IDS, dual_ops_on_loop
 
-LOOP = FIXTURE_NETWORKS_DIR / "loop"
-GAINS = (("eps1", 0.01), ("eps2", 0.01), ("xi1", 0.001), ("xi2", 0.01), ("k1", 1.5), ("k2", 1.5))
 
 
 @pytest.fixture(scope="module", params=[True, False], ids=["keep_pairs", "split_pairs"])
 def run(request):
-    net = load_net(net_file_of(LOOP))
-    points = {p.point_id: p for p in load_handover_points(LOOP, net)}
     jobs = [Job("J1", "discharge", 40, "crane_0", "block_0"), Job("J2", "load", 20, "crane_0", "block_0"),
             Job("J3", "discharge", 40, "crane_0", "block_0")]
-    ids = ["A01", "A02", "A03", "A04"]
-    ops = TerminalOps(jobs, [CraneSpec("crane_0", 36.0, 15.0)], [BlockSpec("block_0", 10.0)], "dual", ids,
-                      travel=small_agv_travel(DrivingSettings()))
-    slots = depot_slots(net, points, len(ids), SMALL_AGV.length_m)
-    config = CosimConfig(net_file_of(LOOP), points, duration_s=900.0,
-                         fleet=FleetSettings(controller="smc", gains=GAINS, limits=ActuatorLimits(ang_accel_max_radps2=5.0)))
+    net, ops, slots, config = dual_ops_on_loop(jobs, 900.0)
     director = OpsDirector(ops, slot_front_axle(slots, config.geometry.front_overhang_m), keep_pairs=request.param)
     with SumoBridge(config.net_file, step_length_s=config.sumo_step_s, seed=1) as bridge:
         result = Cosimulation(config, net, bridge, director=director).run()
@@ -87,15 +71,9 @@ def test_all_jobs_done_docked_and_formed(run):
 def test_energy_meter_gets_the_ops_payloads_of_every_step():
     """The director reads payloads and duties from the ops only after the ops loaded, unloaded or
     (re)assigned a carrier; the meter must still get, at every step, what the ops says then."""
-    net = load_net(net_file_of(LOOP))
-    points = {p.point_id: p for p in load_handover_points(LOOP, net)}
     jobs = [Job("J1", "discharge", 40, "crane_0", "block_0"), Job("J2", "load", 20, "crane_0", "block_0")]
-    ids = ["A01", "A02", "A03", "A04"]
-    ops = TerminalOps(jobs, [CraneSpec("crane_0", 36.0, 15.0)], [BlockSpec("block_0", 10.0)], "dual", ids,
-                      travel=small_agv_travel(DrivingSettings()))
-    slots = depot_slots(net, points, len(ids), SMALL_AGV.length_m)
-    config = CosimConfig(net_file_of(LOOP), points, duration_s=600.0,
-                         fleet=FleetSettings(controller="smc", gains=GAINS, limits=ActuatorLimits(ang_accel_max_radps2=5.0)))
+    net, ops, slots, config = dual_ops_on_loop(jobs, 600.0)
+    ids = AGV_IDS
     steps = []
 
     class Checked(OpsDirector):
