@@ -14,7 +14,7 @@ import pytest
 from fixture_paths import FIXTURE_NETWORKS_DIR, NETWORKS_DIR
 from portsim.network.check import FleetRoom, check_network, small_agv_min_radius_m
 from portsim.network.net import build_network, load_buffers, load_handover_points, load_net, net_file_of
-from portsim.network.routes import approach_of, route_path
+from portsim.network.routes import Router, approach_of, route_path
 
 TERMINAL_A = NETWORKS_DIR / "terminal_a"
 OWN = FIXTURE_NETWORKS_DIR / "own_terminal"
@@ -72,18 +72,37 @@ def test_two_bypass_roads_past_every_crane(net, points):
 
 def test_straight_and_turning_approaches(net, points):
     """From every other point, classify the approach the co-simulation's router would take."""
-    from portsim.network.check import _route
-
+    router = Router.for_points(net, points)
     seen: dict[str, set] = {"crane": set(), "block": set()}
-    cache: dict = {}
     for b in points:
         for a in points:
             if a is b:
                 continue
-            edges = _route(net, a.edge_id, a.pos_m, b.edge_id, b.pos_m, cache)
+            edges, _length_m = router.route(a.edge_id, a.pos_m, b.edge_id, b.pos_m)
             rp = route_path(net, edges)
             seen[b.kind].add(approach_of(rp.path, rp.edge_start_s_m[-1] + b.pos_m))
     assert seen == {"crane": {"straight", "turning"}, "block": {"straight", "turning"}}
+
+
+def test_routes_keep_out_of_other_handover_lanes(net, points):
+    """No route from a point to another threads a crane pocket or block loop on its way; where the
+    plain shortest path (no penalty) does not either, the route is that path, metre for metre."""
+    router, plain = Router.for_points(net, points), Router(net)
+    lanes = {p.edge_id for p in points}
+    threading = 0
+    for a in points:
+        for b in points:
+            if a is b:
+                continue
+            edges, length_m = router.route(a.edge_id, a.pos_m, b.edge_id, b.pos_m)
+            assert not lanes & set(edges[1:-1]), (a.point_id, b.point_id, edges)
+            plain_edges, plain_m = plain.route(a.edge_id, a.pos_m, b.edge_id, b.pos_m)
+            if lanes & set(plain_edges[1:-1]):
+                threading += 1
+                assert length_m > plain_m  # the short cut it gives up
+            else:
+                assert (edges, length_m) == (plain_edges, pytest.approx(plain_m, abs=1e-9))
+    assert threading > 0  # terminal_a has such short cuts (block loops from the cross lanes)
 
 
 def test_check_report_on_terminal_a(report):
@@ -95,8 +114,10 @@ def test_check_report_on_terminal_a(report):
     assert report.small_min_radius_m == pytest.approx(5.0 / math.tan(math.radians(35.0)))
     assert report.tightest.radius_m == pytest.approx(11.4, abs=0.3)
     assert report.tightest.radius_m > report.small_min_radius_m
-    # buffer: room for both fleets doubled (80 small, 40 single)
-    assert [n for _f, n in report.room] == [86, 40]
+    # buffer: room for both fleets doubled (80 small, 40 single). Per side of an edge, one bay
+    # every 8.2 m (small) / 17 m (single) from 12 m + the AGV's length to the stretch's end:
+    # bypass_0 (12..151 m) 17 / 8, bypass_1 and _2 (12..124 m) 13 / 6, crane_road_0 (12..149 m) 16 / 8
+    assert [n for _f, n in report.room] == [2 * (17 + 13 + 13 + 16), 2 * (8 + 6 + 6 + 8)] == [118, 56]
 
 
 def test_committed_points_match_the_generator(tmp_path):
@@ -117,7 +138,7 @@ def test_cli_ok_on_terminal_a_and_own_terminal():
     proc = _cli("terminal_a")
     assert proc.returncode == 0, proc.stderr
     assert "result: ok" in proc.stdout and "tightest radius 11.4 m" in proc.stdout
-    assert "small fleet: 86 bays" in proc.stdout and "for 40 AGVs: ok" in proc.stdout
+    assert "small fleet: 118 bays" in proc.stdout and "for 40 AGVs: ok" in proc.stdout
     proc = _cli(str(OWN), "--small-agvs", "6", "--single-agvs", "2")
     assert proc.returncode == 0, proc.stderr
     assert "20 of 20 routes exist" in proc.stdout
@@ -178,7 +199,7 @@ def test_buffer_spots_and_validation(tmp_path):
         load_buffers(d)
 
 
-@pytest.mark.parametrize("key, n, fleet, room", [("small_agvs", 87, "small", 86), ("single_agvs", 41, "single", 40)])
+@pytest.mark.parametrize("key, n, fleet, room", [("small_agvs", 119, "small", 118), ("single_agvs", 57, "single", 56)])
 def test_fleet_sizes_checked_against_the_buffer_at_load(tmp_path, key, n, fleet, room):
     from portsim.terminal.scenario import load_terminal_scenario, resolve_scenario
     from portsim.util.errors import PortsimInputError

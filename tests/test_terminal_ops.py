@@ -298,3 +298,64 @@ def test_a_waiting_crane_is_ready_at_the_earliest_now():
     assert [t.job_ids for t in ops.dispatch(0.0, ["A", "B"], lambda c, p: 0.0)] == [("J0",)]
     assert ops.dispatch(120.0, ["B"], lambda c, p: 0.0) == []  # J1 is 100 s ahead (before: 20 s)
     assert ops._candidate(120.0)[1] == pytest.approx(220.0)
+
+
+def _loop_apart_units(loop_s: float, travel: TravelTime):
+    """unit_fn of a line of carriers where A and B (both near the pick-up) are a loop apart: any
+    pair with both of them forms only after `loop_s`; other pairs form at once. ETA [s]: the
+    later member's drive (`travel`) plus the formation."""
+    def unit_fn(chosen, point_id):
+        d = THREE_BY_THREE
+        eta = max(travel(d[c][point_id]) for c in chosen) + (loop_s if set(chosen) == {"A", "B"} else 0.0)
+        return tuple(sorted(chosen, key=lambda c: d[c][point_id])), eta
+    return unit_fn
+
+
+@pytest.mark.parametrize("policy", [NearestFirst(), Assignment(TravelTime(5.0))], ids=lambda p: p.name)
+def test_a_new_pair_is_the_one_that_arrives_soonest_as_a_pair(policy):
+    """A (100 m) and B (120 m) are the two nearest to crane_0 but 300 s apart (one would loop to
+    meet the other); {A, C} arrives as a pair at 400 m / 5 m/s = 80 s, {A, B} at 24 + 300 s:
+    with the loop's unit ETAs both policies take {A, C}, without them {A, B}."""
+    travel = TravelTime(5.0)
+    jobs = [Job("J0", "discharge", 40, "crane_0", "block_0")]
+    ops = TerminalOps(jobs, THREE_CRANES[:1], BLOCKS, "dual", ["A", "B", "C"], policy=policy)
+    tasks = ops.dispatch(0.0, ["A", "B", "C"], dist_table(THREE_BY_THREE), unit_fn=_loop_apart_units(300.0, travel))
+    assert [(t.carrier_ids, t.leader_id) for t in tasks] == [(("A", "C"), "A")]
+    plain = TerminalOps(jobs, THREE_CRANES[:1], BLOCKS, "dual", ["A", "B", "C"], policy=policy)
+    tasks = plain.dispatch(0.0, ["A", "B", "C"], dist_table(THREE_BY_THREE), unit_fn=_loop_apart_units(0.0, travel))
+    assert [t.carrier_ids for t in tasks] == [("A", "B")]  # no loop between them: the two nearest
+
+
+def test_next_pickups_are_each_cranes_next_undispatched_job():
+    jobs = [Job("J0", "discharge", 20, "crane_0", "block_0"), Job("J1", "load", 20, "crane_1", "block_1"),
+            Job("J2", "load", 20, "crane_0", "block_1")]
+    ops = TerminalOps(jobs, THREE_CRANES[:2], BLOCKS, "dual", ["A"], policy=FirstIdle())
+    assert ops.next_pickups() == ["crane_0", "block_1"]  # a discharge is picked up at its crane, a load at its block
+    (task,) = ops.dispatch(0.0, ["A"], dist_table(THREE_BY_THREE))
+    assert task.job_ids == ("J0",)
+    assert ops.next_pickups() == ["block_1", "block_1"]  # crane_0 moves on to J2
+
+
+def test_an_idle_carrier_takes_the_bay_nearest_to_it_and_its_next_work():
+    """Bays at 10 m and 60 m along edge e; the carrier is 5 m from the first, 50 m from the
+    second; the next pick-ups are 400 m and 200 m on from the first bay, 100 m and 0 m from the
+    second: 5 + 300 against 50 + 50, the second. Without next work: the first (the nearest)."""
+    from portsim.terminal.spots import BufferBays
+
+    onward = {(10.0, "crane_0"): 400.0, (10.0, "block_0"): 200.0, (60.0, "crane_0"): 100.0, (60.0, "block_0"): 0.0}
+    calls = []
+
+    def onward_m(edge, pos, station):
+        calls.append((pos, station))
+        return onward[(pos, station)]
+
+    to_bay = {10.0: 5.0, 60.0: 50.0}
+    bays = BufferBays([("e", 10.0), ("e", 60.0)], "small", 2)
+    assert bays.nearest_free("A", lambda e, p: to_bay[p], ["crane_0", "block_0"], onward_m) == ("e", 60.0)
+    assert bays.nearest_free("B", lambda e, p: to_bay[p]) == ("e", 10.0)
+    bays.release("A")
+    bays.release("B")
+    n_calls = len(calls)
+    assert bays.nearest_free("A", lambda e, p: to_bay[p], ["crane_0", "block_0"], onward_m) == ("e", 60.0)
+    assert len(calls) == n_calls  # routes on from a bay are cached
+    assert bays.nearest_free("B", lambda e, p: to_bay[p], ["crane_0"], onward_m) == ("e", 10.0)  # the only one left

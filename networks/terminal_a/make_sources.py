@@ -57,8 +57,11 @@ BLOCK_NODE_DX_M = 22.0  # yard-road junctions at centre +- 22
 BLOCK_LOOP_RADII_M = (24.0, 20.0)  # outer loop (spot a) and inner loop (spot b): lanes 4 m apart
 CROSS_BLOCKS = (1, 3, 5)  # blocks also reachable straight from the bypass
 
-# Buffer: roadside bays along the bypass edges, both sides
-BUFFER_MARGIN_M = 12.0  # [m] kept free of bays at both ends of a bypass edge (junction approaches)
+# Buffer: roadside bays, both sides, along the crane road's first edge (west of the crane pockets:
+# cranes 1-3 straight ahead) and along the bypass edges (the cross lanes to blocks 1, 3, 5; room for
+# doubled fleets). Idle AGVs take the bay nearest to them and to their next work.
+BUFFER_EDGES = ("crane_road_0", "bypass_")  # an edge id, or a prefix ending in "_"
+BUFFER_MARGIN_M = 12.0  # [m] kept free of bays at both ends of an edge (junction approaches)
 BUFFER_SIDES = 2
 BUFFER_MIN_STRETCH_M = 20.0  # [m] shorter stretches are left without bays
 
@@ -188,7 +191,7 @@ def write_xml(nodes: dict, edges: list) -> None:
 
 
 def write_points(net) -> None:
-    """handover_points.toml: three spots per crane, two per block, buffer stretches along the bypass."""
+    """handover_points.toml: three spots per crane, two per block, buffer stretches (BUFFER_EDGES)."""
     from portsim.network.net import lane_pose_at  # noqa: F401  (same package as the reader)
 
     lines = ["# Handover points of terminal_a (written by make_sources.py). pos_m: the container centre",
@@ -203,11 +206,13 @@ def write_points(net) -> None:
             lines += ["[[point]]", f'point_id = "block_{i}_{spot}"', 'kind = "block"', f'station = "block_{i}"',
                       f'edge_id = "block{i}_{spot}"', "lane_index = 0",
                       f"pos_m = {Y_BLOCK_POINT_M - Y_BLOCK_LANE_START_M:.1f}", ""]
-    lines += ["# Buffer: roadside bays along the bypass (both sides), where idle AGVs wait off the lane.",
+    lines += ["# Buffer: roadside bays (both sides) along the crane road west of the cranes and along the",
+              "# bypass, where idle AGVs wait off the lane.",
               f"# {BUFFER_MARGIN_M:g} m at both ends of each edge stay free (junction approaches).", ""]
     for e in sorted(net.getEdges(withInternal=False), key=lambda e: e.getID()):
         length = e.getLane(0).getLength()
-        if e.getID().startswith("bypass_") and length - 2 * BUFFER_MARGIN_M >= BUFFER_MIN_STRETCH_M:
+        listed = any(e.getID() == b or (b.endswith("_") and e.getID().startswith(b)) for b in BUFFER_EDGES)
+        if listed and length - 2 * BUFFER_MARGIN_M >= BUFFER_MIN_STRETCH_M:
             lines += ["[[buffer]]", f'edge_id = "{e.getID()}"', "lane_index = 0", f"start_m = {BUFFER_MARGIN_M:.1f}",
                       f"end_m = {math.floor(length - BUFFER_MARGIN_M):.1f}", f"sides = {BUFFER_SIDES}", ""]
     (HERE / "handover_points.toml").write_text("\n".join(lines), encoding="utf-8")

@@ -118,7 +118,7 @@ class Cosimulation:
         self.net = net
         self.bridge = bridge
         self.conflicts = conflict_junctions(net)
-        self.router = router if router is not None else Router(net)
+        self.router = router if router is not None else Router.for_points(net, config.points.values())
         spacing = config.fleet.spacing_m
         if director is None:
             director = MissionDirector(config.units, config.docking.dwell_s)

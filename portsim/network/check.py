@@ -27,7 +27,7 @@ import numpy as np
 
 from portsim.network.net import (BufferStretch, HandoverPoint, load_buffers, load_handover_points, load_net,
                                  net_file_of)
-from portsim.network.routes import conflict_junctions, route_path, shortest_route
+from portsim.network.routes import Router, conflict_junctions, route_path
 from portsim.util.errors import PortsimInputError
 
 SMALL_AGV_WHEELBASE_M = 5.0  # [m] seed paper
@@ -147,29 +147,6 @@ def _places(points: list[HandoverPoint], stretches: list[BufferStretch]) -> list
     return out
 
 
-def _route(net, from_edge: str, from_pos: float, to_edge: str, to_pos: float, cache: dict) -> list[str] | None:
-    """The co-simulation's route choice: on along the same edge when the target is ahead, else
-    the shortest way out of the edge forwards."""
-    if from_edge == to_edge and to_pos > from_pos + 1.0:
-        return [from_edge]
-    best = None
-    for nxt in net.getEdge(from_edge).getOutgoing():
-        key = (nxt.getID(), to_edge)
-        if key not in cache:
-            try:
-                cache[key] = shortest_route(net, nxt.getID(), to_edge)
-            except PortsimInputError:
-                cache[key] = None
-        tail = cache[key]
-        if tail is None:
-            continue
-        cand = [from_edge] + tail
-        length = sum(net.getEdge(e).getLength() for e in cand)
-        if best is None or length < best[0]:
-            best = (length, cand)
-    return None if best is None else best[1]
-
-
 def check_network(network_dir: Path | str, fleets: list[FleetRoom] = (), small_min_radius_m: float | None = None,
                   pair_preferred_radius_m: float = PAIR_PREFERRED_RADIUS_M, net=None) -> CheckReport:
     network_dir = Path(network_dir)
@@ -183,17 +160,18 @@ def check_network(network_dir: Path | str, fleets: list[FleetRoom] = (), small_m
     rep.min_lane_width_m = min(w for _l, w in widths)
     rep.narrow_lanes = [(lane, w) for lane, w in widths if w < MIN_LANE_WIDTH_M - 1e-9]
     conflicts = conflict_junctions(net)
-    cache: dict = {}
+    router = Router.for_points(net, points)  # the co-simulation's route choice
     places = _places(points, stretches)
     point_names = {p.point_id for p in points}
     for a, a_edge, a_pos in places:
         for b, b_edge, b_pos in places:
             if a == b or (a not in point_names and b not in point_names):
                 continue  # buffer to buffer is not a trip anyone makes
-            edges = _route(net, a_edge, a_pos, b_edge, b_pos, cache)
-            if edges is None:
+            routed = router.route(a_edge, a_pos, b_edge, b_pos)
+            if routed is None:
                 rep.unreachable.append((a, b))
                 continue
+            edges = routed[0]
             rp = route_path(net, edges, conflicts=conflicts)
             s0 = a_pos
             s1 = rp.edge_start_s_m[-1] + b_pos

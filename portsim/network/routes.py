@@ -8,13 +8,20 @@ traffic layer reserves them.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Iterable
 
 import numpy as np
+from scipy.sparse import csr_matrix
+from scipy.sparse.csgraph import dijkstra
 
 from portsim.util.errors import PortsimInputError
 from portsim.core.paths import Path, path_from_polyline
 
 
+# [m] charged for driving through a handover lane on the way elsewhere: a crane pocket or a block's
+# transfer loop is a destination, where carriers stand being served, not a short cut; taken only
+# when there is no other way (more than any network's real detour)
+THROUGH_HANDOVER_PENALTY_M = 1.0e6
 TURNING_HEADING_CHANGE_RAD = 0.5  # [rad] over the last `APPROACH_WINDOW_M`: a turning approach
 APPROACH_WINDOW_M = 60.0  # [m] before the container centre's target
 
@@ -45,30 +52,65 @@ def conflict_junctions(net) -> set[str]:
     return {n.getID() for n in net.getNodes() if len(n.getIncoming()) >= 2}
 
 
-def shortest_route(net, from_edge: str, to_edge: str) -> list[str]:
-    """Edge ids from `from_edge` to `to_edge` inclusive; a loop round when they are the same edge."""
+def shortest_route(net, from_edge: str, to_edge: str, handover_edges: Iterable[str] = ()) -> list[str]:
+    """Edge ids from `from_edge` to `to_edge` inclusive (`Router`'s choice); a loop round when
+    they are the same edge."""
     if from_edge == to_edge:
         return [from_edge]
-    edges, _cost = net.getShortestPath(net.getEdge(from_edge), net.getEdge(to_edge))
-    if edges is None:
+    between = Router(net, handover_edges)._between(from_edge, to_edge)
+    if between is None:
         raise PortsimInputError(f"no route from edge {from_edge!r} to edge {to_edge!r}")
-    return [e.getID() for e in edges]
+    return list(between[0])
 
 
 class Router:
     """Shortest routes between positions on a network's normal edges, for every fleet.
 
-    `route` picks, over the edges leaving the start edge, the shortest sumolib path to the target
-    edge (straight on when the target lies far enough ahead on the start edge, else round); its
+    `route` picks, over the edges leaving the start edge, the shortest path to the target edge
+    (straight on when the target lies far enough ahead on the start edge, else round); its
     length is what a vehicle drives: the rest of the start edge, every junction passage (internal
     lanes) and edge between, and the target position. Both fleets' dispatchers use this length.
+    The path is the shortest in that length (scipy's Dijkstra on the edge graph) with
+    `THROUGH_HANDOVER_PENALTY_M` for every `handover_edges` lane passed through (not the target):
+    a route to crane 3 keeps to the road instead of threading cranes 1 and 2's pockets, where
+    carriers stand being served.
     """
 
-    def __init__(self, net):
+    def __init__(self, net, handover_edges: Iterable[str] = ()):
         self.net = net
         self.edge_len = {e.getID(): e.getLength() for e in net.getEdges(withInternal=False)}
+        self.handover_edges = frozenset(handover_edges)
         self._between_cache: dict[tuple[str, str], tuple[tuple[str, ...], float] | None] = {}
         self._passage_cache: dict[tuple[str, str], float] = {}
+        self._ids = list(self.edge_len)
+        self._index = {e: k for k, e in enumerate(self._ids)}
+        self._graph = None  # the edge graph, built on the first query
+        self._tree: dict[int, np.ndarray] = {}  # source edge index -> Dijkstra predecessors
+
+    @classmethod
+    def for_points(cls, net, points) -> "Router":
+        """The router of a network whose handover points (`HandoverPoint`s) are not passed through."""
+        return cls(net, {p.edge_id for p in points})
+
+    def _predecessors(self, source: int) -> np.ndarray:
+        if self._graph is None:
+            rows, cols, w = [], [], []
+            for a in self._ids:
+                for nxt in self.net.getEdge(a).getOutgoing():
+                    b = nxt.getID()
+                    if b not in self._index:
+                        continue
+                    rows.append(self._index[a])
+                    cols.append(self._index[b])
+                    penalty = THROUGH_HANDOVER_PENALTY_M if b in self.handover_edges else 0.0
+                    # a floor keeps zero-length links edges of the sparse graph
+                    w.append(max(self.passage_m(a, b) + self.edge_len[b], 1e-6) + penalty)
+            n = len(self._ids)
+            self._graph = csr_matrix((w, (rows, cols)), shape=(n, n))
+        if source not in self._tree:
+            _dist, pred = dijkstra(self._graph, indices=source, return_predecessors=True)
+            self._tree[source] = pred
+        return self._tree[source]
 
     def passage_m(self, from_edge: str, to_edge: str) -> float:
         """Length of the junction passage (internal lanes) from one edge to the next [m]."""
@@ -78,19 +120,27 @@ class Router:
             self._passage_cache[key] = float(sum(lane.getLength() for lane in chain))
         return self._passage_cache[key]
 
+    def _through(self, ids) -> int:
+        """Handover lanes a route passes through: all of its edges but the target."""
+        return sum(e in self.handover_edges for e in ids[:-1])
+
     def _between(self, from_edge: str, to_edge: str) -> tuple[tuple[str, ...], float] | None:
-        """Edges from `from_edge` to `to_edge` inclusive (sumolib's shortest path) and the length
+        """Edges from `from_edge` to `to_edge` inclusive (the shortest path, above) and the length
         from the start of the first to the start of the last [m]; None when there is no way."""
         key = (from_edge, to_edge)
         if key not in self._between_cache:
             if from_edge == to_edge:
                 self._between_cache[key] = ((from_edge,), 0.0)
             else:
-                edges, _ = self.net.getShortestPath(self.net.getEdge(from_edge), self.net.getEdge(to_edge))
-                if edges is None:
+                pred = self._predecessors(self._index[from_edge])
+                k, chain = self._index[to_edge], []
+                while k >= 0 and k != self._index[from_edge]:
+                    chain.append(k)
+                    k = int(pred[k])
+                if k < 0:
                     self._between_cache[key] = None
                 else:
-                    ids = tuple(e.getID() for e in edges)
+                    ids = (from_edge, *(self._ids[i] for i in reversed(chain)))
                     length = sum(self.edge_len[a] + self.passage_m(a, b) for a, b in zip(ids[:-1], ids[1:]))
                     self._between_cache[key] = (ids, float(length))
         return self._between_cache[key]
@@ -113,9 +163,10 @@ class Router:
                 continue
             ids, length = between
             total = rest_m + self.passage_m(from_edge, nid) + length + to_pos_m
-            if best is None or total < best[1]:
-                best = ([from_edge, *ids], total)
-        return best
+            cost = total + THROUGH_HANDOVER_PENALTY_M * self._through(ids)
+            if best is None or cost < best[2]:
+                best = ([from_edge, *ids], total, cost)
+        return None if best is None else best[:2]
 
 
 def _internal_chain(net, edge, next_edge, lane_index: int):

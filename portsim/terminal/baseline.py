@@ -187,7 +187,7 @@ class Baseline:
         self.by_id = {a.veh_id: a for a in self.agvs}
         self.conflicts = conflict_junctions(net)
         self.lane_ids = [lane.getID() for e in net.getEdges(withInternal=False) for lane in e.getLanes()]
-        self.router = Router(net)
+        self.router = Router.for_points(net, config.points.values())
         self.recorder = Recorder("single", self.lane_ids, config.lane_interval_s, config.sumo_step_s)
         unknown = sorted({f.agv_id for f in config.faults} - set(ids))
         if unknown:
@@ -229,6 +229,11 @@ class Baseline:
         """Route length [m] from one point's stop to another's (leg ordering of 2 x 20 ft)."""
         pa, pb = self.spots.first(a), self.spots.first(b)
         return self._route(pa.edge_id, self._stop_of(pa), 0.0, pb.edge_id, self._stop_of(pb))[1]
+
+    def _onward_m(self, edge: str, pos_m: float, station: str) -> float:
+        """Route length [m] from a buffer bay (front bumper at `pos_m`) to a station's first stop."""
+        p = self.spots.first(station)
+        return self._route(edge, pos_m, 0.0, p.edge_id, self._stop_of(p))[1]
 
     # ------------------------------------------------------------------ commands
     def _send(self, agv: _Agv, edge: str, end_pos_m: float, parking: bool, lane_index: int = 0) -> list[str]:
@@ -424,9 +429,10 @@ class Baseline:
             for task in self.ops.dispatch(t_s, idle, self._dispatch_distance, soon_free=soon):
                 self._send_to_leg(t_s, self.by_id[task.leader_id], task)
         for agv in self.agvs:
-            if agv.state == "free" and agv.fault_since_s is None:  # no work: the nearest free buffer bay
+            if agv.state == "free" and agv.fault_since_s is None:  # no work: the bay nearest to it and its next work
                 road, _lane, pos = self.bridge.vehicle_lane_position(agv.veh_id)
-                agv.home = self.buffer.nearest_free(agv.veh_id, lambda e, p: self._route(road, pos, 0.0, e, p)[1])
+                agv.home = self.buffer.nearest_free(agv.veh_id, lambda e, p: self._route(road, pos, 0.0, e, p)[1],
+                                                    self.ops.next_pickups(), self._onward_m)
                 self._send(agv, agv.home[0], agv.home[1], parking=True)
                 agv.state = "to_depot"
 

@@ -184,12 +184,19 @@ class OpsDirector:
 
     def _send_to_buffer(self, sim: DirectorHost, agv: int, t_s: float, task_id: str = "",
                         bay: int | None = None) -> None:
-        """To the nearest free buffer bay (route length from where it stands) when there is no
-        work, or to bay number `bay`, where a new pair (`task_id`) meets."""
+        """To the free buffer bay nearest to it and its next work (`BufferBays.nearest_free`) when
+        there is no work, or to bay number `bay`, where a new pair (`task_id`) meets."""
         cid = sim.ids[agv]
         c = self.carriers[cid]
+        spots = self._spots(sim)
+
+        def onward_m(edge: str, pos: float, station: str) -> float:
+            spot = spots.first(station)
+            return sim.route_m(edge, pos, spot.edge_id, spot.pos_m)
+
         c.bay = (self.buffer.take(cid, bay) if bay is not None
-                 else self.buffer.nearest_free(cid, lambda edge, pos: sim.distance_to_m(agv, edge, pos)))
+                 else self.buffer.nearest_free(cid, lambda edge, pos: sim.distance_to_m(agv, edge, pos),
+                                               self.ops.next_pickups(), onward_m))
         if not sim.drive(agv, None, 0.0, t_s, edge_id=c.bay[0], pos_m=c.bay[1]):
             raise RuntimeError(f"{cid}: no route to buffer bay {c.bay}")
         c.state, c.t_state_s, c.task_id = "home", t_s, task_id

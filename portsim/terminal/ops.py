@@ -51,7 +51,9 @@ Model
     order, as many as the free carriers cover) get their carriers from `NearestFirst` (default:
     task by task, the smallest `distance_fn(carrier, point)` to the pick-up, ties by the order
     of the idle list), `Assignment` (all at once, least empty drive plus crane wait, scipy's
-    linear_sum_assignment) or `FirstIdle` (the idle list's order; tests).
+    linear_sum_assignment) or `FirstIdle` (the idle list's order; tests). Given the loop's
+    `unit_fn`, both choose a new pair by when it would reach the pick-up as a pair (its
+    formation included, `_soonest_pair`), not by its two members' distances apart.
   - horizon (`horizon_s`, scenario `[dispatch] horizon_s`): a move is a candidate only once its
     crane's estimated ready time is at most that far ahead.
   - slack (`slack_s`, scenario `[dispatch] slack_s`): a candidate is dispatched only once its
@@ -175,11 +177,32 @@ class DispatchPolicy(Protocol):
     uses_soon_free: bool  # also offered carriers that finish their task soon (`soon` below)
 
     def assign(self, requests: Sequence[Request], idle: Sequence[str], distance_fn: DistanceFn,
-               soon: Mapping[str, float] | None = None) -> list[tuple[str, ...]]:
+               soon: Mapping[str, float] | None = None, unit_fn: UnitFn | None = None) -> list[tuple[str, ...]]:
         """Distinct carriers for every request (sum of n <= len(idle)), in request order; within
         a request the first is the leader. Out of `idle`, and, for a policy that uses them, out
         of `soon` (carrier -> seconds until it is free; `distance_fn` then measures from where
-        it will be free): a request given a soon-free carrier waits for it."""
+        it will be free): a request given a soon-free carrier waits for it. `unit_fn` (the
+        loop's ETA of a unit, a new pair's formation included): pairs are chosen by it
+        (`_soonest_pair`)."""
+
+
+PAIR_CANDIDATES = 8  # a new pair is chosen among this many carriers (28 pairs)
+
+
+def _soonest_pair(point_id: str, candidates: Sequence[str], unit_fn: UnitFn | None) -> tuple[str, ...]:
+    """Of `candidates` (the policy's own choice first), the two that as a pair reach the pick-up
+    soonest by `unit_fn` (formation included; ties: the earlier candidates). Two carriers each
+    near the pick-up may be a loop apart (one in a bay behind the other's road): the pair
+    formed of them arrives last."""
+    if unit_fn is None or len(candidates) <= 2:
+        return tuple(candidates[:2])
+    best_key, best = None, None
+    for i in range(len(candidates)):
+        for j in range(i + 1, len(candidates)):
+            key = (float(unit_fn((candidates[i], candidates[j]), point_id)[1]), i, j)
+            if best_key is None or key < best_key:
+                best_key, best = key, (candidates[i], candidates[j])
+    return best
 
 
 def _leader_first(point_id: str, chosen: Sequence[str], distance_fn: DistanceFn) -> tuple[str, ...]:
@@ -193,10 +216,10 @@ class _Sequential:
 
     uses_soon_free = False
 
-    def assign(self, requests, idle, distance_fn, soon=None):
+    def assign(self, requests, idle, distance_fn, soon=None, unit_fn=None):
         free, out = list(idle), []
         for r in requests:
-            chosen = self.choose(r.point_id, r.n, free, distance_fn)
+            chosen = self.choose(r.point_id, r.n, free, distance_fn, unit_fn)
             free = [c for c in free if c not in chosen]
             out.append(chosen)
         return out
@@ -205,12 +228,15 @@ class _Sequential:
 class NearestFirst(_Sequential):
     """Greedy in urgency order: each task takes the n free carriers with the shortest route to
     its pick-up point, nearest first (ties: the order of the idle list). For a pair, the nearer
-    one leads."""
+    one leads; with `unit_fn`, the pair is the one of the `PAIR_CANDIDATES` nearest that reaches
+    the pick-up soonest as a pair (`_soonest_pair`)."""
 
     name = "nearest"
 
-    def choose(self, point_id, n, idle, distance_fn):
+    def choose(self, point_id, n, idle, distance_fn, unit_fn=None):
         order = sorted(range(len(idle)), key=lambda i: (float(distance_fn(idle[i], point_id)), i))
+        if n == 2:
+            return _soonest_pair(point_id, [idle[i] for i in order[:PAIR_CANDIDATES]], unit_fn)
         return tuple(idle[i] for i in order[:n])
 
 
@@ -219,7 +245,7 @@ class FirstIdle(_Sequential):
 
     name = "first_idle"
 
-    def choose(self, point_id, n, idle, distance_fn):
+    def choose(self, point_id, n, idle, distance_fn, unit_fn=None):
         return tuple(idle[:n])
 
 
@@ -236,7 +262,9 @@ class Assignment:
     fleet's total empty driving (greedy nearest-first, job by job, does not); a carrier that
     would make a crane wait counts that wait on top. A request given a soon-free carrier waits
     for it (the dispatcher holds it this round). A pair's leader is its carrier nearer to the
-    pick-up."""
+    pick-up. With `unit_fn`, a new pair of idle carriers is then re-chosen out of its two and the
+    carriers left over, by `_soonest_pair` (the two columns are priced apart above: two carriers
+    a loop apart would arrive as a pair much later than either alone)."""
 
     name = "assignment"
     uses_soon_free = True
@@ -256,18 +284,27 @@ class Assignment:
         lead = np.array([r.lead_s for r in cols], dtype=float)
         return eta + np.maximum(0.0, eta - lead)
 
-    def assign(self, requests, idle, distance_fn, soon=None):
+    def assign(self, requests, idle, distance_fn, soon=None, unit_fn=None):
         from scipy.optimize import linear_sum_assignment
 
         carriers = list(idle) + [c for c in (soon or {}) if c not in idle]
         cost = self.cost_matrix(requests, carriers, distance_fn, soon)
         rows, cols = linear_sum_assignment(cost)
         carrier_of_col = dict(zip(cols.tolist(), rows.tolist()))
-        out, k = [], 0
+        chosen_all = []
+        k = 0
         for r in requests:
-            chosen = [carriers[carrier_of_col[k + i]] for i in range(r.n)]
-            out.append(_leader_first(r.point_id, chosen, distance_fn))
+            chosen_all.append([carriers[carrier_of_col[k + i]] for i in range(r.n)])
             k += r.n
+        left = [c for c in idle if not any(c in ch for ch in chosen_all)]
+        out = []
+        for r, chosen in zip(requests, chosen_all):
+            if r.n == 2 and unit_fn is not None and all(c in idle for c in chosen) and left:
+                by_d = sorted(left, key=lambda c: float(distance_fn(c, r.point_id)))
+                pair = _soonest_pair(r.point_id, chosen + by_d[:PAIR_CANDIDATES - 2], unit_fn)
+                left = [c for c in left if c not in pair] + [c for c in chosen if c not in pair]
+                chosen = list(pair)
+            out.append(_leader_first(r.point_id, chosen, distance_fn))
         return out
 
 
@@ -634,6 +671,12 @@ class TerminalOps:
                 best, best_key = c, key
         return (best, best_key[0]) if best is not None else (None, math.nan)
 
+    def next_pickups(self) -> list[str]:
+        """The pick-up station of each crane's next undispatched job: where idle carriers will be
+        wanted next (the buffer bay they wait in is chosen by it)."""
+        return [self.jobs[c.jobs[c.next_dispatch]].job.pickup_point for c in self.cranes.values()
+                if c.next_dispatch < len(c.jobs)]
+
     def _jobs_of_next_task(self, c: _CraneState) -> list[Job]:
         first = self.jobs[c.jobs[c.next_dispatch]].job
         out = [first]
@@ -782,7 +825,8 @@ class TerminalOps:
                 if self.policy.uses_soon_free else {})
         rest = [k for k, a in enumerate(assigned) if a is None]
         if rest:
-            for k, chosen in zip(rest, self.policy.assign([requests[k] for k in rest], pool, distance_fn, soon or None)):
+            for k, chosen in zip(rest, self.policy.assign([requests[k] for k in rest], pool, distance_fn, soon or None,
+                                                          unit_fn=unit_fn)):
                 assigned[k] = chosen
         flat = [c for chosen in assigned for c in chosen]
         if (len(assigned) != len(requests) or any(len(a) != r.n for a, r in zip(assigned, requests))

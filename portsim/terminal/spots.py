@@ -6,8 +6,10 @@
   standing there), ties by the order in handover_points.toml; the spot is released when the leg's
   handover is done. Networks without stations: every point is its own station with one spot.
 * **Buffer bays.** Roadside bays of the network's `[[buffer]]` stretches, one every
-  vehicle length + `gap_m`. A carrier with no work takes the nearest free bay (route length by
-  the caller's `distance_fn`, ties by bay order) and keeps it until it is dispatched.
+  vehicle length + `gap_m`. A carrier with no work takes the free bay nearest to it and to its
+  next work (`nearest_free`: the route from where it stands plus the mean route from the bay to
+  the next pick-ups, ties by bay order) and keeps it until it is dispatched. A bay next to the
+  road's end is no use when the next jobs are a loop round from it.
 * **Standstill outside the buffer** (`StandstillMeter`): per vehicle the longest spell of
   speed below `STANDSTILL_SPEED_MPS` while not parked in a bay (waiting at a handover point,
   queued, blocked or stuck all count): a check that no carrier is forgotten on the road.
@@ -72,6 +74,7 @@ class BufferBays:
         self.occupant: list[str | None] = [None] * len(self.bays)
         self._bay_of: dict[str, int] = {}
         self.epoch = 0  # counts changes of who holds which bay (callers cache on it)
+        self._onward: dict[tuple[int, str], float] = {}  # (bay, station) -> route [m]
 
     def assign_in_order(self, carrier_ids: Sequence[str]) -> list[tuple[str, float]]:
         """Start: carrier k in bay k' (bays spread over the stretches round-robin)."""
@@ -90,13 +93,19 @@ class BufferBays:
             out.append(self.bays[k])
         return out
 
-    def nearest_free(self, carrier_id: str, distance_fn: Callable[[str, float], float]) -> tuple[str, float]:
-        """Take the free bay nearest by `distance_fn(edge, pos)` (ties: bay order)."""
+    def nearest_free(self, carrier_id: str, distance_fn: Callable[[str, float], float],
+                     next_stations: Sequence[str] = (),
+                     onward_fn: Callable[[str, float, str], float] | None = None) -> tuple[str, float]:
+        """Take the free bay with the least `distance_fn(edge, pos)` (the route to it) plus the
+        mean `onward_fn(edge, pos, station)` over `next_stations` (the route on from the bay to
+        the next pick-ups; cached, bays and routes do not move); ties: bay order."""
         self.release(carrier_id)
         best, best_d = None, math.inf
         for k, occ in enumerate(self.occupant):
             if occ is None:
                 d = distance_fn(*self.bays[k])
+                if next_stations and onward_fn is not None:
+                    d += sum(self._onward_m(k, st, onward_fn) for st in next_stations) / len(next_stations)
                 if d < best_d:
                     best, best_d = k, d
         if best is None:
@@ -104,6 +113,12 @@ class BufferBays:
         self.occupant[best], self._bay_of[carrier_id] = carrier_id, best
         self.epoch += 1
         return self.bays[best]
+
+    def _onward_m(self, k: int, station: str, onward_fn) -> float:
+        key = (k, station)
+        if key not in self._onward:
+            self._onward[key] = float(onward_fn(*self.bays[k], station))
+        return self._onward[key]
 
     def free(self) -> list[int]:
         """Indices of the bays nobody holds, in bay order."""
