@@ -122,6 +122,45 @@ def test_a_unit_fn_orders_the_pair_and_gives_its_eta():
     assert ops.jobs_frame().pickup_eta_s.tolist() == [300.0]
 
 
+def test_a_late_carrier_delays_the_next_moves_dispatch():
+    # J0's carrier A is sent at 0 s 500 m away (ETA 100 s at 5 m/s); J1 is needed a cycle (100 s)
+    # after J0's carrier is there: at 200 s. B is 10 m (2 s) away, slack 150 s: B goes at once
+    # (200 - 60 <= 2 + 150). Revised at 60 s, A is 400 m (80 s) away: J0 at 140 s, J1 at 240 s,
+    # B goes at 240 - 152 = 88 s
+    travel = TravelTime(5.0)
+
+    def sent():
+        ops = TerminalOps(_discharges(2), [CRANE], BLOCKS, "dual", ["A", "B"], travel=travel, slack_s=150.0)
+        (a,) = ops.dispatch(0.0, ["A"], lambda c, p: 500.0)
+        return ops, a
+
+    ops, _a = sent()
+    assert ops.jobs["J0"].crane_eta_s == pytest.approx(100.0)
+    assert [x.job_ids for x in ops.dispatch(60.0, ["B"], lambda c, p: 10.0)] == [("J1",)]
+    ops, a = sent()
+    ops.revise_eta(60.0, a.task_id, travel(400.0))
+    assert ops.jobs["J0"].crane_eta_s == pytest.approx(140.0)
+    assert ops.dispatch(60.0, ["B"], lambda c, p: 10.0) == []
+    assert ops.dispatch(87.9, ["B"], lambda c, p: 10.0) == []
+    assert [x.job_ids for x in ops.dispatch(88.0, ["B"], lambda c, p: 10.0)] == [("J1",)]
+
+
+def test_a_load_on_its_way_to_the_block_revises_its_crane_eta():
+    # a load from block_1 to crane_0: 10 s handover, 200 m = 40 s to the crane; 30 s from the block
+    travel = TravelTime(5.0)
+    jobs = [Job("J0", "load", 20, "crane_0", "block_1")]
+    ops = TerminalOps(jobs, [CRANE], BLOCKS, "dual", ["A"], travel=travel,
+                      point_distance_fn=lambda a, b: {("block_1", "crane_0"): 200.0}[(a, b)])
+    (a,) = ops.dispatch(0.0, ["A"], lambda c, p: 0.0)
+    ops.revise_eta(5.0, a.task_id, 30.0)
+    assert ops.jobs["J0"].crane_eta_s == pytest.approx(5.0 + 30.0 + 10.0 + 40.0)
+    ops.carrier_docked(40.0, a.task_id, "block_1")
+    ops.step(50.0)
+    assert ops.leg_done(50.0, a.task_id)  # on to the crane
+    ops.revise_eta(60.0, a.task_id, 25.0)
+    assert ops.jobs["J0"].crane_eta_s == pytest.approx(85.0)
+
+
 def test_a_finite_slack_needs_travel_times():
     with pytest.raises(ValueError, match="travel"):
         TerminalOps(_discharges(1), [CRANE], BLOCKS, "dual", ["A"], slack_s=60.0)

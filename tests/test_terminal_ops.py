@@ -359,3 +359,26 @@ def test_an_idle_carrier_takes_the_bay_nearest_to_it_and_its_next_work():
     assert bays.nearest_free("A", lambda e, p: to_bay[p], ["crane_0", "block_0"], onward_m) == ("e", 60.0)
     assert len(calls) == n_calls  # routes on from a bay are cached
     assert bays.nearest_free("B", lambda e, p: to_bay[p], ["crane_0"], onward_m) == ("e", 10.0)  # the only one left
+
+
+def test_a_leg_takes_the_nearest_of_the_least_used_spots():
+    """Three spots of crane_0 on three lanes; the carrier stands 4 m short of spot 2 (a pair's
+    follower after a drop-off there), the others are a loop (900 m, 905 m) away: it takes spot 2
+    while all three are free; with 2 in use, the nearer of 0 and 1; without distances, file order."""
+    from portsim.network.net import HandoverPoint
+    from portsim.terminal.spots import SpotBook
+
+    pts = {f"crane_0_{k}": HandoverPoint(f"crane_0_{k}", "crane", f"lane{k}", 0, 26.0, 0.0, 4.0 * k, 0.0, "crane_0")
+           for k in range(3)}
+    book = SpotBook(pts)
+    route_m = {"crane_0_0": 900.0, "crane_0_1": 905.0, "crane_0_2": 4.0}
+    to = lambda p: route_m[p.point_id]
+    assert book.first("crane_0").point_id == "crane_0_0"
+    assert book.nearest("crane_0", to).point_id == "crane_0_2"
+    assert book.take("crane_0", "T1", to).point_id == "crane_0_2"
+    assert book.take("crane_0", "T1", to).point_id == "crane_0_2"  # held
+    assert book.nearest("crane_0", to).point_id == "crane_0_0"  # 2 in use: of 0 and 1 the nearer
+    assert book.take("crane_0", "T2").point_id == "crane_0_0"  # without distances: file order
+    assert book.take("crane_0", "T3", to).point_id == "crane_0_1"
+    book.release("T1")
+    assert book.nearest("crane_0", to).point_id == "crane_0_2"

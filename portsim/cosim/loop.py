@@ -172,12 +172,13 @@ class Cosimulation:
     def spacing_m(self) -> float:
         return self.cfg.fleet.spacing_m
 
-    def dispatch_distance_m(self, agv: int, point_id: str) -> float:
-        """Route length from a resting driver's front axle to the point [m] (`Router`), cached."""
+    def dispatch_distance_m(self, agv: int, point_id: str, stop_offset_m: float = 0.0) -> float:
+        """Route length from a resting driver's front axle to its stop at the point (front axle
+        `stop_offset_m` past the container centre) [m] (`Router`), cached."""
         edge, pos = self.where[agv]
-        key = (edge, round(pos, 1), point_id)
+        key = (edge, round(pos, 1), point_id, stop_offset_m)
         if key not in self._dist_cache:
-            self._dist_cache[key] = route_distance_m(self.router, edge, pos, self.cfg.points[point_id], 0.0)
+            self._dist_cache[key] = route_distance_m(self.router, edge, pos, self.cfg.points[point_id], stop_offset_m)
         return self._dist_cache[key]
 
     def distance_to_m(self, agv: int, edge_id: str, pos_m: float) -> float:

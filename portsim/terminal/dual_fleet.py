@@ -167,8 +167,9 @@ class OpsDirector:
         """Send the task's leader (alone, as a pair's leader to the meeting, or the formed pair)
         to its spot of the current leg's station; a pair's leader stops at the pair's stop."""
         leg = self.ops.current_leg(run.task.task_id)
-        point = self._spots(sim).take(leg.point_id, run.task.task_id)
         offset = leader_stop_offset(run.follower is not None, sim.geometry, sim.spacing_m)
+        point = self._spots(sim).take(leg.point_id, run.task.task_id,
+                                      lambda p: sim.dispatch_distance_m(run.leader, p.point_id, offset))
         if not sim.drive(run.leader, point, offset, t_s):
             raise RuntimeError(f"task {run.task.task_id}: no route to {leg.point_id}")
         self.carriers[sim.ids[run.leader]].state = "driving"
@@ -276,19 +277,29 @@ class OpsDirector:
         pa, pb = self._spots(sim).first(a), self._spots(sim).first(b)
         return sim.drive_time_s(pa.edge_id, pa.pos_m, pb.edge_id, pb.pos_m)
 
+    def _stop_at(self, sim: DirectorHost, cid: str, station: str) -> tuple[int, str, float]:
+        """(agv, spot id, stop offset [m]) of an idle carrier (a lone one or a kept pair's leader)
+        at the station: the spot `SpotBook.take` would give it (`SpotBook.nearest`)."""
+        agv = self.carriers[cid].agv
+        offset = leader_stop_offset(cid in self.coupled, sim.geometry, sim.spacing_m)
+        spot = self._spots(sim).nearest(station, lambda p: sim.dispatch_distance_m(agv, p.point_id, offset))
+        return agv, spot.point_id, offset
+
     def _eta_s(self, sim: DirectorHost, cid: str, station: str) -> float:
-        """Seconds an idle carrier (a lone one or a kept pair's leader) needs from where it
-        stands to the station's first spot, by the reference profile it will drive."""
-        spot = self._spots(sim).first(station)
-        return sim.drive_time_to_s(self.carriers[cid].agv, spot.edge_id, spot.pos_m)
+        """Seconds an idle carrier needs from where it stands to its stop at the station, by the
+        reference profile it will drive."""
+        agv, pid, offset = self._stop_at(sim, cid, station)
+        spot = sim.points[pid]
+        return sim.drive_time_to_s(agv, spot.edge_id, spot.pos_m + offset)
 
     def _distance_m(self, sim: DirectorHost, cid: str, station: str) -> float:
-        """The dispatcher's route length [m]: from where an idle carrier stands, or, for one
-        about to finish its task (soon-free), from the station of its last leg."""
+        """The dispatcher's route length [m]: from where an idle carrier stands to its stop at
+        the station, or, for one about to finish its task (soon-free), from the station of its
+        last leg."""
         task_id = self.ops.carrier_task(cid)
         if task_id is not None:
             return self.ops.point_distance_fn(self.ops.task(task_id).legs[-1].point_id, station)
-        return sim.dispatch_distance_m(self.carriers[cid].agv, self._spots(sim).first(station).point_id)
+        return sim.dispatch_distance_m(*self._stop_at(sim, cid, station))
 
     def _soon_free(self, sim: DirectorHost, t_s: float) -> dict[str, float]:
         """Carriers on their task's last leg (a drop-off) -> seconds until they are free."""
@@ -406,6 +417,9 @@ class OpsDirector:
             if ops.point_distance_fn is None:
                 ops.point_distance_fn = lambda a, b: self._point_distance_m(sim, a, b)
                 ops.point_time_fn = lambda a, b: self._point_time_s(sim, a, b)
+            for tid, run in self.runs.items():  # the cranes' ready estimates with the units on their way
+                if run.phase in ("to_pick", "to_drop"):
+                    ops.revise_eta(t_s, tid, ops.travel_s(sim.remaining_m(run.leader)))
             soon = self._soon_free(sim, t_s) if ops.policy.uses_soon_free else None
             tasks = ops.dispatch(t_s, idle, lambda cid, pid: self._distance_m(sim, cid, pid), coupled=self.coupled,
                                  unit_fn=lambda chosen, pid: self._unit(sim, chosen, pid), soon_free=soon)

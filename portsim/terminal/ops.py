@@ -726,6 +726,32 @@ class TerminalOps:
             return 1.0
         return sum(a for _, a in self._runs_s) / sum(e for e, _ in self._runs_s)
 
+    def revise_eta(self, t: float, task_id: str, arrive_in_s: float) -> None:
+        """The loop's estimate now: the task's carriers, driving, dock at its current leg's point
+        in `arrive_in_s` [s] (without traffic, like the dispatch ETAs: times `traffic_factor`). Before the crane's leg, its jobs' ETA at the crane follows (a load
+        still on its way to a block: plus the block handovers and loaded runs left), and with it
+        the crane's ready estimate for the moves behind (`_ready_estimate_s`): a carrier late
+        for one move delays the next moves' dispatch instead of having them wait at the crane."""
+        ts = self.tasks[task_id]
+        leg = self.current_leg(task_id)
+        if leg is None or ts.status != "driving" or not math.isfinite(arrive_in_s):
+            return
+        jobs = [self.jobs[j].job for j in ts.task.job_ids]
+        crane_id = jobs[0].crane_id
+        legs = ts.task.legs
+        k = ts.leg_k
+        arrive_in_s *= self.traffic_factor
+        if leg.point_id == crane_id:
+            eta_s = t + arrive_in_s
+        elif legs[-1].point_id == crane_id:  # a load: block legs still ahead of the crane
+            route = [lg.point_id for lg in legs[k:]]
+            eta_s = t + arrive_in_s + sum(self.blocks[p].handover_s * len(lg.job_ids) for p, lg in zip(route[:-1], legs[k:-1]))
+            eta_s += self.traffic_factor * sum(self.point_time_s(a, b) for a, b in zip(route[:-1], route[1:]))
+        else:
+            return  # a discharge past its crane
+        for j in ts.task.job_ids:
+            self.jobs[j].crane_eta_s = eta_s
+
     def _pickup_to_crane_s(self, jobs: list[Job]) -> float:
         """[s] from docking at a task's first pick-up to docking at its crane: 0 for a discharge
         (the crane is the pick-up); for a load the block handovers and the loaded runs between."""

@@ -3,8 +3,9 @@
 
 * **Spots.** A crane or block *station* has one or more handover spots (parallel lanes). A leg
   takes the spot of its station with the fewest carriers assigned to it now (heading there or
-  standing there), ties by the order in handover_points.toml; the spot is released when the leg's
-  handover is done. Networks without stations: every point is its own station with one spot.
+  standing there), of those the nearest to its carrier, ties by the order in
+  handover_points.toml; the spot is released when the leg's handover is done. Dispatch
+  estimates (distance, ETA) measure to that same spot. Networks without stations: every point is its own station with one spot.
 * **Buffer bays.** Roadside bays of the network's `[[buffer]]` stretches, one every
   vehicle length + `gap_m`. A carrier with no work takes the free bay nearest to it and to its
   next work (`nearest_free`: the route from where it stands plus the mean route from the bay to
@@ -41,14 +42,30 @@ class SpotBook:
         """The station's first spot (distance estimates)."""
         return self.points[self.spots[station][0]]
 
-    def take(self, station: str, task_id: str) -> HandoverPoint:
-        """The spot `task_id` drives to for its leg at `station` (kept until `release`)."""
+    def nearest(self, station: str, distance_fn: Callable[[HandoverPoint], float] | None = None,
+                task_id: str | None = None) -> HandoverPoint:
+        """The spot `take` would give: the one `task_id` holds there, else of the spots with the
+        fewest carriers assigned the nearest by `distance_fn(point)` (a carrier's route to it),
+        ties by file order. Dispatch estimates use it: a carrier standing on a spot of the
+        station (a pair's follower after a drop-off, a lone AGV after a load) is there already,
+        not a loop round from the station's first spot."""
+        held = self._held.get(task_id) if task_id is not None else None
+        if held is not None and self.points[held].station_id == station:
+            return self.points[held]
+        order = self.spots[station]
+        fewest = min(self._users[s] for s in order)
+        least = [s for s in order if self._users[s] == fewest]
+        if distance_fn is None or len(least) == 1:
+            return self.points[least[0]]
+        return self.points[min(least, key=lambda s: (float(distance_fn(self.points[s])), order.index(s)))]
+
+    def take(self, station: str, task_id: str, distance_fn: Callable[[HandoverPoint], float] | None = None) -> HandoverPoint:
+        """The spot `task_id` drives to for its leg at `station` (kept until `release`): `nearest`."""
         held = self._held.get(task_id)
         if held is not None and self.points[held].station_id == station:
             return self.points[held]
         self.release(task_id)
-        order = self.spots[station]
-        pid = min(order, key=lambda s: (self._users[s], order.index(s)))
+        pid = self.nearest(station, distance_fn).point_id
         self._users[pid] += 1
         self._held[task_id] = pid
         return self.points[pid]

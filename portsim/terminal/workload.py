@@ -108,14 +108,15 @@ class DispatchSettings:
     formation, empty run and, for a load, block handover and loaded run take up to about 10
     minutes on terminal_a); slack_s: and only once its carriers would reach the pick-up at most
     this long before they are needed there (inf: as soon as the horizon allows); keep_pairs: a
-    pair stays coupled for its next 40/45 ft job; keep_slack_s: the slack of such a pair (it
-    saves a new pair's formation: about 60-100 s on terminal_a, formations.csv)."""
+    pair stays coupled for its next 40/45 ft job; keep_slack_s: the slack of such a pair (at
+    240 s, as a kept pair once had, it stood up to 240 s at the crane: with new pairs formed in a
+    median 11 s on terminal_a, formations.csv, the same 120 s as any unit)."""
 
     policy: str = "nearest"
     horizon_s: float = 600.0
     slack_s: float = 120.0
     keep_pairs: bool = True
-    keep_slack_s: float = 240.0
+    keep_slack_s: float = 120.0
 
 
 @dataclass(frozen=True)
