@@ -50,9 +50,11 @@ def test_cranes_blocks_and_spots(points):
         assert all(abs(p.heading_rad) < 1e-6 for p in spots)
     xs = sorted(v[0].x_m for v in cranes.values())
     assert [b - a for a, b in zip(xs[:-1], xs[1:])] == pytest.approx([130.0] * 3)
-    # blocks perpendicular to the quay, spots heading inland; apron 120-140 m behind the landside rail
+    # blocks perpendicular to the quay, spots heading inland, 13 m inside the block's waterside end
+    # (make_sources.py: a 15 m AGV queued behind one being served clears the yard-road junction);
+    # apron 120-140 m behind the landside rail (y = 35)
     assert all(p.heading_rad == pytest.approx(math.pi / 2) for v in blocks.values() for p in v)
-    apron_m = min(p.y_m for v in blocks.values() for p in v) - 5.0 - 35.0
+    apron_m = min(p.y_m for v in blocks.values() for p in v) - 13.0 - 35.0
     assert 120.0 <= apron_m <= 140.0
 
 

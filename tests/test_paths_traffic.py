@@ -160,3 +160,27 @@ def test_chained_junctions_are_taken_all_or_nothing():
     stop = r.update(0, [("J1", 100.0, 110.0), ("J2", 116.0, 126.0)], s_front_m=90.0, s_rear_m=76.6, settings=cfg)
     assert "J1" not in r.holder  # not taken while J2, which it must enter next, is held
     assert stop == pytest.approx(100.0 - cfg.stop_line_m - 90.0)  # waits before J1, not inside it
+
+
+def test_rival_branches_of_merges_and_diverges():
+    """The merge fixture's two branches into `out` are each other's rivals; on terminal_a the
+    yard road's branches at block 2's entry (straight on, loop a, loop b) are rivals three ways,
+    the east lane's merge with the bypass two ways."""
+    from portsim.network.routes import junction_branches, rival_branches
+
+    net = load_net(FIXTURE_NETWORKS_DIR / "merge" / "merge.net.xml")
+    branches = junction_branches(net)
+    assert sorted((b.source_lane, b.target_lane) for b in branches) == [("north_in_0", "out_0"), ("south_in_0", "out_0")]
+    assert rival_branches(branches) == [[1], [0]]
+
+    net = load_net(FIXTURE_NETWORKS_DIR.parents[2] / "networks" / "terminal_a" / "terminal_a.net.xml")
+    branches = junction_branches(net)
+    rivals = rival_branches(branches)
+    by_pair = {(b.source_lane, b.target_lane): k for k, b in enumerate(branches)}
+    entry = [k for k, b in enumerate(branches) if b.source_lane == "yard_5_0"]  # into :yin2
+    assert sorted(branches[k].target_lane for k in entry) == ["block2_a_0", "block2_b_0", "yard_6_0"]
+    for k in entry:
+        assert set(rivals[k]) == set(entry) - {k}
+    merge = [by_pair[("east_0_0", "east_1_0")], by_pair[("bypass_3_0", "east_1_0")]]
+    assert rivals[merge[0]] == [merge[1]] and rivals[merge[1]] == [merge[0]]
+    assert all(set(b.internal_lanes) and all(ln.startswith(":") for ln in b.internal_lanes) for b in branches)

@@ -36,9 +36,10 @@ Y_CRANE_ROAD_M = 65.0  # crane road: pockets leave and rejoin it
 Y_BYPASS_M = 100.0  # bypass: buffer bays along it, cross lanes to blocks 1, 3, 5
 Y_YARD_ROAD_M = 140.0  # yard road, westbound, along the block ends
 Y_BLOCK_LANE_START_M = 158.0  # block transfer lanes start (the yard-road junction ends here)
-Y_BLOCK_POINT_M = 178.0  # container set-down point in the block's transfer zone
+Y_BLOCK_POINT_M = 186.0  # container set-down point in the block's transfer zone: 28 m up the lane, so a 15 m AGV
+# queued behind one being served (2 m gap) stands clear of the yard-road junction where the two loops part
 Y_BLOCK_END_M = 173.0  # block waterside end: 173 - 35 = 138 m of apron behind the landside rail
-Y_LOOP_TOP_M = 190.0  # transfer lanes straight to here, then the U-turn
+Y_LOOP_TOP_M = 200.0  # transfer lanes straight to here, then the U-turn (a pair docked at the spot stands on the straight)
 X_WEST_M = 0.0
 X_EAST_M = 630.0
 

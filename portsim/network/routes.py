@@ -47,6 +47,44 @@ class RoutePath:
         return self.edge_start_s_m[self.edges.index(edge_id)] + pos_m
 
 
+@dataclass(frozen=True)
+class Branch:
+    """One way through a junction: from a normal lane over internal lanes to a normal lane."""
+
+    source_lane: str
+    internal_lanes: frozenset[str]
+    target_lane: str
+
+
+def junction_branches(net) -> list[Branch]:
+    """Every branch of every junction (connections with internal lanes), in the net's order."""
+    out = []
+    for edge in net.getEdges(withInternal=False):
+        for lane in edge.getLanes():
+            for conn in lane.getOutgoing():
+                chain, via = [], conn.getViaLaneID()
+                while via:
+                    chain.append(via)
+                    nxt = [c for c in net.getLane(via).getOutgoing() if c.getViaLaneID()]
+                    via = nxt[0].getViaLaneID() if nxt else ""
+                if chain:
+                    out.append(Branch(lane.getID(), frozenset(chain), conn.getToLane().getID()))
+    return out
+
+
+def rival_branches(branches: list[Branch]) -> list[list[int]]:
+    """Per branch, the others that leave the same lane (a diverge) or enter the same lane (a
+    merge). SUMO sets no foe relation between a diverge's branches (eclipse-sumo/sumo#2974) and
+    computes a merge's conflict point as if lanes met at right angles (#3155): long vehicles on
+    two such branches can overlap in the junction."""
+    by_source: dict[str, list[int]] = {}
+    by_target: dict[str, list[int]] = {}
+    for k, br in enumerate(branches):
+        by_source.setdefault(br.source_lane, []).append(k)
+        by_target.setdefault(br.target_lane, []).append(k)
+    return [sorted(set(by_source[br.source_lane] + by_target[br.target_lane]) - {k}) for k, br in enumerate(branches)]
+
+
 def conflict_junctions(net) -> set[str]:
     """Junctions where two or more incoming lanes meet (merges, crossings)."""
     return {n.getID() for n in net.getNodes() if len(n.getIncoming()) >= 2}

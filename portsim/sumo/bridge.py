@@ -511,6 +511,11 @@ class SumoBridge:
         v = self.api.vehicle
         return str(v.getRoadID(veh_id)), int(v.getLaneIndex(veh_id)), float(v.getLanePosition(veh_id))
 
+    def next_links(self, veh_id: str, n: int = 2) -> list[tuple[str, str]]:
+        """The vehicle's next `n` links along its route: (approached lane, approached internal
+        lane or "" where the link has none), from vehicle.getNextLinks."""
+        return [(str(c[0]), str(c[4])) for c in self.api.vehicle.getNextLinks(veh_id)[:n]]
+
     def set_speed(self, veh_id: str, speed_mps: float) -> None:
         """Hold a SUMO-driven vehicle at `speed_mps` from the next step on (vehicle.setSpeed: its
         speed mode still keeps it safe, so it may go slower); a negative speed hands it back to

@@ -43,6 +43,16 @@ Design choices
   handover point while in a fault. On the way to a leg with no box on board, a fault longer than
   `reassign_after_s` gives its task to another idle AGV (`TerminalOps.reassign`); the repaired
   AGV then goes to the nearest free bay like any free one.
+* **Junction guard** (`_guard_junctions`). SUMO sets no foe relation between the branches of a
+  diverge (eclipse-sumo/sumo#2974) and takes a merge's conflict point as if the lanes met at
+  right angles (#3155): a 15 m AGV runs into one that stands in the junction on the other branch
+  (its tail where the branches part or join, or its tail back in the junction it has just left).
+  Seen on terminal_a at the yard road's diverges into the blocks (`:yin2`, `:yin4`) and the
+  bypass's merge into the east lane (`:e_bypass`). An AGV that would enter a branch within its
+  braking distance + `GUARD_MARGIN_M` while a vehicle stands (below `GUARD_STANDING_MPS`) with
+  its body on a rival branch (`network.routes.rival_branches`: same lane in or same lane out)
+  is held before it (`SumoBridge.set_speed` 0: SUMO brakes it at its own deceleration) and
+  handed back when that branch is clear (`junction_holds` in the run's stats).
 * **Collisions** from `simulation.getCollisions` (bridge options: warn, junctions checked,
   physical contact only), one row per vehicle pair as in the co-simulation.
 * **Road area** [m^2 s]: sum over steps of length x width x step of every AGV not parked (AGVs
@@ -70,7 +80,7 @@ from portsim.cosim.recorder import FleetResult, Recorder
 from portsim.util.errors import PortsimInputError
 from portsim.core.geometry import wrap_angle
 from portsim.network.net import HandoverPoint
-from portsim.network.routes import Router, approach_of, conflict_junctions, route_path
+from portsim.network.routes import Router, approach_of, conflict_junctions, junction_branches, rival_branches, route_path
 from portsim.sumo.bridge import SINGLE_AGV, SumoBridge, VehicleTypeSpec
 from portsim.terminal.energy import CONTAINER_MASS_KG, SINGLE_AGV_ENERGY, EnergyMeter, EnergySpec
 from portsim.terminal.ops import Task, TerminalOps
@@ -149,6 +159,11 @@ def depot_slots(net, points: Mapping[str, HandoverPoint], n: int, vehicle_length
     return slots[:n]
 
 
+GUARD_STANDING_MPS = 1.0  # [m/s] slower than this on a branch: standing in the junction
+GUARD_MARGIN_M = 3.0  # [m] held this far beyond its braking distance before the junction
+GUARD_HOLD_WINDOW_M = 30.0  # [m] a held AGV stays held while it is this near (it stopped short)
+
+
 @dataclass
 class _Agv:
     veh_id: str
@@ -188,6 +203,15 @@ class Baseline:
         self.conflicts = conflict_junctions(net)
         self.lane_ids = [lane.getID() for e in net.getEdges(withInternal=False) for lane in e.getLanes()]
         self.router = Router.for_points(net, config.points.values())
+        branches = junction_branches(net)
+        self._rivals = rival_branches(branches)
+        self._branch_of_internal = {ln: k for k, br in enumerate(branches) for ln in br.internal_lanes}
+        self._branches_into: dict[str, list[int]] = {}
+        for k, br in enumerate(branches):
+            self._branches_into.setdefault(br.target_lane, []).append(k)
+        self._lane_len = {ln.getID(): ln.getLength() for e in net.getEdges(withInternal=True) for ln in e.getLanes()}
+        self._held: set[str] = set()  # held before a junction by the guard
+        self.junction_holds = 0  # times an AGV was held
         self.recorder = Recorder("single", self.lane_ids, config.lane_interval_s, config.sumo_step_s)
         unknown = sorted({f.agv_id for f in config.faults} - set(ids))
         if unknown:
@@ -222,8 +246,12 @@ class Baseline:
             if road == q.edge_id and abs(pos - self._stop_of(q)) <= self.cfg.stop_window_m:
                 return 0.0
         speed = float(self.bridge.speeds([veh_id])[0])
-        p = self.spots.first(point_id)
-        return self._route(road, pos, speed, p.edge_id, self._stop_of(p))[1]
+        to_spot = self._spot_distance_fn(road, pos, speed)
+        return to_spot(self.spots.nearest(point_id, to_spot))  # the spot `_send_to_leg` would take
+
+    def _spot_distance_fn(self, road: str, pos_m: float, speed_mps: float):
+        """point -> route length [m] from there to its stop (`SpotBook.nearest` / `take`)."""
+        return lambda p: self._route(road, pos_m, speed_mps, p.edge_id, self._stop_of(p))[1]
 
     def point_distance(self, a: str, b: str) -> float:
         """Route length [m] from one point's stop to another's (leg ordering of 2 x 20 ft)."""
@@ -265,7 +293,9 @@ class Baseline:
             agv.state, agv.task_id = "docked", task.task_id
             self.ops.carrier_docked(t_s, task.task_id, leg.point_id)
             return
-        p = self.spots.take(leg.point_id, task.task_id)
+        road, _lane, pos = self.bridge.vehicle_lane_position(agv.veh_id)
+        to_spot = None if not road or road.startswith(":") else self._spot_distance_fn(road, pos, float(self.bridge.speeds([agv.veh_id])[0]))
+        p = self.spots.take(leg.point_id, task.task_id, to_spot)
         end = self._stop_of(p)
         edges = self._send(agv, p.edge_id, end, parking=False, lane_index=p.lane_index)
         agv.state, agv.task_id, agv.point = "to_leg", task.task_id, p
@@ -403,6 +433,64 @@ class Baseline:
             return self.point_distance(self.ops.task(task_id).legs[-1].point_id, point_id)
         return self.distance(veh_id, point_id)
 
+    def _drive_left_s(self, agv: _Agv) -> float | None:
+        """[s] to its stop at the fleet's `travel_s` (None inside a junction or not yet on a lane,
+        leaving its bay: no route from there)."""
+        road, _lane, pos = self.bridge.vehicle_lane_position(agv.veh_id)
+        if not road or road.startswith(":"):
+            return None
+        speed = float(self.bridge.speeds([agv.veh_id])[0])
+        return self.ops.travel_s(self._route(road, pos, speed, agv.stop_edge, agv.stop_end_m)[1])
+
+    def _next_branch(self, veh_id: str, lane: str, pos_m: float) -> tuple[int | None, float]:
+        """The junction branch the AGV enters next and its distance [m] to it (None, inf: none
+        within its next two links)."""
+        d = self._lane_len.get(lane, 0.0) - pos_m
+        for to_lane, via in self.bridge.next_links(veh_id):
+            if via:
+                return self._branch_of_internal.get(via), d
+            d += self._lane_len.get(to_lane, 0.0)  # out of a junction onto a (short) lane first
+        return None, math.inf
+
+    def _guard_junctions(self, speeds: dict[str, float]) -> None:
+        """Hold AGVs before a junction branch while a rival branch has a standing body on it (the
+        module docstring, "Junction guard")."""
+        b, length_m = self.bridge, self.cfg.vehicle.length_m
+        on_road = []
+        for a in self.agvs:
+            if a.state == "parked":
+                continue
+            road, idx, pos = b.vehicle_lane_position(a.veh_id)
+            if road:
+                on_road.append((a, f"{road}_{idx}", pos))
+        standing: dict[int, set[str]] = {}
+        for a, lane, pos in on_road:
+            if speeds[a.veh_id] >= GUARD_STANDING_MPS:
+                continue
+            keys = [self._branch_of_internal[lane]] if lane in self._branch_of_internal else []
+            if pos < length_m:  # its tail still back in the junction it came through
+                keys += self._branches_into.get(lane, [])
+            for k in keys:
+                standing.setdefault(k, set()).add(a.veh_id)
+        for a, lane, pos in on_road:
+            vid = a.veh_id
+            if a.fault_since_s is not None or a.state == "docked":
+                self._held.discard(vid)  # the fault ramp / the stop owns its speed
+                continue
+            hold = False
+            k, dist_m = self._next_branch(vid, lane, pos)
+            if k is not None:
+                v = speeds[vid]
+                reach_m = GUARD_HOLD_WINDOW_M if vid in self._held else v * v / (2.0 * self.cfg.vehicle.decel_mps2) + GUARD_MARGIN_M
+                hold = dist_m <= reach_m and any(other != vid for r in self._rivals[k] for other in standing.get(r, ()))
+            if hold and vid not in self._held:
+                b.set_speed(vid, 0.0)
+                self._held.add(vid)
+                self.junction_holds += 1
+            elif not hold and vid in self._held:
+                b.set_speed(vid, -1.0)
+                self._held.discard(vid)
+
     def _soon_free(self, t_s: float) -> dict[str, float]:
         """AGVs on their task's last leg -> seconds until they are free (`TerminalOps.free_in_s`;
         the rest of the drive at the fleet's `travel_s`)."""
@@ -412,19 +500,20 @@ class Baseline:
                 continue
             if self.ops.current_leg(agv.task_id) is not self.ops.task(agv.task_id).legs[-1]:
                 continue
-            arrive_s = 0.0
-            if agv.state == "to_leg":
-                road, _lane, pos = self.bridge.vehicle_lane_position(agv.veh_id)
-                if road.startswith(":"):
-                    continue  # inside a junction: no route from there, offered again a step later
-                speed = float(self.bridge.speeds([agv.veh_id])[0])
-                arrive_s = self.ops.travel_s(self._route(road, pos, speed, agv.stop_edge, agv.stop_end_m)[1])
+            arrive_s = self._drive_left_s(agv) if agv.state == "to_leg" else 0.0
+            if arrive_s is None:
+                continue  # inside a junction: no route from there, offered again a step later
             out[agv.veh_id] = self.ops.free_in_s(t_s, agv.veh_id, arrive_s)
         return out
 
     def _dispatch(self, t_s: float) -> None:
         idle = self._idle()
         if idle and self.ops.pending():
+            for agv in self.agvs:  # the cranes' ready estimates with the AGVs on their way
+                if agv.task_id is not None and agv.state == "to_leg" and agv.fault_since_s is None:
+                    left_s = self._drive_left_s(agv)
+                    if left_s is not None:
+                        self.ops.revise_eta(t_s, agv.task_id, left_s)
             soon = self._soon_free(t_s) if self.ops.policy.uses_soon_free else None
             for task in self.ops.dispatch(t_s, idle, self._dispatch_distance, soon_free=soon):
                 self._send_to_leg(t_s, self.by_id[task.leader_id], task)
@@ -465,6 +554,7 @@ class Baseline:
             self.ops.step(t_s)
             self._reassign_faulty(t_s, by_id)
             self._update_agvs(t_s)
+            self._guard_junctions(by_id)
             self._dispatch(t_s)
             self.energy.step(speeds, [self.ops.carrier_payload_kg(v, c.container_mass_kg) for v in ids],
                              [self.ops.on_duty(v) for v in ids], c.sumo_step_s)
@@ -479,6 +569,7 @@ class Baseline:
         self._dock_approaches()
         return rec.result(t_s, time.perf_counter() - wall0, ids=ids, stats=
                           {"n_agvs": c.n_agvs, "depot": [list(a.home) for a in self.agvs], "all_done": self.ops.all_done(),
+                           "junction_holds": self.junction_holds,
                            **self.standstill.totals(), **self.energy.totals()})
 
 
