@@ -184,3 +184,28 @@ def test_rival_branches_of_merges_and_diverges():
     merge = [by_pair[("east_0_0", "east_1_0")], by_pair[("bypass_3_0", "east_1_0")]]
     assert rivals[merge[0]] == [merge[1]] and rivals[merge[1]] == [merge[0]]
     assert all(set(b.internal_lanes) and all(ln.startswith(":") for ln in b.internal_lanes) for b in branches)
+
+
+@pytest.mark.parametrize("compiled", [False, True], ids=["python", "kernel"])
+def test_a_unit_inside_a_junction_held_by_another_drives_on(compiled):
+    """Unit 0 stands inside J (front at 91 m of 60-94 m) that unit 1, behind it, holds (it took J
+    while unit 0 stood there in a fault whose reassignment released it: terminal_a_faults, the
+    west lane): unit 0 is not stopped (it would wait for the one waiting behind it). Ahead of it, a
+    held J2 still stops it before J2, and the free J it stands in becomes its own."""
+    from portsim.cosim.traffic import CompiledJunctionReservations
+
+    cfg = YieldSettings(request_distance_m=30.0, stop_line_m=1.0)
+    r = CompiledJunctionReservations(3, ["J", "J2"]) if compiled else JunctionReservations()
+    spans1 = [("J", 60.0, 94.0)]
+    spans0 = [("J", 60.0, 94.0), ("J2", 110.0, 120.0)]
+    fronts, rears = np.array([91.0, 70.0, 0.0]), np.array([84.8, 63.8, 0.0])
+    gaps = np.full(3, np.inf)
+    stops = r.update_all([1], [spans1], fronts, rears, gaps, cfg)  # unit 1 takes J
+    assert np.isinf(stops[1]) and r.holder == {"J": 1}
+    stops = r.update_all([0], [spans0[:1]], fronts, rears, gaps, cfg)
+    assert np.isinf(stops[0]) and r.holder == {"J": 1}  # drives on; J stays unit 1's
+    r2 = CompiledJunctionReservations(3, ["J", "J2"]) if compiled else JunctionReservations()
+    r2.update_all([2], [[("J2", 0.0, 200.0)]], np.array([0.0, 0.0, 5.0]), np.zeros(3), gaps, cfg)  # unit 2 holds J2
+    stops = r2.update_all([0], [spans0], fronts, rears, gaps, cfg)
+    assert stops[0] == pytest.approx(110.0 - 1.0 - 91.0)  # before J2, not "before" the J it is in
+    assert r2.holder == {"J": 0, "J2": 2}

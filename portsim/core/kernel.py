@@ -797,15 +797,18 @@ def reserve_junctions(units, s_front, s_rear, gap, span_lo, span_hi, span_juncti
             if (s_out > rear and s_in - front <= ask and s_in > front - 1e-9) or (s_in <= front and front < s_out):
                 wanted[k - start] = True
                 h = holder[span_junction[lo + k]]
-                blocked = blocked or (h != -1 and h != u)
+                blocked = blocked or (s_in > front and h != -1 and h != u)  # one it is in: no stop line
         if not blocked:
             for k in range(start, end):
-                if wanted[k - start]:
+                if wanted[k - start] and (holder[span_junction[lo + k]] == -1 or holder[span_junction[lo + k]] == u):
                     holder[span_junction[lo + k]] = u
             continue
+        for k in range(start, end):  # the free ones it stands in are its own
+            if wanted[k - start] and span_in[lo + k] <= front and holder[span_junction[lo + k]] == -1:
+                holder[span_junction[lo + k]] = u
         first_in = np.inf
         for k in range(start, end):
-            if wanted[k - start] and holder[span_junction[lo + k]] != u:
+            if wanted[k - start] and span_in[lo + k] > front and holder[span_junction[lo + k]] != u:
                 first_in = min(first_in, span_in[lo + k])
         stops[u] = first_in - stop_line_m - front
     return stops

@@ -183,14 +183,21 @@ class JunctionReservations:
                   and s_in > s_front_m - 1e-9 or (s_in <= s_front_m < s_out)]
         if not wanted:
             return np.inf
-        blocked = [(j, s_in) for j, s_in in wanted if self.holder.get(j, unit) != unit]
+        # a junction its front is already in is no stop line: held by another (one that took it
+        # while this unit stood in it, released by a fault's reassignment), stopping there would
+        # wait for one that waits behind it
+        blocked = [(j, s_in) for j, s_in in wanted if s_in > s_front_m and self.holder.get(j, unit) != unit]
         if not blocked:
             for j, _ in wanted:
-                self.holder[j] = unit
+                if self.holder.get(j, unit) == unit:
+                    self.holder[j] = unit
             return np.inf
-        # wait before the first junction not already ours: entering a free one and stopping in it
-        # for the next, held one would block the free one too
-        first_in = min(s_in for j, s_in in wanted if self.holder.get(j) != unit)
+        for j, s_in in wanted:  # the free ones it stands in are its own
+            if s_in <= s_front_m and j not in self.holder:
+                self.holder[j] = unit
+        # wait before the first junction ahead not already ours: entering a free one and stopping
+        # in it for the next, held one would block the free one too
+        first_in = min(s_in for j, s_in in wanted if s_in > s_front_m and self.holder.get(j) != unit)
         return first_in - settings.stop_line_m - s_front_m
 
     def update_all(self, units, spans_of, s_front_m, s_rear_m, gap_m, settings: YieldSettings) -> np.ndarray:
