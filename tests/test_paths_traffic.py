@@ -7,7 +7,7 @@ import pytest
 from fixture_paths import FIXTURE_NETWORKS_DIR
 from portsim.network.net import load_net
 from portsim.core.paths import Path, path_from_polyline, speed_profile
-from portsim.network.routes import conflict_junctions, route_path, shortest_route
+from portsim.network.routes import Router, conflict_junctions, route_path
 from portsim.cosim.traffic import JunctionReservations, YieldSettings, body_samples, gap_ahead, speed_cap_from_gap
 
 
@@ -98,7 +98,7 @@ def test_speed_profile_holds_the_bound_over_the_trailing_pair():
 def test_route_path_follows_the_junction_and_marks_conflicts():
     net = load_net(FIXTURE_NETWORKS_DIR / "merge" / "merge.net.xml")
     assert conflict_junctions(net) == {"join"}
-    edges = shortest_route(net, "north_in", "out")
+    edges, _length_m = Router(net).route("north_in", 0.0, "out", 0.0)
     rp = route_path(net, edges)
     assert rp.edges == ("north_in", "out")
     assert len(rp.junctions) == 1 and rp.junctions[0][0] == "join"

@@ -90,17 +90,6 @@ def conflict_junctions(net) -> set[str]:
     return {n.getID() for n in net.getNodes() if len(n.getIncoming()) >= 2}
 
 
-def shortest_route(net, from_edge: str, to_edge: str, handover_edges: Iterable[str] = ()) -> list[str]:
-    """Edge ids from `from_edge` to `to_edge` inclusive (`Router`'s choice); a loop round when
-    they are the same edge."""
-    if from_edge == to_edge:
-        return [from_edge]
-    between = Router(net, handover_edges)._between(from_edge, to_edge)
-    if between is None:
-        raise PortsimInputError(f"no route from edge {from_edge!r} to edge {to_edge!r}")
-    return list(between[0])
-
-
 class Router:
     """Shortest routes between positions on a network's normal edges, for every fleet.
 

@@ -491,16 +491,16 @@ class Baseline:
                 b.set_speed(vid, -1.0)
                 self._held.discard(vid)
 
-    def _soon_free(self, t_s: float) -> dict[str, float]:
+    def _soon_free(self, t_s: float, drive_left_s: Mapping[str, float | None]) -> dict[str, float]:
         """AGVs on their task's last leg -> seconds until they are free (`TerminalOps.free_in_s`;
-        the rest of the drive at the fleet's `travel_s`)."""
+        the rest of the drive, `drive_left_s` of the AGVs on their way, `_drive_left_s`)."""
         out = {}
         for agv in self.agvs:
             if agv.task_id is None or agv.state not in ("to_leg", "docked") or agv.fault_since_s is not None:
                 continue
             if self.ops.current_leg(agv.task_id) is not self.ops.task(agv.task_id).legs[-1]:
                 continue
-            arrive_s = self._drive_left_s(agv) if agv.state == "to_leg" else 0.0
+            arrive_s = drive_left_s[agv.veh_id] if agv.state == "to_leg" else 0.0
             if arrive_s is None:
                 continue  # inside a junction: no route from there, offered again a step later
             out[agv.veh_id] = self.ops.free_in_s(t_s, agv.veh_id, arrive_s)
@@ -509,12 +509,12 @@ class Baseline:
     def _dispatch(self, t_s: float) -> None:
         idle = self._idle()
         if idle and self.ops.pending():
-            for agv in self.agvs:  # the cranes' ready estimates with the AGVs on their way
-                if agv.task_id is not None and agv.state == "to_leg" and agv.fault_since_s is None:
-                    left_s = self._drive_left_s(agv)
-                    if left_s is not None:
-                        self.ops.revise_eta(t_s, agv.task_id, left_s)
-            soon = self._soon_free(t_s) if self.ops.policy.uses_soon_free else None
+            left = {a.veh_id: self._drive_left_s(a) for a in self.agvs
+                    if a.task_id is not None and a.state == "to_leg" and a.fault_since_s is None}
+            for vid, left_s in left.items():  # the cranes' ready estimates with the AGVs on their way
+                if left_s is not None:
+                    self.ops.revise_eta(t_s, self.by_id[vid].task_id, left_s)
+            soon = self._soon_free(t_s, left) if self.ops.policy.uses_soon_free else None
             for task in self.ops.dispatch(t_s, idle, self._dispatch_distance, soon_free=soon):
                 self._send_to_leg(t_s, self.by_id[task.leader_id], task)
         for agv in self.agvs:

@@ -728,8 +728,9 @@ class TerminalOps:
 
     def revise_eta(self, t: float, task_id: str, arrive_in_s: float) -> None:
         """The loop's estimate now: the task's carriers, driving, dock at its current leg's point
-        in `arrive_in_s` [s] (without traffic, like the dispatch ETAs: times `traffic_factor`). Before the crane's leg, its jobs' ETA at the crane follows (a load
-        still on its way to a block: plus the block handovers and loaded runs left), and with it
+        in `arrive_in_s` [s] (without traffic, like the dispatch ETAs: times `traffic_factor`).
+        Before the crane's leg, its jobs' ETA at the crane follows (a load still on its way to a
+        block: plus the block handovers and loaded runs left, `_blocks_to_crane_s`), and with it
         the crane's ready estimate for the moves behind (`_ready_estimate_s`): a carrier late
         for one move delays the next moves' dispatch instead of having them wait at the crane."""
         ts = self.tasks[task_id]
@@ -744,9 +745,7 @@ class TerminalOps:
         if leg.point_id == crane_id:
             eta_s = t + arrive_in_s
         elif legs[-1].point_id == crane_id:  # a load: block legs still ahead of the crane
-            route = [lg.point_id for lg in legs[k:]]
-            eta_s = t + arrive_in_s + sum(self.blocks[p].handover_s * len(lg.job_ids) for p, lg in zip(route[:-1], legs[k:-1]))
-            eta_s += self.traffic_factor * sum(self.point_time_s(a, b) for a, b in zip(route[:-1], route[1:]))
+            eta_s = t + arrive_in_s + self._blocks_to_crane_s([(lg.point_id, len(lg.job_ids)) for lg in legs[k:-1]], crane_id)
         else:
             return  # a discharge past its crane
         for j in ts.task.job_ids:
@@ -757,8 +756,17 @@ class TerminalOps:
         (the crane is the pick-up); for a load the block handovers and the loaded runs between."""
         if jobs[0].kind == "discharge":
             return 0.0
-        route = list(dict.fromkeys(j.block_id for j in jobs)) + [jobs[0].crane_id]
-        return sum(self.blocks[j.block_id].handover_s for j in jobs) + self.traffic_factor * sum(
+        boxes: dict[str, int] = {}  # block -> containers handed over there, in job order
+        for j in jobs:
+            boxes[j.block_id] = boxes.get(j.block_id, 0) + 1
+        return self._blocks_to_crane_s(list(boxes.items()), jobs[0].crane_id)
+
+    def _blocks_to_crane_s(self, stops: list[tuple[str, int]], crane_id: str) -> float:
+        """[s] from docking at the first of `stops` (block, containers handed over there; in the
+        order driven) to docking at the crane: the block handovers and the loaded runs between
+        (`point_time_s`, times `traffic_factor`)."""
+        route = [b for b, _n in stops] + [crane_id]
+        return sum(self.blocks[b].handover_s * n for b, n in stops) + self.traffic_factor * sum(
             self.point_time_s(a, b) for a, b in zip(route[:-1], route[1:]))
 
     def point_time_s(self, a: str, b: str) -> float:

@@ -42,16 +42,12 @@ class SpotBook:
         """The station's first spot (distance estimates)."""
         return self.points[self.spots[station][0]]
 
-    def nearest(self, station: str, distance_fn: Callable[[HandoverPoint], float] | None = None,
-                task_id: str | None = None) -> HandoverPoint:
-        """The spot `take` would give: the one `task_id` holds there, else of the spots with the
-        fewest carriers assigned the nearest by `distance_fn(point)` (a carrier's route to it),
-        ties by file order. Dispatch estimates use it: a carrier standing on a spot of the
-        station (a pair's follower after a drop-off, a lone AGV after a load) is there already,
-        not a loop round from the station's first spot."""
-        held = self._held.get(task_id) if task_id is not None else None
-        if held is not None and self.points[held].station_id == station:
-            return self.points[held]
+    def nearest(self, station: str, distance_fn: Callable[[HandoverPoint], float] | None = None) -> HandoverPoint:
+        """The spot `take` would give a new leg: of the spots with the fewest carriers assigned
+        the nearest by `distance_fn(point)` (a carrier's route to it), ties by file order.
+        Dispatch estimates use it: a carrier standing on a spot of the station (a pair's
+        follower after a drop-off, a lone AGV after a load) is there already, not a loop round
+        from the station's first spot."""
         order = self.spots[station]
         fewest = min(self._users[s] for s in order)
         least = [s for s in order if self._users[s] == fewest]
