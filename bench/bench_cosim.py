@@ -20,7 +20,8 @@ import numpy as np
 
 from portsim.cosim.loop import Cosimulation, UnitSpec
 from portsim.network.net import lane_pose_at
-from portsim.sumo.bridge import SMALL_AGV, SumoBridge
+from portsim.core.vehicle import SMALL_AGV
+from portsim.sumo.bridge import SumoBridge
 from portsim.terminal.scenario import load_terminal_scenario, resolve_scenario
 
 # terminal_a as rebuilt for issue 12: the bypass, up the east lane, the yard road west, down the west lane

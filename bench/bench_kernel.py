@@ -32,7 +32,8 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from bench_cosim import fleet_config  # noqa: E402
 
 from portsim.cosim.loop import Cosimulation  # noqa: E402
-from portsim.sumo.bridge import SMALL_AGV, SumoBridge  # noqa: E402
+from portsim.core.vehicle import SMALL_AGV
+from portsim.sumo.bridge import SumoBridge  # noqa: E402
 from portsim.terminal.scenario import load_terminal_scenario, resolve_scenario  # noqa: E402
 
 

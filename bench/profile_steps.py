@@ -6,8 +6,7 @@ cost per part and step).
     python bench/profile_steps.py [--scenario terminal_a] [--duration 600] [--fleet dual|single]
     python bench/profile_steps.py --agvs 24 [--duration 120]
 
-Prints us per SUMO step and share for each part of the small-AGV loop (`Cosimulation`) or of the
-15 m baseline (`Baseline`). `--agvs N`: the benchmark's fleet instead (`bench_kernel.py`: N small
+Prints us per SUMO step and share for each part of the fleet loop (`Cosimulation`, either fleet). `--agvs N`: the benchmark's fleet instead (`bench_kernel.py`: N small
 AGVs in pairs cycling through handover points, the mission director), followed by the SUMO-side
 floor of the same run (its placements replayed without control). Timings only: compare shares
 within one run; report the load.
@@ -26,7 +25,7 @@ from pathlib import Path
 from portsim.cosim import loop
 from portsim.cosim.fleet import AgvFleet
 from portsim.sumo.bridge import SumoBridge
-from portsim.terminal import baseline, run
+from portsim.terminal import run
 from portsim.terminal.scenario import load_terminal_scenario, resolve_scenario
 
 TOTALS: dict[str, float] = defaultdict(float)
@@ -94,15 +93,10 @@ def main() -> None:
         return
     config, net, _ = load_terminal_scenario(resolve_scenario(args.scenario))
     config = replace(config, duration_s=600.0 if args.duration is None else args.duration)
-    if args.fleet == "dual":
-        from portsim.terminal.dual_fleet import OpsDirector
-        parts = COSIM_PARTS + [(OpsDirector, "update", "director (ops, energy)")]
-        go = run.run_dual
-    else:
-        parts = [(SumoBridge, "step", "SUMO step"), (baseline.Baseline, "_read_safety", "collisions, e-stops"),
-                 (baseline.Baseline, "_update_agvs", "AGV states"), (baseline.Baseline, "_dispatch", "dispatch"),
-                 (baseline.EnergyMeter, "step", "energy meter")]
-        go = run.run_single
+    from portsim.terminal.dual_fleet import OpsDirector
+    parts = COSIM_PARTS + [(OpsDirector, "update", "director (ops, energy)")]
+    config = config.of_fleet(args.fleet)
+    go = run.run_fleet
     for owner, name, label in parts:
         _timed(owner, name, label)
     with tempfile.TemporaryDirectory() as tmp:

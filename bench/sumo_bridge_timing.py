@@ -12,7 +12,8 @@ from pathlib import Path
 
 import numpy as np
 
-from portsim.sumo.bridge import SMALL_AGV, SumoBridge, _binary
+from portsim.core.vehicle import SMALL_AGV
+from portsim.sumo.bridge import SumoBridge, _binary
 
 N_VEH = 24
 N_STEPS = 2000

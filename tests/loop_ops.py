@@ -7,10 +7,10 @@ from portsim.core.kinematics import ActuatorLimits
 from portsim.cosim.fleet import FleetSettings
 from portsim.cosim.loop import CosimConfig, DrivingSettings
 from portsim.network.net import load_handover_points, load_net, net_file_of
-from portsim.sumo.bridge import SMALL_AGV
-from portsim.terminal.baseline import depot_slots
+from portsim.core.vehicle import SMALL_AGV
+from portsim.terminal.spots import depot_slots
 from portsim.terminal.ops import TerminalOps
-from portsim.terminal.run import small_agv_travel
+from portsim.terminal.run import driving_travel
 from portsim.terminal.workload import BlockSpec, CraneSpec
 
 LOOP = FIXTURE_NETWORKS_DIR / "loop"
@@ -23,7 +23,7 @@ def dual_ops_on_loop(jobs, duration_s: float):
     net = load_net(net_file_of(LOOP))
     points = {p.point_id: p for p in load_handover_points(LOOP, net)}
     ops = TerminalOps(jobs, [CraneSpec("crane_0", 36.0, 15.0)], [BlockSpec("block_0", 10.0)], "dual", AGV_IDS,
-                      travel=small_agv_travel(DrivingSettings()))
+                      travel=driving_travel(DrivingSettings()))
     slots = depot_slots(net, points, len(AGV_IDS), SMALL_AGV.length_m)
     config = CosimConfig(net_file_of(LOOP), points, duration_s=duration_s,
                          fleet=FleetSettings(controller="smc", gains=GAINS, limits=ActuatorLimits(ang_accel_max_radps2=5.0)))

@@ -19,13 +19,13 @@ from portsim.cosim.director import Director
 from portsim.cosim.fleet import FleetSettings
 from portsim.cosim.loop import CosimConfig, Cosimulation, DrivingSettings, MissionDirector, UnitSpec
 from portsim.network.net import HandoverPoint, load_handover_points, load_net, net_file_of
-from portsim.terminal.baseline import depot_slots
+from portsim.terminal.spots import depot_slots
 from portsim.terminal.dual_fleet import OpsDirector, slot_front_axle
 from portsim.terminal.ops import TerminalOps
-from portsim.terminal.run import small_agv_travel
+from portsim.terminal.run import driving_travel
 from portsim.terminal.scenario import load_terminal_scenario
 from portsim.terminal.workload import BlockSpec, CraneSpec, Job
-from portsim.sumo.bridge import SMALL_AGV
+from portsim.core.vehicle import SMALL_AGV
 
 
 
@@ -93,7 +93,7 @@ def _meeting_host():
     points = {p.point_id: p for p in load_handover_points(LOOP, net)}
     ids = ["A01", "A02", "A03", "A04"]
     ops = TerminalOps([Job("J1", "discharge", 40, "crane_0", "block_0")], [CraneSpec("crane_0", 36.0, 15.0)],
-                      [BlockSpec("block_0", 10.0)], "dual", ids, travel=small_agv_travel(DrivingSettings()))
+                      [BlockSpec("block_0", 10.0)], "dual", ids, travel=driving_travel(DrivingSettings()))
     slots = depot_slots(net, points, len(ids), SMALL_AGV.length_m)
     config = CosimConfig(net_file_of(LOOP), points, duration_s=10.0)
     director = OpsDirector(ops, slot_front_axle(slots, config.geometry.front_overhang_m))

@@ -18,12 +18,15 @@ from portsim.cosim.faults import FAULT_COLUMNS, FaultSettings, FaultSpec, brakin
 from portsim.cosim.fleet import FleetSettings
 from portsim.cosim.loop import CosimConfig, Cosimulation
 from portsim.network.net import load_handover_points, load_net, net_file_of
-from portsim.sumo.bridge import SMALL_AGV, SumoBridge
-from portsim.terminal.baseline import BaselineConfig, Baseline, baseline_carrier_ids, depot_slots
+from portsim.core.vehicle import SMALL_AGV
+from portsim.sumo.bridge import SumoBridge
+from portsim.terminal.spots import carrier_ids, depot_slots
+from portsim.core.vehicle import SINGLE_AGV
+from dataclasses import replace
 from portsim.terminal.dual_fleet import OpsDirector, slot_front_axle
 from portsim.terminal.kpis import fault_kpis
 from portsim.terminal.ops import TerminalOps
-from portsim.terminal.run import small_agv_travel
+from portsim.terminal.run import driving_travel
 from portsim.cosim.loop import DrivingSettings
 from portsim.terminal.scenario import load_terminal_scenario
 from portsim.terminal.workload import BlockSpec, CraneSpec, Job
@@ -122,7 +125,7 @@ def _ops_run(fault: FaultSpec, reassign_after_s: float, n_agvs: int = 6, duratio
     jobs = [Job("J1", "discharge", 40, "crane_0", "block_0"), Job("J2", "load", 20, "crane_0", "block_0")]
     ids = [f"A{i:02d}" for i in range(1, n_agvs + 1)]
     ops = TerminalOps(jobs, [CraneSpec("crane_0", 36.0, 15.0)], [BlockSpec("block_0", 10.0)], "dual", ids,
-                      travel=small_agv_travel(DrivingSettings()))
+                      travel=driving_travel(DrivingSettings()))
     slots = depot_slots(net, points, len(ids), SMALL_AGV.length_m)
     fs = FaultSettings(1.0, reassign_after_s)
     config = CosimConfig(net_file_of(LOOP), points, duration_s=duration_s,
@@ -161,34 +164,40 @@ def test_short_fault_resumes_the_same_carriers_without_sumo():
 
 
 @pytest.mark.parametrize("duration_s, outcome", [(20.0, "resumed"), (100.0, "reassigned")])
-def test_baseline_fault_brakes_on_the_ramp_and_resumes_or_reassigns(duration_s, outcome):
+def test_a_15m_agv_fault_brakes_at_the_fault_rate_and_resumes_or_reassigns(duration_s, outcome):
+    """The 15 m fleet on the same loop and director: its faulty AGV brakes to a stop at the
+    fault deceleration (never harder than the e-stop rule), stands, and resumes or hands over."""
     net = load_net(net_file_of(LOOP))
     points = {p.point_id: p for p in load_handover_points(LOOP, net)}
     jobs = [Job("J1", "discharge", 40, "crane_0", "block_0"), Job("J2", "load", 20, "crane_0", "block_0")]
-    ids = baseline_carrier_ids(3)
-    ops = TerminalOps(jobs, [CraneSpec("crane_0", 36.0, 15.0)], [BlockSpec("block_0", 10.0)], "single", ids)
-    fault = FaultSpec("S02", 10.0, duration_s)  # S02 takes J1 (nearest first) and is on its way at 10 s
+    ids = carrier_ids("single", 3)
+    ops = TerminalOps(jobs, [CraneSpec("crane_0", 36.0, 15.0)], [BlockSpec("block_0", 10.0)], "single", ids,
+                      travel=driving_travel(DrivingSettings()))
+    slots = depot_slots(net, points, len(ids), SINGLE_AGV.length_m)
     a = 1.0
-    cfg = BaselineConfig(net_file_of(LOOP), points, 3, duration_s=900.0, stop_when_done=True, faults=(fault,),
-                         fault_settings=FaultSettings(a, 30.0))
-    with SumoBridge(cfg.net_file, step_length_s=cfg.sumo_step_s, seed=1) as bridge:
-        base = Baseline(cfg, net, ops, bridge)
-        r = base.run()
-    t, v = base.recorder.speed_trace()
+    fault = FaultSpec("S02", 20.0, duration_s)
+    lim = ActuatorLimits(wheelbase_m=SINGLE_AGV.body.wheelbase_m, ang_accel_max_radps2=5.0)
+    config = CosimConfig(net_file_of(LOOP), points, duration_s=600.0, vehicle=SINGLE_AGV,
+                         fleet=FleetSettings(controller="smc", gains=GAINS, limits=lim),
+                         faults=(("single", fault),), fault_settings=FaultSettings(a, 30.0))
+    director = OpsDirector(ops, slot_front_axle(slots, SINGLE_AGV.body.front_overhang_m), reassign_after_s=30.0)
+    sim = Cosimulation(config, net, FakeBridge(), director=director)
+    r = sim.run()
+    t, v = sim.recorder.speed_trace()
     v = v[:, ids.index("S02")]
-    assert t[10] == pytest.approx(10 * DT)  # sample k at t = k dt
     k0 = int(round(fault.start_s / DT))
     v0 = v[k0]
-    k_stop = k0 + int(np.argmax(v[k0:] <= 1e-9))
-    # SUMO applies the ramp from the next step: linear at a, to the step
-    assert (k_stop - k0) * DT == pytest.approx(v0 / a + DT, abs=1.5 * DT)
-    assert np.abs(np.diff(v[k0 + 1:k_stop]) / DT + a).max() <= 0.05 * a
-    assert np.all(v[k_stop:int(round(fault.end_s / DT))] <= 1e-9)
+    assert v0 > 1.0  # on its way when the fault strikes
+    k_stop = k0 + int(np.argmax(v[k0:] <= 1e-3))
+    # a ramp at a: stopped within v0 / a plus the controller's lag (the kernel tracks a braking reference)
+    assert (k_stop - k0) * DT == pytest.approx(v0 / a, abs=1.0)
+    assert (-np.diff(v[k0:k_stop + 1]) / DT).max() <= 1.3 * a
+    assert np.all(v[k_stop:int(round(fault.end_s / DT)) - 1] <= 1e-2)
     assert ops.all_done() and r.collisions.empty and r.emergency_stops.empty
     f = r.faults.iloc[0]
-    assert (f.agv, f.start_s, f.end_s, f.task, f.outcome) == ("S02", 10.0, 10.0 + duration_s, "T0001", outcome)
-    carriers = ops.tasks_frame().set_index("task_id").loc["T0001", "carrier_ids"]
-    assert (carriers == "S02") == (outcome == "resumed")
+    assert (f.agv, f.start_s, f.end_s, f.task, f.outcome) == ("S02", 20.0, 20.0 + duration_s, "T0001", outcome)
+    task_carriers = ops.tasks_frame().set_index("task_id").loc["T0001", "carrier_ids"]
+    assert (task_carriers == "S02") == (outcome == "resumed")
 
 
 # ---------------------------------------------------------------------------- scenario keys

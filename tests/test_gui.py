@@ -35,7 +35,8 @@ def display():
 
 
 def test_sumo_gui_screenshot_is_not_blank(display, tmp_path, monkeypatch):
-    from portsim.sumo.bridge import SMALL_AGV, SumoBridge
+    from portsim.core.vehicle import SMALL_AGV
+    from portsim.sumo.bridge import SumoBridge
 
     monkeypatch.setenv("DISPLAY", display)
     shot = tmp_path / "shot.png"

@@ -1,6 +1,6 @@
 """The [noise] section (issue 11, items 3 and 4): draw statistics against their settings, seeded
 reproducibility, the plant's speed bias / yaw slip / gust drift in closed form on the control step
-the programs run (numpy and compiled), the baseline's final approach, and the one reader."""
+the programs run (numpy and compiled), and the one reader."""
 from __future__ import annotations
 
 import math
@@ -11,7 +11,6 @@ import pytest
 from fixture_paths import FIXTURE_NETWORKS_DIR, FIXTURE_SCENARIOS_DIR
 from portsim.config.sections import RIG_NOISE
 from portsim.core import kernel
-from portsim.core.approach import ApproachSettings, final_approach
 from portsim.core.control import control_step
 from portsim.core.controllers import CONTROLLER_NAMES, make_controller
 from portsim.core.kinematics import ActuatorLimits
@@ -107,56 +106,6 @@ def test_the_plant_yaws_by_the_factor_drives_at_the_bias_and_drifts_by_the_gust(
     assert np.ptp(outs[0][4]) > 0.1  # the yaw rates differ from AGV to AGV
 
 
-# ---------------------------------------------------------------------------- the baseline's final approach
-def _approach_errors(name, alpha_radps2, noise, n=400, seed=1):
-    lim = ActuatorLimits(ang_accel_max_radps2=alpha_radps2)
-    ctrl = make_controller(name, SMC_S3 if name == "smc" else {}, lim, DT, noise.delay_s)
-    rng = np.random.default_rng(seed)
-    start = np.column_stack([rng.normal(0, 0.01, n), rng.normal(0, 0.01, n), rng.normal(0, 0.002, n)])  # SUMO's placement
-    out = final_approach(ctrl, lim.as_array(), noise, seed, np.arange(n), start)
-    return np.hypot(out["x_m"], out["y_m"]), np.abs(out["theta_rad"]), out
-
-
-@pytest.mark.parametrize("name,alpha", [("smc", 5.0), ("rac", 0.25)])
-def test_baseline_final_approach_errors_are_nonzero_and_bounded(name, alpha):
-    pos, head, out = _approach_errors(name, alpha, RIG_NOISE)
-    sigma = RIG_NOISE.position_std_m
-    assert pos.min() > 1e-3 * sigma and np.median(pos) > 0.1 * sigma  # a measurement, not exact by construction
-    assert head.min() > 0.0
-    # bounded by the docking tolerance (20 mm / 0.035 rad); measured max: smc 13.8 mm, rac 8.8 mm
-    assert pos.max() < 0.02 and head.max() < 0.035
-    assert np.all(np.isfinite(out["docked_s"]))
-    # noise-free from SUMO's exact placement it tracks the braking reference exactly: the noise is
-    # what leaves the error
-    lim = ActuatorLimits(ang_accel_max_radps2=alpha)
-    ctrl = make_controller(name, SMC_S3 if name == "smc" else {}, lim, DT)
-    calm = final_approach(ctrl, lim.as_array(), NoiseConfig(), 1, np.arange(3), np.zeros((3, 3)))
-    # (4.2 um: the reference comes to rest inside a control period)
-    assert np.abs(np.concatenate([calm["x_m"], calm["y_m"], calm["theta_rad"]])).max() < 1e-5
-
-
-def test_baseline_final_approach_is_the_same_one_by_one_or_together():
-    lim = ActuatorLimits(ang_accel_max_radps2=5.0)
-    noise = NoiseConfig(0.01, math.radians(0.2), 0.05, 0.02, math.radians(0.3), 2.0, 0.9)
-    ctrl = make_controller("smc", SMC_S3, lim, DT, noise.delay_s)
-    start = np.array([[0.001, -0.002, 0.001], [0.0, 0.003, 0.0], [-0.002, 0.0, -0.0005]])
-    together = final_approach(ctrl, lim.as_array(), noise, 4, [7, 8, 9], start)
-    for j, i in enumerate((7, 8, 9)):
-        alone = final_approach(ctrl, lim.as_array(), noise, 4, [i], start[j:j + 1])
-        for key in ("x_m", "y_m", "theta_rad", "docked_s"):
-            assert alone[key][0] == together[key][j], key
-    other = final_approach(ctrl, lim.as_array(), noise, 5, [7, 8, 9], start)  # another seed
-    assert not np.array_equal(other["x_m"], together["x_m"])
-
-
-def test_approach_reference_brakes_to_rest_at_the_stop():
-    a = ApproachSettings(approach_m=5.0, decel_mps2=0.5)
-    from portsim.core.approach import reference_at
-    s, v = reference_at(np.array([0.0, a.braking_s, a.braking_s + 3.0]), a)
-    np.testing.assert_allclose(s, [-5.0, 0.0, 0.0], atol=1e-12)
-    np.testing.assert_allclose(v, [math.sqrt(5.0), 0.0, 0.0], atol=1e-12)
-
-
 # ---------------------------------------------------------------------------- the one reader
 def _with_noise(tmp_path, src, name, table: str):
     text = src.read_text()
@@ -224,4 +173,6 @@ def test_windy_wet_is_terminal_a_with_weather():
     assert n.gust_drift_std_rad > 0 and n.yaw_rate_factor < 1 and n.speed_bias != 0
     assert (n.position_std_m, n.heading_std_rad, n.delay_s) == (base.fleet.noise.position_std_m,
                                                                base.fleet.noise.heading_std_rad, base.fleet.noise.delay_s)
-    assert replace(wet, fleet=replace(wet.fleet, noise=base.fleet.noise)) == base
+    calm = replace(wet, fleet=replace(wet.fleet, noise=base.fleet.noise),
+                   variants=tuple(replace(v, fleet=replace(v.fleet, noise=base.fleet.noise)) for v in wet.variants))
+    assert calm == base and wet.of_fleet("single").fleet.noise == n  # the same weather on both fleets

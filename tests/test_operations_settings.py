@@ -24,6 +24,17 @@ def test_defaults_without_the_tables(tmp_path):
     assert config.workload.dispatch.policy == "nearest"
     assert config.workload.energy == EnergySettings()
     assert config.workload.energy.single == SINGLE_AGV_ENERGY and config.workload.energy.small == SMALL_AGV_ENERGY
+    # Li-ion by default: 22 t chassis + 4 t pack, 7.2 t + 1.6 t (terminal/energy.py's sources)
+    assert (SINGLE_AGV_ENERGY.empty_mass_kg, SMALL_AGV_ENERGY.empty_mass_kg) == (26000.0, 8800.0)
+
+
+def test_one_battery_technology_for_both_fleets(tmp_path):
+    config, _, _ = load_terminal_scenario(_with(tmp_path, '[energy]\nbattery = "lead-acid"\n'))
+    e = config.workload.energy
+    # the lead-acid pack: 12 t on the 15 m AGV (34 t, Maasvlakte 2), 4.8 t on the small one (12 t)
+    assert (e.battery, e.single.empty_mass_kg, e.small.empty_mass_kg) == ("lead-acid", 34000.0, 12000.0)
+    with pytest.raises(PortsimInputError, match=r"\[energy\] battery"):
+        load_terminal_scenario(_with(tmp_path, '[energy]\nbattery = "nimh"\n'))
 
 
 def test_settings_are_read(tmp_path):

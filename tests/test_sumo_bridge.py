@@ -16,7 +16,8 @@ from portsim.core.geometry import (
     nav_deg_to_math,
     rear_axle_to_front_bumper,
 )
-from portsim.sumo.bridge import SINGLE_AGV, SMALL_AGV, SumoBridge, _binary
+from portsim.core.vehicle import SMALL_AGV
+from portsim.sumo.bridge import SumoBridge, _binary
 
 WHEELBASE_M = 5.0  # [m] small AGV
 FRONT_OVERHANG_M = 0.6  # [m]
@@ -242,17 +243,6 @@ def test_no_collision_20m_apart(straight_net):
         x, y, th = b.positions(ids)
     assert seen == []
     assert body_overlaps(x, y, th, SMALL_AGV.length_m, SMALL_AGV.width_m) == []
-
-
-def test_sumo_driven_baseline_vehicle_moves(straight_net):
-    with SumoBridge(straight_net) as b:
-        b.add_vehicle("s", SINGLE_AGV.type_id, ["ab", "bc"], depart_pos_m=20.0, controlled=False)
-        for _ in range(50):  # 5 s
-            b.step()
-        x, _, _ = b.positions(["s"])
-        v = b.speeds(["s"])[0]
-    assert 0.0 < v <= SINGLE_AGV.max_speed_mps + 1e-9
-    assert x[0] > 20.0 + 1.0
 
 
 @pytest.mark.parametrize("exc", [ZeroDivisionError, KeyboardInterrupt])

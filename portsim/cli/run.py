@@ -84,16 +84,15 @@ def _run_missions(args, config, net, scenario_id, out: Path) -> int:
 
 
 def _run_operations(args, config, net, scenario_id, out: Path) -> int:
-    from portsim.terminal.run import run_dual, run_single, write_outputs
+    from portsim.terminal.run import run_fleet, write_outputs
 
     fleets = ("dual", "single") if args.fleet == "both" else (args.fleet,)
     runs = {}
     with atomic_output_dir(out) as tmp:
         for fleet in fleets:
             sumo_dir = tmp / f"sumo_{fleet}"
-            run = run_dual if fleet == "dual" else run_single
             with progress(config.duration_s, f"{scenario_id} {fleet} fleet (simulated s)", args.quiet, unit="s") as bar:
-                runs[fleet] = run(config, net, sumo_dir, gui=args.gui, progress=bar)
+                runs[fleet] = run_fleet(config.of_fleet(fleet), net, sumo_dir, gui=args.gui, progress=bar)
         comparison = write_outputs(tmp, runs, config, net)
         import pandas as pd
 

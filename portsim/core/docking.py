@@ -3,7 +3,8 @@
 Pure functions of poses (control points: a lone AGV's or leader's front axle, a follower's rear
 axle). The container of a pair rests on both AGVs: its centre is midway between the two control
 points and its heading is the line from the follower's to the leader's. A lone AGV carries its
-20 ft centred on its body, half a wheelbase behind its front axle.
+container centred on its body (`body_centre_behind_front_axle_m`: half a wheelbase behind the front
+axle of the small AGV; a wheelbase for the 15 m AGV's equivalent bicycle, `portsim.core.vehicle`).
 """
 from __future__ import annotations
 
@@ -13,9 +14,15 @@ from portsim.core.geometry import BodyGeometry, wrap_angle
 
 
 def leader_stop_offset(paired: bool, body: BodyGeometry, spacing_m: float) -> float:
-    """Leader front axle ahead of the container centre: half the 40 ft span L_lvf for a pair, half
-    the wheelbase for a lone AGV (20 ft centred on its body) [m]."""
-    return 0.5 * spacing_m if paired else 0.5 * body.wheelbase_m
+    """Leader front axle ahead of the container centre: half the 40 ft span L_lvf for a pair; for a
+    lone AGV its body's centre, where its container sits [m]."""
+    return 0.5 * spacing_m if paired else body_centre_behind_front_axle_m(body)
+
+
+def body_centre_behind_front_axle_m(body: BodyGeometry) -> float:
+    """[m] from the front axle back to the middle of the body (half the wheelbase when the
+    overhangs are equal)."""
+    return 0.5 * body.wheelbase_m + 0.5 * (body.rear_overhang_m - body.front_overhang_m)
 
 
 def docking_errors(point_xy_m: tuple[float, float], point_heading_rad: float, leader_pose: tuple[float, float, float],

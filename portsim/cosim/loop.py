@@ -13,7 +13,7 @@ Everything SUMO-specific goes through `SumoBridge`; this module never imports li
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
@@ -28,7 +28,8 @@ from portsim.cosim.director import Director
 from portsim.cosim.faults import FaultSettings, FaultSpec, active_faults, braking_distance_m
 from portsim.cosim.recorder import FleetResult, Recorder
 from portsim.network.routes import Router, RoutePath, approach_of, conflict_junctions, route_path
-from portsim.sumo.bridge import SMALL_AGV, SumoBridge
+from portsim.sumo.bridge import SumoBridge
+from portsim.core.vehicle import SMALL_AGV, VehicleType
 from portsim.cosim.traffic import (CompiledJunctionReservations, JunctionReservations, YieldSettings, body_overlaps,
                                    braking_cap_mps, speed_cap_from_gap)
 
@@ -62,6 +63,16 @@ class UnitSpec:
 
 
 @dataclass(frozen=True)
+class FleetVariant:
+    """Another fleet of the same scenario (the 15 m AGVs beside the small ones): its vehicle, its
+    control settings (limits with its wheelbase and steering) and its driving envelope."""
+
+    vehicle: VehicleType
+    fleet: FleetSettings
+    driving: DrivingSettings
+
+
+@dataclass(frozen=True)
 class CosimConfig:
     net_file: Path
     points: dict[str, HandoverPoint]
@@ -72,7 +83,7 @@ class CosimConfig:
     seed: int = 1
     lane_interval_s: float = 10.0
     fcd_period_s: float = 1.0  # [s] SUMO FCD output interval
-    geometry: BodyGeometry = BodyGeometry()
+    vehicle: VehicleType = SMALL_AGV  # the fleet's AGV: body, SUMO type; its fleet names the run
     fleet: FleetSettings = FleetSettings()
     driving: DrivingSettings = DrivingSettings()
     yielding: YieldSettings = YieldSettings()
@@ -82,6 +93,28 @@ class CosimConfig:
     n_single_agvs: int = 0
     faults: tuple[tuple[str, FaultSpec], ...] = ()  # (fleet "dual" / "single", fault) of a terminal scenario
     fault_settings: FaultSettings = FaultSettings()
+    variants: tuple[FleetVariant, ...] = ()  # the scenario's other fleets (`of_fleet`)
+
+    def of_fleet(self, name: str) -> "CosimConfig":
+        """This scenario's configuration for the fleet `name` ("dual" / "single"): its vehicle,
+        control settings and driving envelope; everything else (network, work, seed, docking,
+        yielding, faults) is the scenario's, the same for every fleet."""
+        if name == self.fleet_name:
+            return self
+        for v in self.variants:
+            if v.vehicle.fleet == name:
+                others = tuple(o for o in self.variants if o is not v)
+                return replace(self, vehicle=v.vehicle, fleet=v.fleet, driving=v.driving,
+                               variants=others + (FleetVariant(self.vehicle, self.fleet, self.driving),))
+        raise ValueError(f"the scenario has no {name!r} fleet")
+
+    @property
+    def geometry(self) -> BodyGeometry:
+        return self.vehicle.body
+
+    @property
+    def fleet_name(self) -> str:
+        return self.vehicle.fleet
 
     def faults_of(self, fleet: str) -> tuple[FaultSpec, ...]:
         return tuple(f for fl, f in self.faults if fl == fleet)
@@ -140,11 +173,11 @@ class Cosimulation:
         self.reservations = (CompiledJunctionReservations(len(self.ids), self.conflicts) if config.fleet.backend == "kernel"
                              else JunctionReservations())
         self.lane_ids = [lane.getID() for e in net.getEdges(withInternal=False) for lane in e.getLanes()]
-        self.recorder = Recorder("dual", self.lane_ids, config.lane_interval_s, config.sumo_step_s)  # the small-AGV fleet
-        self.faults = config.faults_of("dual")
+        self.recorder = Recorder(config.fleet_name, self.lane_ids, config.lane_interval_s, config.sumo_step_s)
+        self.faults = config.faults_of(config.fleet_name)
         unknown = sorted({f.agv_id for f in self.faults} - set(self.ids))
         if unknown:
-            raise ValueError(f"fault on {unknown[0]!r}: no such small AGV")
+            raise ValueError(f"fault on {unknown[0]!r}: no such AGV in the {config.fleet_name} fleet")
         self.fault_since_s_ = np.full(len(self.ids), np.nan)  # [s] start of each AGV's current fault
         self.fault_stop_m = np.full(len(self.ids), np.nan)  # [m] where a faulty unit's virtual leader stops
         self.extra_cap = np.full(len(self.ids), np.inf)  # [m/s] the director's own speed limits
@@ -378,7 +411,7 @@ class Cosimulation:
     def unpark(self, agv: int) -> None:
         """Put a parked AGV back on its lane (placed at its pose from the next step)."""
         if self.parked[agv]:
-            self.bridge.add_vehicle(self.ids[agv], SMALL_AGV.type_id, [self.where[agv][0]], controlled=True)
+            self.bridge.add_vehicle(self.ids[agv], self.cfg.vehicle.type_id, [self.where[agv][0]], controlled=True)
             self.parked[agv] = False
 
     def place_follower_after_uncouple(self, leader: int, follower: int) -> None:
@@ -495,7 +528,7 @@ class Cosimulation:
         ids, xf, yf, hf, vf = self.front_bumpers()
         for k, (vid, edge) in enumerate(zip(ids, self.start_edges)):
             if not self.parked[k]:
-                self.bridge.add_vehicle(vid, SMALL_AGV.type_id, [edge], controlled=True)
+                self.bridge.add_vehicle(vid, c.vehicle.type_id, [edge], controlled=True)
         self._place(xf, yf, hf, vf)
         self.bridge.step()
         n_steps = int(round(c.duration_s / c.sumo_step_s))

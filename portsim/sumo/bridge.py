@@ -22,6 +22,7 @@ import numpy as np
 
 from portsim.util.errors import PortsimInputError
 from portsim.core.geometry import math_to_nav_deg, nav_deg_to_math
+from portsim.core.vehicle import DEFAULT_TYPES, VehicleType
 
 # moveToXY keepRoute=2 (bit1): take the given x, y, angle exactly, lateral offset included, and
 # match the vehicle to any lane nearby (not only its route). The formation controller owns the
@@ -72,12 +73,12 @@ def normalise_sumo_header(path: Path) -> bool:
 
 @dataclass(frozen=True)
 class VehicleTypeSpec:
-    """A SUMO vehicle type: dimensions and limits as SUMO sees them."""
+    """A SUMO vehicle type as SUMO is told it (`sumo_type` builds one from a `VehicleType`)."""
 
     type_id: str
     length_m: float  # [m] bumper to bumper
     width_m: float  # [m]
-    min_gap_m: float  # [m] standstill gap SUMO's car-following keeps to a leader
+    min_gap_m: float  # [m]
     max_speed_mps: float  # [m/s]
     accel_mps2: float  # [m/s^2]
     decel_mps2: float  # [m/s^2]
@@ -86,21 +87,20 @@ class VehicleTypeSpec:
     gui_shape: str = "truck"
 
 
-# Remote-controlled small AGV. minGap 0.5 m, not SUMO's 2.5 m default: SUMO never follows with it
-# (speedMode 0, moved by moveToXY), but insertion checks and SUMO-driven followers' leader
-# distances use it, and the two halves of a dual formation run closer than 2.5 m; collisions are
-# judged on bodies only (--collision.mingap-factor 0), so minGap must not inflate them either.
-SMALL_AGV = VehicleTypeSpec(
-    type_id="small_agv", length_m=6.2, width_m=2.5, min_gap_m=0.5,
-    max_speed_mps=10.0, accel_mps2=1.0, decel_mps2=6.0,
-    vclass="delivery", color_rgba=(255, 200, 0, 255), gui_shape="delivery",
-)
-# Conventional AGV driven by SUMO itself (baseline): SUMO's car-following uses these numbers.
-SINGLE_AGV = VehicleTypeSpec(
-    type_id="single_agv", length_m=15.0, width_m=3.0, min_gap_m=2.0,
-    max_speed_mps=6.0, accel_mps2=1.0, decel_mps2=3.0,
-    vclass="truck", color_rgba=(0, 120, 255, 255), gui_shape="truck",
-)
+# Every AGV is placed by portsim (moveToXY, speedMode 0): SUMO never drives one, so its
+# car-following numbers only matter at insertion. minGap 0.5 m, not SUMO's 2.5 m default: the two
+# halves of a dual formation run closer than 2.5 m, and collisions are judged on bodies only
+# (--collision.mingap-factor 0). Speed and acceleration are generous so SUMO never clips the
+# speed portsim writes (setPreviousSpeed).
+PLACED_MIN_GAP_M = 0.5
+PLACED_MAX_SPEED_MPS = 50.0
+PLACED_ACCEL_MPS2 = 10.0
+
+
+def sumo_type(vehicle: VehicleType) -> VehicleTypeSpec:
+    """The SUMO vType of a portsim vehicle type (`portsim.core.vehicle`)."""
+    return VehicleTypeSpec(vehicle.type_id, vehicle.length_m, vehicle.width_m, PLACED_MIN_GAP_M, PLACED_MAX_SPEED_MPS,
+                           PLACED_ACCEL_MPS2, PLACED_ACCEL_MPS2, vehicle.vclass, vehicle.color_rgba, vehicle.gui_shape)
 
 
 def _ensure_sumo_home() -> str:
@@ -157,7 +157,7 @@ class SumoBridge:
         out_dir: str | os.PathLike | None = None,
         seed: int = 42,
         gui: bool = False,
-        vehicle_types: Sequence[VehicleTypeSpec] = (SMALL_AGV, SINGLE_AGV),
+        vehicle_types: Sequence[VehicleType] = tuple(DEFAULT_TYPES.values()),
         lateral_resolution_m: float | None = None,
         sumo_warnings: bool = False,
         extra_options: Mapping[str, Any] | None = None,
@@ -179,7 +179,7 @@ class SumoBridge:
         self.out_dir = None if out_dir is None else Path(out_dir)
         self.seed = int(seed)
         self.gui = bool(gui)
-        self.vehicle_types = {t.type_id: t for t in vehicle_types}
+        self.vehicle_types = {t.type_id: sumo_type(t) for t in vehicle_types}
         self.lateral_resolution_m = lateral_resolution_m
         self.sumo_warnings = bool(sumo_warnings)
         self.extra_options = dict(extra_options or {})
@@ -337,7 +337,8 @@ class SumoBridge:
         vt.setColor(spec.type_id, spec.color_rgba)
         vt.setShapeClass(spec.type_id, spec.gui_shape)
 
-    def add_vehicle_type(self, spec: VehicleTypeSpec) -> None:
+    def add_vehicle_type(self, vehicle: VehicleType) -> None:
+        spec = sumo_type(vehicle)
         self.vehicle_types[spec.type_id] = spec
         self._add_type(spec)
 
@@ -440,12 +441,6 @@ class SumoBridge:
         """Speed [m/s] of each vehicle in the last step."""
         return np.array([self.api.vehicle.getSpeed(i) for i in veh_ids], dtype=float)
 
-    def speeds_on_road(self, veh_ids: Sequence[str]) -> list[float]:
-        """Speed [m/s] of each vehicle in the last step; 0 for one not (yet) in the network (two
-        calls per vehicle, not the four of `vehicle_lane_position` + `speeds`)."""
-        v = self.api.vehicle
-        return [v.getSpeed(i) if v.getRoadID(i) else 0.0 for i in veh_ids]
-
     def lane_of(self, veh_id: str) -> str:
         return str(self.api.vehicle.getLaneID(veh_id))
 
@@ -462,62 +457,3 @@ class SumoBridge:
         """SUMO's collisions of the last step: (time_s, collider, victim, type)."""
         t = self.time_s
         return [(t, c.collider, c.victim, c.type) for c in self.api.simulation.getCollisions()]
-
-    # ----- SUMO-driven vehicles (the 15 m AGV baseline) ----------------------------------------
-    # Appended for portsim.terminal.baseline: vehicles SUMO drives itself (controlled=False), routed with
-    # explicit edge lists and held at handover points by SUMO stops that the caller ends.
-    def set_route(self, veh_id: str, route_edges: Sequence[str]) -> None:
-        """Replace the vehicle's route; the first edge must be the one it is on."""
-        self.api.vehicle.setRoute(veh_id, list(route_edges))
-
-    def set_stop(self, veh_id: str, edge_id: str, end_pos_m: float, lane_index: int = 0,
-                 duration_s: float | None = None, parking: bool = False, start_pos_m: float | None = None,
-                 until_s: float | None = None) -> None:
-        """Add a stop with the vehicle's front at `end_pos_m` on lane `lane_index` of `edge_id`
-        (reached anywhere in [start_pos_m, end_pos_m]). parking=True: SUMO's parking flag, the
-        vehicle leaves the lane while it stands (others pass). Without duration/until the stop
-        lasts until `resume`."""
-        kwargs: dict[str, Any] = {"pos": float(end_pos_m), "laneIndex": int(lane_index), "flags": 1 if parking else 0,
-                                  "duration": 1e9 if duration_s is None and until_s is None else
-                                  (float(duration_s) if duration_s is not None else -1.0)}
-        if start_pos_m is not None:
-            kwargs["startPos"] = float(start_pos_m)
-        if until_s is not None:
-            kwargs["until"] = float(until_s)
-        self.api.vehicle.setStop(veh_id, edge_id, **kwargs)
-
-    def clear_next_stop(self, veh_id: str) -> None:
-        """Drop the vehicle's next (not yet reached) stop, if any."""
-        if self.api.vehicle.getStops(veh_id, 1):
-            self.api.vehicle.replaceStop(veh_id, 0, "")
-
-    def resume(self, veh_id: str) -> None:
-        """End the stop the vehicle stands at."""
-        self.api.vehicle.resume(veh_id)
-
-    def is_stopped(self, veh_id: str) -> bool:
-        return bool(self.api.vehicle.isStopped(veh_id))
-
-    def is_stopped_parking(self, veh_id: str) -> bool:
-        return bool(self.api.vehicle.isStoppedParking(veh_id))
-
-    def stop_state(self, veh_id: str) -> int:
-        """SUMO's stop state bits (1 stopped, 2 parking, 4 triggered, ...)."""
-        return int(self.api.vehicle.getStopState(veh_id))
-
-    def vehicle_lane_position(self, veh_id: str) -> tuple[str, int, float]:
-        """(road id, lane index, front position along the lane [m]); road ids of junction-internal
-        lanes start with ':'."""
-        v = self.api.vehicle
-        return str(v.getRoadID(veh_id)), int(v.getLaneIndex(veh_id)), float(v.getLanePosition(veh_id))
-
-    def next_links(self, veh_id: str, n: int = 2) -> list[tuple[str, str]]:
-        """The vehicle's next `n` links along its route: (approached lane, approached internal
-        lane or "" where the link has none), from vehicle.getNextLinks."""
-        return [(str(c[0]), str(c[4])) for c in self.api.vehicle.getNextLinks(veh_id)[:n]]
-
-    def set_speed(self, veh_id: str, speed_mps: float) -> None:
-        """Hold a SUMO-driven vehicle at `speed_mps` from the next step on (vehicle.setSpeed: its
-        speed mode still keeps it safe, so it may go slower); a negative speed hands it back to
-        its car-following model. The baseline's faults brake with it along a ramp."""
-        self.api.vehicle.setSpeed(veh_id, float(speed_mps))

@@ -7,7 +7,7 @@ changes this file and nothing else of the sweep:
   overrides are applied to the raw TOML, so an override is validated exactly like a file;
 * the seed and the duration go through the loader's own `seed` / `duration_s` arguments (what
   `portsim run --seed / --duration` do);
-* a fleet runs through `portsim.terminal.run` (`run_dual` / `run_single`, then `fleet_kpis`);
+* a fleet runs through `portsim.terminal.run` (`run_fleet`, then `fleet_kpis`);
   without FCD asked for, SUMO gets no output folder, so it writes no files at all.
 """
 from __future__ import annotations
@@ -112,15 +112,15 @@ def run_fleet(path: Path, overrides: Mapping[str, Any], seed: int, duration_s: f
     """One fleet's run. Returns {"metrics": {kpi: value}, "kpis": the full KPI dict,
     "gross_rate_moves_per_h", "fleet_size", "logs": {name: DataFrame} (when asked),
     "fcd_xml": bytes or None (when asked)}."""
-    from portsim.terminal.run import fleet_kpis, run_dual, run_single
+    from portsim.terminal.run import fleet_kpis, run_fleet as run_one
 
     if fleet not in FLEETS:
         raise ValueError(f"unknown fleet {fleet!r} (known: {', '.join(FLEETS)})")
     config, net, _ = load_scenario(path, overrides, seed=seed, duration_s=duration_s)
-    run = run_dual if fleet == "dual" else run_single
     sumo_dir = Path(tempfile.mkdtemp(prefix="portsim-sumo-")) if fcd else None
     try:
-        r = run(config, net, sumo_dir)
+        config = config.of_fleet(fleet)
+        r = run_one(config, net, sumo_dir)
         fcd_xml = (sumo_dir / "fcd.xml").read_bytes() if fcd else None
     finally:
         if sumo_dir is not None:

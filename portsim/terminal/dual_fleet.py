@@ -104,7 +104,10 @@ class _TaskRun:
 
 
 class OpsDirector:
-    """Drives the small AGVs of one `TerminalOps` (fleet "dual") through `Cosimulation`."""
+    """Drives the AGVs of one `TerminalOps` through `Cosimulation`: the small AGVs (fleet "dual",
+    lone and paired) or the 15 m AGVs (fleet "single", every task one carrier). One director, so
+    both fleets live by the same rules: buffer bays, spots, dispatch rounds, docking and settling,
+    faults and reassignment, energy and standstill meters."""
 
     def __init__(self, ops: TerminalOps, slots: list[tuple[str, float]], unpark_clearance_m: float = 25.0,
                  formation_timeout_s: float = 900.0, approach_zone_m: float = 40.0, points=None,
@@ -113,12 +116,10 @@ class OpsDirector:
         """slots: the buffer bays (edge, front-axle position), at least one per carrier; points:
         the network's handover points ({id: HandoverPoint}) when legs name stations; keep_pairs:
         a pair stays coupled after its job while the next work it gets is 40/45 ft."""
-        if ops.fleet != "dual":
-            raise ValueError("OpsDirector drives the dual (small-AGV) fleet")
         if ops.travel is None:
             raise ValueError("OpsDirector needs the fleet's travel times (TerminalOps travel=): pairs meet by them")
         self.ops = ops
-        self.buffer = BufferBays(slots, "small", len(ops.carrier_ids))
+        self.buffer = BufferBays(slots, "small" if ops.fleet == "dual" else "single", len(ops.carrier_ids))
         self.slots = self.buffer.assign_in_order(ops.carrier_ids)
         self.spots = SpotBook(points) if points is not None else None
         self.energy = EnergyMeter(energy, len(ops.carrier_ids))
@@ -136,7 +137,7 @@ class OpsDirector:
         self._in_fault: set[int] = set()  # AGVs in a fault during this update (`DirectorHost.agvs_in_fault`)
         self.unpark_clearance_m = unpark_clearance_m
         self.formation_timeout_s = formation_timeout_s
-        self.approach_zone_m = approach_zone_m  # [m] before the stop: "docking", as in the baseline
+        self.approach_zone_m = approach_zone_m  # [m] before the stop: "docking", the same for both fleets
         self.keep_pairs = keep_pairs
         self.reassign_after_s = reassign_after_s  # [s] of a fault before an empty carrier's task goes to others
         self.carriers: dict[str, _Carrier] = {}

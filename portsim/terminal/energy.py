@@ -13,16 +13,21 @@ idle in a buffer bay. Aerodynamic drag is left out: at 6 m/s it is under 2 % of 
 resistance for a 34 t AGV (1/2 rho c_d A v^2 = 0.5 x 1.2 x 1.0 x 9 m^2 x 36 = 194 N against
 m g C_rr = 3.3 kN).
 
-Parameters (`EnergySpec`; scenario tables `[energy.single]`, `[energy.small]` with the keys
-empty_mass_kg, rolling_resistance, drivetrain_efficiency, regen_share, aux_power_w, and
-`[energy.container_mass_kg]` with keys "20", "40", "45"; `read_energy`) and their sources:
+Parameters (`EnergySpec`; scenario `[energy] battery` and tables `[energy.single]`,
+`[energy.small]` with the keys empty_mass_kg, rolling_resistance, drivetrain_efficiency,
+regen_share, aux_power_w, and `[energy.container_mass_kg]` with keys "20", "40", "45";
+`read_energy`) and their sources (docs/fairness.md, "Energy"):
 
-* 15 m AGV empty mass 34 t: Maasvlakte 2 battery AGVs (terminal.md).
-* Small AGV empty mass 12 t (assumption): 6.2 m x 2.5 m, 41 % of the 15 m AGV's length and
-  built for one 20 ft (up to 30.5 t gross, ISO 668) instead of 60 t; scaling the 34 t by the
-  payload gives 17 t, by the length 14 t; a short chassis carries less frame and a smaller
-  battery, so 12 t, about 35 % of the 15 m AGV. Two small AGVs under one 40 ft weigh 24 t
-  against the single's 34 t: the assumption favours the pair by 10 t, and it is a setting.
+* One battery technology for both fleets, `[energy] battery` = "li-ion" (default) or
+  "lead-acid": an AGV's empty mass is its chassis plus its pack (`CHASSIS_MASS_KG`,
+  `PACK_MASS_KG`). 15 m AGV: 34 t with its lead-acid pack of about 12 t (Maasvlakte 2 battery
+  AGVs; terminal.md), so a 22 t chassis; a Li-ion pack saves about 8 t (Hamburg CTA), so 4 t and
+  26 t empty. Small AGV (assumption): 6.2 m x 2.5 m, built for one 20 ft (up to 30.5 t gross,
+  ISO 668) instead of 60 t; its pack is 40 % of the 15 m AGV's (its chassis is a third, its
+  payload half, for the same hours between charges): 7.2 t chassis + 4.8 t lead-acid = 12 t, or
+  + 1.6 t Li-ion = 8.8 t. Two small AGVs under one 40 ft weigh 17.6 t (Li-ion) against one 15 m
+  AGV's 26 t: the small-AGV assumption favours the pair; it is a setting
+  (`[energy.small] empty_mass_kg` overrides the sum).
 * Rolling resistance C_rr 0.010: solid / pneumatic industrial tyres on concrete, 0.008-0.015
   (vehicle-dynamics handbooks, e.g. Wong, Theory of Ground Vehicles).
 * Drivetrain efficiency 0.85 (battery to wheel: inverter, motor, gearbox).
@@ -55,8 +60,19 @@ class EnergySpec:
     aux_power_w: float = 3000.0  # [W] while on duty
 
 
-SINGLE_AGV_ENERGY = EnergySpec(empty_mass_kg=34000.0, aux_power_w=3000.0)
-SMALL_AGV_ENERGY = EnergySpec(empty_mass_kg=12000.0, aux_power_w=1500.0)
+BATTERIES = ("li-ion", "lead-acid")
+CHASSIS_MASS_KG = {"single": 22000.0, "small": 7200.0}  # [kg] empty AGV without its pack
+PACK_MASS_KG = {"lead-acid": {"single": 12000.0, "small": 4800.0}, "li-ion": {"single": 4000.0, "small": 1600.0}}  # [kg]
+AUX_POWER_W = {"single": 3000.0, "small": 1500.0}
+
+
+def default_spec(fleet: str, battery: str = "li-ion") -> EnergySpec:
+    """The fleet's ("single" / "small") energy figures with the battery technology's pack."""
+    return EnergySpec(empty_mass_kg=CHASSIS_MASS_KG[fleet] + PACK_MASS_KG[battery][fleet], aux_power_w=AUX_POWER_W[fleet])
+
+
+SINGLE_AGV_ENERGY = default_spec("single")
+SMALL_AGV_ENERGY = default_spec("small")
 CONTAINER_MASS_KG = {20: 14000.0, 40: 22000.0, 45: 24000.0}
 # [energy.<fleet>] key -> (check, what): masses and power physical, shares within [0, 1]
 _SPEC_CHECKS = {"empty_mass_kg": (lambda v: v > 0, "> 0"), "rolling_resistance": (lambda v: 0 <= v < 1, "in [0, 1)"),
@@ -71,14 +87,21 @@ class EnergySettings:
     single: EnergySpec = SINGLE_AGV_ENERGY
     small: EnergySpec = SMALL_AGV_ENERGY
     container_mass_kg: Mapping[int, float] = field(default_factory=lambda: dict(CONTAINER_MASS_KG))
+    battery: str = "li-ion"  # one technology for both fleets
+
+    def of(self, fleet: str) -> EnergySpec:
+        """The spec of the fleet "dual" (small AGVs) or "single" (15 m AGVs)."""
+        return self.small if fleet == "dual" else self.single
 
 
 def read_energy(top: Table) -> EnergySettings:
     """`[energy]` of a scenario (every key optional, defaults above); bad values -> one line
     naming the file and the key."""
     en = top.sub("energy", {})
+    battery = en.get("battery", str, "li-ion", lambda v: v in BATTERIES, " or ".join(map(repr, BATTERIES)))
     specs = {}
-    for fleet, default in (("single", SINGLE_AGV_ENERGY), ("small", SMALL_AGV_ENERGY)):
+    for fleet in ("single", "small"):
+        default = default_spec(fleet, battery)
         t = en.sub(fleet, {})
         specs[fleet] = replace(default, **{f.name: t.get(f.name, float, getattr(default, f.name), *_SPEC_CHECKS[f.name])
                                            for f in fields(EnergySpec)})
@@ -87,7 +110,7 @@ def read_energy(top: Table) -> EnergySettings:
     masses = {size: mt.get(str(size), float, mass, lambda v: v > 0, "> 0") for size, mass in CONTAINER_MASS_KG.items()}
     mt.done()
     en.done()
-    return EnergySettings(specs["single"], specs["small"], masses)
+    return EnergySettings(specs["single"], specs["small"], masses, battery)
 
 
 def step_energy_j(v0_mps, v1_mps, mass_kg, dt_s: float, spec: EnergySpec, on_duty=True):

@@ -272,7 +272,7 @@ def render(files: RunFiles, out_file: Path, start_s: float = 0.0, end_s: float =
 
     from portsim.network.net import load_net
     from portsim.network.netmap import POINT_STYLE, lane_polygon
-    from portsim.sumo.bridge import SINGLE_AGV, SMALL_AGV
+    from portsim.core.vehicle import SINGLE_AGV, SMALL_AGV
 
     sizes = {t.type_id: (t.length_m, t.width_m) for t in (SMALL_AGV, SINGLE_AGV)}
     states = StateLookup(files.carriers, files.fleet)

@@ -6,101 +6,68 @@ One path for data: scenario -> `CosimConfig` (+ workload) -> two simulations -> 
 """
 from __future__ import annotations
 
+import math
 from pathlib import Path
 
 import pandas as pd
 
-from portsim.core.approach import ApproachSettings
-from portsim.terminal.baseline import BaselineConfig, baseline_carrier_ids, depot_slots, run_baseline
 from portsim.cosim.loop import Cosimulation, CosimConfig, DrivingSettings
 from portsim.cosim.recorder import FleetResult
 from portsim.terminal.dual_fleet import OpsDirector, slot_front_axle
 from portsim.terminal.kpis import comparison_frame, compute_kpis
 from portsim.util.output import write_csv
 from portsim.network.net import load_buffers
-from portsim.sumo.bridge import SINGLE_AGV, SMALL_AGV, SumoBridge
-from portsim.terminal.spots import buffer_bays
+from portsim.sumo.bridge import SumoBridge
+from portsim.terminal.spots import buffer_bays, carrier_ids, depot_slots
 from portsim.terminal.ops import TerminalOps, TravelTime, make_policy
 
 FLEETS = ("dual", "single")
 
 
-def small_agv_ids(n: int) -> list[str]:
-    width = max(2, len(str(n)))
-    return [f"A{i + 1:0{width}d}" for i in range(n)]
-
-
-def _cranes_blocks(config: CosimConfig):
-    wl = config.workload
-    return list(wl.cranes), list(wl.blocks)
-
-
-def fleet_bays(config: CosimConfig, net, n: int, vehicle_length_m: float) -> list[tuple[str, float]]:
-    """The buffer bays (edge, front-bumper position) of the scenario's network for vehicles of
-    this length; a network without `[[buffer]]` stretches gets n generated depot slots instead."""
+def fleet_bays(config: CosimConfig, net, n: int) -> list[tuple[str, float]]:
+    """The buffer bays (edge, front-bumper position) of the scenario's network for the fleet's
+    vehicles; a network without `[[buffer]]` stretches gets n generated depot slots instead."""
     stretches = load_buffers(config.net_file.parent, net)
+    length_m = config.vehicle.length_m
     if stretches:
-        return buffer_bays(stretches, vehicle_length_m)
-    return depot_slots(net, config.points, n, vehicle_length_m, fleet="single" if vehicle_length_m == SINGLE_AGV.length_m else "small")
+        return buffer_bays(stretches, length_m)
+    return depot_slots(net, config.points, n, length_m, fleet=config.fleet_name)
 
 
-def small_agv_travel(driving: DrivingSettings) -> TravelTime:
-    """The small AGVs' travel times: their reference profile's cruise speed, acceleration and braking."""
-    return TravelTime(min(driving.cruise_speed_mps, SMALL_AGV.max_speed_mps), driving.accel_mps2, driving.decel_mps2)
+def driving_travel(driving: DrivingSettings, speed_max_mps: float = math.inf) -> TravelTime:
+    """Travel times for the dispatcher from a driving envelope: cruise speed (at most the speed
+    limit), acceleration and service braking."""
+    return TravelTime(min(driving.cruise_speed_mps, speed_max_mps), driving.accel_mps2, driving.decel_mps2)
 
 
-def single_agv_travel() -> TravelTime:
-    """The 15 m AGVs' travel times: SUMO drives them by their vehicle type."""
-    return TravelTime(SINGLE_AGV.max_speed_mps, SINGLE_AGV.accel_mps2, SINGLE_AGV.decel_mps2)
+def fleet_travel(config: CosimConfig) -> TravelTime:
+    """The fleet's travel times: its own driving envelope under its speed limit."""
+    return driving_travel(config.driving, config.fleet.limits.speed_max_mps)
 
 
-def run_dual(config: CosimConfig, net, sumo_dir: Path, gui: bool = False, progress=None) -> FleetResult:
-    cranes, blocks = _cranes_blocks(config)
-    ids = small_agv_ids(config.n_small_agvs)
-    dp = config.workload.dispatch
-    travel = small_agv_travel(config.driving)
-    ops = TerminalOps(config.workload.jobs, cranes, blocks, "dual", ids, policy=make_policy(dp.policy, travel),
+def fleet_size(config: CosimConfig) -> int:
+    return config.n_small_agvs if config.fleet_name == "dual" else config.n_single_agvs
+
+
+def run_fleet(config: CosimConfig, net, sumo_dir: Path, gui: bool = False, progress=None) -> FleetResult:
+    """One fleet (`config.vehicle.fleet`: "dual" small AGVs or "single" 15 m AGVs) on the
+    scenario's job list, in its own SUMO run; both fleets go through the same loop
+    (`Cosimulation`) and the same director (`OpsDirector`)."""
+    fleet = config.fleet_name
+    wl, dp = config.workload, config.workload.dispatch
+    ids = carrier_ids(fleet, fleet_size(config))
+    travel = fleet_travel(config)
+    ops = TerminalOps(wl.jobs, list(wl.cranes), list(wl.blocks), fleet, ids, policy=make_policy(dp.policy, travel),
                       horizon_s=dp.horizon_s, travel=travel, slack_s=dp.slack_s, keep_slack_s=dp.keep_slack_s)
-    slots = slot_front_axle(fleet_bays(config, net, len(ids), SMALL_AGV.length_m), config.geometry.front_overhang_m)
-    director = OpsDirector(ops, slots, points=config.points, energy=config.workload.energy.small,
-                           container_mass_kg=config.workload.energy.container_mass_kg,
-                           keep_pairs=config.workload.dispatch.keep_pairs,
+    slots = slot_front_axle(fleet_bays(config, net, len(ids)), config.geometry.front_overhang_m)
+    director = OpsDirector(ops, slots, points=config.points, energy=wl.energy.of(fleet),
+                           container_mass_kg=wl.energy.container_mass_kg, keep_pairs=dp.keep_pairs,
                            reassign_after_s=config.fault_settings.reassign_after_s)
     with SumoBridge(config.net_file, step_length_s=config.sumo_step_s, out_dir=sumo_dir, seed=config.seed, gui=gui,
-                    extra_options={"device.fcd.period": config.fcd_period_s}) as bridge:
+                    vehicle_types=(config.vehicle,), extra_options={"device.fcd.period": config.fcd_period_s}) as bridge:
         r = Cosimulation(config, net, bridge, director=director).run(progress=progress)
-    r.ops, r.formations = ops, director.formations_frame()
-    return r
-
-
-def baseline_docking(config: CosimConfig) -> dict:
-    """The baseline's final approach settings from the scenario: the small AGVs' controller, limits,
-    noise, control period, braking and settle rule, and the run's seed (`BaselineConfig`)."""
-    f, dk = config.fleet, config.docking
-    return dict(controller=f.controller, gains=f.gains, limits=f.limits, noise=f.noise, seed=config.seed,
-                approach=ApproachSettings(decel_mps2=config.driving.decel_mps2, settle_speed_mps=dk.settle_speed_mps,
-                                          settle_timeout_s=dk.settle_timeout_s, dt_s=f.dt_s))
-
-
-def run_single(config: CosimConfig, net, sumo_dir: Path, gui: bool = False, progress=None) -> FleetResult:
-    cranes, blocks = _cranes_blocks(config)
-    ids = baseline_carrier_ids(config.n_single_agvs)
-    dp = config.workload.dispatch
-    travel = single_agv_travel()
-    ops = TerminalOps(config.workload.jobs, cranes, blocks, "single", ids, policy=make_policy(dp.policy, travel),
-                      horizon_s=dp.horizon_s, travel=travel, slack_s=dp.slack_s, keep_slack_s=dp.keep_slack_s)
-    energy = config.workload.energy
-    bc = BaselineConfig(config.net_file, config.points, config.n_single_agvs, duration_s=config.duration_s,
-                        sumo_step_s=config.sumo_step_s, lane_interval_s=config.lane_interval_s,
-                        pos_tol_m=config.docking.pos_tol_m, heading_tol_rad=config.docking.heading_tol_rad,
-                        bays=tuple(fleet_bays(config, net, config.n_single_agvs, SINGLE_AGV.length_m)),
-                        energy=energy.single, container_mass_kg=dict(energy.container_mass_kg),
-                        faults=config.faults_of("single"), fault_settings=config.fault_settings,
-                        **baseline_docking(config))
-    with SumoBridge(config.net_file, step_length_s=config.sumo_step_s, out_dir=sumo_dir, seed=config.seed, gui=gui,
-                    extra_options={"device.fcd.period": config.fcd_period_s}) as bridge:
-        r = run_baseline(bc, net, ops, bridge, progress=progress)
     r.ops = ops
+    r.formations = director.formations_frame() if fleet == "dual" else None
     return r
 
 
@@ -156,4 +123,4 @@ def write_outputs(out: Path, runs: dict[str, FleetResult], config: CosimConfig, 
     return comparison
 
 
-__all__ = ["run_dual", "run_single", "write_outputs", "FleetResult"]
+__all__ = ["run_fleet", "write_outputs", "FleetResult"]

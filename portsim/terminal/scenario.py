@@ -13,7 +13,9 @@ from pathlib import Path
 from portsim.core.controllers import CONTROLLER_NAMES
 from portsim.config.sections import (RIG_NOISE, read_duration, read_gains, read_id, read_limits, read_noise, read_seed,
                                      read_supervisor, read_vehicle)
-from portsim.cosim.loop import CosimConfig, DockingSettings, DrivingSettings, UnitSpec
+from portsim.cosim.loop import CosimConfig, DockingSettings, DrivingSettings, FleetVariant, UnitSpec
+from portsim.core.geometry import BodyGeometry
+from portsim.core.vehicle import SINGLE_AGV, SMALL_AGV, VehicleType
 from portsim.util.resources import find, resolve_toml, shipped_dir
 from portsim.terminal.energy import read_energy
 from portsim.terminal.ops import POLICY_NAMES
@@ -32,21 +34,65 @@ def resolve_scenario(name_or_path: str) -> Path:
     return resolve_toml("scenarios", name_or_path, "scenario")
 
 
-def _check_buffer_room(fl: Table, net_dir: Path, net, points, sizes: dict[str, int], small_length_m: float) -> None:
+def _check_buffer_room(fl: Table, net_dir: Path, net, points, sizes: dict[str, int], small_length_m: float,
+                       single_length_m: float) -> None:
     """Each fleet fits in the network's buffer bays. A network without [[buffer]] stretches gets
-    generated depot slots when its fleet starts (`baseline.depot_slots`), checked there."""
+    generated depot slots when its fleet starts (`spots.depot_slots`), checked there."""
     from portsim.network.net import load_buffers
-    from portsim.sumo.bridge import SINGLE_AGV
     from portsim.terminal.spots import buffer_bays
 
     stretches = load_buffers(net_dir, net)
-    for key, fleet, length_m in (("single_agvs", "single", SINGLE_AGV.length_m), ("small_agvs", "small", small_length_m)):
+    for key, fleet, length_m in (("single_agvs", "single", single_length_m), ("small_agvs", "small", small_length_m)):
         n = sizes[key]
         if stretches:
             room = len(buffer_bays(stretches, length_m))
             if n > room:
                 raise fl.err(key, f"the {fleet} fleet's {n} AGVs do not fit in the buffer of {net_dir.name} ({room} bays "
                                   f"of {length_m:g} m)")
+
+
+DRIVING_FLEETS = {"small": "dual", "single": "single"}  # [driving.<key>] -> fleet
+
+
+def read_single_agv(top: Table) -> VehicleType:
+    """`[single_agv]`: the 15 m AGV's body as its equivalent front-steered bicycle (coordinated
+    all-wheel steering, `portsim.core.vehicle`) and its steering bound; defaults `SINGLE_AGV`."""
+    d = SINGLE_AGV
+    t = top.sub("single_agv", {})
+    body = BodyGeometry(t.get("wheelbase_m", float, d.body.wheelbase_m, *POSITIVE),
+                        t.get("front_overhang_m", float, d.body.front_overhang_m, *NON_NEG),
+                        t.get("rear_overhang_m", float, d.body.rear_overhang_m, *NON_NEG),
+                        t.get("width_m", float, d.body.width_m, *POSITIVE))
+    steer_deg = t.get("steer_max_deg", float, math.degrees(d.steer_max_rad), lambda v: 0 < v < 90, "in (0, 90)")
+    t.done()
+    return replace(d, body=body, steer_max_rad=math.radians(steer_deg))
+
+
+def read_driving(top: Table, limits) -> dict[str, DrivingSettings]:
+    """`[driving]`: the driving envelope of every fleet (cruise speed, acceleration, service
+    braking, lateral acceleration, v^2 |dkappa/ds| bound), one set of defaults for all; a
+    `[driving.small]` or `[driving.single]` table overrides any key for that fleet alone (an
+    asymmetry: say its source and which way it biases the comparison, docs/fairness.md).
+    The yaw-acceleration bound defaults to half of `[limits] ang_accel_max_radps2` (the other
+    half is the controller's). Every value is checked against `[limits]`, both keys named."""
+    drv = top.sub("driving", {})
+    base = {"cruise_speed_mps": 6.0, "accel_mps2": 1.0, "decel_mps2": 0.5, "lateral_accel_mps2": 1.0,
+            "yaw_accel_radps2": 0.5 * limits.ang_accel_max_radps2}
+    shared = {k: drv.get(k, float, v, *POSITIVE) for k, v in base.items()}
+    out = {}
+    for key, fleet in DRIVING_FLEETS.items():
+        t = drv.sub(key, {})
+        values = {k: t.get(k, float, shared[k], *POSITIVE) for k in base}
+        t.done()
+        for k, lim_key, bound in (("cruise_speed_mps", "speed_max_mps", limits.speed_max_mps),
+                                  ("accel_mps2", "accel_max_mps2", limits.accel_max_mps2),
+                                  ("decel_mps2", "accel_min_mps2", -limits.accel_min_mps2)):
+            if values[k] > bound:
+                tbl = t if k in t.data else drv
+                raise tbl.err(k, f"{values[k]:g} exceeds [limits] {lim_key} ({abs(bound):g})")
+        out[fleet] = DrivingSettings(**values)
+    drv.done()
+    return out
 
 
 def read_dispatch(top: Table) -> DispatchSettings:
@@ -168,14 +214,8 @@ def load_terminal_scenario(path: Path, duration_s: float | None = None, seed: in
     supervisor = read_supervisor(top, limits.speed_max_mps)
     noise = read_noise(top, RIG_NOISE, control_step)  # on by default: the paper's rig-scale figures
 
-    drv = top.sub("driving", {})
-    driving = DrivingSettings(drv.get("cruise_speed_mps", float, 6.0, *POSITIVE), drv.get("accel_mps2", float, 1.0, *POSITIVE),
-                              drv.get("decel_mps2", float, 0.5, *POSITIVE), drv.get("lateral_accel_mps2", float, 1.0, *POSITIVE),
-                              drv.get("yaw_accel_radps2", float, math.inf, *POSITIVE))
-    drv.done()
-    if driving.accel_mps2 > limits.accel_max_mps2:
-        raise drv.err("accel_mps2", f"exceeds [limits] accel_max_mps2 ({limits.accel_max_mps2})")
-
+    single_vehicle = read_single_agv(top)
+    driving = read_driving(top, limits)
     yl = top.sub("yielding", {})
     yielding = YieldSettings(**{k: yl.get(k, float, getattr(YieldSettings(), k), *POSITIVE) for k in YieldSettings.__dataclass_fields__})
     yl.done()
@@ -198,7 +238,8 @@ def load_terminal_scenario(path: Path, duration_s: float | None = None, seed: in
         n_single = fl.get("single_agvs", int, 5 * n_cranes, lambda v: v >= 1, ">= 1 (a fleet of zero cannot work)")
         n_small = fl.get("small_agvs", int, 10 * n_cranes, lambda v: v >= 2, ">= 2 (40 ft jobs need a pair)")
         fl.done()
-        _check_buffer_room(fl, net_dir, net, points, {"single_agvs": n_single, "small_agvs": n_small}, geom.length_m)
+        _check_buffer_room(fl, net_dir, net, points, {"single_agvs": n_single, "small_agvs": n_small}, geom.length_m,
+                           single_vehicle.length_m)
     top.seen.add("units")
     rows = raw.get("units", [])
     if workload is None and (not isinstance(rows, list) or not rows):
@@ -237,9 +278,8 @@ def load_terminal_scenario(path: Path, duration_s: float | None = None, seed: in
     run_seed = sd if seed is None else int(seed)
     run_duration = dur if duration_s is None else float(duration_s)
     if workload is not None:
-        from portsim.terminal.baseline import baseline_carrier_ids
-        from portsim.terminal.run import small_agv_ids
-        fleet_ids = {"dual": small_agv_ids(n_small), "single": baseline_carrier_ids(n_single)}
+        from portsim.terminal.spots import carrier_ids
+        fleet_ids = {"dual": carrier_ids("dual", n_small), "single": carrier_ids("single", n_single)}
     else:
         fleet_ids = {"dual": [a for u in units for a in ((f"{u.unit_id}.L", f"{u.unit_id}.F") if u.paired else (u.unit_id,))],
                      "single": []}
@@ -247,13 +287,23 @@ def load_terminal_scenario(path: Path, duration_s: float | None = None, seed: in
     faults, fault_settings = read_faults(path, raw, top, fleet_ids, run_seed, dur, -limits.accel_min_mps2)
     top.done()
 
-    fleet = FleetSettings(controller=name, gains=gains, limits=limits, supervisor=supervisor, spacing_m=spacing, dt_s=control_step,
-                          body_reach_m=2.0 * geom.wheelbase_m + geom.front_overhang_m + geom.rear_overhang_m,
-                          formation_mode=formation_mode, noise=noise, noise_seed=sd if seed is None else int(seed))
+    def fleet_settings(vehicle: VehicleType) -> FleetSettings:
+        """The same controller, limits, supervisor, noise and delay for every fleet; the wheelbase
+        and steering bound are the vehicle's own."""
+        g = vehicle.body
+        return FleetSettings(controller=name, gains=gains,
+                             limits=replace(limits, wheelbase_m=g.wheelbase_m, steer_max_rad=vehicle.steer_max_rad),
+                             supervisor=supervisor, spacing_m=spacing, dt_s=control_step,
+                             body_reach_m=2.0 * g.wheelbase_m + g.front_overhang_m + g.rear_overhang_m,
+                             formation_mode=formation_mode, noise=noise, noise_seed=run_seed)
+
+    small_vehicle = replace(SMALL_AGV, body=geom, steer_max_rad=limits.steer_max_rad)
+    variants = (FleetVariant(single_vehicle, fleet_settings(single_vehicle), driving["single"]),) if workload is not None else ()
     config = CosimConfig(net_file=net_file, points=points, units=tuple(units),
                          duration_s=run_duration,
                          sumo_step_s=sumo_step, control_substeps=int(round(substeps)), seed=run_seed,
-                         lane_interval_s=lane_interval, fcd_period_s=fcd_period, geometry=geom, fleet=fleet, driving=driving, yielding=yielding,
+                         lane_interval_s=lane_interval, fcd_period_s=fcd_period, vehicle=small_vehicle,
+                         fleet=fleet_settings(small_vehicle), driving=driving["dual"], yielding=yielding,
                          docking=docking, workload=workload, n_small_agvs=n_small, n_single_agvs=n_single,
-                         faults=faults, fault_settings=fault_settings)
+                         faults=faults, fault_settings=fault_settings, variants=variants)
     return config, net, scenario_id

@@ -192,3 +192,45 @@ class StandstillMeter:
         k = int(np.argmax(self.max_s))
         return {"max_standstill_outside_buffer_s": float(self.max_s[k]), "max_standstill_vehicle": self.ids[k],
                 "max_standstill_start_s": float(self.max_start_s[k])}
+
+
+CARRIER_PREFIX = {"dual": "A", "single": "S"}  # vehicle ids: A01.. small AGVs, S01.. 15 m AGVs
+
+
+def carrier_ids(fleet: str, n_agvs: int) -> list[str]:
+    """The fleet's vehicle ids, A01, A02, ... (small AGVs) or S01, S02, ... (15 m AGVs)."""
+    if n_agvs < 1:
+        raise PortsimInputError(f"{fleet} fleet: n_agvs must be >= 1 (got {n_agvs})")
+    width = max(2, len(str(n_agvs)))
+    return [f"{CARRIER_PREFIX[fleet]}{i + 1:0{width}d}" for i in range(n_agvs)]
+
+
+def depot_slots(net, points: Mapping[str, HandoverPoint], n: int, vehicle_length_m: float, spacing_m: float = 20.0,
+                margin_m: float = 10.0, edges: Sequence[str] | None = None, fleet: str = "single") -> list[tuple[str, float]]:
+    """n parking slots (edge id, front position [m]): along `edges` (default: every normal edge
+    without a handover point, longest first, ties by id), every `spacing_m`, `margin_m` free at
+    both ends, taken round-robin over the edges so the fleet is spread out."""
+    if edges is None:
+        busy = {p.edge_id for p in points.values()}
+        cand = [e for e in net.getEdges(withInternal=False) if e.getID() not in busy]
+        cand.sort(key=lambda e: (-e.getLength(), e.getID()))
+        edges = [e.getID() for e in cand]
+    per_edge: list[list[tuple[str, float]]] = []
+    for eid in edges:
+        length = net.getEdge(eid).getLength()
+        pos = margin_m + vehicle_length_m
+        row = []
+        while pos <= length - margin_m + 1e-9:
+            row.append((eid, round(pos, 3)))
+            pos += spacing_m
+        if row:
+            per_edge.append(row)
+    slots: list[tuple[str, float]] = []
+    k = 0
+    while len(slots) < n and any(k < len(r) for r in per_edge):
+        slots += [r[k] for r in per_edge if k < len(r)]
+        k += 1
+    if len(slots) < n:
+        raise PortsimInputError(f"{fleet} fleet: {n} AGVs do not fit in the depot ({len(slots)} slots of "
+                                f"{spacing_m:g} m on {len(per_edge)} edges)")
+    return slots[:n]

@@ -1,12 +1,19 @@
-"""The single 15 m AGV baseline in SUMO on the loop fixture (one crane point, one block point)."""
+"""The single 15 m AGV fleet on the loop fixture (one crane point, one block point), in SUMO,
+through the same loop and director as the small AGVs (`Cosimulation`, `OpsDirector`)."""
 from __future__ import annotations
 
 import pytest
 
-from portsim.terminal.baseline import BaselineConfig, baseline_carrier_ids, depot_slots, run_baseline
+from portsim.core.kinematics import ActuatorLimits
+from portsim.core.vehicle import SINGLE_AGV
+from portsim.cosim.fleet import FleetSettings
+from portsim.cosim.loop import CosimConfig, Cosimulation, DrivingSettings
 from portsim.cosim.recorder import DOCKING_COLUMNS
 from portsim.util.errors import PortsimInputError
+from portsim.terminal.dual_fleet import OpsDirector, slot_front_axle
 from portsim.terminal.kpis import compute_kpis
+from portsim.terminal.run import driving_travel
+from portsim.terminal.spots import carrier_ids, depot_slots
 from fixture_paths import FIXTURE_NETWORKS_DIR
 from portsim.network.net import load_handover_points, load_net, net_file_of
 from portsim.util.output import write_csv
@@ -17,6 +24,7 @@ from portsim.terminal.workload import BlockSpec, CraneSpec, Job, generate_jobs
 LOOP = FIXTURE_NETWORKS_DIR / "loop"
 CRANES = [CraneSpec("crane_0", 36.0, 15.0)]
 BLOCKS = [BlockSpec("block_0", 10.0)]
+LIMITS = ActuatorLimits(wheelbase_m=SINGLE_AGV.body.wheelbase_m)  # the printed 0.25 rad/s^2, with the rac
 
 
 @pytest.fixture(scope="module")
@@ -25,18 +33,22 @@ def loop():
     return net, {p.point_id: p for p in load_handover_points(LOOP, net)}
 
 
-def run(loop, jobs, n_agvs, duration_s=1500.0):
+def run(loop, jobs, n_agvs, duration_s=900.0):
     net, points = loop
-    ops = TerminalOps(jobs, CRANES, BLOCKS, "single", baseline_carrier_ids(n_agvs))
-    cfg = BaselineConfig(net_file_of(LOOP), points, n_agvs, duration_s=duration_s, stop_when_done=True)
-    with SumoBridge(cfg.net_file, step_length_s=cfg.sumo_step_s, seed=1) as bridge:
-        result = run_baseline(cfg, net, ops, bridge)
+    ids = carrier_ids("single", n_agvs)
+    ops = TerminalOps(jobs, CRANES, BLOCKS, "single", ids, travel=driving_travel(DrivingSettings()))
+    cfg = CosimConfig(net_file_of(LOOP), points, duration_s=duration_s, vehicle=SINGLE_AGV,
+                      fleet=FleetSettings(controller="rac", limits=LIMITS),
+                      driving=DrivingSettings(yaw_accel_radps2=0.125))
+    slots = slot_front_axle(depot_slots(net, points, n_agvs, SINGLE_AGV.length_m), SINGLE_AGV.body.front_overhang_m)
+    with SumoBridge(cfg.net_file, step_length_s=cfg.sumo_step_s, seed=1, vehicle_types=(SINGLE_AGV,)) as bridge:
+        result = Cosimulation(cfg, net, bridge, director=OpsDirector(ops, slots, points=points)).run()
     return ops, result
 
 
 def test_a_15m_agv_completes_a_job_without_collisions(loop):
     ops, r = run(loop, [Job("J1", "discharge", 40, "crane_0", "block_0")], 1)
-    assert ops.all_done() and r.stats["all_done"]
+    assert ops.all_done()
     assert r.collisions.empty and len(r.emergency_stops) == 0
     j = ops.jobs_frame().iloc[0]
     assert j.carrier_ids == "S01" and j.fleet == "single"
@@ -67,7 +79,7 @@ def test_same_seed_same_jobs_csv_bytes(loop, tmp_path):
     outs = []
     for k in range(2):
         jobs = generate_jobs(8, None, 0.5, CRANES, BLOCKS, seed=5)
-        ops, r = run(loop, jobs, 3, duration_s=2500.0)
+        ops, r = run(loop, jobs, 3, duration_s=1500.0)
         assert r.collisions.empty and ops.all_done()
         path = tmp_path / f"jobs_{k}.csv"
         write_csv(ops.jobs_frame(), path)
@@ -91,4 +103,4 @@ def test_depot_slots(loop):
     with pytest.raises(PortsimInputError, match="do not fit in the depot"):
         depot_slots(net, points, 100, 15.0)
     with pytest.raises(PortsimInputError, match="n_agvs must be >= 1"):
-        baseline_carrier_ids(0)
+        carrier_ids("single", 0)

@@ -1,0 +1,53 @@
+"""The two kinds of AGV as the simulation sees them: body, steering, and what SUMO is told.
+
+Built once from the scenario's sections (`[vehicle]` for the small AGV, `[single_agv]` for the
+15 m AGV; `portsim.terminal.scenario`) and handed down: the SUMO adapter makes its vType from a
+`VehicleType`, the fleet loop drives, places and checks bodies by it. Nothing compares lengths to
+tell a fleet apart; `fleet` names it.
+
+The 15 m AGV steers all four wheels in coordinated mode (VDL, Gottwald and Kalmar AGVs all do;
+docs/fairness.md). With front and rear wheels turned by equal and opposite angles about the body's
+centre, the body moves exactly as a front-steered bicycle with half the axle distance whose rear
+axle sits at the centre: `SINGLE_AGV` is that bicycle (wheelbase 4.5 m for a 9 m axle distance, rear
+axle at the body's centre, so 7.5 m of body behind it and 3.0 m ahead of the front axle). The
+container (one 40/45 ft, or two 20 ft end to end) is centred on the body.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+from portsim.core.geometry import BodyGeometry
+
+FLEET_NAMES = ("dual", "single")
+
+
+@dataclass(frozen=True)
+class VehicleType:
+    """One kind of AGV: its fleet, its SUMO vType id and look, its body and steering bound."""
+
+    fleet: str  # "dual" (small AGVs, lone or paired) | "single" (15 m AGVs)
+    type_id: str  # SUMO vType id
+    body: BodyGeometry
+    steer_max_rad: float = math.radians(35.0)  # [rad] of the (equivalent) front wheels
+    vclass: str = "delivery"
+    color_rgba: tuple[int, int, int, int] = (255, 200, 0, 255)
+    gui_shape: str = "delivery"
+
+    def __post_init__(self):
+        if self.fleet not in FLEET_NAMES:
+            raise ValueError(f"fleet must be one of {FLEET_NAMES}, got {self.fleet!r}")
+
+    @property
+    def length_m(self) -> float:
+        return self.body.length_m
+
+    @property
+    def width_m(self) -> float:
+        return self.body.width_m
+
+
+SMALL_AGV = VehicleType("dual", "small_agv", BodyGeometry(5.0, 0.6, 0.6, 2.5))
+SINGLE_AGV = VehicleType("single", "single_agv", BodyGeometry(4.5, 3.0, 7.5, 3.0), vclass="truck",
+                         color_rgba=(0, 120, 255, 255), gui_shape="truck")
+DEFAULT_TYPES = {t.fleet: t for t in (SMALL_AGV, SINGLE_AGV)}
