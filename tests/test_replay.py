@@ -66,8 +66,10 @@ def _legend_free(img: np.ndarray) -> np.ndarray:
 def test_agvs_coloured_by_the_logged_state(run_dir, tmp_path):
     carriers = pd.read_csv(run_dir / "carriers.csv")
     single = carriers[carriers.fleet == "single"]
+    # a pickup's handover: the carrier comes to it empty (at a dropoff's the box is still aboard)
+    after_empty = single.groupby("carrier_id").state.shift(1).ne("loaded")
     for state in ("handover", "loaded"):
-        row = single[single.state == state].iloc[0]
+        row = single[(single.state == state) & (after_empty if state == "handover" else True)].iloc[0]
         t = math.floor(0.5 * (row.start_s + row.end_s))
         out = tmp_path / f"{state}.gif"
         assert main(["replay", str(run_dir), "--fleet", "single", "--start", str(t), "--end", str(t), "--out", str(out),
@@ -76,8 +78,10 @@ def test_agvs_coloured_by_the_logged_state(run_dir, tmp_path):
         others = [s for s in STATE_COLOURS if s != state and s != "idle"]
         assert _has_colour(_legend_free(img), STATE_COLOURS[state]) > 20, state  # the 15 m AGV: ~24 x 5 px
         assert all(_has_colour(_legend_free(img), STATE_COLOURS[s]) == 0 for s in others), state
-        # a loaded carrier shows its container
-        assert (_has_colour(_legend_free(img), CONTAINER_COLOUR, tol=30) > 0) == (state == "loaded"), state
+        # a loaded carrier shows its container, an outline of ~150 px drawn in its exact colour (within 5:
+        # an AGV's dark edge over a point marker blends to within 10 of it)
+        box_px = _has_colour(_legend_free(img), CONTAINER_COLOUR, tol=5)
+        assert (box_px > 50) if state == "loaded" else (box_px == 0), (state, box_px)
 
 
 def test_same_run_same_gif_bytes(run_dir, tmp_path):

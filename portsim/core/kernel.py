@@ -336,6 +336,28 @@ def _delay_line(fifo, i, d, v_cmd, w_cmd):
 
 
 @njit(cache=True)
+def _agv_step(code, p, ctrl_state, lim, x, y, th, v, w, i, x_e, y_e, th_e, vr, wr, off, v_course, dt, cmd_cap,
+              fifo, d, frozen, stop, stop_decel, speed_factor, yaw_factor, gust):
+    """One control period of AGV i, in place: controller, command cap, delay line, limits, the
+    frozen / stop overrides, the plant's arc. The one per-AGV step of `control_step` and
+    `fleet_advance`. Returns the speed driven [m/s]."""
+    vc, wc = _command(code, p, ctrl_state[i], x_e, y_e, th_e, vr, wr, v[i], w[i], off, v_course, dt)
+    vc = _min(vc, cmd_cap)
+    if d > 0:
+        vc, wc = _delay_line(fifo, i, d, vc, wc)
+    vn, wn = _limit(vc, wc, v[i], w[i], lim, dt)
+    if frozen:
+        vn, wn = v[i], w[i]
+    if stop:
+        braked = _max(v[i] - stop_decel * dt, 0.0)
+        curvature = w[i] / v[i] if v[i] > 1e-12 else 0.0
+        vn, wn = braked, braked * curvature
+    x[i], y[i], th[i] = _plant(x[i], y[i], th[i], vn, wn, dt, speed_factor, yaw_factor, gust)
+    v[i], w[i] = vn, wn
+    return vn
+
+
+@njit(cache=True)
 def control_step(code, p, ctrl_state, lim, x, y, th, v, w, x_e, y_e, th_e, vr, wr, off, v_course, dt,
                  cmd_cap, fifo, frozen, stop, stop_decel, plant, gust):
     """`control.control_step` for N AGVs, in place (x, y, th, v, w, ctrl_state, fifo). `plant`:
@@ -343,20 +365,8 @@ def control_step(code, p, ctrl_state, lim, x, y, th, v, w, x_e, y_e, th_e, vr, w
     n = x.shape[0]
     d = fifo.shape[1] // 2
     for i in range(n):
-        vc, wc = _command(code, p, ctrl_state[i], x_e[i], y_e[i], th_e[i], vr[i], wr[i], v[i], w[i], off[i],
-                          v_course[i], dt)
-        vc = _min(vc, cmd_cap[i])
-        if d > 0:
-            vc, wc = _delay_line(fifo, i, d, vc, wc)
-        vn, wn = _limit(vc, wc, v[i], w[i], lim, dt)
-        if frozen[i]:
-            vn, wn = v[i], w[i]
-        if stop[i]:
-            braked = _max(v[i] - stop_decel * dt, 0.0)
-            curvature = w[i] / v[i] if v[i] > 1e-12 else 0.0
-            vn, wn = braked, braked * curvature
-        x[i], y[i], th[i] = _plant(x[i], y[i], th[i], vn, wn, dt, plant[0], plant[1], gust[i])
-        v[i], w[i] = vn, wn
+        _agv_step(code, p, ctrl_state, lim, x, y, th, v, w, i, x_e[i], y_e[i], th_e[i], vr[i], wr[i], off[i],
+                  v_course[i], dt, cmd_cap[i], fifo, d, frozen[i], stop[i], stop_decel, plant[0], plant[1], gust[i])
 
 
 # ---------------------------------------------------------------------------- the path bank
@@ -541,15 +551,9 @@ def fleet_advance(n_sub, code, p, lim, sup, fc, bank_s, bank_table, bank_offset,
                 ccap[i] = v[led] + math.sqrt(2.0 * fc[F_CAP_BRAKE] * _max(body_gap - fc[F_MIN_GAP], 0.0))
         # the control step: controller, guard, limits, arc
         for i in range(n):
-            vc, wc = _command(code, p, ctrl_state[i], ex[i], ey[i], eth[i], ref_v[i], ref_w[i], v[i], w[i], off[i],
-                              csp[i], dt)
-            vc = _min(vc, ccap[i])
-            if d > 0:
-                vc, wc = _delay_line(fifo, i, d, vc, wc)
-            vn, wn = _limit(vc, wc, v[i], w[i], lim, dt)
             g = gust[sub, i] if gusty else 0.0
-            x[i], y[i], th[i] = _plant(x[i], y[i], th[i], vn, wn, dt, speed_factor, yaw_factor, g)
-            v[i], w[i] = vn, wn
+            vn = _agv_step(code, p, ctrl_state, lim, x, y, th, v, w, i, ex[i], ey[i], eth[i], ref_v[i], ref_w[i],
+                           off[i], csp[i], dt, ccap[i], fifo, d, False, False, 0.0, speed_factor, yaw_factor, g)
             dist[i] += abs(vn) * dt
             s_vl[i] = s_vl[i] + v_mid[i] * dt
 

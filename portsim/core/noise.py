@@ -22,7 +22,6 @@ from dataclasses import dataclass
 
 import numpy as np
 
-STREAM_FLEET, STREAM_BASELINE, STREAM_PAPER_GUST = 1, 2, 3  # generator streams: the small-AGV fleet, the baseline's approaches, the pair simulation's gusts
 _KIND_POSE, _KIND_GUST = 0, 1
 
 

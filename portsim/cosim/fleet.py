@@ -28,7 +28,8 @@ import numpy as np
 from portsim.core.control import FleetLaw, FleetState, bank_interp, fleet_constants, fleet_substep
 from portsim.core.controllers import make_controller
 from portsim.core.kinematics import ActuatorLimits, AgvState
-from portsim.core.noise import STREAM_FLEET, NoiseConfig, NoiseSource
+from portsim.core.noise import NoiseConfig, NoiseSource
+from portsim.util import streams
 from portsim.core.paths import Path
 from portsim.core.supervisor import SupervisorConfig
 from portsim.cosim import traffic
@@ -133,7 +134,7 @@ class AgvFleet:
             theta_e_rad=z.copy(), distance_m=z.copy(), hard_brake=np.zeros(n, dtype=bool),
             ctrl_state=self.law.ctrl.init_state(n), seg_index=np.zeros((n, 2), dtype=np.int64),
             fifo=np.zeros((n, 2 * settings.noise.delay_steps(settings.dt_s))))  # at rest: the line holds zeros
-        self.noise = NoiseSource(settings.noise, n, (settings.noise_seed, STREAM_FLEET), settings.dt_s)
+        self.noise = NoiseSource(settings.noise, n, streams.key(settings.noise_seed, streams.FLEET_NOISE), settings.dt_s)
         self.bank = PathBank(n)
         self._constants = (self.law.supervisor.as_array(), fleet_constants(self.law))  # the kernel's arrays
 

@@ -16,6 +16,7 @@ import numpy as np
 
 from portsim.core.formation import virtual_follower
 from portsim.core.plans import LeaderPlan, Segment
+from portsim.util import streams
 
 # the family's ranges (issue 11)
 RADIUS_M = (12.0, 40.0)
@@ -88,7 +89,7 @@ class Approach:
 
 def generate_approaches(n: int, seed: int) -> list[Approach]:
     """n approaches drawn uniformly in the family's ranges (numpy default_rng(seed))."""
-    rng = np.random.default_rng(seed)
+    rng = streams.rng(seed, streams.APPROACHES)
     out = []
     for i in range(n):
         v = rng.uniform(*SPEED_MPS)

@@ -29,6 +29,7 @@ from portsim.paper.approaches import Approach, generate_approaches
 from portsim.paper.metrics import lateral_dev_from_leader_path
 from portsim.paper.scenario import PAPER_SCENARIO_DIR, load_paper_scenario
 from portsim.paper.simulation import PairConfig, PairSimulation
+from portsim.util import streams
 
 BASE_SCENARIO = "S3-literal"  # limits, geometry, rac settings (path mode) of the study
 TIGHT_TOL = (0.005, 0.005)  # [m, rad] the rac's own target
@@ -55,7 +56,7 @@ def base_config() -> PairConfig:
 
 def mismatch_scales(approaches: list[Approach], seed: int) -> np.ndarray:
     """(n, 2): the true leader's speed and deceleration factors, 1 +- MISMATCH, signs drawn from the seed."""
-    signs = [np.random.default_rng([seed, 1, a.index]).choice((-1.0, 1.0), size=2) for a in approaches]
+    signs = [streams.rng(seed, streams.MISMATCH, a.index).choice((-1.0, 1.0), size=2) for a in approaches]
     return 1.0 + MISMATCH * np.array(signs).reshape(-1, 2)
 
 

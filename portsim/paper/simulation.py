@@ -25,7 +25,8 @@ from portsim.core.formation import TrackingError, tracking_error, virtual_follow
 from portsim.core.geometry import BodyGeometry, body_corners, polygon_clearance
 from portsim.core.geometry import wrap_angle
 from portsim.core.kinematics import ActuatorLimits, AgvState, integrate_pose
-from portsim.core.noise import STREAM_PAPER_GUST, NoiseConfig, NoiseSource
+from portsim.core.noise import NoiseConfig, NoiseSource
+from portsim.util import streams
 from portsim.core.path_follow import PathBuffer, path_reference
 from portsim.core.plans import LeaderPlan, shape_yaw_rate
 from portsim.core.supervisor import Mode, SupervisorConfig, supervise
@@ -296,9 +297,9 @@ class PairSimulation:
         # the plan has DOCK_PLAN_SPACINGS L_lvf of travel left, onto the leader's predicted final straight
         self._dock_plans: list[dict | None] = [None] * n_pairs
         self._noisy = c.noise.sensing
-        self._rngs = [np.random.default_rng([c.noise_seed, i]) for i in range(n_pairs)] if self._noisy else None
+        self._rngs = [streams.rng(c.noise_seed, streams.PAIR_NOISE, i) for i in range(n_pairs)] if self._noisy else None
         # the lateral gust on the leaders (first M) and the followers (last M); its own generator
-        self._gust = NoiseSource(c.noise, 2 * n_pairs, (c.noise_seed, STREAM_PAPER_GUST), c.dt_s)
+        self._gust = NoiseSource(c.noise, 2 * n_pairs, streams.key(c.noise_seed, streams.PAIR_GUST), c.dt_s)
         # the plans depend on time only: tabulate them once per step (and one past the end), (steps, M)
         n = int(round(c.duration_s / c.dt_s)) + 2
         t_grid = np.arange(n + 1) * c.dt_s

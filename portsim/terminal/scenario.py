@@ -16,6 +16,7 @@ from portsim.config.sections import (RIG_NOISE, read_duration, read_gains, read_
 from portsim.cosim.loop import CosimConfig, DockingSettings, DrivingSettings, FleetVariant, UnitSpec
 from portsim.core.geometry import BodyGeometry
 from portsim.core.vehicle import SINGLE_AGV, SMALL_AGV, VehicleType
+from portsim.util import streams
 from portsim.util.resources import find, resolve_toml, shipped_dir
 from portsim.terminal.energy import read_energy
 from portsim.terminal.ops import POLICY_NAMES
@@ -112,7 +113,6 @@ def read_dispatch(top: Table) -> DispatchSettings:
     dp.done()
     return DispatchSettings(policy, limits["horizon_s"], limits["slack_s"], keep, limits["keep_slack_s"])
 FAULT_FLEETS = ("dual", "single", "both")
-FAULT_SEED_SALT = 11  # the fault draws' own stream of the run's seed (the job list has another)
 
 
 def read_faults(path: Path, raw: dict, top: Table, fleet_ids: dict[str, list[str]], seed: int, duration_s: float,
@@ -120,8 +120,6 @@ def read_faults(path: Path, raw: dict, top: Table, fleet_ids: dict[str, list[str
     """`[[faults]]` (agv: an id or "random", drawn with the run's seed; fleet: dual / single /
     both; start_s; duration_s) and `[fault_handling]` (decel_mps2, reassign_after_s) ->
     ((fleet, FaultSpec), ...), FaultSettings. `fleet_ids`: every AGV id per fleet."""
-    import numpy as np
-
     from portsim.cosim.faults import FaultSettings, FaultSpec
 
     defaults = FaultSettings()
@@ -155,7 +153,7 @@ def read_faults(path: Path, raw: dict, top: Table, fleet_ids: dict[str, list[str
             ids = fleet_ids.get(f, [])
             if not ids:
                 raise t.err("fleet", f"the {f} fleet has no AGVs here")
-            who = agv if agv != "random" else ids[int(np.random.default_rng([seed, FAULT_SEED_SALT, k, j]).integers(len(ids)))]
+            who = agv if agv != "random" else ids[int(streams.rng(seed, streams.FAULTS, k, j).integers(len(ids)))]
             out.append((f, FaultSpec(who, start, dur)))
     return tuple(out), settings
 

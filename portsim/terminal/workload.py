@@ -42,6 +42,7 @@ from typing import Mapping, Sequence
 
 import numpy as np
 
+from portsim.util import streams
 from portsim.util.errors import PortsimInputError
 from portsim.config.tables import Table
 from portsim.terminal.energy import EnergySettings
@@ -144,7 +145,7 @@ def generate_jobs(n_jobs: int, mix: Mapping[int, float] | None, discharge_share:
                   cranes: Sequence[CraneSpec | str], blocks: Sequence[BlockSpec | str], seed: int) -> tuple[Job, ...]:
     """`n_jobs` jobs J0001.. : job i works crane i mod len(cranes); per job, in this order, one
     draw each for size (`mix`: size_ft -> share), kind (discharge with `discharge_share`) and block
-    (uniform). Deterministic for a seed (numpy default_rng)."""
+    (uniform). Deterministic for a seed (`portsim.util.streams.JOBS`)."""
     if n_jobs < 0:
         raise ValueError("n_jobs must be >= 0")
     if not cranes or not blocks:
@@ -157,7 +158,7 @@ def generate_jobs(n_jobs: int, mix: Mapping[int, float] | None, discharge_share:
     p = p / p.sum()
     crane_ids = [c if isinstance(c, str) else c.point_id for c in cranes]
     block_ids = [b if isinstance(b, str) else b.point_id for b in blocks]
-    rng = np.random.default_rng(seed)
+    rng = streams.rng(seed, streams.JOBS)
     width = max(4, len(str(n_jobs)))
     jobs = []
     for i in range(n_jobs):
