@@ -101,7 +101,7 @@ def _run_operations(args, config, net, scenario_id, out: Path) -> int:
         write_handover_points(config.points, tmp / HANDOVER_POINTS_FILE)
     if not args.quiet:
         for fleet, r in runs.items():
-            n = config.n_small_agvs if fleet == "dual" else config.n_single_agvs
+            n = config.fleet_size(fleet)
             print(f"{fleet:6s} fleet: {n} AGVs, {r.sim_time_s:g} s simulated in {r.wall_time_s:.1f} s wall, "
                   f"{int(r.ops.jobs_frame().dropoff_done_s.notna().sum())} jobs done, {len(r.collisions)} collisions, "
                   f"{len(r.emergency_stops)} emergency stops, {len(r.faults)} faults")

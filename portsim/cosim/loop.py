@@ -88,9 +88,6 @@ class CosimConfig:
     driving: DrivingSettings = DrivingSettings()
     yielding: YieldSettings = YieldSettings()
     docking: DockingSettings = DockingSettings()
-    workload: object = None  # portsim.terminal.workload.Workload: terminal operations instead of missions
-    n_small_agvs: int = 0  # fleet sizes of the terminal-operations run
-    n_single_agvs: int = 0
     faults: tuple[tuple[str, FaultSpec], ...] = ()  # (fleet "dual" / "single", fault) of a terminal scenario
     fault_settings: FaultSettings = FaultSettings()
     variants: tuple[FleetVariant, ...] = ()  # the scenario's other fleets (`of_fleet`)

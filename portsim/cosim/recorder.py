@@ -40,8 +40,6 @@ class FleetResult:
     sim_time_s: float
     wall_time_s: float = math.nan
     stats: dict = field(default_factory=dict)
-    ops: object = None  # portsim.terminal.ops.TerminalOps of a terminal-operations run
-    formations: pd.DataFrame | None = None  # the small-AGV fleet's pair formations
     kpis: dict | None = None
     faults: pd.DataFrame = field(default_factory=lambda: pd.DataFrame(columns=FAULT_COLUMNS))
 

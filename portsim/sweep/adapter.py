@@ -104,7 +104,7 @@ def gross_rate_moves_per_h(config) -> float:
 
 
 def fleet_size(config, fleet: str) -> int:
-    return int(config.n_small_agvs if fleet == "dual" else config.n_single_agvs)
+    return int(config.fleet_size(fleet))
 
 
 def run_fleet(path: Path, overrides: Mapping[str, Any], seed: int, duration_s: float | None, fleet: str,

@@ -1,7 +1,8 @@
-"""Terminal operations run: the small-AGV fleet and the 15 m baseline on the same job list, each in
-its own SUMO simulation of the same terminal; KPIs, the comparison table and figures.
+"""Terminal operations run: the small-AGV fleet and the single 15 m AGV fleet on the same job list,
+each in its own SUMO simulation of the same terminal, through the same loop; KPIs, the comparison
+table and figures.
 
-One path for data: scenario -> `CosimConfig` (+ workload) -> two simulations -> frames ->
+One path for data: scenario -> `TerminalConfig` -> two simulations -> frames ->
 `compute_kpis` -> comparison.csv / kpis.json / CSV logs -> figures (plotting reads the frames).
 """
 from __future__ import annotations
@@ -12,7 +13,7 @@ from pathlib import Path
 import pandas as pd
 
 from portsim.cosim.loop import Cosimulation, CosimConfig, DrivingSettings
-from portsim.cosim.recorder import FleetResult
+from portsim.terminal.config import TerminalConfig, TerminalFleetRun
 from portsim.terminal.dual_fleet import OpsDirector, slot_front_axle
 from portsim.terminal.kpis import comparison_frame, compute_kpis
 from portsim.util.output import write_csv
@@ -45,17 +46,13 @@ def fleet_travel(config: CosimConfig) -> TravelTime:
     return driving_travel(config.driving, config.fleet.limits.speed_max_mps)
 
 
-def fleet_size(config: CosimConfig) -> int:
-    return config.n_small_agvs if config.fleet_name == "dual" else config.n_single_agvs
-
-
-def run_fleet(config: CosimConfig, net, sumo_dir: Path, gui: bool = False, progress=None) -> FleetResult:
+def run_fleet(config: TerminalConfig, net, sumo_dir: Path, gui: bool = False, progress=None) -> TerminalFleetRun:
     """One fleet (`config.vehicle.fleet`: "dual" small AGVs or "single" 15 m AGVs) on the
     scenario's job list, in its own SUMO run; both fleets go through the same loop
     (`Cosimulation`) and the same director (`OpsDirector`)."""
     fleet = config.fleet_name
     wl, dp = config.workload, config.workload.dispatch
-    ids = carrier_ids(fleet, fleet_size(config))
+    ids = carrier_ids(fleet, config.fleet_size())
     travel = fleet_travel(config)
     ops = TerminalOps(wl.jobs, list(wl.cranes), list(wl.blocks), fleet, ids, policy=make_policy(dp.policy, travel),
                       horizon_s=dp.horizon_s, travel=travel, slack_s=dp.slack_s, keep_slack_s=dp.keep_slack_s)
@@ -66,12 +63,10 @@ def run_fleet(config: CosimConfig, net, sumo_dir: Path, gui: bool = False, progr
     with SumoBridge(config.net_file, step_length_s=config.sumo_step_s, out_dir=sumo_dir, seed=config.seed, gui=gui,
                     vehicle_types=(config.vehicle,), extra_options={"device.fcd.period": config.fcd_period_s}) as bridge:
         r = Cosimulation(config, net, bridge, director=director).run(progress=progress)
-    r.ops = ops
-    r.formations = director.formations_frame() if fleet == "dual" else None
-    return r
+    return TerminalFleetRun(**vars(r), ops=ops, formations=director.formations_frame() if fleet == "dual" else None)
 
 
-def fleet_kpis(run: FleetResult, config: CosimConfig, lane_lengths: dict[str, float]) -> dict:
+def fleet_kpis(run: TerminalFleetRun, config: TerminalConfig, lane_lengths: dict[str, float]) -> dict:
     ops, t_end = run.ops, run.sim_time_s
     return compute_kpis(run.fleet, ops.jobs_frame(), ops.crane_frame(t_end), ops.carrier_frame(t_end), ops.tasks_frame(),
                         ops.queue_frame(), run.lanes, lane_lengths, run.dockings, run.collisions, t_end,
@@ -90,7 +85,7 @@ def _with_fleet(frame: pd.DataFrame, fleet: str) -> pd.DataFrame:
     return out
 
 
-def write_outputs(out: Path, runs: dict[str, FleetResult], config: CosimConfig, net) -> pd.DataFrame | None:
+def write_outputs(out: Path, runs: dict[str, TerminalFleetRun], config: TerminalConfig, net) -> pd.DataFrame | None:
     """CSV logs, kpis.json, comparison.csv (both fleets) and figures into `out`."""
     from portsim.terminal.kpis import kpis_json
 
@@ -123,4 +118,4 @@ def write_outputs(out: Path, runs: dict[str, FleetResult], config: CosimConfig, 
     return comparison
 
 
-__all__ = ["run_fleet", "write_outputs", "FleetResult"]
+__all__ = ["run_fleet", "write_outputs", "TerminalFleetRun"]

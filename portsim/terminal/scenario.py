@@ -1,4 +1,4 @@
-"""Terminal scenario files (`scenarios/<name>.toml`) -> a validated `CosimConfig`.
+"""Terminal scenario files (`scenarios/<name>.toml`) -> a validated `TerminalConfig`.
 
 Same strictness as the paper scenarios: an unknown key, a wrong type, a bad value, a network or
 handover point that does not exist -> PortsimInputError, one line naming the file and the key.
@@ -13,11 +13,12 @@ from pathlib import Path
 from portsim.core.controllers import CONTROLLER_NAMES
 from portsim.config.sections import (RIG_NOISE, read_duration, read_gains, read_id, read_limits, read_noise, read_seed,
                                      read_supervisor, read_vehicle)
-from portsim.cosim.loop import CosimConfig, DockingSettings, DrivingSettings, FleetVariant, UnitSpec
+from portsim.cosim.loop import DockingSettings, DrivingSettings, FleetVariant, UnitSpec
 from portsim.core.geometry import BodyGeometry
 from portsim.core.vehicle import SINGLE_AGV, SMALL_AGV, VehicleType
 from portsim.util import streams
 from portsim.util.resources import find, resolve_toml, shipped_dir
+from portsim.terminal.config import TerminalConfig
 from portsim.terminal.energy import read_energy
 from portsim.terminal.ops import POLICY_NAMES
 from portsim.terminal.workload import DispatchSettings
@@ -297,7 +298,7 @@ def load_terminal_scenario(path: Path, duration_s: float | None = None, seed: in
 
     small_vehicle = replace(SMALL_AGV, body=geom, steer_max_rad=limits.steer_max_rad)
     variants = (FleetVariant(single_vehicle, fleet_settings(single_vehicle), driving["single"]),) if workload is not None else ()
-    config = CosimConfig(net_file=net_file, points=points, units=tuple(units),
+    config = TerminalConfig(net_file=net_file, points=points, units=tuple(units),
                          duration_s=run_duration,
                          sumo_step_s=sumo_step, control_substeps=int(round(substeps)), seed=run_seed,
                          lane_interval_s=lane_interval, fcd_period_s=fcd_period, vehicle=small_vehicle,
