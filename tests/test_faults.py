@@ -213,8 +213,11 @@ def test_faults_in_a_terminal_scenario_are_drawn_by_the_seed(tmp_path):
     assert load_terminal_scenario(p)[0].faults == config.faults  # same seed, same draw
     draws = {load_terminal_scenario(p, seed=k)[0].faults[0][1].agv_id for k in range(1, 9)}
     assert len(draws) > 1  # another seed, another AGV
-    # a shorter run (--duration) keeps them: those after its end never strike
-    assert load_terminal_scenario(p, duration_s=50.0)[0].faults == config.faults
+    # a --duration the faults fall in keeps them; one that ends before a fault's start is refused
+    # (docs/terminal.md: a start outside the run exits 2)
+    assert load_terminal_scenario(p, duration_s=150.0)[0].faults == config.faults
+    with pytest.raises(PortsimInputError, match=r"\[faults.0\] start_s: must be in \[0, --duration 50\)"):
+        load_terminal_scenario(p, duration_s=50.0)
 
 
 @pytest.mark.parametrize("faults, key, words", [

@@ -79,8 +79,9 @@ def read_limits(top: Table, wheelbase_m: float, implied_allowed: bool = False) -
     return ActuatorLimits(wheelbase_m, v_min, v_max, math.radians(steer_deg), np.inf, a_min, a_max, float(alpha)), implied
 
 
-def read_supervisor(top: Table, speed_max_mps: float) -> SupervisorConfig:
-    """`[supervisor]` (absent: no feedback) -> SupervisorConfig; its speed cap is [limits]' speed_max_mps."""
+def read_supervisor(top: Table, speed_max_mps: float, limits: ActuatorLimits | None = None) -> SupervisorConfig:
+    """`[supervisor]` (absent: no feedback) -> SupervisorConfig; its speed cap is [limits]' speed_max_mps.
+    With `limits`, its accelerations are checked against [limits]' (`check_within_limits`)."""
     d = SupervisorConfig(feedback=False)
     sup = top.sub("supervisor", {})
     feedback = sup.get("feedback", bool, False)
@@ -97,8 +98,34 @@ def read_supervisor(top: Table, speed_max_mps: float) -> SupervisorConfig:
         stop_decel_mps2=sup.get("stop_decel_mps2", float, d.stop_decel_mps2, *POSITIVE),
         speed_max_mps=speed_max_mps,
     )
+    if limits is not None:
+        check_within_limits(sup, limits, accel={"feedback_accel_mps2": out.feedback_accel_mps2},
+                            decel={"stop_decel_mps2": out.stop_decel_mps2})
     sup.done()
     return out
+
+
+def check_within_limits(table: Table, limits: ActuatorLimits, speed: dict[str, float] | None = None,
+                        accel: dict[str, float] | None = None, decel: dict[str, float] | None = None,
+                        yaw_accel: dict[str, float] | None = None) -> None:
+    """Cross-section bounds: a section's speeds, accelerations, decelerations (> 0) and yaw
+    accelerations against the AGV's `[limits]`. The message names both keys, e.g.
+    `[driving] decel_mps2: 9 exceeds -[limits] accel_min_mps2 (6)`. An infinite yaw
+    acceleration means "no bound" and passes."""
+    for k, v in (speed or {}).items():
+        if v > limits.speed_max_mps:
+            raise table.err(k, f"{v:g} exceeds [limits] speed_max_mps ({limits.speed_max_mps:g})")
+        if v < limits.speed_min_mps:
+            raise table.err(k, f"{v:g} is below [limits] speed_min_mps ({limits.speed_min_mps:g})")
+    for k, v in (accel or {}).items():
+        if v > limits.accel_max_mps2:
+            raise table.err(k, f"{v:g} exceeds [limits] accel_max_mps2 ({limits.accel_max_mps2:g})")
+    for k, v in (decel or {}).items():
+        if v > -limits.accel_min_mps2:
+            raise table.err(k, f"{v:g} exceeds -[limits] accel_min_mps2 ({-limits.accel_min_mps2:g})")
+    for k, v in (yaw_accel or {}).items():
+        if math.isfinite(v) and v > limits.ang_accel_max_radps2:
+            raise table.err(k, f"{v:g} exceeds [limits] ang_accel_max_radps2 ({limits.ang_accel_max_radps2:g})")
 
 
 def read_gains(table: Table, name: str) -> dict[str, float]:

@@ -13,6 +13,7 @@ from pathlib import Path
 
 from portsim.util.errors import PortsimInputError
 
+POSE_MAX_M = 1.0e6  # [m] |x|, |y| of a pose at most (1000 km: beyond it a typo, and float steps get coarse)
 _ANGLE_RE = re.compile(r"^\s*(?P<sign>-)?\s*(?:(?P<coef>\d+(?:\.\d*)?)\s*\*\s*)?pi\s*(?:/\s*(?P<den>\d+(?:\.\d*)?))?\s*$")
 
 
@@ -76,12 +77,15 @@ class Table:
 
     def _angle(self, k, v):
         if isinstance(v, (int, float)) and not isinstance(v, bool):
+            if not math.isfinite(v):
+                raise self.err(k, f"angle must be finite (got {v})")
             return float(v)
         if isinstance(v, str):
             m = _ANGLE_RE.match(v)
-            if m:
+            if m and float(m["den"] or 1.0) > 0:
                 a = float(m["coef"] or 1.0) * math.pi / float(m["den"] or 1.0)
-                return -a if m["sign"] else a
+                if math.isfinite(a):
+                    return -a if m["sign"] else a
         raise self.err(k, f"expected an angle in rad or like 'pi/4', got {v!r}")
 
     def pose(self, k):
@@ -91,8 +95,8 @@ class Table:
             raise self.err(k, "expected [x_m, y_m, theta] (theta in rad or like 'pi/4')")
         out = []
         for i, c in enumerate(v):
-            if i < 2 and (isinstance(c, bool) or not isinstance(c, (int, float))):
-                raise self.err(k, f"element {i} must be a number, got {c!r}")
+            if i < 2 and (isinstance(c, bool) or not isinstance(c, (int, float)) or not abs(c) <= POSE_MAX_M):
+                raise self.err(k, f"element {i} must be a finite number of metres within +-{POSE_MAX_M:g}, got {c!r}")
             out.append(float(c) if i < 2 else self._angle(k, c))
         return tuple(out)
 

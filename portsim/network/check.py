@@ -26,7 +26,7 @@ from pathlib import Path
 import numpy as np
 
 from portsim.network.net import (BufferStretch, HandoverPoint, load_buffers, load_handover_points, load_net,
-                                 net_file_of)
+                                 require_net_file)
 from portsim.network.routes import Router, conflict_junctions, route_path
 from portsim.util.errors import PortsimInputError
 
@@ -147,10 +147,27 @@ def _places(points: list[HandoverPoint], stretches: list[BufferStretch]) -> list
     return out
 
 
+def unreachable_pairs(net, points: list[HandoverPoint], stretches: list[BufferStretch], router: Router | None = None,
+                      ) -> list[tuple[str, str]]:
+    """(from, to) of every trip between the places (points, buffer stretches) with no route: the
+    reachability check alone, cheap enough to run before a simulation (`portsim run`)."""
+    router = Router.for_points(net, points) if router is None else router
+    places = _places(points, stretches)
+    point_names = {p.point_id for p in points}
+    out = []
+    for a, a_edge, a_pos in places:
+        for b, b_edge, b_pos in places:
+            if a == b or (a not in point_names and b not in point_names):
+                continue  # buffer to buffer is not a trip anyone makes
+            if router.route(a_edge, a_pos, b_edge, b_pos) is None:
+                out.append((a, b))
+    return out
+
+
 def check_network(network_dir: Path | str, fleets: list[FleetRoom] = (), small_min_radius_m: float | None = None,
                   pair_preferred_radius_m: float = PAIR_PREFERRED_RADIUS_M, net=None) -> CheckReport:
     network_dir = Path(network_dir)
-    net = load_net(net_file_of(network_dir)) if net is None else net
+    net = load_net(require_net_file(network_dir)) if net is None else net
     points = load_handover_points(network_dir, net)
     stretches = load_buffers(network_dir, net)
     rep = CheckReport(network_dir.name, len(points), len(stretches),
@@ -161,16 +178,14 @@ def check_network(network_dir: Path | str, fleets: list[FleetRoom] = (), small_m
     rep.narrow_lanes = [(lane, w) for lane, w in widths if w < MIN_LANE_WIDTH_M - 1e-9]
     conflicts = conflict_junctions(net)
     router = Router.for_points(net, points)  # the co-simulation's route choice
+    rep.unreachable = unreachable_pairs(net, points, stretches, router)
     places = _places(points, stretches)
     point_names = {p.point_id for p in points}
     for a, a_edge, a_pos in places:
         for b, b_edge, b_pos in places:
-            if a == b or (a not in point_names and b not in point_names):
+            if a == b or (a not in point_names and b not in point_names) or (a, b) in rep.unreachable:
                 continue  # buffer to buffer is not a trip anyone makes
             routed = router.route(a_edge, a_pos, b_edge, b_pos)
-            if routed is None:
-                rep.unreachable.append((a, b))
-                continue
             edges = routed[0]
             rp = route_path(net, edges, conflicts=conflicts)
             s0 = a_pos

@@ -168,14 +168,35 @@ def nets_equal(a: Path, b: Path) -> bool:
 
 # ---------------------------------------------------------------------------- loading
 
+def require_net_file(network_dir: Path) -> Path:
+    """`net_file_of(network_dir)` if it is there; else one line saying the file the folder needs
+    (a folder copied or renamed keeps its old `<old name>.net.xml`)."""
+    net_file = net_file_of(network_dir)
+    if net_file.is_file():
+        return net_file
+    others = sorted(p.name for p in Path(network_dir).glob("*.net.xml")) if Path(network_dir).is_dir() else []
+    hint = (f"; found {', '.join(others)}: the net file must be named after its folder "
+            f"(rename it to {net_file.name}, or the folder to {others[0][:-len('.net.xml')]})" if others
+            else f" (run `portsim net build {network_dir}` on its plain-XML sources)")
+    raise PortsimInputError(f"{net_file}: network file not found{hint}")
+
+
 def load_net(path: Path | str):
-    """sumolib net with internal (junction) lanes."""
+    """sumolib net with internal (junction) lanes. A missing, truncated or malformed file ->
+    PortsimInputError naming it (one line)."""
     import sumolib  # imported here: no work at import time for CLI start-up
 
     path = Path(path)
     if not path.is_file():
         raise PortsimInputError(f"{path}: network file not found")
-    return sumolib.net.readNet(str(path), withInternal=True)
+    try:
+        net = sumolib.net.readNet(str(path), withInternal=True)
+    except Exception as exc:  # noqa: BLE001 - lxml / SAX parse errors, a wrong attribute in a hand-edited file
+        detail = " ".join(f"{type(exc).__name__}: {exc}".split())
+        raise PortsimInputError(f"{path}: not a readable SUMO network ({detail})") from None
+    if not net.getEdges(withInternal=False):
+        raise PortsimInputError(f"{path}: not a readable SUMO network (no edges)")
+    return net
 
 
 @dataclass(frozen=True)
@@ -218,6 +239,8 @@ class BufferStretch:
     def spots(self, pitch_m: float, vehicle_length_m: float) -> list[float]:
         """Front-bumper positions [m] of the bays for vehicles of `vehicle_length_m`, one every
         `pitch_m` along the stretch: the row of one side, then the facing row (same positions)."""
+        if not (math.isfinite(pitch_m) and pitch_m > 0 and math.isfinite(vehicle_length_m) and vehicle_length_m > 0):
+            raise ValueError(f"bay pitch and vehicle length must be finite and > 0 (got {pitch_m}, {vehicle_length_m})")
         row: list[float] = []
         pos = self.start_m + vehicle_length_m
         while pos <= self.end_m + 1e-9:
@@ -279,7 +302,7 @@ def load_buffers(network_dir: Path | str, net=None) -> list[BufferStretch]:
     if not isinstance(raw_list, list):
         raise PortsimInputError(f"{toml_file}: key 'buffer': expected [[buffer]] tables")
     if raw_list and net is None:
-        net = load_net(net_file_of(Path(network_dir)))
+        net = load_net(require_net_file(Path(network_dir)))
     out: list[BufferStretch] = []
     for index, raw in enumerate(raw_list):
         where = f"{toml_file}: buffer #{index + 1}"
@@ -321,7 +344,7 @@ def load_handover_points(network_dir: Path | str, net=None) -> list[HandoverPoin
     if not isinstance(raw_points, list) or not raw_points:
         raise PortsimInputError(f"{toml_file}: key 'point': expected at least one [[point]] table")
     if net is None:
-        net = load_net(net_file_of(network_dir))
+        net = load_net(require_net_file(network_dir))
 
     points: list[HandoverPoint] = []
     seen_ids: set[str] = set()

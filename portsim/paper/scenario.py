@@ -11,7 +11,7 @@ from pathlib import Path
 
 
 from portsim.core.controllers import CONTROLLER_NAMES
-from portsim.config.sections import (read_duration, read_gains, read_id, read_limits, read_noise, read_seed,
+from portsim.config.sections import (check_within_limits, read_duration, read_gains, read_id, read_limits, read_noise, read_seed,
                                      read_supervisor, read_vehicle)
 from portsim.core.noise import NoiseConfig
 from portsim.util.errors import PortsimInputError
@@ -77,6 +77,9 @@ def load_paper_scenario(path: Path) -> PaperScenario:
 
     form = top.sub("formation", {})
     spacing_m = form.get("spacing_m", float, 12.2, *POSITIVE)
+    if spacing_m <= body.length_m:
+        raise form.err("spacing_m", f"{spacing_m:g} does not exceed the AGV's length from [vehicle] ({body.length_m:g} m = "
+                                    "wheelbase_m + front_overhang_m + rear_overhang_m): the pair's bodies would overlap")
     mode = form.get("mode", str, "rigid", lambda v: v in FORMATION_MODES, " or ".join(map(repr, FORMATION_MODES)))
     dock_blend_m = form.get("dock_blend_m", float, None, *POSITIVE) if "dock_blend_m" in form.data else None
     form.done()
@@ -104,6 +107,10 @@ def load_paper_scenario(path: Path) -> PaperScenario:
         t = Table(path, row, f"plan.{i}")
         seg = Segment(t.get("duration_s", float, check=POSITIVE[0], what="> 0"), t.get("accel_mps2", float, 0.0),
                       t.get("omega_radps", "angle", 0.0))
+        if seg.accel_mps2 >= 0:
+            check_within_limits(t, limits, accel={"accel_mps2": seg.accel_mps2})
+        else:
+            check_within_limits(t, limits, decel={"accel_mps2": -seg.accel_mps2})
         t.done()
         speed += seg.accel_mps2 * seg.duration_s
         if speed < -1e-9:
@@ -113,7 +120,7 @@ def load_paper_scenario(path: Path) -> PaperScenario:
         segments.append(seg)
     plan = LeaderPlan(poses["leader"][1], tuple(segments))
 
-    supervisor = read_supervisor(top, v_max)
+    supervisor = read_supervisor(top, v_max, limits)
 
     faults = []
     top.seen.add("faults")
@@ -142,6 +149,7 @@ def load_paper_scenario(path: Path) -> PaperScenario:
                                           what=" or ".join(map(repr, FORMATION_MODES)))
         if "reference_yaw_accel_radps2" in g.data:
             ref["reference_yaw_accel_radps2"] = g.get("reference_yaw_accel_radps2", float, check=lambda v: v > 0, what="> 0")
+            check_within_limits(g, limits, yaw_accel={"reference_yaw_accel_radps2": ref["reference_yaw_accel_radps2"]})
         gains = read_gains(g, name)
         g.done()
         controllers[name] = gains
@@ -186,7 +194,10 @@ def load_paper_scenarios(directory: Path = PAPER_SCENARIO_DIR) -> list[PaperScen
     directory = Path(directory)
     if not directory.is_dir():
         raise PortsimInputError(f"{directory}: scenario folder not found")
-    out = [load_paper_scenario(p) for p in sorted(directory.glob("*.toml"))]
+    files = sorted(directory.glob("*.toml"))
+    if not files:
+        raise PortsimInputError(f"{directory}: no scenario files (*.toml) in the folder")
+    out = [load_paper_scenario(p) for p in files]
     ids = [s.scenario_id for s in out]
     dup = {i for i in ids if ids.count(i) > 1}
     if dup:

@@ -66,7 +66,13 @@ def locate(run_dir: Path, fleet: str | None) -> RunFiles:
     run_dir = Path(run_dir)
     if not run_dir.is_dir():
         raise PortsimInputError(f"{run_dir}: run folder not found")
-    fleets = [f for f in ("dual", "single") if (run_dir / f"sumo_{f}" / "fcd.xml").is_file()]
+    ran = [f for f in ("dual", "single") if (run_dir / f"sumo_{f}").is_dir()]  # the fleets this run simulated
+    fleets = [f for f in ran if (run_dir / f"sumo_{f}" / "fcd.xml").is_file()]
+    wanted = fleet if fleet is not None else (ran[0] if ran else None)
+    if wanted in ran and wanted not in fleets:  # never another fleet in its place
+        others = [f for f in fleets if f != wanted]
+        raise PortsimInputError(f"{run_dir / f'sumo_{wanted}' / 'fcd.xml'}: missing (the {wanted} fleet's positions)"
+                                + (f"; --fleet {others[0]} replays the {others[0]} fleet" if others else ""))
     if fleets:
         if fleet is None:
             fleet = fleets[0]
@@ -117,6 +123,29 @@ def last_fcd_time(path: Path) -> float | None:
     return float(times[-1]) if times else None
 
 
+def read_run_csv(path: Path, columns: tuple[str, ...], numeric: tuple[str, ...] = ()):
+    """A CSV of a run folder with `columns` (those in `numeric` parsed as numbers; empty cells NaN).
+    A file that is not CSV, lacks a column or has a non-number in a numeric one ->
+    PortsimInputError naming the file, the column and the row."""
+    import pandas as pd
+
+    try:
+        frame = pd.read_csv(path, keep_default_na=False, na_values=[""], dtype=str)
+    except (OSError, UnicodeDecodeError, ValueError, pd.errors.ParserError, pd.errors.EmptyDataError) as exc:
+        raise PortsimInputError(f"{path}: not a readable CSV ({' '.join(str(exc).split())})") from None
+    missing = [c for c in columns if c not in frame.columns]
+    if missing:
+        raise PortsimInputError(f"{path}: column {missing[0]!r} missing (expected {', '.join(columns)})")
+    for c in numeric:
+        values = pd.to_numeric(frame[c], errors="coerce")
+        bad = values.isna() & frame[c].notna()
+        if bad.any():
+            row = int(bad.to_numpy().argmax())
+            raise PortsimInputError(f"{path}: column {c!r}, row {row + 2}: not a number ({frame[c].iloc[row]!r})")
+        frame[c] = values
+    return frame
+
+
 class StateLookup:
     """Carrier state at increasing times from `carriers.csv` intervals (one pointer per carrier)."""
 
@@ -125,11 +154,12 @@ class StateLookup:
         self.pos: dict[str, int] = {}
         if carriers_csv is None:
             return
-        import pandas as pd
-
-        frame = pd.read_csv(carriers_csv)
+        frame = read_run_csv(carriers_csv, ("carrier_id", "state", "start_s", "end_s"), ("start_s", "end_s"))
         if fleet is not None and "fleet" in frame.columns:
             frame = frame[frame.fleet == fleet]
+        if frame.start_s.isna().any():
+            raise PortsimInputError(f"{carriers_csv}: column 'start_s', row {int(frame.start_s.isna().to_numpy().argmax()) + 2}: empty")
+        frame = frame.assign(end_s=frame.end_s.fillna(np.inf))
         for cid, g in frame.sort_values(["carrier_id", "start_s"], kind="stable").groupby("carrier_id", sort=False):
             self.intervals[str(cid)] = list(zip(g.start_s.astype(float), g.end_s.astype(float), g.state.astype(str)))
             self.pos[str(cid)] = 0
@@ -154,12 +184,14 @@ def container_loads(jobs_csv: Path | None, fleet: str | None) -> list[tuple[floa
     """(on_s, off_s, carrier_ids, size_ft) of every container picked up, from jobs.csv."""
     if jobs_csv is None:
         return []
-    import pandas as pd
-
-    jobs = pd.read_csv(jobs_csv, keep_default_na=False, na_values=[""])
+    jobs = read_run_csv(jobs_csv, ("pickup_done_s", "dropoff_done_s", "carrier_ids", "size_ft"),
+                        ("pickup_done_s", "dropoff_done_s", "size_ft"))
     if fleet is not None and "fleet" in jobs.columns:
         jobs = jobs[jobs.fleet == fleet]
     jobs = jobs[jobs.pickup_done_s.notna()]
+    for col in ("size_ft", "carrier_ids"):
+        if jobs[col].isna().any():
+            raise PortsimInputError(f"{jobs_csv}: column {col!r}: empty for a picked-up job")
     off = jobs.dropoff_done_s.fillna(math.inf)
     return [(float(a), float(b), tuple(str(c).split()), int(s))
             for a, b, c, s in zip(jobs.pickup_done_s, off, jobs.carrier_ids, jobs.size_ft)]
@@ -254,9 +286,9 @@ def mp4_available() -> bool:
 def _read_points(path: Path | None) -> list[tuple[str, str, float, float]]:
     if path is None:
         return []
-    import pandas as pd
-
-    p = pd.read_csv(path)
+    p = read_run_csv(path, ("point_id", "kind", "x_m", "y_m"), ("x_m", "y_m"))
+    if p[["x_m", "y_m"]].isna().any().any():
+        raise PortsimInputError(f"{path}: columns 'x_m', 'y_m': an empty cell")
     return [(str(a), str(b), float(x), float(y)) for a, b, x, y in zip(p.point_id, p.kind, p.x_m, p.y_m)]
 
 

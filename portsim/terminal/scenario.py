@@ -11,15 +11,16 @@ from pathlib import Path
 
 
 from portsim.core.controllers import CONTROLLER_NAMES
-from portsim.config.sections import (RIG_NOISE, read_duration, read_gains, read_id, read_limits, read_noise, read_seed,
+from portsim.config.sections import (RIG_NOISE, check_within_limits, read_duration, read_gains, read_id, read_limits, read_noise, read_seed,
                                      read_supervisor, read_vehicle)
 from portsim.cosim.loop import CosimConfig, DockingSettings, DrivingSettings, UnitSpec
+from portsim.util.errors import PortsimInputError
 from portsim.util.resources import find, resolve_toml, shipped_dir
 from portsim.terminal.energy import read_energy
 from portsim.terminal.ops import POLICY_NAMES
 from portsim.terminal.workload import DispatchSettings
 from portsim.cosim.fleet import FleetSettings
-from portsim.network.net import NETWORKS_DIR, load_handover_points, load_net, net_file_of
+from portsim.network.net import NETWORKS_DIR, load_handover_points, load_net, require_net_file
 from portsim.config.tables import NON_NEG, POSITIVE, Table, read_toml
 from portsim.cosim.traffic import YieldSettings
 
@@ -49,6 +50,19 @@ def _check_buffer_room(fl: Table, net_dir: Path, net, points, sizes: dict[str, i
                                   f"of {length_m:g} m)")
 
 
+def _check_reachable(top: Table, net_dir: Path, net, points) -> None:
+    """`portsim net check`'s reachability, before anything runs: every handover point reaches every
+    other and a buffer stretch (a run would otherwise fail mid-way with no route)."""
+    from portsim.network.check import unreachable_pairs
+    from portsim.network.net import HANDOVER_FILE_NAME, load_buffers
+
+    bad = unreachable_pairs(net, points, load_buffers(net_dir, net))
+    if bad:
+        a, b = bad[0]
+        raise top.err("network", f"{net_dir / HANDOVER_FILE_NAME}: {a} cannot reach {b} along the network's lanes "
+                                 f"({len(bad)} unreachable pairs; `portsim net check {net_dir}` lists them)")
+
+
 def read_dispatch(top: Table) -> DispatchSettings:
     """`[dispatch]` of a terminal scenario: policy "nearest" (default) | "assignment",
     horizon_s, slack_s and keep_slack_s (> 0, inf allowed: no limit), keep_pairs (true)."""
@@ -70,7 +84,7 @@ FAULT_SEED_SALT = 11  # the fault draws' own stream of the run's seed (the job l
 
 
 def read_faults(path: Path, raw: dict, top: Table, fleet_ids: dict[str, list[str]], seed: int, duration_s: float,
-                max_decel_mps2: float):
+                max_decel_mps2: float, duration_key: str = "[simulation] duration_s"):
     """`[[faults]]` (agv: an id or "random", drawn with the run's seed; fleet: dual / single /
     both; start_s; duration_s) and `[fault_handling]` (decel_mps2, reassign_after_s) ->
     ((fleet, FaultSpec), ...), FaultSettings. `fleet_ids`: every AGV id per fleet."""
@@ -94,7 +108,7 @@ def read_faults(path: Path, raw: dict, top: Table, fleet_ids: dict[str, list[str
         agv = t.get("agv", str, check=bool, what="an AGV id or \"random\"")
         fleet = t.get("fleet", str, "both" if agv == "random" else "", lambda v: v in FAULT_FLEETS or (v == "" and agv != "random"),
                       " or ".join(map(repr, FAULT_FLEETS)))
-        start = t.get("start_s", float, check=lambda v: 0 <= v < duration_s, what=f"in [0, [simulation] duration_s = {duration_s:g})")
+        start = t.get("start_s", float, check=lambda v: 0 <= v < duration_s, what=f"in [0, {duration_key} {duration_s:g}) (a start outside the run)")
         dur = t.get("duration_s", float, check=POSITIVE[0], what="> 0")
         t.done()
         if agv == "random":
@@ -130,11 +144,13 @@ def load_terminal_scenario(path: Path, duration_s: float | None = None, seed: in
         net_dir = find("networks", network) or NETWORKS_DIR / network
     if not net_dir.is_dir():
         raise top.err("network", f"network folder {net_dir} not found")
-    net_file = net_file_of(net_dir)
-    if not net_file.is_file():
-        raise top.err("network", f"{net_file} not found")
-    net = load_net(net_file)
+    try:
+        net_file = require_net_file(net_dir)
+        net = load_net(net_file)
+    except PortsimInputError as exc:
+        raise top.err("network", str(exc)) from None
     points = {p.point_id: p for p in load_handover_points(net_dir, net)}
+    _check_reachable(top, net_dir, net, list(points.values()))
 
     sim = top.sub("simulation")
     dur = read_duration(sim)
@@ -162,28 +178,36 @@ def load_terminal_scenario(path: Path, duration_s: float | None = None, seed: in
 
     form = top.sub("formation", {})
     spacing = form.get("spacing_m", float, 12.2, *POSITIVE)
+    if spacing <= geom.length_m:
+        raise form.err("spacing_m", f"{spacing:g} does not exceed the AGV's length from [vehicle] ({geom.length_m:g} m = "
+                                    "wheelbase_m + front_overhang_m + rear_overhang_m): the pair's bodies would overlap")
     formation_mode = form.get("mode", str, "rigid", lambda v: v in ("rigid", "path"), "'rigid' or 'path'")
     form.done()
 
-    supervisor = read_supervisor(top, limits.speed_max_mps)
+    supervisor = read_supervisor(top, limits.speed_max_mps, limits)
     noise = read_noise(top, RIG_NOISE, control_step)  # on by default: the paper's rig-scale figures
 
     drv = top.sub("driving", {})
     driving = DrivingSettings(drv.get("cruise_speed_mps", float, 6.0, *POSITIVE), drv.get("accel_mps2", float, 1.0, *POSITIVE),
                               drv.get("decel_mps2", float, 0.5, *POSITIVE), drv.get("lateral_accel_mps2", float, 1.0, *POSITIVE),
                               drv.get("yaw_accel_radps2", float, math.inf, *POSITIVE))
+    check_within_limits(drv, limits, speed={"cruise_speed_mps": driving.cruise_speed_mps},
+                        accel={"accel_mps2": driving.accel_mps2}, decel={"decel_mps2": driving.decel_mps2},
+                        yaw_accel={"yaw_accel_radps2": driving.yaw_accel_radps2})
     drv.done()
-    if driving.accel_mps2 > limits.accel_max_mps2:
-        raise drv.err("accel_mps2", f"exceeds [limits] accel_max_mps2 ({limits.accel_max_mps2})")
 
     yl = top.sub("yielding", {})
     yielding = YieldSettings(**{k: yl.get(k, float, getattr(YieldSettings(), k), *POSITIVE) for k in YieldSettings.__dataclass_fields__})
+    check_within_limits(yl, limits, decel={"brake_mps2": yielding.brake_mps2})
+    if yielding.sample_step_m > yielding.lookahead_m:
+        raise yl.err("sample_step_m", f"{yielding.sample_step_m:g} exceeds lookahead_m ({yielding.lookahead_m:g})")
     yl.done()
 
     dk = top.sub("docking", {})
     docking = DockingSettings(dk.get("pos_tol_m", float, 0.02, *POSITIVE), dk.get("heading_tol_rad", float, 0.035, *POSITIVE),
                               dk.get("settle_speed_mps", float, 0.005, *POSITIVE), dk.get("settle_timeout_s", float, 20.0, *POSITIVE),
                               {"crane": dk.get("crane_dwell_s", float, 15.0, *NON_NEG), "block": dk.get("block_dwell_s", float, 10.0, *NON_NEG)})
+    check_within_limits(dk, limits, speed={"settle_speed_mps": docking.settle_speed_mps})
     dk.done()
 
     workload = None
@@ -236,6 +260,9 @@ def load_terminal_scenario(path: Path, duration_s: float | None = None, seed: in
         units.append(UnitSpec(uid, kind == "pair", edge, pos, tuple(missions)))
     run_seed = sd if seed is None else int(seed)
     run_duration = dur if duration_s is None else float(duration_s)
+    if duration_s is not None and not run_duration >= sumo_step:
+        raise PortsimInputError(f"--duration {run_duration:g}: shorter than one SUMO step ({path}: [simulation] "
+                                f"sumo_step_s = {sumo_step:g}); the run would simulate nothing")
     if workload is not None:
         from portsim.terminal.baseline import baseline_carrier_ids
         from portsim.terminal.run import small_agv_ids
@@ -243,8 +270,9 @@ def load_terminal_scenario(path: Path, duration_s: float | None = None, seed: in
     else:
         fleet_ids = {"dual": [a for u in units for a in ((f"{u.unit_id}.L", f"{u.unit_id}.F") if u.paired else (u.unit_id,))],
                      "single": []}
-    # starts are checked against the scenario's own duration: a shorter --duration runs the faults that fall in it
-    faults, fault_settings = read_faults(path, raw, top, fleet_ids, run_seed, dur, -limits.accel_min_mps2)
+    # starts are checked against the run's duration (--duration when given): a start outside the run exits 2
+    faults, fault_settings = read_faults(path, raw, top, fleet_ids, run_seed, run_duration, -limits.accel_min_mps2,
+                                         "[simulation] duration_s =" if duration_s is None else "--duration")
     top.done()
 
     fleet = FleetSettings(controller=name, gains=gains, limits=limits, supervisor=supervisor, spacing_m=spacing, dt_s=control_step,

@@ -43,6 +43,8 @@ def check_output_dir(out_dir: Path | str, option: str = "--out") -> Path:
             raise PortsimInputError(f"{option} {raw}: {parent} is a file, not a folder")
     if p.is_symlink():
         raise PortsimInputError(f"{option} {raw}: is a symbolic link (give the folder itself)")
+    if os.path.ismount(p):  # the folder is swapped in by a rename, which a mount point refuses
+        raise PortsimInputError(f"{option} {raw}: is a mount point; give a folder inside it (e.g. {raw / 'run'})")
     if p.exists():
         if not p.is_dir():
             raise PortsimInputError(f"{option} {raw}: is an existing file, not an output folder (refusing to replace it)")
@@ -72,10 +74,16 @@ def atomic_output_dir(out_dir: Path, option: str = "--out"):
         yield tmp
         check_output_dir(out_dir, option)  # nothing of someone else's appeared there meanwhile
         old = None
-        if out_dir.exists():
-            old = out_dir.with_name(f".{out_dir.name}.old-{tmp.name[-8:]}")
-            out_dir.rename(old)
-        tmp.rename(out_dir)
+        try:
+            if out_dir.exists():
+                old = out_dir.with_name(f".{out_dir.name}.old-{tmp.name[-8:]}")
+                out_dir.rename(old)
+            tmp.rename(out_dir)
+        except OSError as exc:
+            if old is not None and not out_dir.exists():
+                old.rename(out_dir)  # the earlier folder back in place
+            raise PortsimInputError(f"{option} {out_dir}: cannot put the output folder in place "
+                                    f"({exc.strerror or exc}); nothing written") from None
     except BaseException:
         shutil.rmtree(tmp, ignore_errors=True)
         raise
@@ -83,10 +91,9 @@ def atomic_output_dir(out_dir: Path, option: str = "--out"):
         shutil.rmtree(old, ignore_errors=True)
 
 
-@contextlib.contextmanager
-def atomic_output_file(path: Path | str, option: str = "--out"):
-    """Yield a temp file name next to `path`; on success it replaces `path`, on any error it is
-    removed. A folder at `path` is refused."""
+def check_output_file(path: Path | str, option: str = "--out") -> Path:
+    """Raise PortsimInputError (one line naming `option`) when `path` cannot be written as a file:
+    a file above it, a folder at it. Returns the absolute path. Writes nothing."""
     raw = Path(path)
     p = Path(os.path.abspath(raw))
     for parent in reversed(p.parents):
@@ -94,6 +101,15 @@ def atomic_output_file(path: Path | str, option: str = "--out"):
             raise PortsimInputError(f"{option} {raw}: {parent} is a file, not a folder")
     if p.is_dir():
         raise PortsimInputError(f"{option} {raw}: is a folder, expected a file name")
+    return p
+
+
+@contextlib.contextmanager
+def atomic_output_file(path: Path | str, option: str = "--out"):
+    """Yield a temp file name next to `path`; on success it replaces `path`, on any error it is
+    removed. A folder at `path` is refused (`check_output_file`)."""
+    raw = Path(path)
+    p = check_output_file(raw, option)
     try:
         p.parent.mkdir(parents=True, exist_ok=True)
         fd, name = tempfile.mkstemp(prefix=f".{p.stem}.tmp-", suffix=p.suffix, dir=p.parent)
@@ -104,7 +120,11 @@ def atomic_output_file(path: Path | str, option: str = "--out"):
     try:
         yield tmp
         tmp.chmod(0o644)
-        os.replace(tmp, p)
+        try:
+            os.replace(tmp, p)
+        except OSError as exc:
+            raise PortsimInputError(f"{option} {raw}: cannot put the file in place ({exc.strerror or exc}); "
+                                    "nothing written") from None
     except BaseException:
         tmp.unlink(missing_ok=True)
         raise
