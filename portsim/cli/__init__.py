@@ -6,7 +6,8 @@ Each subcommand lives in its own module exposing `add_parser(subparsers)`; the p
 `func(args) -> int` does the work. Exit codes: 0 done; 2 bad input (a scenario, a job list, an
 option), reported as one line naming the file or option and the key; 130 interrupted (Ctrl-C);
 143 terminated (SIGTERM). On 2, 130 and 143 nothing is written: output folders are built in a
-temp folder that is removed, and SUMO is closed.
+temp folder that is removed, and SUMO is closed (an interrupted sweep keeps its finished runs and
+says so).
 """
 from __future__ import annotations
 
@@ -69,9 +70,9 @@ def main(argv: list[str] | None = None) -> int:
             one_line = str(exc).replace("\r", "\\r").replace("\n", "\\n")  # a key may hold a newline
             print(f"portsim: error: {one_line}", file=sys.stderr)
             return exc.exit_code
-        except KeyboardInterrupt:
-            print("portsim: interrupted; nothing written", file=sys.stderr)
+        except KeyboardInterrupt as exc:  # a command that keeps something says what in `exc.kept`
+            print(f"portsim: interrupted; {getattr(exc, 'kept', 'nothing written')}", file=sys.stderr)
             return EXIT_INTERRUPTED
-        except signals.Terminated:
-            print("portsim: terminated (SIGTERM); nothing written", file=sys.stderr)
+        except signals.Terminated as exc:
+            print(f"portsim: terminated (SIGTERM); {getattr(exc, 'kept', 'nothing written')}", file=sys.stderr)
             return EXIT_TERMINATED

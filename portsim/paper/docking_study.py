@@ -162,12 +162,15 @@ def summarise(per_approach: pd.DataFrame) -> pd.DataFrame:
     return pd.DataFrame(out)
 
 
-def run_study(n: int, seed: int, settings=SETTINGS, batch: int = 100, backend: str = "kernel") -> pd.DataFrame:
-    """All settings over the n approaches of `seed` (simulated in batches of `batch` pairs)."""
+def run_study(n: int, seed: int, settings=SETTINGS, batch: int = 100, backend: str = "kernel", progress=None) -> pd.DataFrame:
+    """All settings over the n approaches of `seed` (simulated in batches of `batch` pairs).
+    progress: a bar updated by one per batch (len(settings) * ceil(n / batch) in all)."""
     approaches = generate_approaches(n, seed)
     cfg = base_config()
     frames = []
     for st in settings:
         for lo in range(0, n, batch):
             frames.append(run_setting(approaches[lo:lo + batch], st, seed, cfg, backend))
+            if progress is not None:
+                progress.update(1)
     return pd.concat(frames, ignore_index=True)

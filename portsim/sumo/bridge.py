@@ -142,6 +142,44 @@ def _binary(name: str) -> str:
     return found
 
 
+TRACI_CLOSE_TIMEOUT_S = 5.0  # [s] for SUMO's answer to the close command, then for its process to end
+
+
+def _close_traci(conn) -> None:
+    """Close a traci connection, also one a Ctrl-C cut in the middle of a message (`struct.error`,
+    a broken pipe, a FatalTraCIError, SUMO already gone with the same Ctrl-C): then the socket is
+    dropped and the SUMO process ended, never a second traceback out of the cleanup."""
+    sock = getattr(conn, "_socket", None)
+    try:
+        if sock is not None:
+            sock.settimeout(TRACI_CLOSE_TIMEOUT_S)  # a half-sent message: SUMO may never answer
+        conn.close(wait=False)
+    except Exception:  # noqa: BLE001 - the stream is out of step; end it the hard way below
+        try:
+            if getattr(conn, "_socket", None) is not None:
+                conn._socket.close()
+                conn._socket = None
+        except OSError:
+            pass
+        try:
+            from traci import connection as traci_connection
+
+            label = getattr(conn, "_label", None)
+            if label is not None and traci_connection._connections.get(label) is conn:
+                del traci_connection._connections[label]
+            if traci_connection._connections.get("") is conn:
+                del traci_connection._connections[""]
+        except Exception:  # noqa: BLE001 - traci's bookkeeping is not ours to fail on
+            pass
+    process = getattr(conn, "_process", None)
+    if process is not None:
+        try:
+            process.wait(timeout=TRACI_CLOSE_TIMEOUT_S)
+        except Exception:  # noqa: BLE001 - subprocess.TimeoutExpired: it does not end by itself
+            process.kill()
+            process.wait()
+
+
 class SumoBridge:
     """A SUMO run driven step by step from Python. Use as a context manager.
 
@@ -296,7 +334,10 @@ class SumoBridge:
         if sumo is None:
             return
         try:
-            sumo.close()
+            if self.use_traci:
+                _close_traci(sumo)
+            else:
+                sumo.close()
         finally:
             if _active_libsumo is self:
                 _active_libsumo = None

@@ -93,6 +93,28 @@ def worker_env() -> dict[str, str]:
     return {"PYTHONPATH": root + (os.pathsep + path if path else "")}
 
 
+SCHEDULER_SCHEMES = ("tcp", "tls", "ws", "wss", "ucx", "inproc")
+
+
+def check_scheduler_address(address: str) -> str:
+    """`--scheduler`: a Dask address `scheme://host:port` (scheme tcp by default). Checked before a
+    Client is made: one made on a malformed address fails later in its own finaliser."""
+    from distributed.comm.addressing import parse_address, parse_host_port
+
+    try:
+        scheme, loc = parse_address(address if "://" in address else f"tcp://{address}")
+        if scheme not in SCHEDULER_SCHEMES:
+            raise ValueError(f"unknown scheme {scheme!r} (known: {', '.join(SCHEDULER_SCHEMES)})")
+        if scheme != "inproc":
+            host, port = parse_host_port(loc)
+            if not host or not 0 < int(port) < 65536:
+                raise ValueError("expected host:port")
+    except (ValueError, TypeError) as exc:
+        raise PortsimInputError(f"--scheduler {address}: not a Dask scheduler address like tcp://host:8786 "
+                                f"({' '.join(str(exc).split())})") from None
+    return address
+
+
 @contextlib.contextmanager
 def dask_client(workers: int | None = None, scheduler: str | None = None):
     """A Client on the cluster at `scheduler`, else on a LocalCluster of `workers` (default: the
@@ -100,6 +122,7 @@ def dask_client(workers: int | None = None, scheduler: str | None = None):
     from distributed import Client, LocalCluster
 
     if scheduler is not None:
+        check_scheduler_address(scheduler)
         try:
             client = Client(scheduler, set_as_default=False, timeout=SCHEDULER_TIMEOUT_S)
         except (OSError, TimeoutError, ValueError) as exc:
@@ -109,7 +132,7 @@ def dask_client(workers: int | None = None, scheduler: str | None = None):
         return
     n = workers or os.cpu_count() or 1
     with LocalCluster(n_workers=n, processes=True, threads_per_worker=1, dashboard_address=":0",
-                      silence_logs=logging.ERROR, env=worker_env()) as cluster:
+                      silence_logs=logging.ERROR, env=worker_env(), preload=["portsim.sweep.worker_signals"]) as cluster:
         with Client(cluster, set_as_default=False) as client:
             yield client
 

@@ -23,7 +23,10 @@ from portsim.sweep.figures import sweep_figures
 from portsim.sweep.spec import Sweep
 from portsim.sweep.store import RunStore, to_json
 from portsim.sweep.summary import breakeven_frame, runs_frame, summary_frame
-from portsim.util.output import atomic_output_dir, write_csv
+from portsim.util.output import atomic_output_dir, mark_output_dir, write_csv
+
+
+SWEEP_FILE = "sweep.json"
 
 
 def _replace(path: Path, write) -> None:
@@ -49,13 +52,13 @@ def plan_json(sweep: Sweep) -> str:
 def write_results(sweep: Sweep, out_dir: Path) -> tuple[pd.DataFrame, pd.DataFrame, pd.DataFrame]:
     """runs.csv, summary.csv, breakeven.csv, sweep.json and figures/ from the stored runs."""
     out_dir = Path(out_dir)
-    out_dir.mkdir(parents=True, exist_ok=True)
+    mark_output_dir(out_dir)
     store = RunStore(out_dir)
     kpis = adapter.kpi_columns()
     runs = runs_frame(sweep, {r.key: store.read(r.key) for r in sweep.runs()}, kpis)
     summary = summary_frame(sweep, runs, kpis)
     breakeven = breakeven_frame(sweep, summary)
-    _replace(out_dir / "sweep.json", lambda p: p.write_text(plan_json(sweep)))
+    _replace(out_dir / SWEEP_FILE, lambda p: p.write_text(plan_json(sweep)))
     _replace(out_dir / "runs.csv", lambda p: write_csv(runs, p))
     _replace(out_dir / "summary.csv", lambda p: write_csv(summary, p))
     _replace(out_dir / "breakeven.csv", lambda p: write_csv(breakeven, p))

@@ -22,6 +22,8 @@ from typing import Any, Mapping
 
 import numpy as np
 
+from portsim.util.output import mark_output_dir
+
 RUN_FILE = "run.json"
 KPIS_FILE = "kpis.json"
 
@@ -75,6 +77,7 @@ class RunStore:
     def write(self, key: str, record: Mapping[str, Any], kpis: Mapping | None = None,
               files: Mapping[str, bytes] | None = None) -> Path:
         """Store one run atomically (replacing an earlier, failed attempt)."""
+        mark_output_dir(self.runs_dir.parent)  # the sweep's folder is portsim's from its first stored run
         self.runs_dir.mkdir(parents=True, exist_ok=True)
         tmp = Path(tempfile.mkdtemp(prefix=f".tmp-{key}-", dir=self.runs_dir))
         try:

@@ -33,6 +33,33 @@ def refuse_file(out: Path | str, option: str = "--out") -> Path:
     return p
 
 
+def check_store_dir(out: Path | str, option: str = "--out", legacy_file: str | None = None) -> Path:
+    """For folders that are added to rather than replaced (a sweep's store): refuse a file at `out`
+    or above it, and an existing non-empty folder without the marker (someone else's). A folder
+    holding `legacy_file` (written by portsim before folders were marked) counts as portsim's.
+    Returns the absolute path. Writes nothing; `mark_output_dir` marks it once work is stored."""
+    raw = Path(out)
+    p = refuse_file(raw, option)
+    if p.is_dir():
+        try:
+            entries = [e.name for e in os.scandir(p)]
+        except OSError as exc:
+            raise PortsimInputError(f"{option} {raw}: cannot read the existing folder ({exc.strerror})") from None
+        if entries and MARKER_NAME not in entries and (legacy_file is None or legacy_file not in entries):
+            raise PortsimInputError(f"{option} {raw}: folder exists and was not written by portsim (no {MARKER_NAME}); "
+                                    "remove it or choose another")
+    return p
+
+
+def mark_output_dir(out_dir: Path) -> None:
+    """Create `out_dir` (and parents) if needed and put the marker in it."""
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    marker = out_dir / MARKER_NAME
+    if not marker.is_file():
+        marker.write_text(MARKER_TEXT)
+
+
 def check_output_dir(out_dir: Path | str, option: str = "--out") -> Path:
     """Raise PortsimInputError (one line naming `option`) unless `out_dir` can be written as a
     new folder or replaces one portsim wrote. Returns the absolute path. Writes nothing."""
