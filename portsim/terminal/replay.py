@@ -157,8 +157,13 @@ class StateLookup:
         frame = read_run_csv(carriers_csv, ("carrier_id", "state", "start_s", "end_s"), ("start_s", "end_s"))
         if fleet is not None and "fleet" in frame.columns:
             frame = frame[frame.fleet == fleet]
-        if frame.start_s.isna().any():
-            raise PortsimInputError(f"{carriers_csv}: column 'start_s', row {int(frame.start_s.isna().to_numpy().argmax()) + 2}: empty")
+        if frame.start_s.isna().any():  # rows named as in the file (the index survives the fleet filter)
+            raise PortsimInputError(f"{carriers_csv}: column 'start_s', row {int(frame.index[frame.start_s.isna().to_numpy().argmax()]) + 2}: empty")
+        unknown = ~frame.state.isin(list(STATE_COLOURS))
+        if unknown.any():
+            row = int(unknown.to_numpy().argmax())
+            raise PortsimInputError(f"{carriers_csv}: column 'state', row {int(frame.index[row]) + 2}: unknown state "
+                                    f"{frame.state.iloc[row]!r} (known: {', '.join(STATE_COLOURS)})")
         frame = frame.assign(end_s=frame.end_s.fillna(np.inf))
         for cid, g in frame.sort_values(["carrier_id", "start_s"], kind="stable").groupby("carrier_id", sort=False):
             self.intervals[str(cid)] = list(zip(g.start_s.astype(float), g.end_s.astype(float), g.state.astype(str)))
