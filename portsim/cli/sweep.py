@@ -56,6 +56,8 @@ def cmd_sweep(args) -> int:
         print(f"portsim: warning: --workers {workers}: more than the {cores} cores here (each run takes one); "
               f"using {cores}", file=sys.stderr)
         workers = cores
+    if workers is None and args.scheduler is None:
+        workers = cores  # the cores this process may use (its affinity), not every core of the machine
 
     from portsim.sweep.execute import dask_client, execute
     from portsim.sweep.outputs import write_results

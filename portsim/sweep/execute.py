@@ -24,6 +24,7 @@ import contextlib
 import io
 import logging
 import os
+import signal
 import socket
 import time
 import traceback
@@ -131,10 +132,34 @@ def dask_client(workers: int | None = None, scheduler: str | None = None):
             yield client
         return
     n = workers or os.cpu_count() or 1
-    with LocalCluster(n_workers=n, processes=True, threads_per_worker=1, dashboard_address=":0",
-                      silence_logs=logging.ERROR, env=worker_env(), preload=["portsim.sweep.worker_signals"]) as cluster:
+    # Ctrl-C reaches the whole process group: a worker still importing (before its preload,
+    # `worker_signals`, makes it ignore SIGINT) printed a KeyboardInterrupt traceback. So SIGINT
+    # is blocked in this thread while the cluster starts: the cluster's threads, and the worker
+    # processes they spawn, inherit the blocked mask and never take it. Another thread of ours
+    # may still take it, so the signal is also held (`signals.hold`) and raised once the cluster
+    # is up, which then closes it: no half-started cluster, no leaked semaphores.
+    # (multiprocessing's resource tracker, started with the first worker, unblocks SIGINT in the
+    # thread that starts it: started here first, it leaves the mask alone.)
+    from multiprocessing import resource_tracker
+
+    from portsim.util import signals
+
+    resource_tracker.ensure_running()
+    cluster = None
+    try:
+        previous = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
+        signals.hold()
+        try:
+            cluster = LocalCluster(n_workers=n, processes=True, threads_per_worker=1, dashboard_address=":0",
+                                   silence_logs=logging.ERROR, env=worker_env(), preload=["portsim.sweep.worker_signals"])
+        finally:
+            signal.pthread_sigmask(signal.SIG_SETMASK, previous)
+            signals.release()  # a Ctrl-C (or SIGTERM) meanwhile is raised here
         with Client(cluster, set_as_default=False) as client:
             yield client
+    finally:
+        if cluster is not None:
+            cluster.close()
 
 
 def execute(sweep: Sweep, out_dir: Path, client, bar=None, task: Callable[[dict], dict] = run_task,
