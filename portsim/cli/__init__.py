@@ -41,6 +41,16 @@ class _Parser(argparse.ArgumentParser):
     def error(self, message: str):
         self.exit(EXIT_INPUT, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
 
+    def _get_values(self, action, arg_strings):
+        # `--duration=--`: Python 3.11's argparse drops the "--" as if it ended the options and
+        # hands the command an empty list, past the option's type check (a TypeError later).
+        # An option's one value of "--" is a value like any other, checked by its type.
+        if action.option_strings and action.nargs is None and arg_strings == ["--"]:
+            value = self._get_value(action, "--")
+            self._check_value(action, value)
+            return value
+        return super()._get_values(action, arg_strings)
+
 
 def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(prog="portsim", description=DESCRIPTION, epilog=EPILOG,

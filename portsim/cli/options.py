@@ -18,7 +18,7 @@ def number_arg(lo: float, hi: float, lo_open: bool = True, hi_open: bool = False
             raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
         ok = math.isfinite(v) and (v > lo if lo_open else v >= lo) and (v < hi if hi_open else v <= hi)
         if not ok:
-            raise argparse.ArgumentTypeError(f"must be a finite number in {interval} (got {text})")
+            raise argparse.ArgumentTypeError(f"must be a finite number in {interval} (got {text.strip()})")
         return v
 
     parse.__name__ = "number"  # argparse names the type in its own messages
@@ -34,7 +34,7 @@ def int_arg(lo: int, hi: int):
         except ValueError:
             raise argparse.ArgumentTypeError(f"expected an integer, got {text!r}") from None
         if not lo <= v <= hi:
-            raise argparse.ArgumentTypeError(f"must be in {lo}..{hi} (got {text})")
+            raise argparse.ArgumentTypeError(f"must be in {lo}..{hi} (got {text.strip()})")
         return v
 
     parse.__name__ = "integer"

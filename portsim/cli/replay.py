@@ -17,7 +17,7 @@ def _time_arg(text: str) -> float:
     except ValueError:
         raise argparse.ArgumentTypeError(f"expected seconds, got {text!r}") from None
     if not (math.isfinite(v) and v >= 0):
-        raise argparse.ArgumentTypeError(f"must be a finite number of seconds >= 0 (got {text})")
+        raise argparse.ArgumentTypeError(f"must be a finite number of seconds >= 0 (got {text.strip()})")
     return v
 
 
@@ -27,7 +27,7 @@ def _fps_arg(text: str) -> float:
     except ValueError:
         raise argparse.ArgumentTypeError(f"expected frames per second, got {text!r}") from None
     if not (math.isfinite(v) and 1 <= v <= 100):
-        raise argparse.ArgumentTypeError(f"must be in [1, 100] (got {text})")
+        raise argparse.ArgumentTypeError(f"must be in [1, 100] (got {text.strip()})")
     return v
 
 

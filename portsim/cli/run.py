@@ -27,7 +27,7 @@ def duration_arg(text: str) -> float:
     except ValueError:
         raise argparse.ArgumentTypeError(f"expected seconds, got {text!r}") from None
     if not (math.isfinite(v) and 0 < v <= DURATION_MAX_S):
-        raise argparse.ArgumentTypeError(f"must be in (0, {DURATION_MAX_S:g}] s (got {text})")
+        raise argparse.ArgumentTypeError(f"must be in (0, {DURATION_MAX_S:g}] s (got {text.strip()})")
     return v
 
 
@@ -38,7 +38,7 @@ def seed_arg(text: str) -> int:
     except ValueError:
         raise argparse.ArgumentTypeError(f"expected an integer, got {text!r}") from None
     if not 0 <= v <= SEED_MAX:
-        raise argparse.ArgumentTypeError(f"must be in 0..{SEED_MAX} (got {text})")
+        raise argparse.ArgumentTypeError(f"must be in 0..{SEED_MAX} (got {text.strip()})")
     return v
 
 
