@@ -416,6 +416,8 @@ def test_the_hand_written_run_folder_replays(tmp_path, capsys):
     ("handover_points.csv", "point_id,kind,x_m,y_m\ncrane_0,crane,x,0\n", "handover_points.csv: column 'x_m', row 2: not a number ('x')"),
     ("sumo_dual/fcd.xml", '<fcd-export>\n  <timestep time="0.00">\n    <vehic', "sumo_dual/fcd.xml: not a readable SUMO FCD file"),
     ("sumo_dual/portsim.sumocfg", "<configuration>", "sumo_dual/portsim.sumocfg: missing or unreadable (it names the network)"),
+    ("sumo_dual/loop.net.xml", (LOOP / "loop.net.xml").read_bytes()[:2000],
+     "sumo_dual/loop.net.xml: not a readable SUMO network (SAXParseException"),
 ])
 def test_d12_replay_of_a_malformed_run_file(tmp_path, capsys, name, content, message):
     run = fake_run(tmp_path)
