@@ -6,7 +6,8 @@ Each subcommand lives in its own module exposing `add_parser(subparsers)`; the p
 `func(args) -> int` does the work. Exit codes: 0 done; 2 bad input (a scenario, a job list, an
 option), reported as one line naming the file or option and the key; 130 interrupted (Ctrl-C);
 143 terminated (SIGTERM). On 2, 130 and 143 nothing is written: output folders are built in a
-temp folder that is removed, and SUMO is closed.
+temp folder that is removed, and SUMO is closed (an interrupted sweep keeps its finished runs and
+says so).
 """
 from __future__ import annotations
 
@@ -40,6 +41,16 @@ class _Parser(argparse.ArgumentParser):
     def error(self, message: str):
         self.exit(EXIT_INPUT, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
 
+    def _get_values(self, action, arg_strings):
+        # `--duration=--`: Python 3.11's argparse drops the "--" as if it ended the options and
+        # hands the command an empty list, past the option's type check (a TypeError later).
+        # An option's one value of "--" is a value like any other, checked by its type.
+        if action.option_strings and action.nargs is None and arg_strings == ["--"]:
+            value = self._get_value(action, "--")
+            self._check_value(action, value)
+            return value
+        return super()._get_values(action, arg_strings)
+
 
 def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(prog="portsim", description=DESCRIPTION, epilog=EPILOG,
@@ -69,9 +80,9 @@ def main(argv: list[str] | None = None) -> int:
             one_line = str(exc).replace("\r", "\\r").replace("\n", "\\n")  # a key may hold a newline
             print(f"portsim: error: {one_line}", file=sys.stderr)
             return exc.exit_code
-        except KeyboardInterrupt:
-            print("portsim: interrupted; nothing written", file=sys.stderr)
+        except KeyboardInterrupt as exc:  # a command that keeps something says what in `exc.kept`
+            print(f"portsim: interrupted; {getattr(exc, 'kept', 'nothing written')}", file=sys.stderr)
             return EXIT_INTERRUPTED
-        except signals.Terminated:
-            print("portsim: terminated (SIGTERM); nothing written", file=sys.stderr)
+        except signals.Terminated as exc:
+            print(f"portsim: terminated (SIGTERM); {getattr(exc, 'kept', 'nothing written')}", file=sys.stderr)
             return EXIT_TERMINATED
