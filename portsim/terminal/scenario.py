@@ -324,7 +324,7 @@ def load_terminal_scenario(path: Path, duration_s: float | None = None, seed: in
                              formation_mode=formation_mode, noise=noise, noise_seed=run_seed)
 
     small_vehicle = replace(SMALL_AGV, body=geom, steer_max_rad=limits.steer_max_rad)
-    variants = (FleetVariant(single_vehicle, fleet_settings(single_vehicle), driving["single"]),) if workload is not None else ()
+    variants = (FleetVariant(single_vehicle, fleet_settings(single_vehicle), driving["single"]),)
     config = TerminalConfig(net_file=net_file, points=points, units=tuple(units),
                          duration_s=run_duration,
                          sumo_step_s=sumo_step, control_substeps=int(round(substeps)), seed=run_seed,
