@@ -8,7 +8,8 @@ import pytest
 from hypothesis import given, settings, strategies as st
 
 from portsim.core.paths import path_from_polyline, profile_time_s, speed_profile
-from portsim.terminal.ops import Assignment, NearestFirst, Request, TerminalOps, TravelTime
+from portsim.terminal.ops import TerminalOps
+from portsim.terminal.dispatch import Assignment, NearestFirst, Request, TravelTime
 from portsim.terminal.workload import BlockSpec, CraneSpec, Job
 
 BLOCKS = [BlockSpec("block_0", 10.0), BlockSpec("block_1", 10.0)]
@@ -258,7 +259,7 @@ def test_the_traffic_factor_is_the_fleets_own_runs_against_their_etas():
 def test_a_round_counts_the_etas_of_its_own_earlier_moves():
     # at 0 s crane_0 is ready for J0, whose carrier A is 200 s away: J1 is then needed at 300 s,
     # not at 100 s, so its carrier B (50 s away, slack 60 s) is not sent yet
-    from portsim.terminal.ops import FirstIdle
+    from portsim.terminal.dispatch import FirstIdle
 
     d = {"A": 1000.0, "B": 250.0}
     ops = TerminalOps(_discharges(2), [CRANE], BLOCKS, "dual", ["A", "B"], policy=FirstIdle(),

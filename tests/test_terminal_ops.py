@@ -5,7 +5,8 @@ import math
 
 import pytest
 
-from portsim.terminal.ops import Assignment, FirstIdle, Leg, NearestFirst, Request, TerminalOps, TravelTime, make_policy
+from portsim.terminal.ops import TerminalOps
+from portsim.terminal.dispatch import Assignment, FirstIdle, Leg, NearestFirst, Request, TravelTime, make_policy
 from portsim.terminal.workload import BlockSpec, CraneSpec, Job
 
 BLOCKS = [BlockSpec("block_0", 10.0), BlockSpec("block_1", 10.0)]

@@ -1,7 +1,7 @@
 """`python -m portsim run NAME`: a terminal scenario co-simulated with SUMO.
 
 With a `[workload]` the scenario is a terminal-operations run: the small-AGV fleet ("dual") and
-the single 15 m AGV baseline ("single") each work the same job list in their own SUMO run, and
+the single 15 m AGVs ("single") each work the same job list in their own SUMO run, on one loop, and
 the comparison is written (`portsim.terminal.run`). Without one, fixed units cycle through
 handover points (`portsim.cosim.loop.MissionDirector`).
 """

@@ -2,7 +2,7 @@
 
 An **emergency stop** is an episode of braking harder than `EMERGENCY_DECEL_MPS2`, the
 deceleration measured over one sample interval of the speed trace (one SUMO step, 0.1 s, in the
-co-simulation and in the baseline alike): (v[k-1] - v[k]) / dt > threshold. An episode starts at
+fleet loop for both fleets alike): (v[k-1] - v[k]) / dt > threshold. An episode starts at
 the first sample beyond the threshold and lasts while the following samples stay beyond it;
 one event per vehicle per episode.
 

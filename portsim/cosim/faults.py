@@ -6,7 +6,7 @@ driver), stands, and moves again when the fault ends; vehicles behind it yield b
 rules (the gap ahead for the small AGVs, SUMO's car-following for the 15 m AGVs). A fault that
 lasts longer than `reassign_after_s` while its carrier has no box on board hands the task to
 other carriers; the repaired AGV then returns to service. The loops apply the motion
-(`portsim.cosim.loop`, `portsim.terminal.baseline`), the directors the task side; both log here.
+(`portsim.cosim.loop`, both fleets), the directors the task side; both log here.
 
 faults.csv (`FAULT_COLUMNS`): agv, start_s, end_s, where (the road it stood on: an edge id,
 "buffer" when parked in a bay), x_m, y_m (where it stopped), task (the task it had, "" none),

@@ -496,7 +496,6 @@ class Cosimulation:
         """SUMO's collision list and our own body-outline overlap check of the AGVs on the road."""
         rec, ids = self.recorder, self.ids
         rec.sumo_collisions(t_s, self.bridge.collisions())
-        g = self.cfg.geometry
         if self.parked.any():
             on = np.flatnonzero(~self.parked)
             xf, yf, hf = xf[on], yf[on], hf[on]

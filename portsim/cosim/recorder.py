@@ -1,7 +1,6 @@
 """What a fleet's SUMO run logs, for both fleets: one recorder, one result type.
 
-The small-AGV co-simulation (`portsim.cosim.loop`) and the 15 m baseline
-(`portsim.terminal.baseline`) feed the same `Recorder` every step: collisions (one row per
+The fleet loop (`portsim.cosim.loop`), for either fleet, feeds a `Recorder` every step: collisions (one row per
 vehicle pair and source), every vehicle's speed (emergency stops are found in that trace by the
 one rule, `portsim.core.safety.emergency_stops`), the road area the fleet covers, lane occupancy
 at a fixed interval, dockings and faults (`portsim.cosim.faults.FaultLog`). `Recorder.result`

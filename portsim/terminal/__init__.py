@@ -1,8 +1,11 @@
 """Layer 5, `terminal`: terminal operations and the two-fleet comparison.
 
-Owns: jobs, cranes and blocks (`workload`), dispatch and pairing, fleet-agnostic (`ops`), the
-small-AGV fleet on jobs (`dual_fleet`), the single 15 m AGV baseline (`baseline`), KPIs
-(`kpis`), terminal scenario files (`scenario`), the two-fleet run (`run`) and its figures
-(`figures`).
+Owns the rules, pure and fleet-agnostic: jobs, cranes and blocks (`workload`), the crane model, task
+bookkeeping and dispatch rounds (`ops`), the dispatch policies and travel estimates (`dispatch`),
+buffer bays and carrier ids (`spots`), energy (`energy`), KPIs (`kpis`).
+The fleets on them: the director that drives either fleet's carriers through their tasks on the
+one fleet loop, lone AGVs and small-AGV pairs alike (`dual_fleet`); the scenario's configuration
+and a fleet's run (`config`), terminal scenario files (`scenario`), the two-fleet run (`run`), its
+figures (`figures`) and `replay`.
 May import: every layer below (`util`, `core`, `config`, `network`, `sumo`, `cosim`).
 """

@@ -1,16 +1,16 @@
-"""The small-AGV fleet on terminal work: jobs from `TerminalOps`, lone AGVs and paired formations.
+"""Either fleet on terminal work: jobs from `TerminalOps`, lone AGVs and small-AGV pairs.
 
-A director for `portsim.cosim.loop.Cosimulation`. The same `TerminalOps` (fleet "dual") that the
-15 m baseline uses dispatches the jobs: a 20 ft job to one small AGV, a 40/45 ft job to two (who
-leads: where the pair meets, below).
+The director (`OpsDirector`) for `portsim.cosim.loop.Cosimulation`, the same for both fleets.
+`TerminalOps` dispatches the jobs: for the small AGVs (fleet "dual") a 20 ft job to one, a
+40/45 ft job to two (who leads: where the pair meets, below); for the 15 m AGVs (fleet "single")
+every task to one lone AGV, which never pairs.
 
 No depot trips
 --------------
 A carrier that finishes a task is offered to the dispatcher where it stands (at the drop-off
 spot) in the same step; only when there is no work for it does it drive to the nearest free
-buffer bay, park there off the road and wait to be dispatched from the bay. The 15 m baseline
-does the same (`portsim.terminal.baseline`). Lone AGVs and pairs kept coupled set off from the
-drop-off spot.
+buffer bay, park there off the road and wait to be dispatched from the bay. Lone AGVs (either
+fleet) and pairs kept coupled set off from the drop-off spot.
 
 Dispatch estimates. The dispatcher (`TerminalOps.dispatch`) sends a task only when its unit
 would reach the pick-up at most `slack_s` before it is needed there; the director gives it the
@@ -46,8 +46,8 @@ Life of a pair task
 
 Lone AGVs (20 ft) drive from where they stand to the pick-up, then the drop-off.
 
-Buffer. Idle AGVs stand *off the road* in buffer bays, as the baseline's 15 m AGVs do with
-SUMO's parking flag: a parked small AGV is taken out of SUMO and out of the traffic checks, and
+Buffer. Idle AGVs of both fleets stand *off the road* in buffer bays: a parked AGV is taken out
+of SUMO and out of the traffic checks, and
 put back on the lane when it leaves, once no other AGV is within `unpark_clearance_m` of its bay.
 
 Faults (`portsim.cosim.faults`; the loop brakes the unit). A carrier in a fault is not
@@ -75,7 +75,8 @@ from portsim.core.docking import leader_stop_offset
 from portsim.cosim.director import DirectorHost
 from portsim.cosim.loop import ROUTE_MIN_AHEAD_M
 from portsim.terminal.energy import CONTAINER_MASS_KG, SMALL_AGV_ENERGY, EnergyMeter, EnergySpec
-from portsim.terminal.ops import Task, TerminalOps
+from portsim.terminal.ops import TerminalOps
+from portsim.terminal.dispatch import Task
 from portsim.terminal.spots import BufferBays, SpotBook, StandstillMeter
 
 FORMATION_COLUMNS = ["pairing_id", "task_id", "leader_id", "follower_id", "start_s", "formed_s", "formed_distance_m",

@@ -20,7 +20,8 @@ from portsim.util.output import write_csv
 from portsim.network.net import load_buffers
 from portsim.sumo.bridge import SumoBridge
 from portsim.terminal.spots import buffer_bays, carrier_ids, depot_slots
-from portsim.terminal.ops import TerminalOps, TravelTime, make_policy
+from portsim.terminal.ops import TerminalOps
+from portsim.terminal.dispatch import TravelTime, make_policy
 
 FLEETS = ("dual", "single")
 

@@ -21,7 +21,7 @@ from portsim.util.errors import PortsimInputError
 from portsim.util.resources import find, resolve_toml, shipped_dir
 from portsim.terminal.config import TerminalConfig
 from portsim.terminal.energy import read_energy
-from portsim.terminal.ops import POLICY_NAMES
+from portsim.terminal.dispatch import POLICY_NAMES
 from portsim.terminal.workload import DispatchSettings
 from portsim.cosim.fleet import FleetSettings
 from portsim.network.net import NETWORKS_DIR, load_handover_points, load_net, require_net_file
