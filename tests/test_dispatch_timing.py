@@ -267,3 +267,29 @@ def test_a_round_counts_the_etas_of_its_own_earlier_moves():
     assert ops._candidate(0.0)[1] == pytest.approx(300.0)
     assert ops.dispatch(189.9, ["B"], lambda c, p: d[c]) == []  # needed in 110.1 s: 60.1 s early
     assert [x.job_ids for x in ops.dispatch(190.0, ["B"], lambda c, p: d[c])] == [("J1",)]
+
+
+def test_the_slack_rule_scales_the_eta_by_the_traffic_factor():
+    # five empty runs of 100 m (ETA 100 / 5 = 20 s) took 40 s each: traffic factor 200 / 100 = 2.
+    # Then crane_t works J0 40..50 s, so J1 is needed at 50 + 90 = 140 s, 100 s after now (40 s).
+    # With slack 30 s a carrier goes when 2 x ETA + 30 >= 100, i.e. ETA >= 35 s (175 m or more):
+    # at 150 m (ETA 30 s, 60 s with traffic) it waits, at 250 m (ETA 50 s, 100 s) it goes; the
+    # raw ETA would have held both (30 + 30 and 50 + 30 < 100)
+    n = 5
+    cranes = [CraneSpec(f"crane_{k}", 36.0, 10.0) for k in range(n)] + [CraneSpec("crane_t", 36.0, 10.0)]
+    jobs = [Job(f"R{k}", "discharge", 20, f"crane_{k}", "block_0") for k in range(n)] + _discharges(2, crane="crane_t")
+    ops = TerminalOps(jobs, cranes, BLOCKS, "dual", [f"C{k}" for k in range(n)] + ["A", "B"], travel=TravelTime(5.0),
+                      slack_s=30.0)
+    runs = [ops.dispatch(0.0, [f"C{k}"], lambda c, p: 100.0)[0] for k in range(n)]
+    assert [r.job_ids for r in runs] == [(f"R{k}",) for k in range(n)]
+    for k, r in enumerate(runs):
+        ops.carrier_docked(40.0, r.task_id, f"crane_{k}")
+    assert ops.traffic_factor == pytest.approx((n * 40.0) / (n * 20.0), rel=1e-12)
+    (t0,) = ops.dispatch(40.0, ["A"], lambda c, p: 0.0)
+    ops.carrier_docked(40.0, t0.task_id, "crane_t")  # handover 40..50; a run of 0 s is no traffic sample
+    assert ops.traffic_factor == pytest.approx(2.0, rel=1e-12)
+    assert ops._candidate(40.0)[1] == pytest.approx(50.0 + 90.0)
+    assert ops.dispatch(40.0, ["B"], lambda c, p: 150.0) == []
+    assert ops.dispatch(40.0, ["B"], lambda c, p: 174.0) == []  # ETA 34.8 s: 2 x 34.8 + 30 = 99.6 < 100
+    assert [x.job_ids for x in ops.dispatch(40.0, ["B"], lambda c, p: 250.0)] == [("J1",)]
+    assert ops.jobs_frame().set_index("job_id").loc["J1", "pickup_eta_s"] == pytest.approx(40.0 + 2.0 * 250.0 / 5.0)

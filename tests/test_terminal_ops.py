@@ -146,6 +146,59 @@ def test_block_handover_and_full_task_states():
     assert (tf.carrier_ids, tf.leader_id, tf.job_ids, tf.assigned_s, tf.done_s) == ("B A", "B", "J1", 5.0, 92.0)
 
 
+def test_task_done_frees_both_carriers_of_a_pair():
+    # a 40 ft load by the pair (B leads, A follows): when the task is done both are idle, both
+    # are off duty, and the next 40 ft job can take the pair again
+    cranes = [CraneSpec("crane_0", 36.0, 10.0)]
+    jobs = [Job("J1", "load", 40, "crane_0", "block_1"), Job("J2", "load", 40, "crane_0", "block_1")]
+    ops = TerminalOps(jobs, cranes, BLOCKS, "dual", ["A", "B"], policy=FirstIdle())
+    (t,) = ops.dispatch(5.0, ["B", "A"], lambda c, p: 40.0)
+    assert (t.leader_id, t.follower_id) == ("B", "A")
+    ops.carrier_docked(25.0, t.task_id, "block_1")  # block handover 25..35
+    assert ops.leg_done(35.0, t.task_id)
+    ops.carrier_docked(80.0, t.task_id, "crane_0")  # crane handover 80..90
+    assert ops.leg_done(90.0, t.task_id)
+    ops.task_done(92.0, t.task_id)
+    assert [ops.carrier_task(c) for c in ("A", "B")] == [None, None]
+    assert [ops.on_duty(c) for c in ("A", "B")] == [False, False]
+    cf = ops.carrier_frame(100.0)
+    for cid in ("A", "B"):
+        last = cf[cf.carrier_id == cid].iloc[-1]
+        assert (last.state, last.start_s, last.end_s) == ("idle", 92.0, 100.0), cid
+    # the follower's time: idle 0..5, empty 5..25, handover 25..35, loaded 35..80, handover 80..90, empty 90..92
+    a = cf[cf.carrier_id == "A"]
+    assert float((a.end_s - a.start_s)[a.state == "idle"].sum()) == 5.0 + 8.0
+    (t2,) = ops.dispatch(100.0, ["A", "B"], lambda c, p: 40.0)
+    assert t2.job_ids == ("J2",) and sorted(t2.carrier_ids) == ["A", "B"]
+
+
+def test_crane_frame_with_a_move_in_progress_at_the_end():
+    # cycle 100 s, handling 10 s; the crane is ready at 0, J0's carrier docks at 30 (handover
+    # 30..40), J1 is ready at 40 + 90 = 130, its carrier docks at 150 (handover 150..160)
+    cranes = [CraneSpec("crane_0", 36.0, 10.0)]
+    jobs = [Job("J0", "discharge", 40, "crane_0", "block_0"), Job("J1", "discharge", 40, "crane_0", "block_0")]
+    ops = TerminalOps(jobs, cranes, BLOCKS, "single", ["S1", "S2"], policy=FirstIdle())
+    t0, t1 = ops.dispatch(0.0, ["S1", "S2"], lambda c, p: 0.0)
+    ops.carrier_docked(30.0, t0.task_id, "crane_0")
+    ops.step(35.0)
+    # at 35 s J0's handover is in progress: not a move done, but the 30 s the crane waited for it count
+    c = ops.crane_frame(35.0).iloc[0]
+    assert (c.moves, c.teu, c.moves_left) == (0, 0, 2)
+    assert c.wait_s == 30.0 - 0.0 and c.busy_s == 35.0 - 30.0 and c.idle_s == 0.0 and c.work_end_s == 35.0
+    assert ops.leg_done(40.0, t0.task_id)
+    ops.carrier_docked(150.0, t1.task_id, "crane_0")
+    ops.step(155.0)
+    c = ops.crane_frame(155.0).iloc[0]
+    assert (c.moves, c.teu, c.moves_left) == (1, 2, 1)
+    assert c.wait_s == (30.0 - 0.0) + (150.0 - 130.0)
+    assert c.busy_s == (130.0 - 30.0) + (155.0 - 150.0) and c.idle_s == 155.0 - 105.0 - 50.0
+    assert c.work_end_s == 155.0
+    ops.step(200.0)
+    c = ops.crane_frame(200.0).iloc[0]
+    assert (c.moves, c.teu, c.moves_left) == (2, 4, 0)
+    assert c.wait_s == 50.0 and c.busy_s == 100.0 + (200.0 - 150.0) and c.work_end_s == 200.0  # J1's cycle ends at 260
+
+
 def test_out_of_order_arrivals_do_not_deadlock_the_crane():
     cranes = [CraneSpec("crane_0", 36.0, 10.0)]
     # same category (discharge 40): the later job's carrier is served at once
