@@ -45,7 +45,7 @@ def test_zone_of():
 
 
 def test_kpis_by_hand():
-    k = compute_kpis("single", **frames(), duration_s=100.0, emergency_stops=4, vehicle_width_m=3.0, lane_interval_s=10.0,
+    k = compute_kpis("single", **frames(), duration_s=100.0, emergency_stops=4, road_area_m2s=2100.0,
                      points=["crane_0", "crane_1", "block_0"])
     m = k["metrics"]
     assert m["jobs_completed"] == 2 and m["teu_completed"] == 3
@@ -61,7 +61,7 @@ def test_kpis_by_hand():
     assert m["mean_lane_occupancy"] == pytest.approx(0.175) and m["p95_lane_occupancy"] == pytest.approx(0.1 + 0.95 * 0.15)
     assert m["mean_lane_occupancy_apron"] == pytest.approx(0.2) and m["p95_lane_occupancy_apron"] == pytest.approx(0.29)
     assert m["mean_lane_occupancy_yard"] == pytest.approx(0.1) and m["p95_lane_occupancy_yard"] == pytest.approx(0.19)
-    assert m["road_area_m2s"] == pytest.approx(70.0 * 3.0 * 10.0)
+    assert m["road_area_m2s"] == 2100.0  # the loop's measurement, passed through
     q = k["queues"]
     assert q["crane_0"] == {"max": 2.0, "mean": pytest.approx(0.5)}  # 1 x 10 s + 2 x 20 s over 100 s
     assert q["block_0"] == {"max": 1.0, "mean": pytest.approx(0.4)}
@@ -74,7 +74,6 @@ def test_kpis_by_hand():
     assert d["straight"] == pytest.approx({"n": 2, "pos_err_mean_m": 0.02, "pos_err_p95_m": 0.029,
                                            "heading_err_max_rad": 0.02, "within_tol": 0.5})
     assert d["turning"]["within_tol"] == 0.0
-    assert m["road_area_m2s"] == compute_kpis("single", **frames(), duration_s=100.0, road_area_m2s=2100.0)["metrics"]["road_area_m2s"]
     text = kpis_json(k)
     assert text == kpis_json(k) and json.loads(text)["metrics"]["moves_per_hour"] == 5.0
 

@@ -18,8 +18,7 @@ queues) and the loop's logs (lanes: time_s, lane_id, occupancy; dockings in
   over sample times; "overall" uses every lane. A lane's zone comes from its edge id
   (`zone_of`, prefixes in `DEFAULT_ZONES`, a parameter); other lanes are zone "other".
 * **road_area_m2s**: sum over vehicles and time of length x width x dt of every vehicle on the
-  road (the loop computes it exactly each step and passes it). Fallback when not passed:
-  sum over samples and lanes of occupancy x lane length x vehicle width x sample interval.
+  road (the loop computes it exactly each step and passes it).
 * **queues**: per handover point, the number of units (a pair counts once) docking or docked and
   waiting there (ops queue_frame): max over positive-length intervals and time-weighted mean
   over the run; queue_max / queue_mean over points (max of maxima, mean of means).
@@ -127,15 +126,6 @@ def lane_occupancy_kpis(lanes: pd.DataFrame, lane_lengths: Mapping[str, float],
             for z, series in zone_occupancy_series(lanes, lane_lengths, zones).items()}
 
 
-def road_area_from_lanes(lanes: pd.DataFrame, lane_lengths: Mapping[str, float], vehicle_width_m: float,
-                         interval_s: float) -> float:
-    """Fallback road area [m^2 s]: sum of occupancy x lane length x width x sample interval."""
-    if lanes.empty:
-        return 0.0
-    lengths = lanes.lane_id.map(lambda l: float(lane_lengths[l]))
-    return float((lanes.occupancy * lengths).sum() * vehicle_width_m * interval_s)
-
-
 def queue_kpis(queues: pd.DataFrame, start_s: float, end_s: float,
                points: Sequence[str] | None = None) -> dict[str, dict[str, float]]:
     """{point: {"max": ..., "mean": ...}} from the (time_s, point_id, queue) change log."""
@@ -181,13 +171,13 @@ def fault_kpis(faults: pd.DataFrame | None, end_s: float) -> dict[str, float]:
 
 def compute_kpis(fleet: str, jobs: pd.DataFrame, cranes: pd.DataFrame, carriers: pd.DataFrame, tasks: pd.DataFrame,
                  queues: pd.DataFrame, lanes: pd.DataFrame, lane_lengths: Mapping[str, float], dockings: pd.DataFrame,
-                 collisions: pd.DataFrame, duration_s: float, start_s: float = 0.0, emergency_stops: int = 0,
-                 road_area_m2s: float | None = None, vehicle_width_m: float | None = None,
-                 lane_interval_s: float | None = None, zones: Mapping[str, Sequence[str]] = DEFAULT_ZONES,
+                 collisions: pd.DataFrame, duration_s: float, *, road_area_m2s: float, start_s: float = 0.0,
+                 emergency_stops: int = 0, zones: Mapping[str, Sequence[str]] = DEFAULT_ZONES,
                  points: Sequence[str] | None = None, energy: Mapping[str, float] | None = None,
                  n_cranes: int | None = None, faults: pd.DataFrame | None = None) -> dict:
     """All KPIs of one fleet's run: {"fleet", "metrics" (flat, see METRICS), "cranes", "zones",
-    "queues", "docking"}. duration_s: simulated time of the run from start_s.
+    "queues", "docking"}. duration_s: simulated time of the run from start_s; road_area_m2s: the
+    loop's measured road area (`Recorder.road_area`).
     Only jobs whose drop-off handover ended within the run count as completed. energy: the fleet
     loop's totals (energy_kwh, empty_travel_m)."""
     end_s = start_s + duration_s
@@ -216,10 +206,6 @@ def compute_kpis(fleet: str, jobs: pd.DataFrame, cranes: pd.DataFrame, carriers:
     m["mean_lane_occupancy"], m["p95_lane_occupancy"] = occ["overall"]["mean"], occ["overall"]["p95"]
     for z in zones:
         m[f"mean_lane_occupancy_{z}"], m[f"p95_lane_occupancy_{z}"] = occ[z]["mean"], occ[z]["p95"]
-    if road_area_m2s is None:
-        if vehicle_width_m is None or lane_interval_s is None:
-            raise ValueError("road_area_m2s not given: pass vehicle_width_m and lane_interval_s for the fallback")
-        road_area_m2s = road_area_from_lanes(lanes, lane_lengths, vehicle_width_m, lane_interval_s)
     m["road_area_m2s"] = float(road_area_m2s)
     qk = queue_kpis(queues, start_s, end_s, points)
     m["queue_max"] = max((v["max"] for v in qk.values()), default=0.0)
