@@ -121,3 +121,137 @@ def test_comparison_frame():
     for name in ("moves_per_hour", "teu_per_hour", "qc_wait_s", "agv_utilization", "mean_lane_occupancy",
                  "p95_lane_occupancy", "road_area_m2s", "collisions"):
         assert name in r.index
+
+
+# ---------------------------------------------------------------- every comparison.csv metric by hand
+RUN_S = 3600.0  # a one-hour run from 0 s
+
+
+def hour_frames():
+    """One hand-built hour of a fleet: 2 cranes, 3 carriers, 6 jobs, 4 lanes, 3 handover points."""
+    cranes = pd.DataFrame([["q0", 20, 30, 0.0, 3240.0, 3000.0, 400.0, 200.0, 0, 0, 5],
+                           ["q1", 12, 15, 0.0, 2700.0, 2400.0, 300.0, 900.0, 1, 0, 0]], columns=CRANE_COLUMNS)
+    carriers = pd.DataFrame([["S1", "idle", 0, 600], ["S1", "empty", 600, 1400], ["S1", "loaded", 1400, 2600],
+                             ["S1", "waiting", 2600, 2900], ["S1", "docking", 2900, 3000], ["S1", "handover", 3000, 3600],
+                             ["S2", "idle", 0, 3600],
+                             ["S3", "empty", 0, 1000], ["S3", "loaded", 1000, 3000], ["S3", "handover", 3000, 3200],
+                             ["S3", "idle", 3200, 3600]], columns=CARRIER_COLUMNS)
+    tasks = pd.DataFrame([["T1", "S1", "S1", "J1", 2, 600.0, 1500.0], ["T2", "S3", "S3", "J2", 2, 0.0, 1300.0],
+                          ["T3", "S1", "S1", "J3", 2, 1500.0, math.nan], ["T4", "S3", "S3", "J5", 2, 3100.0, 3500.0]],
+                         columns=TASK_COLUMNS)
+    queues = pd.DataFrame([[100.0, "q0", 1], [400.0, "q0", 2], [700.0, "q0", 0],
+                           [1000.0, "q1", 1], [1000.0, "q1", 0], [2000.0, "q1", 1], [3000.0, "q1", 0],
+                           [3500.0, "b0", 3]], columns=QUEUE_COLUMNS)
+    occ = {0.0: (0.1, 0.2, 0.0, 0.5), 10.0: (0.3, 0.0, 0.2, 0.0), 20.0: (0.0, 0.4, 0.1, 1.0), 30.0: (0.2, 0.2, 0.3, 0.0)}
+    names = ["quay_0_0", "conn_1_0", "yard_3_0", ":j_0_0"]  # apron, apron, yard, other
+    lanes = pd.DataFrame([[t, lane, o] for t, row in occ.items() for lane, o in zip(names, row)],
+                         columns=["time_s", "lane_id", "occupancy"])
+    lengths = {"quay_0_0": 200.0, "conn_1_0": 100.0, "yard_3_0": 300.0, ":j_0_0": 20.0}
+    dockings = pd.DataFrame({"approach": ["straight", "turning", "straight", "straight", "turning"],
+                             "pos_err_m": [0.02, 0.10, 0.04, 0.06, 0.08], "heading_err_rad": [0.01, -0.03, 0.0, 0.02, 0.01],
+                             "within_tol": [True, False, True, True, False]})
+    jobs = pd.DataFrame({"job_id": ["J1", "J2", "J3", "J4", "J5", "J6"], "size_ft": [20, 40, 45, 20, 40, 20],
+                         "teu": [1, 2, 2, 1, 2, 1], "assigned_s": [0.0, 100.0, 2000.0, 2999.0, 3100.0, math.nan],
+                         "dropoff_done_s": [500.0, 900.0, 3700.0, math.nan, 3500.0, math.nan]})
+    collisions = pd.DataFrame([[10.0, "a", "b", "sumo", "collision"], [20.0, "a", "c", "outline", "overlap"]],
+                              columns=["time_s", "vehicle_a", "vehicle_b", "source", "detail"])
+    faults = pd.DataFrame([["S1", 100.0, 250.0, "road", 0.0, 0.0, "T1", "resumed"],
+                           ["S3", 1000.0, 1400.0, "road", 0.0, 0.0, "T2", "reassigned"],
+                           ["S2", 3300.0, math.nan, "bay", 0.0, 0.0, "", "open"]],
+                          columns=["agv", "start_s", "end_s", "where", "x_m", "y_m", "task", "outcome"])
+    return dict(jobs=jobs, cranes=cranes, carriers=carriers, tasks=tasks, queues=queues, lanes=lanes,
+                lane_lengths=lengths, dockings=dockings, collisions=collisions, faults=faults)
+
+
+def hour_expected() -> dict[str, float]:
+    """Every metric of `hour_frames` by hand (energy: 96 kWh, 4000 m empty, 75.5 s standstill)."""
+    moves, teu = 20 + 12, 30 + 15
+    period_h = (3240.0 - 0.0) / 3600.0  # earliest crane start to latest work end
+    total = 3 * 3600.0  # carrier seconds
+    lanes_m = 200.0 + 100.0 + 300.0 + 20.0
+    # occupied vehicle metres per sample (occupancy x lane length)
+    overall = [0.1 * 200 + 0.2 * 100 + 0.0 * 300 + 0.5 * 20, 0.3 * 200 + 0.0 + 0.2 * 300 + 0.0,
+               0.0 + 0.4 * 100 + 0.1 * 300 + 1.0 * 20, 0.2 * 200 + 0.2 * 100 + 0.3 * 300 + 0.0]  # 50, 120, 90, 150
+    apron = [0.1 * 200 + 0.2 * 100, 0.3 * 200, 0.4 * 100, 0.2 * 200 + 0.2 * 100]  # 40, 60, 40, 60 of 300 m
+    yard = [0.0, 0.2 * 300, 0.1 * 300, 0.3 * 300]  # 0, 60, 30, 90 of 300 m
+    # p95 of 4 samples (numpy's linear rule): position 0.95 x 3 = 2.85 between the 3rd and 4th smallest
+    p95 = lambda v: sorted(v)[2] + 0.85 * (sorted(v)[3] - sorted(v)[2])  # noqa: E731
+    # queues over 3600 s: q0 1 x 300 s + 2 x 300 s; q1 1 x 1000 s (the 0 s one at 1000 s not); b0 3 x 100 s
+    queue_means = [(1 * 300 + 2 * 300) / 3600.0, (1 * 1000) / 3600.0, (3 * 100) / 3600.0]
+    return {
+        "jobs_completed": 3.0,  # J1, J2, J5 (J3 done after the end, J4 and J6 never)
+        "teu_completed": 1 + 2 + 2.0,
+        "moves_per_hour": moves / period_h, "teu_per_hour": teu / period_h, "crane_work_period_h": period_h,
+        "qc_wait_s": 400.0 + 300.0, "qc_wait_per_move_s": (400.0 + 300.0) / moves,
+        "agv_count": 3.0,
+        "agv_cycle_time_s": ((1500 - 600) + (1300 - 0) + (3500 - 3100)) / 3.0,  # T3 unfinished
+        "agv_utilization": (total - (600 + 3600 + 400)) / total,
+        "agv_loaded_share": (1200 + 2000) / total, "agv_empty_share": (800 + 1000) / total,
+        "agv_waiting_share": 300 / total, "agv_docking_share": 100 / total, "agv_handover_share": (600 + 200) / total,
+        "mean_lane_occupancy": sum(overall) / 4 / lanes_m, "p95_lane_occupancy": p95(overall) / lanes_m,
+        "mean_lane_occupancy_apron": sum(apron) / 4 / 300.0, "p95_lane_occupancy_apron": p95(apron) / 300.0,
+        "mean_lane_occupancy_yard": sum(yard) / 4 / 300.0, "p95_lane_occupancy_yard": p95(yard) / 300.0,
+        "road_area_m2s": 123456.5,
+        "queue_max": 3.0, "queue_mean": sum(queue_means) / 3,
+        "collisions": 2.0, "emergency_stops": 3.0,
+        "docking_n": 5.0, "docking_pos_err_mean_m": (0.02 + 0.10 + 0.04 + 0.06 + 0.08) / 5,
+        "docking_pos_err_p95_m": 0.08 + 0.8 * (0.10 - 0.08),  # position 0.95 x 4 = 3.8 in .02 .04 .06 .08 .10
+        "docking_within_tol": 3 / 5.0,
+        "agvs_per_crane": 3 / 2.0,  # n_cranes not given: the crane frame's 2
+        "empty_travel_per_move_m": 4000.0 / moves,
+        "energy_kwh": 96.0, "energy_kwh_per_move": 96.0 / moves, "energy_kwh_per_teu": 96.0 / teu,
+        "unfinished_early_jobs": 2.0,  # dispatched by 3000 s: J1, J2, J3, J4; J3 and J4 not done in the run
+        "max_standstill_outside_buffer_s": 75.5,
+        "n_faults": 3.0, "fault_downtime_s": (250 - 100) + (1400 - 1000) + (3600 - 3300.0),  # the open one to the end
+        "reassigned": 1.0,
+    }
+
+
+HOUR_ENERGY = {"energy_kwh": 96.0, "empty_travel_m": 4000.0, "max_standstill_outside_buffer_s": 75.5}
+
+
+def test_every_comparison_metric_by_hand():
+    expected = hour_expected()
+    assert list(expected) == [name for name, _ in METRICS]  # every metric of comparison.csv, in its order
+    m = compute_kpis("single", **hour_frames(), duration_s=RUN_S, road_area_m2s=123456.5, emergency_stops=3,
+                     energy=HOUR_ENERGY, points=["q0", "q1", "b0"])["metrics"]
+    for name, value in expected.items():
+        assert m[name] == pytest.approx(value, rel=1e-12, abs=1e-15), name
+    # the per-move and per-TEU figures apart (32 moves, 45 TEU)
+    assert m["empty_travel_per_move_m"] == 125.0 and m["energy_kwh_per_move"] == 3.0
+    assert m["energy_kwh_per_teu"] == pytest.approx(96.0 / 45.0, rel=1e-12)
+
+
+def test_comparison_csv_of_two_hand_built_fleets():
+    # the dual fleet: the same hour but 4 cranes counted, no collisions, no e-stops, no faults,
+    # 60 kWh and 2400 m empty, another road area; ratio = dual / single, NaN where single is 0
+    single = compute_kpis("single", **hour_frames(), duration_s=RUN_S, road_area_m2s=123456.5, emergency_stops=3,
+                          energy=HOUR_ENERGY, points=["q0", "q1", "b0"])
+    f = hour_frames()
+    f["collisions"], f["faults"] = f["collisions"].iloc[:0], None
+    dual = compute_kpis("dual", **f, duration_s=RUN_S, road_area_m2s=61728.25, emergency_stops=0, n_cranes=4,
+                        energy={"energy_kwh": 60.0, "empty_travel_m": 2400.0, "max_standstill_outside_buffer_s": 151.0},
+                        points=["q0", "q1", "b0"])
+    s_exp = hour_expected()
+    d_exp = {**s_exp, "road_area_m2s": 61728.25, "collisions": 0.0, "emergency_stops": 0.0, "agvs_per_crane": 3 / 4.0,
+             "empty_travel_per_move_m": 2400.0 / 32, "energy_kwh": 60.0, "energy_kwh_per_move": 60.0 / 32,
+             "energy_kwh_per_teu": 60.0 / 45, "max_standstill_outside_buffer_s": 151.0, "n_faults": 0.0,
+             "fault_downtime_s": 0.0, "reassigned": 0.0}
+    c = comparison_frame(dual, single)
+    assert list(c.columns) == COMPARISON_COLUMNS and list(c.metric) == list(s_exp)
+    assert list(c.unit) == [unit for _, unit in METRICS]
+    r = c.set_index("metric")
+    for name in s_exp:
+        assert r.loc[name, "single"] == pytest.approx(s_exp[name], rel=1e-12, abs=1e-15), name
+        assert r.loc[name, "dual"] == pytest.approx(d_exp[name], rel=1e-12, abs=1e-15), name
+    ratios = {"road_area_m2s": 0.5, "agvs_per_crane": 0.5, "empty_travel_per_move_m": 0.6, "energy_kwh": 0.625,
+              "energy_kwh_per_move": 0.625, "energy_kwh_per_teu": 0.625, "max_standstill_outside_buffer_s": 2.0}
+    for name in s_exp:
+        if name in ("collisions", "emergency_stops", "n_faults", "fault_downtime_s", "reassigned"):
+            assert r.loc[name, "ratio"] == 0.0, name  # dual 0 against a non-zero single
+        else:
+            assert r.loc[name, "ratio"] == pytest.approx(ratios.get(name, 1.0), rel=1e-12), name
+    back = comparison_frame(single, dual).set_index("metric").ratio  # single over a dual 0: NaN
+    assert all(math.isnan(back[name]) for name in ("collisions", "emergency_stops", "n_faults", "fault_downtime_s",
+                                                   "reassigned"))
+    assert back["energy_kwh"] == pytest.approx(96.0 / 60.0, rel=1e-12)
