@@ -6,6 +6,7 @@ and passed to the CLI with --scheduler; the runs are short (150 s simulated on t
 from __future__ import annotations
 
 import functools
+import json
 import logging
 import math
 import os
@@ -77,6 +78,55 @@ def test_mean_ci_is_the_t_interval():
     assert (lo, hi) == (pytest.approx(3.0 - half, rel=1e-9), pytest.approx(3.0 + half, rel=1e-9))
     assert mean_ci(np.array([7.0]))[:2] == (1, 7.0) and math.isnan(mean_ci(np.array([7.0]))[3])
     assert mean_ci(np.array([]))[0] == 0
+
+
+def test_mean_ci_of_skewed_samples_is_the_mean_not_the_median():
+    # 1, 2, 9: mean 4 (median 2), std sqrt((9 + 4 + 25) / 2) = sqrt(19), t(0.975, 2) = 4.302652730 (tables)
+    n, mean, std, lo, hi = mean_ci(np.array([1.0, 2.0, 9.0]))
+    half = 4.302652730 * math.sqrt(19.0) / math.sqrt(3.0)
+    assert (n, mean) == (3, 4.0) and std == pytest.approx(math.sqrt(19.0), rel=1e-12)
+    assert (lo, hi) == (pytest.approx(4.0 - half, rel=1e-9), pytest.approx(4.0 + half, rel=1e-9))
+    # 10, 10, 10, 50: mean 20 (median 10), std sqrt((3 x 100 + 900) / 3) = 20, t(0.975, 3) = 3.182446305
+    n, mean, std, lo, hi = mean_ci(np.array([10.0, 50.0, 10.0, 10.0]))
+    assert (n, mean, std) == (4, 20.0, 20.0)
+    assert (lo, hi) == (pytest.approx(20.0 - 3.182446305 * 10.0, rel=1e-9), pytest.approx(20.0 + 3.182446305 * 10.0, rel=1e-9))
+
+
+def test_summary_frame_of_hand_made_runs():
+    # loop_single: 4 points x seeds 1, 2, 3, fleet single. Point 0: 10, 10, 40 (mean 20, std
+    # sqrt((100 + 100 + 400) / 2) = sqrt(300)); point 1: 1, 2 and a failed run (mean 1.5, std
+    # sqrt(0.5), t(0.975, 1) = 12.706204736); points 2 and 3: every run failed
+    from portsim.sweep.summary import summary_frame
+
+    sweep = load_sweep(SWEEPS / "loop_single.toml")
+    values = {0: [10.0, 10.0, 40.0], 1: [1.0, 2.0, math.nan], 2: [math.nan] * 3, 3: [math.nan] * 3}
+    runs = pd.DataFrame([{"point": p, "seed": seed, "fleet": "single", "status": "ok" if math.isfinite(v) else "error",
+                          "moves_per_hour": v} for p, vs in values.items() for seed, v in zip((1, 2, 3), vs)])
+    s = summary_frame(sweep, runs, [("moves_per_hour", "moves/h")]).set_index("point")
+    assert list(s.n) == [3, 2, 0, 0] and list(s.n_failed) == [0, 1, 3, 3] and set(s.unit) == {"moves/h"}
+    half0 = 4.302652730 * math.sqrt(300.0) / math.sqrt(3.0)
+    assert (s.loc[0, "mean"], s.loc[0, "std"]) == (20.0, pytest.approx(math.sqrt(300.0), rel=1e-12))
+    assert (s.loc[0, "ci95_low"], s.loc[0, "ci95_high"]) == (pytest.approx(20.0 - half0, rel=1e-9),
+                                                             pytest.approx(20.0 + half0, rel=1e-9))
+    half1 = 12.706204736 * math.sqrt(0.5) / math.sqrt(2.0)
+    assert (s.loc[1, "mean"], s.loc[1, "ci95_low"], s.loc[1, "ci95_high"]) == (
+        1.5, pytest.approx(1.5 - half1, rel=1e-9), pytest.approx(1.5 + half1, rel=1e-9))
+    assert s.loc[[2, 3], ["mean", "std", "ci95_low", "ci95_high"]].isna().all().all()
+
+
+def test_a_failed_run_is_stored_but_not_done(tmp_path):
+    # resume runs what is not done: nothing stored, a failed run, a half-written run.json
+    store = RunStore(tmp_path)
+    assert store.read("k1") is None and not store.done("k1")
+    store.write("k1", {"status": "error", "error": "RuntimeError: boom"})
+    assert store.read("k1") == {"status": "error", "error": "RuntimeError: boom"} and not store.done("k1")
+    store.write("k1", {"status": "ok", "error": ""}, kpis={"metrics": {"moves_per_hour": 12.5}})
+    assert store.done("k1") and store.read("k1")["status"] == "ok"
+    assert json.loads((store.path("k1") / "kpis.json").read_text()) == {"metrics": {"moves_per_hour": 12.5}}
+    store.path("k2").mkdir()
+    (store.path("k2") / "run.json").write_text('{"status": "ok"')
+    assert store.read("k2") is None and not store.done("k2")
+    assert sorted(p.name for p in store.runs_dir.iterdir()) == ["k1", "k2"]  # no temporary folder left
 
 
 def test_crossings():
