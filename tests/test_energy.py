@@ -61,8 +61,9 @@ def test_regeneration_is_a_share_of_braking_energy():
 
 
 def test_the_default_small_and_15m_agvs_on_a_known_drive_by_hand():
-    # the documented defaults (a scenario without [energy]): small AGV 12 t, 1.5 kW; 15 m AGV 34 t,
-    # 3 kW; C_rr 0.010, drivetrain 0.85, regeneration 0.30; a 40 ft box 22 t, half on each of a pair.
+    # the documented defaults (a scenario without [energy]: Li-ion): small AGV 7.2 t chassis + 1.6 t
+    # pack = 8.8 t, 1.5 kW; 15 m AGV 22 t + 4 t = 26 t, 3 kW; C_rr 0.010, drivetrain 0.85,
+    # regeneration 0.30; a 40 ft box 22 t, half on each of a pair.
     # The drive: trapezoid_trace (18 m accelerating, 60 m cruising, 36 m braking; 6 m/s; 28 s)
     from pathlib import Path
 
@@ -78,17 +79,24 @@ def test_the_default_small_and_15m_agvs_on_a_known_drive_by_hand():
         accel, cruise, brake = kinetic + rolling_n * 18.0, rolling_n * 60.0, -kinetic + rolling_n * 36.0
         return (accel + cruise) / 0.85 + 0.30 * brake + aux_w * 28.0
 
-    # small AGV empty: 1/2 x 12 000 x 36 = 216 000 J, 12 000 x 9.81 x 0.01 = 1177.2 N:
-    # (237 189.6 + 70 632) / 0.85 - 0.3 x 173 620.8 + 42 000 = 352 056.8 J
-    assert by_hand(12000.0, 1500.0) == pytest.approx((237_189.6 + 70_632.0) / 0.85 - 0.3 * 173_620.8 + 42_000.0, rel=1e-12)
+    # small AGV empty: 1/2 x 8 800 x 36 = 158 400 J, 8 800 x 9.81 x 0.01 = 863.28 N:
+    # (173 939.04 + 51 796.8) / 0.85 - 0.3 x 127 321.92 + 42 000 = 269 375.0 J
+    assert by_hand(8800.0, 1500.0) == pytest.approx((173_939.04 + 51_796.8) / 0.85 - 0.3 * 127_321.92 + 42_000.0, rel=1e-12)
     meter = EnergyMeter(settings.small, 3)
     half_40ft = settings.container_mass_kg[40] / 2
     for k in range(1, len(v)):
         meter.step([v[k]] * 3, [0.0, half_40ft, 0.0], [True, True, False], DT_S)
-    assert meter.energy_j[0] == pytest.approx(by_hand(12000.0, 1500.0), rel=1e-9)
-    assert meter.energy_j[1] == pytest.approx(by_hand(12000.0 + 22000.0 / 2, 1500.0), rel=1e-9)
-    assert meter.energy_j[2] == pytest.approx(by_hand(12000.0, 0.0), rel=1e-9)  # off duty: no auxiliary power
+    assert meter.energy_j[0] == pytest.approx(by_hand(8800.0, 1500.0), rel=1e-9)
+    assert meter.energy_j[1] == pytest.approx(by_hand(8800.0 + 22000.0 / 2, 1500.0), rel=1e-9)
+    assert meter.energy_j[2] == pytest.approx(by_hand(8800.0, 0.0), rel=1e-9)  # off duty: no auxiliary power
     big = EnergyMeter(settings.single, 1)
     for k in range(1, len(v)):
         big.step([v[k]], [22000.0], [True], DT_S)
-    assert big.energy_j[0] == pytest.approx(by_hand(34000.0 + 22000.0, 3000.0), rel=1e-9)
+    assert big.energy_j[0] == pytest.approx(by_hand(26000.0 + 22000.0, 3000.0), rel=1e-9)
+    # lead-acid for both (`[energy] battery`): 12 t and 34 t, the same chassis with the heavier pack
+    lead = read_energy(Table(Path("scenario.toml"), {"energy": {"battery": "lead-acid"}}, ""))
+    assert (lead.small.empty_mass_kg, lead.single.empty_mass_kg) == (12000.0, 34000.0)
+    heavy = EnergyMeter(lead.small, 1)
+    for k in range(1, len(v)):
+        heavy.step([v[k]], [0.0], [True], DT_S)
+    assert heavy.energy_j[0] == pytest.approx(by_hand(12000.0, 1500.0), rel=1e-9)
