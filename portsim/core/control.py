@@ -89,7 +89,7 @@ def bank_interp(bank_s, bank_table, bank_offset, s_m, rows):
 
 
 # ---------------------------------------------------------------------------- the network fleet
-PROFILE_LOOKAHEAD_M = 0.5  # [m] the profile is read this far ahead too (it is 0 at a standing start)
+PROFILE_LOOKAHEAD_M = 0.5  # [m] the profile (and the envelope's bound) is read this far ahead too (it is 0 at a standing start)
 CAP_EXCESS_HARD_MPS = 0.5  # [m/s] above the traffic cap by more than this: brake at cap_brake_mps2
 
 
@@ -173,7 +173,8 @@ def fleet_substep(law: FleetLaw, st: FleetState, bank, pose_noise=None, gust_rad
         mx, my, mth = st.x_m, st.y_m, st.theta_rad
     else:
         mx, my, mth = st.x_m + pose_noise[:, 0], st.y_m + pose_noise[:, 1], st.theta_rad + pose_noise[:, 2]
-    x_vl, y_vl, h_vl, k_vl, v_prof = bank_interp(bs, bt, bo, st.s_vl_m, slice(None))
+    x_vl, y_vl, h_vl, k_vl, v_prof, v_bound = bank_interp(bs, bt, bo, st.s_vl_m, slice(None))
+    v_bound = np.maximum(v_bound, bank_interp(bs, bt, bo, st.s_vl_m + PROFILE_LOOKAHEAD_M, 5))
     hp = st.has_path
     ref_x = np.where(hp, x_vl, st.hold_x_m)
     ref_y = np.where(hp, y_vl, st.hold_y_m)
@@ -183,11 +184,15 @@ def fleet_substep(law: FleetLaw, st: FleetState, bank, pose_noise=None, gust_rad
     # path's last L_lvf are straight, as before every handover point, both are the same)
     ref_x[fol], ref_y[fol], ref_h[fol] = virtual_follower(mx[led], my[led], mth[led], c.spacing_m)
     k_fol = np.full(fol.size, np.nan)  # nan: the rigid reference (the leader's own yaw rate)
-    if c.path_mode and fol.size:
+    bound_fol = np.full(fol.size, np.inf)  # the envelope's bound where the follower is, on its leader's path
+    if fol.size:
         s_q = st.s_vl_m.copy()
         s_q[led] = st.s_vl_m[led] - c.spacing_m
-        px, py, ph, pk, _ = bank_interp(bs, bt, bo, s_q, slice(None))
+        px, py, ph, pk, _, pb = bank_interp(bs, bt, bo, s_q, slice(None))
         on_path = st.has_path[led] & (s_q[led] >= 0.0)
+        pb = np.maximum(pb, bank_interp(bs, bt, bo, s_q + PROFILE_LOOKAHEAD_M, 5))
+        bound_fol = np.where(on_path, pb[led], np.inf)
+    if c.path_mode and fol.size:
         ref_x[fol] = np.where(on_path, px[led], ref_x[fol])
         ref_y[fol] = np.where(on_path, py[led], ref_y[fol])
         ref_h[fol] = np.where(on_path, ph[led], ref_h[fol])
@@ -247,9 +252,13 @@ def fleet_substep(law: FleetLaw, st: FleetState, bank, pose_noise=None, gust_rad
         course_speed[fol] = sp
     # guard (not in the paper): a follower never closes on its own leader faster than it can stop
     # short of `pair_min_gap_m`; the SMC's y_e * omega_f term can ask for that in transients
-    cmd_cap = np.full(st.x_m.shape, np.inf)
+    # and no AGV drives faster than the envelope allows where it is (`core.paths.speed_bound`, read
+    # as the plan is, here and a lookahead on, so it never cuts below the plan): a controller closing
+    # a lag would otherwise take a curve above its lateral bound
+    cmd_cap = np.where(hp, v_bound, np.inf)
     body_gap = c.spacing_m - c.body_reach_m + err.x_e[fol]
-    cmd_cap[fol] = v_l + np.sqrt(2.0 * c.cap_brake_mps2 * np.maximum(body_gap - c.pair_min_gap_m, 0.0))
+    cmd_cap[fol] = np.minimum(v_l + np.sqrt(2.0 * c.cap_brake_mps2 * np.maximum(body_gap - c.pair_min_gap_m, 0.0)),
+                              bound_fol)
     x, y, th, v, w, ctrl_state, fifo = control_step(
         c.ctrl, st.ctrl_state, c.limits, st.x_m, st.y_m, st.theta_rad, st.speed_mps, st.omega_radps,
         err.x_e, err.y_e, err.theta_e, ref_v, ref_w, course_offset, course_speed, dt, speed_cmd_cap_mps=cmd_cap,

@@ -403,6 +403,12 @@ def _profile(bank_s, bank_table, g, i):
 
 
 @njit(cache=True)
+def _bound(bank_s, bank_table, g, i):
+    j = _seek(bank_s, g, i)
+    return _row(bank_table, 5, j, _weight(bank_s, g, j))
+
+
+@njit(cache=True)
 def bank_lookup(bank_s, bank_table, bank_offset, s_m, hint):
     """Rows of every unit at its (N, W) arc lengths: (5, N, W); `hint` (N,) start indices."""
     n, m = s_m.shape
@@ -438,7 +444,7 @@ def fleet_advance(n_sub, code, p, lim, sup, fc, bank_s, bank_table, bank_offset,
     ref_x, ref_y, ref_h, k_vl = np.empty(n), np.empty(n), np.empty(n), np.empty(n)
     ex, ey, eth = np.empty(n), np.empty(n), np.empty(n)
     ref_v, ref_w, off, csp, ccap = np.empty(n), np.empty(n), np.empty(n), np.empty(n), np.empty(n)
-    v_mid = np.empty(n)
+    v_mid, v_bound, bound_fol = np.empty(n), np.empty(n), np.empty(n)
     for sub in range(n_sub):
         # the poses the controllers see
         for i in range(n):
@@ -455,6 +461,7 @@ def fleet_advance(n_sub, code, p, lim, sup, fc, bank_s, bank_table, bank_offset,
             seg_index[i, 0] = j
             wt = _weight(bank_s, g, j)
             k_vl[i] = _row(bank_table, 3, j, wt)
+            v_bound[i] = _max(_row(bank_table, 5, j, wt), _bound(bank_s, bank_table, g + fc[F_LOOKAHEAD], j)) if has_path[i] else np.inf
             if has_path[i]:
                 ref_x[i] = _row(bank_table, 0, j, wt)
                 ref_y[i] = _row(bank_table, 1, j, wt)
@@ -469,13 +476,15 @@ def fleet_advance(n_sub, code, p, lim, sup, fc, bank_s, bank_table, bank_offset,
             ref_y[i] = my[led] - spacing * math.sin(mth[led])
             ref_h[i] = mth[led]
             k_f = np.nan
-            if path_mode:
-                s_q = s_vl[led] - spacing
-                g = bank_offset[led] + s_q
-                j = _seek(bank_s, g, seg_index[led, 1])
-                seg_index[led, 1] = j
-                if has_path[led] and s_q >= 0.0:
-                    wt = _weight(bank_s, g, j)
+            bound_fol[i] = np.inf
+            s_q = s_vl[led] - spacing
+            g = bank_offset[led] + s_q
+            j = _seek(bank_s, g, seg_index[led, 1])
+            seg_index[led, 1] = j
+            if has_path[led] and s_q >= 0.0:
+                wt = _weight(bank_s, g, j)
+                bound_fol[i] = _max(_row(bank_table, 5, j, wt), _bound(bank_s, bank_table, g + fc[F_LOOKAHEAD], j))
+                if path_mode:
                     ref_x[i] = _row(bank_table, 0, j, wt)
                     ref_y[i] = _row(bank_table, 1, j, wt)
                     ref_h[i] = _row(bank_table, 2, j, wt)
@@ -538,7 +547,7 @@ def fleet_advance(n_sub, code, p, lim, sup, fc, bank_s, bank_table, bank_offset,
                 vm = 0.0
             v_mid[i] = vm
             v_vl[i] = v_new if (active[i] and remaining > 1e-9) else 0.0
-            ccap[i] = np.inf
+            ccap[i] = v_bound[i]  # the envelope's bound where the AGV is (inf: no path)
             if leader_of[i] < 0:
                 ref_v[i] = vm
                 ref_w[i] = vm * k_vl[i]
@@ -548,7 +557,7 @@ def fleet_advance(n_sub, code, p, lim, sup, fc, bank_s, bank_table, bank_offset,
             led = leader_of[i]
             if led >= 0:
                 body_gap = spacing - fc[F_BODY_REACH] + ex[i]
-                ccap[i] = v[led] + math.sqrt(2.0 * fc[F_CAP_BRAKE] * _max(body_gap - fc[F_MIN_GAP], 0.0))
+                ccap[i] = _min(v[led] + math.sqrt(2.0 * fc[F_CAP_BRAKE] * _max(body_gap - fc[F_MIN_GAP], 0.0)), bound_fol[i])
         # the control step: controller, guard, limits, arc
         for i in range(n):
             g = gust[sub, i] if gusty else 0.0

@@ -85,6 +85,20 @@ def path_from_polyline(points_xy, spacing_m: float = DEFAULT_SPACING_M, smoothin
     return Path(s, x, y, heading, curvature)
 
 
+def speed_bound(path: Path, speed_max_mps: float, lateral_accel_mps2: float, yaw_accel_radps2: float = np.inf) -> np.ndarray:
+    """The envelope's static bound at every path sample, for a vehicle standing there: the speed
+    limit, v <= sqrt(a_lat / |kappa|) and v^2 |dkappa/ds| <= yaw_accel_radps2. The fleet loop caps
+    every AGV's speed command by it at the AGV's own place on its path (`speed_profile` adds the
+    acceleration, braking and a pair's trailing length on top)."""
+    s = path.s_m
+    kappa = np.abs(path.curvature_per_m)
+    v = np.minimum(speed_max_mps, np.sqrt(lateral_accel_mps2 / np.maximum(kappa, 1e-9)))
+    if np.isfinite(yaw_accel_radps2) and len(s) > 1:
+        dkappa = np.abs(np.gradient(path.curvature_per_m, s))
+        v = np.minimum(v, np.sqrt(yaw_accel_radps2 / np.maximum(dkappa, 1e-12)))
+    return v
+
+
 def speed_profile(path: Path, s_stop_m: float, speed_max_mps: float, accel_mps2: float, decel_mps2: float,
                   lateral_accel_mps2: float, speed_start_mps: float = 0.0, s_start_m: float = 0.0,
                   backend: str = "numpy", yaw_accel_radps2: float = np.inf, trailing_m: float = 0.0) -> np.ndarray:
@@ -96,11 +110,7 @@ def speed_profile(path: Path, s_stop_m: float, speed_max_mps: float, accel_mps2:
     speed), then a forward (acceleration) and a backward (braking) pass. Zero beyond the stop. `backend`
     "kernel": the two passes compiled (`portsim.core.kernel.speed_profile_passes`), same numbers."""
     s = path.s_m
-    kappa = np.abs(path.curvature_per_m)
-    v = np.minimum(speed_max_mps, np.sqrt(lateral_accel_mps2 / np.maximum(kappa, 1e-9)))
-    if np.isfinite(yaw_accel_radps2) and len(s) > 1:
-        dkappa = np.abs(np.gradient(path.curvature_per_m, s))
-        v = np.minimum(v, np.sqrt(yaw_accel_radps2 / np.maximum(dkappa, 1e-12)))
+    v = speed_bound(path, speed_max_mps, lateral_accel_mps2, yaw_accel_radps2)
     if trailing_m > 0 and len(s) > 1:  # the smallest bound over [s - trailing_m, s] (the path's start before it)
         n = int(np.ceil(trailing_m / (s[1] - s[0]))) + 1
         v = sliding_window_view(np.concatenate([np.full(n - 1, v[0]), v]), n).min(axis=1)

@@ -35,6 +35,8 @@ from portsim.core.supervisor import SupervisorConfig
 from portsim.cosim import traffic
 
 PATH_GAP_M = 1.0e6  # [m] arc-length offset between units' paths in the bank (keeps it monotonic)
+NO_BOUND_MPS = 1.0e9  # [m/s] the bound row where there is none (finite: the bank interpolates it)
+_STUB_ROWS = np.vstack([np.zeros((5, 2)), np.full((1, 2), NO_BOUND_MPS)])  # x, y, heading, curvature, profile, bound
 BACKENDS = ("kernel", "numpy")
 
 
@@ -46,21 +48,24 @@ class PathBank:
         self.paths: list[Path | None] = [None] * n_units
         self.profiles: list[np.ndarray | None] = [None] * n_units
         # each unit's part of the bank, (s, rows), made once per path: a rebuild only concatenates
-        self._parts = [(u * PATH_GAP_M + np.array([0.0, 1.0]), np.zeros((5, 2))) for u in range(n_units)]  # 1 m stubs
+        self._parts = [(u * PATH_GAP_M + np.array([0.0, 1.0]), _STUB_ROWS) for u in range(n_units)]  # 1 m stubs
         self._dirty = True
 
-    def set(self, unit: int, path: Path, speed_profile_mps: np.ndarray) -> None:
+    def set(self, unit: int, path: Path, speed_profile_mps: np.ndarray, speed_bound_mps: np.ndarray | None = None) -> None:
+        """`speed_bound_mps`: the envelope's static bound along the path (`core.paths.speed_bound`);
+        None: no bound (`NO_BOUND_MPS`)."""
         self.paths[unit] = path
         self.profiles[unit] = speed_profile_mps
+        bound = np.full(len(path.s_m), NO_BOUND_MPS) if speed_bound_mps is None else speed_bound_mps
         self._parts[unit] = (unit * PATH_GAP_M + path.s_m,
-                             np.vstack([path.x_m, path.y_m, path.heading_rad, path.curvature_per_m, speed_profile_mps]))
+                             np.vstack([path.x_m, path.y_m, path.heading_rad, path.curvature_per_m, speed_profile_mps, bound]))
         self._dirty = True
 
     def _build(self):
         s, fields = [a for a, _ in self._parts], [b for _, b in self._parts]
         self.start_index = np.concatenate([[0], np.cumsum([len(a) for a in s])[:-1]]).astype(np.int64)
         self.s = np.concatenate(s)
-        self.table = np.ascontiguousarray(np.concatenate(fields, axis=1))  # rows: x, y, heading, curvature, profile
+        self.table = np.ascontiguousarray(np.concatenate(fields, axis=1))  # rows: x, y, heading, curvature, profile, bound
         self.offset = np.arange(self.n) * PATH_GAP_M
         self._dirty = False
 
@@ -221,8 +226,9 @@ class AgvFleet:
         self.release(follower)
 
     # ------------------------------------------------------------------ references
-    def assign_path(self, agv: int, path: Path, profile_mps: np.ndarray, s_start_m: float, s_stop_m: float) -> None:
-        self.bank.set(agv, path, profile_mps)
+    def assign_path(self, agv: int, path: Path, profile_mps: np.ndarray, s_start_m: float, s_stop_m: float,
+                    bound_mps: np.ndarray | None = None) -> None:
+        self.bank.set(agv, path, profile_mps, bound_mps)
         st = self.st
         st.s_vl_m[agv] = s_start_m
         st.v_vl_mps[agv] = 0.0

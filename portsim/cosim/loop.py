@@ -23,7 +23,7 @@ from portsim.core.docking import docking_errors, leader_stop_offset, within_tole
 from portsim.core.geometry import BodyGeometry
 from portsim.core.kinematics import AgvState
 from portsim.network.net import HandoverPoint, lane_pose_at
-from portsim.core.paths import profile_time_s, speed_profile
+from portsim.core.paths import profile_time_s, speed_bound, speed_profile
 from portsim.cosim.director import Director
 from portsim.cosim.faults import FaultSettings, FaultSpec, active_faults, braking_distance_m
 from portsim.cosim.recorder import FleetResult, Recorder
@@ -368,7 +368,10 @@ class Cosimulation:
             return False
         rp, s_start, s_stop = routed
         profile = self._profile(rp, s_start, s_stop, paired=self.fleet.follower_of(agv) is not None)
-        self.fleet.assign_path(agv, rp.path, profile, s_start, s_stop)
+        d = self.cfg.driving
+        bound = speed_bound(rp.path, min(d.cruise_speed_mps, self.cfg.fleet.limits.speed_max_mps), d.lateral_accel_mps2,
+                            d.yaw_accel_radps2)
+        self.fleet.assign_path(agv, rp.path, profile, s_start, s_stop, bound)
         if not np.isnan(self.fault_stop_m[agv]):
             self.fault_stop_m[agv] = s_start  # a faulty unit sent on stays where it is
         approach = approach_of(rp.path, s_stop - stop_offset_m)  # the box's centre stops offset behind

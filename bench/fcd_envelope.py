@@ -1,0 +1,56 @@
+"""Lateral acceleration and braking of every AGV from a run's FCD output (the issue-22 check).
+
+    python bench/fcd_envelope.py RUN_DIR [--bound 1.0]
+
+Per fleet (sumo_dual/fcd.xml, sumo_single/fcd.xml): v times the heading change per FCD period
+(lateral, m/s^2) and the speed drop per period (braking), their p99.9 and max, and the samples
+beyond 1.1 x the lateral bound with their lane. Reads the FCD as SUMO wrote it (sumolib's parser).
+"""
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import sumolib
+
+
+def read_fcd(path: Path) -> pd.DataFrame:
+    rows = []
+    for step, veh in sumolib.xml.parse_fast_nested(str(path), "timestep", ["time"], "vehicle", ["id", "angle", "speed", "lane"]):
+        rows.append((float(step.time), veh.id, float(veh.angle), float(veh.speed), veh.lane))
+    return pd.DataFrame(rows, columns=["time_s", "id", "angle_deg", "speed_mps", "lane"])
+
+
+def envelope(frame: pd.DataFrame) -> pd.DataFrame:
+    f = frame.sort_values(["id", "time_s"]).copy()
+    g = f.groupby("id")
+    dt = g.time_s.diff()
+    dh = np.radians(((g.angle_deg.diff() + 180.0) % 360.0) - 180.0).abs()
+    f["lateral_mps2"] = f.speed_mps * dh / dt
+    f["braking_mps2"] = -g.speed_mps.diff() / dt
+    return f[(dt > 0) & (dt < 1.5)]  # consecutive samples (a parked AGV leaves SUMO)
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("run_dir", type=Path)
+    ap.add_argument("--bound", type=float, default=1.0, help="lateral-acceleration bound [m/s^2] (default 1.0)")
+    a = ap.parse_args(argv)
+    for fleet in ("dual", "single"):
+        path = a.run_dir / f"sumo_{fleet}" / "fcd.xml"
+        if not path.is_file():
+            continue
+        e = envelope(read_fcd(path))
+        over = e[e.lateral_mps2 > 1.1 * a.bound]
+        print(f"{fleet}: {len(e)} samples; lateral p99.9 {e.lateral_mps2.quantile(0.999):.3f} max {e.lateral_mps2.max():.3f} m/s^2; "
+              f"braking p99.9 {e.braking_mps2.quantile(0.999):.3f} max {e.braking_mps2.max():.3f} m/s^2; "
+              f"{len(over)} samples over 1.1 x {a.bound:g}")
+        if len(over):
+            print(over.sort_values("lateral_mps2", ascending=False).head(12).to_string(index=False))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
