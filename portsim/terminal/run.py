@@ -126,6 +126,7 @@ def _with_fleet(frame: pd.DataFrame, fleet: str) -> pd.DataFrame:
 def write_outputs(out: Path, runs: dict[str, FleetResult], config: CosimConfig, net) -> pd.DataFrame | None:
     """CSV logs, kpis.json, comparison.csv (both fleets) and figures into `out`."""
     from portsim.terminal.kpis import kpis_json
+    from portsim.util.environment import ENVIRONMENT_KEY, environment
 
     lane_lengths = {lane.getID(): lane.getLength() for e in net.getEdges(withInternal=False) for lane in e.getLanes()}
     for run in runs.values():
@@ -143,7 +144,8 @@ def write_outputs(out: Path, runs: dict[str, FleetResult], config: CosimConfig, 
     note = (f"fleet sizes: {config.n_single_agvs} single 15 m AGVs against {config.n_small_agvs} small AGVs"
             + (" (equal carrying capacity: N against 2N)" if config.n_small_agvs == 2 * config.n_single_agvs else ""))
     kp = {"note": note, "workload": config.workload.source, "jobs": len(config.workload.jobs),
-          "duration_s": config.duration_s, **{f: runs[f].kpis for f in order}}
+          "duration_s": config.duration_s, **{f: runs[f].kpis for f in order},
+          ENVIRONMENT_KEY: environment()}  # the machine and versions: compare runs without it (docs/reproducibility.md)
     (out / "kpis.json").write_text(kpis_json(kp))
     comparison = None
     if len(order) == 2:
