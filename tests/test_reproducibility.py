@@ -23,10 +23,8 @@ SCENARIO = FIXTURE_SCENARIOS_DIR / "single_lane_ops.toml"  # 16 small against 8 
 DURATION_S = "90"  # pairs form and dock, SUMO drives the 15 m fleet, numpy and the kernel both busy
 VARIABLES = ("NPY_DISABLE_CPU_FEATURES", "NPY_ENABLE_CPU_FEATURES", "OPENBLAS_CORETYPE", "NUMBA_CPU_NAME",
              "NUMBA_CPU_FEATURES", "NUMBA_DISABLE_INTEL_SVML", env_mod.SWITCH)
-# every file of a run but the two that name the run's own folder (sumocfg, the copied network)
-COMPARED = ("comparison.csv", "jobs.csv", "carriers.csv", "formations.csv", "dockings.csv", "lanes.csv",
-            "collisions.csv", "emergency_stops.csv", "faults.csv", "handover_points.csv", "kpis.json",
-            "sumo_dual/fcd.xml", "sumo_dual/collisions.xml", "sumo_single/fcd.xml", "sumo_single/collisions.xml")
+MUST_HAVE = ("comparison.csv", "jobs.csv", "dockings.csv", "lanes.csv", "kpis.json", "sumo_dual/fcd.xml",
+             "sumo_single/fcd.xml", "figures/kpi_bars.png")
 
 
 def _clean_env(**extra: str) -> dict[str, str]:
@@ -73,9 +71,13 @@ def runs(tmp_path_factory):
 
 @pytest.mark.slow
 def test_features_disabled_same_bytes(runs):
+    """Every file of the two run folders (CSV, FCD, collision XML, sumocfg, figures, kpis.json)."""
     normal, off = runs
+    names = sorted(p.relative_to(normal).as_posix() for p in normal.rglob("*") if p.is_file())
+    assert names == sorted(p.relative_to(off).as_posix() for p in off.rglob("*") if p.is_file())
+    assert set(MUST_HAVE) <= set(names)
     hashes = {}
-    for name in COMPARED:
+    for name in names:
         a, b = _bytes(normal, name), _bytes(off, name)
         hashes[name] = hashlib.sha256(a).hexdigest()[:16]
         assert a == b, f"{name} differs with the CPU features disabled"
