@@ -5,6 +5,10 @@
 Per fleet (sumo_dual/fcd.xml, sumo_single/fcd.xml): v times the heading change per FCD period
 (lateral, m/s^2) and the speed drop per period (braking), their p99.9 and max, and the samples
 beyond 1.1 x the lateral bound with their lane. Reads the FCD as SUMO wrote it (sumolib's parser).
+
+v is SUMO's reported speed (`speed`, which portsim sets every step with setPreviousSpeed) and,
+second, the displacement between two samples over the period: where a placed AGV changes lanes
+inside a junction SUMO reports a speed the displacement does not bear out (docs/fairness.md).
 """
 from __future__ import annotations
 
@@ -18,9 +22,10 @@ import sumolib
 
 def read_fcd(path: Path) -> pd.DataFrame:
     rows = []
-    for step, veh in sumolib.xml.parse_fast_nested(str(path), "timestep", ["time"], "vehicle", ["id", "angle", "speed", "lane"]):
-        rows.append((float(step.time), veh.id, float(veh.angle), float(veh.speed), veh.lane))
-    return pd.DataFrame(rows, columns=["time_s", "id", "angle_deg", "speed_mps", "lane"])
+    for step, veh in sumolib.xml.parse_fast_nested(str(path), "timestep", ["time"], "vehicle",
+                                                   ["id", "x", "y", "angle", "speed", "lane"]):
+        rows.append((float(step.time), veh.id, float(veh.x), float(veh.y), float(veh.angle), float(veh.speed), veh.lane))
+    return pd.DataFrame(rows, columns=["time_s", "id", "x_m", "y_m", "angle_deg", "speed_mps", "lane"])
 
 
 def envelope(frame: pd.DataFrame) -> pd.DataFrame:
@@ -30,6 +35,8 @@ def envelope(frame: pd.DataFrame) -> pd.DataFrame:
     dh = np.radians(((g.angle_deg.diff() + 180.0) % 360.0) - 180.0).abs()
     f["lateral_mps2"] = f.speed_mps * dh / dt
     f["braking_mps2"] = -g.speed_mps.diff() / dt
+    f["moved_mps"] = np.hypot(g.x_m.diff(), g.y_m.diff()) / dt  # the displacement's speed over the period
+    f["lateral_moved_mps2"] = f.moved_mps * dh / dt
     return f[(dt > 0) & (dt < 1.5)]  # consecutive samples (a parked AGV leaves SUMO)
 
 
@@ -44,11 +51,15 @@ def main(argv=None) -> int:
             continue
         e = envelope(read_fcd(path))
         over = e[e.lateral_mps2 > 1.1 * a.bound]
+        moved_over = e[e.lateral_moved_mps2 > 1.1 * a.bound]
         print(f"{fleet}: {len(e)} samples; lateral p99.9 {e.lateral_mps2.quantile(0.999):.3f} max {e.lateral_mps2.max():.3f} m/s^2; "
               f"braking p99.9 {e.braking_mps2.quantile(0.999):.3f} max {e.braking_mps2.max():.3f} m/s^2; "
-              f"{len(over)} samples over 1.1 x {a.bound:g}")
+              f"{len(over)} samples over 1.1 x {a.bound:g}; by displacement: lateral p99.9 "
+              f"{e.lateral_moved_mps2.quantile(0.999):.3f} max {e.lateral_moved_mps2.max():.3f}, {len(moved_over)} over")
         if len(over):
             print(over.sort_values("lateral_mps2", ascending=False).head(12).to_string(index=False))
+        if len(moved_over):
+            print(moved_over.sort_values("lateral_moved_mps2", ascending=False).head(12).to_string(index=False))
     return 0
 
 
