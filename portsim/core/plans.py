@@ -81,3 +81,16 @@ def shape_yaw_rate(omega_radps, dt_s: float, yaw_accel_max_radps2: float) -> np.
         kern[0] = kern[-1] = 0.5
         out[:, j] = np.convolve(padded, kern / n, mode="same")[pad:pad + len(col)]
     return out.reshape(w.shape)
+
+
+# The default shaping rule: a plan's yaw rate changes at no more than this share of the angular-acceleration
+# limit (the smaller of the AGVs' that drive it). Half: the rac's psi loop plans with the other half
+# (`RacGains.ang_accel_frac` = 0.5), so a leader on the shaped plan never needs more than its limit.
+REFERENCE_YAW_ACCEL_SHARE = 0.5
+
+
+def default_reference_yaw_accel(*ang_accel_max_radps2: float) -> float:
+    """[rad/s^2] the yaw acceleration a plan is shaped to when the scenario does not say:
+    REFERENCE_YAW_ACCEL_SHARE x the smallest of the given angular-acceleration limits (inf when
+    every limit is inf: no shaping)."""
+    return REFERENCE_YAW_ACCEL_SHARE * float(min(ang_accel_max_radps2))

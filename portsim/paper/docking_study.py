@@ -84,6 +84,8 @@ def run_setting(approaches: list[Approach], setting: Setting, seed: int, cfg: Pa
     the follower against the rigid docking pose L_lvf behind the leader, largest distance to the
     leader's path, the feasibility verdict)."""
     cfg = cfg or base_config()
+    # the reference is the base scenario's in every setting (its limits' rule, pinned before they change)
+    cfg = replace(cfg, reference_yaw_accel_radps2=cfg.shaping_yaw_accel_radps2)
     lim_l = cfg.leader_limits.with_(ang_accel_max_radps2=setting.ang_accel_max_radps2)
     lim_f = cfg.follower_limits.with_(ang_accel_max_radps2=setting.ang_accel_max_radps2)
     spacing = cfg.spacing_m
@@ -119,7 +121,8 @@ def run_setting(approaches: list[Approach], setting: Setting, seed: int, cfg: Pa
         reason = docking_feasibility(
             speed_mps=plans[i].initial_speed_mps, decel_mps2=a.decel_mps2 * scales[i, 1], radius_m=a.radius_m,
             turn_rad=a.turn_rad, final_straight_m=a.final_straight_m, spacing_m=spacing, limits=lim_f,
-            tol_pos_m=TIGHT_TOL[0], tol_heading_rad=TIGHT_TOL[1], reference_yaw_accel_radps2=run_cfg.reference_yaw_accel_radps2)
+            tol_pos_m=TIGHT_TOL[0], tol_heading_rad=TIGHT_TOL[1], reference_yaw_accel_radps2=run_cfg.shaping_yaw_accel_radps2,
+            arcs=a.arcs)
         if not reason:
             reason = docking_path_reason(demand["overshoot_m"][i], demand["curvature_per_m"][i],
                                          demand["yaw_accel_radps2"][i], lim_f, a.final_straight_m)
@@ -145,7 +148,7 @@ def summarise(per_approach: pd.DataFrame) -> pd.DataFrame:
         f = g[g["feasible"]]
         tight = (f["stop_pos_err_m"] <= TIGHT_TOL[0]) & (f["stop_heading_err_rad"] <= TIGHT_TOL[1])
         loose = (f["stop_pos_err_m"] <= NETWORK_TOL[0]) & (f["stop_heading_err_rad"] <= NETWORK_TOL[1])
-        lat = f[(f["radius_m"] >= LATERAL_RADIUS_M) & np.isfinite(f["radius_m"]) & ~f["docking_path"]]
+        lat = f[(f["min_radius_m"] >= LATERAL_RADIUS_M) & np.isfinite(f["min_radius_m"]) & ~f["docking_path"]]
         reasons = g.loc[~g["feasible"], "reason"].str.split(":").str[0].value_counts()
         out.append({
             "setting": name, "n": len(g), "feasible": len(f),

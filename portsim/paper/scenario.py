@@ -6,11 +6,12 @@ or as "pi/4", "-pi/20", "0.5*pi".
 """
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from pathlib import Path
 
 
-from portsim.core.controllers import CONTROLLER_NAMES
+from portsim.core.controllers import CONTROLLER_NAMES, REGISTRY
 from portsim.config.sections import (read_duration, read_gains, read_id, read_limits, read_noise, read_seed,
                                      read_supervisor, read_vehicle)
 from portsim.core.noise import NoiseConfig
@@ -24,6 +25,7 @@ PAPER_SCENARIO_DIR = shipped_dir("scenarios") / "paper"
 MAX_STEPS = 1e6  # [simulation] duration_s / dt_s at most (the shipped maximum is 3e4, S2a)
 MIGRATED = {"sensors": "position_noise_m -> position_std_m, heading_noise_deg -> heading_std_deg",
             "actuators": "delay_s"}  # sections of earlier scenario files, now in [noise]
+NO_SHAPING = "none"  # [controllers.X] reference_yaw_accel_radps2 = "none": the plan as written (the paper's steps)
 MAX_SAMPLES = 1e7  # steps x pairs at most: each is a row of every state array (S3-noisy: 1.5e5)
 
 
@@ -40,7 +42,9 @@ class PaperScenario:
     turn_window_s: tuple[float, float] | None
     paper: dict[str, dict[str, float]] = field(default_factory=dict)  # controller -> metric -> value
     n_pairs: int = 1  # [simulation] pairs: independent runs (noise seeds) in one vectorised simulation
-    # controller -> its own reference settings (PairConfig fields formation_mode, reference_yaw_accel_radps2)
+    # controller -> its own reference settings (PairConfig fields formation_mode, reference_yaw_accel_radps2):
+    # what its section sets, else the scenario's [formation] mode, else the law's own; the shaping, where
+    # unset, is PairConfig's rule (half the angular-acceleration limit)
     reference: dict[str, dict] = field(default_factory=dict)
 
     def config_for(self, controller: str, **overrides) -> PairConfig:
@@ -77,6 +81,7 @@ def load_paper_scenario(path: Path) -> PaperScenario:
 
     form = top.sub("formation", {})
     spacing_m = form.get("spacing_m", float, 12.2, *POSITIVE)
+    mode_set = "mode" in form.data
     mode = form.get("mode", str, "rigid", lambda v: v in FORMATION_MODES, " or ".join(map(repr, FORMATION_MODES)))
     dock_blend_m = form.get("dock_blend_m", float, None, *POSITIVE) if "dock_blend_m" in form.data else None
     form.done()
@@ -140,8 +145,14 @@ def load_paper_scenario(path: Path) -> PaperScenario:
         if "formation_mode" in g.data:
             ref["formation_mode"] = g.get("formation_mode", str, check=lambda v: v in FORMATION_MODES,
                                           what=" or ".join(map(repr, FORMATION_MODES)))
-        if "reference_yaw_accel_radps2" in g.data:
-            ref["reference_yaw_accel_radps2"] = g.get("reference_yaw_accel_radps2", float, check=lambda v: v > 0, what="> 0")
+        elif not mode_set:  # the scenario names no mode: the controller's own (`Law.formation_mode`)
+            ref["formation_mode"] = REGISTRY[name].formation_mode
+        if g.data.get("reference_yaw_accel_radps2") == NO_SHAPING:  # the plan's yaw-rate steps as written
+            g.seen.add("reference_yaw_accel_radps2")
+            ref["reference_yaw_accel_radps2"] = math.inf
+        elif "reference_yaw_accel_radps2" in g.data:
+            ref["reference_yaw_accel_radps2"] = g.get("reference_yaw_accel_radps2", float, check=lambda v: v > 0,
+                                                      what=f"> 0 or \"{NO_SHAPING}\"")
         gains = read_gains(g, name)
         g.done()
         controllers[name] = gains

@@ -27,7 +27,7 @@ from portsim.core.geometry import wrap_angle
 from portsim.core.kinematics import ActuatorLimits, AgvState, integrate_pose
 from portsim.core.noise import STREAM_PAPER_GUST, NoiseConfig, NoiseSource
 from portsim.core.path_follow import PathBuffer, path_reference
-from portsim.core.plans import LeaderPlan, shape_yaw_rate
+from portsim.core.plans import LeaderPlan, default_reference_yaw_accel, shape_yaw_rate
 from portsim.core.supervisor import Mode, SupervisorConfig, supervise
 
 
@@ -58,22 +58,34 @@ class PairConfig:
     faults: tuple[Fault, ...] = ()
     dt_s: float = 0.01
     duration_s: float = 30.0
-    # beyond the paper (defaults reproduce the paper's setting exactly)
+    # beyond the paper (defaults reproduce the paper's setting exactly, except the plan's shaping: see
+    # `shaping_yaw_accel_radps2`; inf reproduces the printed plan)
     formation_mode: str = "rigid"  # "rigid": P_vf of Eq. 7; "path": the leader's travelled path (portsim.core.path_follow)
     dock_blend_m: float | None = None  # [m] path mode: virtual-leader distance to go over which the rigid geometry (with a planned docking path: the measured-minus-predicted leader term) is blended in (None: L_lvf / 4)
     noise: NoiseConfig = field(default_factory=NoiseConfig)  # localisation noise, actuator delay, weather ([noise])
     noise_seed: int = 0  # numpy default_rng seed; pair i of M draws its own stream
     # [rad/s^2] the virtual leader's yaw rate changes at no more than this: the plan's yaw-rate steps
-    # become centred ramps before the run (`plans.shape_yaw_rate`), the same whatever the actuators
-    # can do; inf: the plan's steps as printed (the paper)
-    reference_yaw_accel_radps2: float = np.inf
+    # become centred ramps before the run (`plans.shape_yaw_rate`); inf: the plan's steps as printed
+    # (the paper). None (default): derived from the limits, `shaping_yaw_accel_radps2`
+    reference_yaw_accel_radps2: float | None = None
 
     @property
     def actuator_delay_s(self) -> float:
         return self.noise.delay_s
 
+    @property
+    def shaping_yaw_accel_radps2(self) -> float:
+        """[rad/s^2] what the plan is shaped to: `reference_yaw_accel_radps2` where set, else the default
+        rule `plans.default_reference_yaw_accel`: half the smaller of the leader's and the follower's
+        `ang_accel_max_radps2` (0.125 under the printed 0.25; an infinite limit: no shaping), so a plan
+        with yaw-rate steps is one the leader can drive under the scenario's own limits."""
+        if self.reference_yaw_accel_radps2 is not None:
+            return float(self.reference_yaw_accel_radps2)
+        return default_reference_yaw_accel(self.leader_limits.ang_accel_max_radps2,
+                                           self.follower_limits.ang_accel_max_radps2)
+
     def __post_init__(self):
-        if not self.reference_yaw_accel_radps2 > 0:
+        if self.reference_yaw_accel_radps2 is not None and not self.reference_yaw_accel_radps2 > 0:
             raise ValueError(f"reference_yaw_accel_radps2 must be > 0 (got {self.reference_yaw_accel_radps2})")
         if self.formation_mode not in FORMATION_MODES:
             raise ValueError(f"formation_mode must be one of {FORMATION_MODES} (got {self.formation_mode!r})")
@@ -307,8 +319,8 @@ class PairSimulation:
         self._pred_speed = np.stack([p.speed_at(t_grid) for p in predicted_plans], axis=1)
         self._pred_omega = np.stack([p.omega_at(t_grid) for p in predicted_plans], axis=1)
         # the plans made feasible for an angular-acceleration limit, ahead of the run
-        self._plan_omega = shape_yaw_rate(self._plan_omega, c.dt_s, c.reference_yaw_accel_radps2)
-        self._pred_omega = shape_yaw_rate(self._pred_omega, c.dt_s, c.reference_yaw_accel_radps2)
+        self._plan_omega = shape_yaw_rate(self._plan_omega, c.dt_s, c.shaping_yaw_accel_radps2)
+        self._pred_omega = shape_yaw_rate(self._pred_omega, c.dt_s, c.shaping_yaw_accel_radps2)
         self._pred_end_k = np.array([int(np.ceil(p.end_s / c.dt_s)) for p in predicted_plans])
         # the predicted plan's travel at every step, (steps, M): the prediction is synchronised to the
         # leader's measured progress along the path, not to the clock (a leader faster or slower than
@@ -504,7 +516,7 @@ class PairSimulation:
         """The leaders of the pairs `idx` predicted over n_steps as their virtual leaders on the predicted
         plans from the plans' steps k_from (len(idx),) on (the supervisor without feedback, exact arcs),
         starting at the pose x, y, th at the plans' speed there: the leader tracks a reference that is
-        feasible for it (`reference_yaw_accel_radps2`), and its tracking residual is what the docking blend's
+        feasible for it (`shaping_yaw_accel_radps2`), and its tracking residual is what the docking blend's
         measured-minus-predicted term takes up. Returns (x, y, theta, v, omega), each (n_steps + 1,
         len(idx)): row r the pose after r steps and the rates held over the step after it."""
         c, dt = self.cfg, self.cfg.dt_s

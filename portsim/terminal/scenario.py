@@ -10,7 +10,8 @@ from dataclasses import replace
 from pathlib import Path
 
 
-from portsim.core.controllers import CONTROLLER_NAMES
+from portsim.core.controllers import CONTROLLER_NAMES, REGISTRY
+from portsim.core.plans import default_reference_yaw_accel
 from portsim.config.sections import (RIG_NOISE, read_duration, read_gains, read_id, read_limits, read_noise, read_seed,
                                      read_supervisor, read_vehicle)
 from portsim.cosim.loop import CosimConfig, DockingSettings, DrivingSettings, UnitSpec
@@ -162,7 +163,9 @@ def load_terminal_scenario(path: Path, duration_s: float | None = None, seed: in
 
     form = top.sub("formation", {})
     spacing = form.get("spacing_m", float, 12.2, *POSITIVE)
-    formation_mode = form.get("mode", str, "rigid", lambda v: v in ("rigid", "path"), "'rigid' or 'path'")
+    # unset: the controller's own (`Law.formation_mode`: the rac on the leader's path)
+    formation_mode = form.get("mode", str, REGISTRY[name].formation_mode, lambda v: v in ("rigid", "path"),
+                              "'rigid' or 'path'")
     form.done()
 
     supervisor = read_supervisor(top, limits.speed_max_mps)
@@ -171,7 +174,9 @@ def load_terminal_scenario(path: Path, duration_s: float | None = None, seed: in
     drv = top.sub("driving", {})
     driving = DrivingSettings(drv.get("cruise_speed_mps", float, 6.0, *POSITIVE), drv.get("accel_mps2", float, 1.0, *POSITIVE),
                               drv.get("decel_mps2", float, 0.5, *POSITIVE), drv.get("lateral_accel_mps2", float, 1.0, *POSITIVE),
-                              drv.get("yaw_accel_radps2", float, math.inf, *POSITIVE))
+                              # unset: half the angular-acceleration limit (inf: none), `plans.default_reference_yaw_accel`
+                              drv.get("yaw_accel_radps2", float, default_reference_yaw_accel(limits.ang_accel_max_radps2),
+                                      *POSITIVE))
     drv.done()
     if driving.accel_mps2 > limits.accel_max_mps2:
         raise drv.err("accel_mps2", f"exceeds [limits] accel_max_mps2 ({limits.accel_max_mps2})")

@@ -60,13 +60,18 @@ class Law:
     state_size: Callable
     command: Callable
     uses_actuator_delay: bool = False  # the law predicts over the actuator delay (gets delay_s from the scenario)
+    # the formation mode a scenario that names none runs it in: the paper's laws on the paper's rigid
+    # geometry (Eq. 7); the rac docks on the leader's path (on the rigid geometry no follower holds a
+    # turn under the printed limit, docs/paper.md)
+    formation_mode: str = "rigid"
 
 
 CODE_SMC, CODE_PID, CODE_RAC = 0, 1, 2
 REGISTRY: dict[str, Law] = {
     "smc": Law("smc", CODE_SMC, SmcGains, smc.params, smc.state_size, smc.command),
     "pid": Law("pid", CODE_PID, PidGains, pid.params, pid.state_size, pid.command),
-    "rac": Law("rac", CODE_RAC, RacGains, rac.params, rac.state_size, rac.command, uses_actuator_delay=True),
+    "rac": Law("rac", CODE_RAC, RacGains, rac.params, rac.state_size, rac.command, uses_actuator_delay=True,
+               formation_mode="path"),
 }
 CONTROLLER_NAMES = tuple(REGISTRY)
 

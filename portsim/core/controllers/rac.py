@@ -226,29 +226,39 @@ def command(p, state, x_e, y_e, theta_e, speed_ref_mps, omega_ref_radps, speed_m
 
 
 def docking_feasibility(*, speed_mps, decel_mps2, radius_m, turn_rad, final_straight_m, spacing_m, limits,
-                        tol_pos_m, tol_heading_rad, reference_yaw_accel_radps2: float = np.inf) -> str:
+                        tol_pos_m, tol_heading_rad, reference_yaw_accel_radps2: float = np.inf,
+                        arcs: tuple[tuple[float, float], ...] | None = None) -> str:
     """Can the rac dock a pair within (tol_pos_m, tol_heading_rad) on this approach under `limits`
     (the follower's `ActuatorLimits`)? "" if so, else the reason (first the name, then ': ' and figures).
+    The approach's arcs are `arcs` ((turn_rad, radius_m) in driving order, the last one before the
+    final straight), else the one arc (turn_rad, radius_m).
 
     Necessary conditions, from the limits (no fitted margins):
-    - the arc's radius is not below the steering bound L / tan(delta_max);
+    - no arc's radius is below the steering bound L / tan(delta_max);
     - the plan's speed and deceleration are inside the speed and braking limits;
-    - the turn exit: the reference's yaw rate v / R is unwound at a_r = min(reference_yaw_accel_radps2,
-      alpha) (the ramp is centred on the arc's end, so half of it lies on the final straight), which
-      covers v^2 / (2 R a_r) of the straight; a final straight
-      shorter than that ends with the leader still turning, so the pair stops before either AGV is on
-      the straight its docking pose lies on. (Whether the follower can reach a docking pose off the
-      leader's path is the docking path's own check: `PairSimulation.docking_demand`.)"""
-    if np.isfinite(radius_m) and turn_rad != 0 and radius_m < limits.min_turn_radius_m:
-        return f"radius below steering bound: R = {radius_m:.1f} m < {limits.min_turn_radius_m:.2f} m"
+    - the turn exit: the plan's yaw rate is shaped at a_r = min(reference_yaw_accel_radps2, alpha)
+      into ramps of T = (range of the plan's yaw rate) / a_r centred on its steps (`plans.shape_yaw_rate`;
+      one arc: range v / R, an S-bend: v / R1 + v / R2), so half of the last ramp lies on the final
+      straight and covers v T / 2 of it (one arc: v^2 / (2 R a_r)); a final straight shorter than
+      that ends with the leader still turning, so the pair stops before either AGV is on the straight
+      its docking pose lies on. (Whether the follower can reach a docking pose off the leader's path
+      is the docking path's own check: `PairSimulation.docking_demand`.)"""
+    if arcs is None:
+        arcs = ((turn_rad, radius_m),) if np.isfinite(radius_m) and turn_rad != 0 else ()
+    arcs = tuple((t, r) for t, r in arcs if t != 0 and np.isfinite(r))
+    for _, r in arcs:
+        if r < limits.min_turn_radius_m:
+            return f"radius below steering bound: R = {r:.1f} m < {limits.min_turn_radius_m:.2f} m"
     if speed_mps > limits.speed_max_mps:
         return f"speed above limit: {speed_mps:.2f} > {limits.speed_max_mps:.2f} m/s"
     if decel_mps2 > -limits.accel_min_mps2:
         return f"deceleration above braking limit: {decel_mps2:.2f} > {-limits.accel_min_mps2:.2f} m/s^2"
-    if np.isfinite(radius_m) and turn_rad != 0:
+    if arcs:
         a_r = min(reference_yaw_accel_radps2, limits.ang_accel_max_radps2)
-        unwind_m = speed_mps ** 2 / (2.0 * radius_m * a_r)  # [m] v (v / R) / (2 a_r)
+        rates = [0.0] + [np.sign(t) * speed_mps / r for t, r in arcs]
+        unwind_m = speed_mps * (max(rates) - min(rates)) / (2.0 * a_r)  # [m] v T / 2
         if final_straight_m < unwind_m:
+            what = "v^2 / (2 R a_r)" if len(arcs) == 1 else "v (yaw-rate range) / (2 a_r)"
             return (f"final straight shorter than the turn exit: {final_straight_m:.1f} m < "
-                    f"v^2 / (2 R a_r) = {unwind_m:.1f} m")
+                    f"{what} = {unwind_m:.1f} m")
     return ""
