@@ -19,36 +19,48 @@ def test_generator_ranges_and_seed():
     assert a == ap.generate_approaches(400, 3)
     assert a != ap.generate_approaches(400, 4)
     turning = [x for x in a if x.turning]
-    assert 0.6 < len(turning) / len(a) < 0.95  # STRAIGHT_SHARE = 0.2 of straight ones
-    r = np.array([x.radius_m for x in turning])
-    deg = np.abs(np.degrees([x.turn_rad for x in turning]))
-    assert ap.RADIUS_M[0] <= r.min() and r.max() <= ap.RADIUS_M[1]
-    assert ap.TURN_DEG[0] <= deg.min() and deg.max() <= ap.TURN_DEG[1]
-    assert min(x.turn_rad for x in turning) < 0 < max(x.turn_rad for x in turning)  # both ways
+    assert 0.7 < len(turning) / len(a) < 0.95  # KIND_SHARES: 0.15 straight
+    kinds = {k: [x for x in a if x.kind == k] for k in ap.KINDS}
+    for k, share in zip(ap.KINDS, ap.KIND_SHARES):
+        assert abs(len(kinds[k]) / len(a) - share) < 0.07, k
     for x in a:
         assert ap.SPEED_MPS[0] <= x.speed_mps <= ap.SPEED_MPS[1]
         assert ap.DECEL_MPS2[0] <= x.decel_mps2 <= ap.DECEL_MPS2[1]
         assert max(ap.FINAL_STRAIGHT_M[0], x.braking_m) <= x.final_straight_m <= ap.FINAL_STRAIGHT_M[1]
         assert abs(x.offset_along_m) <= ap.OFFSET_POS_M and abs(x.offset_lat_m) <= ap.OFFSET_POS_M
         assert abs(x.offset_heading_rad) <= ap.OFFSET_HEADING_RAD
+        assert len(x.arcs) == {"straight": 0, "turn": 1}.get(x.kind, 2)
+        deg_range = ap.TURN_DEG if x.kind == "turn" else ap.TURN2_DEG
+        for turn, radius in x.arcs:
+            assert ap.RADIUS_M[0] <= radius <= ap.RADIUS_M[1]
+            assert deg_range[0] <= abs(np.degrees(turn)) <= deg_range[1]
+        if len(x.arcs) == 2:
+            (t1, _), (t2, _) = x.arcs
+            assert (np.sign(t1) == np.sign(t2)) == (x.kind == "turns-same")
+            assert (x.gap_m == 0.0) == (x.kind == "s-bend")
+            assert x.kind == "s-bend" or ap.GAP_M[0] <= x.gap_m <= ap.GAP_M[1]
+    for k in ("turn", "s-bend", "turns-same", "turns-opposite"):  # both ways
+        first = [x.arcs[0][0] for x in kinds[k]]
+        assert min(first) < 0 < max(first), k
+    assert min(x.speed_mps for x in a) < 1.5 and max(x.speed_mps for x in a) > 5.5
 
 
 @pytest.mark.parametrize("index", range(0, 400, 37))
 def test_plan_drives_the_approach_geometry(index):
-    """The plan's travel: lead-in + arc R |turn| + final straight; it turns by the approach's angle
-    and ends at rest (closed forms of piecewise-constant acceleration)."""
+    """The plan's travel: lead-in + the arcs R |turn| (+ the gap between two) + final straight; it turns
+    by the approach's angle and ends at rest (closed forms of piecewise-constant acceleration)."""
     x = ap.generate_approaches(400, 3)[index]
     for scale in ((1.0, 1.0), (1.1, 0.9)):
         plan = x.plan(*scale)
         t = np.linspace(0.0, plan.end_s, 200001)
         v = plan.speed_at(t)
         travel = np.trapezoid(v, t)
-        arc = x.radius_m * abs(x.turn_rad) if x.turning else 0.0
+        arcs = sum(r * abs(turn) for turn, r in x.arcs) + x.gap_m
         braking = (x.speed_mps * scale[0]) ** 2 / (2 * x.decel_mps2 * scale[1])
-        expected = x.lead_in_m + arc + x.final_straight_m - x.braking_m + braking
+        expected = x.lead_in_m + arcs + x.final_straight_m - x.braking_m + braking
         assert travel == pytest.approx(expected, rel=1e-6)
         turned = sum(s.omega_radps * s.duration_s for s in plan.segments)
-        assert turned == pytest.approx(x.turn_rad, abs=1e-12)
+        assert turned == pytest.approx(x.total_turn_rad, abs=1e-12)
         assert plan.speed_at(plan.end_s) == pytest.approx(0.0, abs=1e-12)
 
 
@@ -74,6 +86,15 @@ def test_feasibility_flags_impossible_approaches():
     assert "= 6.0 m" in why  # 36 / (2 12 0.25)
     why = docking_feasibility(speed_mps=11.0, decel_mps2=0.5, radius_m=40.0, final_straight_m=40.0, **kw)
     assert why.startswith("speed above limit")
+    # two arcs: the plan's yaw rate is shaped over its whole range (an S-bend 20 m / 20 m at 5 m/s:
+    # 0.25 - (-0.25) = 0.5 rad/s, 4 s at 0.125 rad/s^2), half the last ramp on the final straight: 10 m
+    s_bend = {**kw, "arcs": ((0.8, 20.0), (-0.8, 20.0)), "turn_rad": -0.8}
+    why = docking_feasibility(speed_mps=5.0, decel_mps2=1.5, radius_m=20.0, final_straight_m=9.0, **s_bend)
+    assert why.startswith("final straight shorter than the turn exit") and "= 10.0 m" in why
+    assert docking_feasibility(speed_mps=5.0, decel_mps2=1.5, radius_m=20.0, final_straight_m=11.0, **s_bend) == ""
+    why = docking_feasibility(speed_mps=2.0, decel_mps2=0.5, radius_m=40.0, final_straight_m=40.0,
+                              **{**kw, "arcs": ((0.5, 6.0), (1.0, 40.0))})
+    assert why.startswith("radius below steering bound")  # the first arc counts too
 
 
 def test_batch_equals_single_runs():
@@ -91,7 +112,7 @@ def test_batch_equals_single_runs():
 
 
 def test_cli_rejects_bad_options(tmp_path, capsys):
-    for argv in (["--n", "0"], ["--n", "x"], ["--seed", "-1"]):
+    for argv in (["--n", "0"], ["--n", "x"], ["--seed", "-1"], ["--settings", "0.25"]):
         assert main(["docking-study", *argv, "--out", str(tmp_path / "o")]) == 2
         err = capsys.readouterr().err.strip()
         assert len(err.splitlines()) == 1 and "docking-study" in err

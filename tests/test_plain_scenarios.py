@@ -117,3 +117,16 @@ def test_shaping_follows_the_limit_and_the_scenario_can_say_otherwise(plain_run)
     (folder / "s-bend-printed.toml").write_text(text.replace('id = "s-bend"', 'id = "s-bend-printed"'))
     assert math.isinf(load_paper_scenario(folder / "s-bend-printed.toml").config_for("rac").shaping_yaw_accel_radps2)
     (folder / "s-bend-printed.toml").unlink()
+
+
+def test_error_filter_on_where_the_scenario_has_noise():
+    """The rac's other settings: the actuator delay and, under localisation noise, the error filter come
+    from the scenario unless its gains set them (S3-noisy with no filter: 2% of 50 seeds within 20 mm)."""
+    from portsim.core.controllers import make_controller
+    from portsim.core.controllers.rac import NOISE_FILTER_S
+
+    assert make_controller("rac").gains.filter_s == 0.0
+    assert make_controller("rac", measurement_noise=True).gains.filter_s == NOISE_FILTER_S
+    assert make_controller("rac", {"filter_s": 0.0}, measurement_noise=True).gains.filter_s == 0.0
+    assert make_controller("rac", actuator_delay_s=0.05, measurement_noise=True).gains.delay_s == 0.05
+    assert make_controller("smc", measurement_noise=True).gains == make_controller("smc").gains

@@ -29,6 +29,10 @@ def _seed(text: str) -> int:
     return value
 
 
+# --settings keys -> `portsim.paper.docking_study.SETTINGS`, in that order
+SETTING_KEYS = ("literal", "1", "5", "inf", "mismatch")
+
+
 def add_parser(subparsers) -> None:
     p = subparsers.add_parser("docking-study", help="the rac's docking over generated approaches",
                               description=__doc__)
@@ -37,15 +41,19 @@ def add_parser(subparsers) -> None:
     p.add_argument("--out", type=Path, default=Path("out/docking_study"),
                    help="output folder [default: out/docking_study]: approaches.csv (a row per approach and setting), summary.csv")
     p.add_argument("--batch", type=_positive_int, default=100, help="pairs per vectorised simulation")
+    p.add_argument("--settings", nargs="+", choices=SETTING_KEYS, default=list(SETTING_KEYS), metavar="S",
+                   help=f"limit settings to run, of {', '.join(SETTING_KEYS)} [default: all] (each takes about "
+                        "1/5 of the time; literal = the printed 0.25 rad/s^2)")
     p.set_defaults(func=run)
 
 
 def run(args) -> int:
-    from portsim.paper.docking_study import summarise, run_study
+    from portsim.paper.docking_study import SETTINGS, summarise, run_study
 
     check_output_dir(args.out)  # refused before anything runs
     t0 = time.perf_counter()
-    per = run_study(args.n, args.seed, batch=args.batch)
+    chosen = tuple(st for key, st in zip(SETTING_KEYS, SETTINGS) if key in args.settings)
+    per = run_study(args.n, args.seed, settings=chosen, batch=args.batch)
     summary = summarise(per)
     with atomic_output_dir(args.out) as tmp:
         write_csv(per, tmp / "approaches.csv")

@@ -288,8 +288,10 @@ class PairSimulation:
             raise ValueError(f"need one plan per pair ({n_pairs}), got {len(plans)} / {len(predicted_plans)}")
         vl = AgvState(leader.x_m, leader.y_m, leader.theta_rad, np.array([p.initial_speed_mps for p in plans]))
         # one controller per role, built the same way as the network fleet's (limits, delay, dt)
-        self.leader_ctrl: Controller = make_controller(c.controller, c.gains, c.leader_limits, c.dt_s, c.actuator_delay_s)
-        self.follower_ctrl: Controller = make_controller(c.controller, c.gains, c.follower_limits, c.dt_s, c.actuator_delay_s)
+        self.leader_ctrl: Controller = make_controller(c.controller, c.gains, c.leader_limits, c.dt_s, c.actuator_delay_s,
+                                                         c.noise.sensing)
+        self.follower_ctrl: Controller = make_controller(c.controller, c.gains, c.follower_limits, c.dt_s, c.actuator_delay_s,
+                                                           c.noise.sensing)
         self._lim_l, self._lim_f = c.leader_limits.as_array(), c.follower_limits.as_array()
         n_delay = int(round(c.actuator_delay_s / c.dt_s))
 

@@ -64,6 +64,9 @@ class Law:
     # geometry (Eq. 7); the rac docks on the leader's path (on the rigid geometry no follower holds a
     # turn under the printed limit, docs/paper.md)
     formation_mode: str = "rigid"
+    # [s] the error-filter time constant (gains key filter_s) a scenario with localisation noise gets when
+    # its gains do not set one (0: the law has no filter)
+    noise_filter_s: float = 0.0
 
 
 CODE_SMC, CODE_PID, CODE_RAC = 0, 1, 2
@@ -71,7 +74,7 @@ REGISTRY: dict[str, Law] = {
     "smc": Law("smc", CODE_SMC, SmcGains, smc.params, smc.state_size, smc.command),
     "pid": Law("pid", CODE_PID, PidGains, pid.params, pid.state_size, pid.command),
     "rac": Law("rac", CODE_RAC, RacGains, rac.params, rac.state_size, rac.command, uses_actuator_delay=True,
-               formation_mode="path"),
+               formation_mode="path", noise_filter_s=rac.NOISE_FILTER_S),
 }
 CONTROLLER_NAMES = tuple(REGISTRY)
 
@@ -104,16 +107,20 @@ class Controller:
 
 
 def make_controller(name: str, gains: dict | None = None, limits: ActuatorLimits | None = None, dt_s: float = 0.01,
-                    actuator_delay_s: float = 0.0) -> Controller:
+                    actuator_delay_s: float = 0.0, measurement_noise: bool = False) -> Controller:
     """Controller by scenario name, its gains checked by its own gains type. `limits` (default
     `ActuatorLimits()`) reach every law the same way; a law that predicts over the actuator delay
-    gets `actuator_delay_s` unless its gains set `delay_s` themselves."""
+    gets `actuator_delay_s` unless its gains set `delay_s` themselves; a law with an error filter
+    gets its `Law.noise_filter_s` where the measurements are noisy (`measurement_noise`) unless its
+    gains set `filter_s` themselves."""
     if name not in REGISTRY:
         raise ValueError(f"unknown controller {name!r} (known: {', '.join(CONTROLLER_NAMES)})")
     law = REGISTRY[name]
     g = law.gains_type(**(gains or {}))
     if law.uses_actuator_delay and actuator_delay_s > 0 and "delay_s" not in (gains or {}):
         g = replace(g, delay_s=actuator_delay_s)
+    if law.noise_filter_s > 0 and measurement_noise and "filter_s" not in (gains or {}):
+        g = replace(g, filter_s=law.noise_filter_s)
     lim = limits_array(limits if limits is not None else ActuatorLimits())
     return Controller(law, law.params(g, lim, dt_s), g)
 

@@ -57,6 +57,28 @@ rates), v_f and omega_f (commands). Added here:
    errors with time constant `filter_s` (0 = off), run on the prediction residual so it adds no lag
    to the motion the controller itself commands.
 
+4. Defaults: a scenario that names only the rac gets a docking controller. The gains above are
+   set for the full-size AGV and also dock the 1/15 rig (E2 with an empty [controllers.rac]:
+   0.99 mm / 0.29 mrad); the delay predicted over is the scenario's [noise] delay_s; the follower
+   runs on the leader's path (`Law.formation_mode` = "path"); where the scenario has localisation
+   noise, the error filter is on at filter_s = NOISE_FILTER_S (0.2 s; without it S3-noisy docks 2%
+   of its 50 seeds within 20 mm / 0.035 rad, with it 98%); and every plan the leader drives is
+   shaped first, whoever wrote it (a paper scenario, a user's file, the network's paths):
+
+       the shaping rule:  a_r = REFERENCE_YAW_ACCEL_SHARE * alpha = alpha / 2
+                          (alpha = the smaller of the two AGVs' angular-acceleration limits)
+
+   The plan's yaw rate changes at no more than a_r: each step becomes a ramp of slope a_r centred on
+   it, the heading turned unchanged (`plans.shape_yaw_rate`, `plans.default_reference_yaw_accel`;
+   0.125 rad/s^2 under the printed 0.25; alpha = inf: no shaping). Why half: psi is driven on a
+   curve planned with ang_accel_frac alpha = alpha / 2, so the feedforward of a shaped reference
+   plus the feedback never ask for more than alpha, and the leader drives its reference instead of
+   overshooting the turn exit (an unshaped 90 deg turn at 3 m/s on R = 15 m: the leader 66 mrad past
+   its heading, the follower docked 23.9 mm / 31 mrad off; shaped: 0.13 mm). On the network the same
+   rule bounds the planned paths' v^2 |dkappa/ds| ([driving] yaw_accel_radps2). A scenario says
+   otherwise with [controllers.rac] reference_yaw_accel_radps2 = a value, or "none" (the plan's steps
+   as written; the paper's laws are run that way in the shipped paper scenarios).
+
 Everything is vectorised over N AGVs. A pure function of an explicit state array (N, k): the
 reference rates of the previous call (for a_ref), the error filter, and the commands still in the
 actuator's delay line, oldest first (layout `S_*`). The limits travel inside the parameter vector
@@ -74,6 +96,11 @@ from portsim.core.kinematics import (LIM_A_MAX, LIM_A_MIN, LIM_ALPHA, LIM_CURVAT
                                      LIM_V_MIN, N_LIMITS, limit_commands)
 
 
+# [s] the error filter a scenario with localisation noise gets unless it sets filter_s (`make_controller`):
+# S3-noisy without it 2% within 20 mm / 0.035 rad, with it 98%
+NOISE_FILTER_S = 0.2
+
+
 @dataclass(frozen=True)
 class RacGains:
     lookahead_m: float = 4.0  # [m] L_d: lateral error decays per L_d of distance travelled
@@ -82,7 +109,7 @@ class RacGains:
     brake_frac: float = 0.6  # share of the braking limit the braking curve plans with
     accel_frac: float = 0.6  # share of the acceleration limit (when ahead of the reference)
     ang_accel_frac: float = 0.5  # alpha' / alpha: share of the angular-acceleration limit for psi
-    filter_s: float = 0.0  # [s] time constant of the error filter (noise); 0 = off
+    filter_s: float = 0.0  # [s] time constant of the error filter (noise); 0 = off (NOISE_FILTER_S where the scenario has localisation noise)
     delay_s: float = 0.0  # [s] actuator delay to predict over (set from the scenario's [actuators])
 
     def __post_init__(self):
