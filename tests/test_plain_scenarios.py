@@ -130,3 +130,24 @@ def test_error_filter_on_where_the_scenario_has_noise():
     assert make_controller("rac", {"filter_s": 0.0}, measurement_noise=True).gains.filter_s == 0.0
     assert make_controller("rac", actuator_delay_s=0.05, measurement_noise=True).gains.delay_s == 0.05
     assert make_controller("smc", measurement_noise=True).gains == make_controller("smc").gains
+
+
+def test_terminal_scenario_naming_only_the_rac_gets_its_defaults(tmp_path):
+    """On the network: a rac scenario without [formation] mode and [driving] yaw_accel_radps2 runs on the
+    leader's path with its curves bounded at half the angular-acceleration limit (terminal_a's explicit
+    values); the same file with the smc keeps the rigid geometry and the unbounded profile."""
+    from portsim.terminal.scenario import load_terminal_scenario
+    from portsim.util.resources import shipped_dir
+
+    text = (shipped_dir("scenarios") / "terminal_a.toml").read_text()
+    stripped = "\n".join(ln for ln in text.splitlines()
+                         if not ln.startswith(("mode = ", "yaw_accel_radps2 = ")))
+    assert len(text.splitlines()) - len(stripped.splitlines()) == 2  # [formation] mode, [driving] yaw_accel_radps2
+    (tmp_path / "plain_rac.toml").write_text(stripped)
+    cfg, _, _ = load_terminal_scenario(tmp_path / "plain_rac.toml")
+    shipped, _, _ = load_terminal_scenario(shipped_dir("scenarios") / "terminal_a.toml")
+    assert cfg.fleet.formation_mode == shipped.fleet.formation_mode == "path"
+    assert cfg.driving.yaw_accel_radps2 == shipped.driving.yaw_accel_radps2 == 0.125
+    (tmp_path / "plain_smc.toml").write_text(stripped.replace('name = "rac"', 'name = "smc"'))
+    smc, _, _ = load_terminal_scenario(tmp_path / "plain_smc.toml")
+    assert smc.fleet.formation_mode == "rigid" and math.isinf(smc.driving.yaw_accel_radps2)

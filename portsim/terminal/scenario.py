@@ -174,9 +174,9 @@ def load_terminal_scenario(path: Path, duration_s: float | None = None, seed: in
     drv = top.sub("driving", {})
     driving = DrivingSettings(drv.get("cruise_speed_mps", float, 6.0, *POSITIVE), drv.get("accel_mps2", float, 1.0, *POSITIVE),
                               drv.get("decel_mps2", float, 0.5, *POSITIVE), drv.get("lateral_accel_mps2", float, 1.0, *POSITIVE),
-                              # unset: half the angular-acceleration limit (inf: none), `plans.default_reference_yaw_accel`
-                              drv.get("yaw_accel_radps2", float, default_reference_yaw_accel(limits.ang_accel_max_radps2),
-                                      *POSITIVE))
+                              # unset, for the rac: half the angular-acceleration limit (`plans.default_reference_yaw_accel`)
+                              drv.get("yaw_accel_radps2", float, default_reference_yaw_accel(limits.ang_accel_max_radps2)
+                                      if name == "rac" else math.inf, *POSITIVE))
     drv.done()
     if driving.accel_mps2 > limits.accel_max_mps2:
         raise drv.err("accel_mps2", f"exceeds [limits] accel_max_mps2 ({limits.accel_max_mps2})")
