@@ -2,9 +2,11 @@
 vectorised pair simulation over all approaches (`PairSimulation` with a plan per pair), the
 feasibility check before the run, per-approach errors and a summary table.
 
-The leader's plan is shaped the same way in every setting (`reference_yaw_accel_radps2` of the base
-scenario's rac: its yaw-rate steps become ramps), so a setting changes only what the actuators can
-do. Feasibility, before the run: the controller's necessary conditions (`rac.docking_feasibility`:
+The leader's plan is shaped the same way in every setting (the base scenario's shaping,
+`PairConfig.shaping_yaw_accel_radps2`: the default rule at its printed limit, 0.125 rad/s^2; its
+yaw-rate steps become ramps), so a setting changes only what the actuators can do. The approaches
+(`portsim.paper.approaches`): straight, one turn, S-bends, successive turns of equal and opposite
+sign. Feasibility, before the run: the controller's necessary conditions (`rac.docking_feasibility`:
 steering bound, speed and braking limits, the turn exit on the final straight) and, where the
 follower needs a docking path off the leader's path, that path as the run plans it
 (`PairSimulation.docking_demand`): within the follower's steering bound and angular-acceleration
