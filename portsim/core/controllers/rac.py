@@ -60,22 +60,24 @@ rates), v_f and omega_f (commands). Added here:
 4. Defaults: a scenario that names only the rac gets a docking controller. The gains above are
    set for the full-size AGV and also dock the 1/15 rig (E2 with an empty [controllers.rac]:
    0.99 mm / 0.29 mrad); the delay predicted over is the scenario's [noise] delay_s; the follower
-   runs on the leader's path (`Law.formation_mode` = "path"); where the scenario has localisation
-   noise, the error filter is on at filter_s = NOISE_FILTER_S (0.2 s; without it S3-noisy docks 2%
+   runs on the leader's path (`Law.formation_mode` = "path"); in the paper simulation, where the
+   scenario has localisation noise, the error filter is on at filter_s = NOISE_FILTER_S (0.2 s; without it S3-noisy docks 2%
    of its 50 seeds within 20 mm / 0.035 rad, with it 98%); and every plan the leader drives is
    shaped first, whoever wrote it (a paper scenario, a user's file, the network's paths):
 
-       the shaping rule:  a_r = REFERENCE_YAW_ACCEL_SHARE * alpha = alpha / 2
+       the shaping rule:  a_r = plans.REFERENCE_YAW_ACCEL_SHARE * alpha = alpha / 2
                           (alpha = the smaller of the two AGVs' angular-acceleration limits)
 
-   The plan's yaw rate changes at no more than a_r: each step becomes a ramp of slope a_r centred on
-   it, the heading turned unchanged (`plans.shape_yaw_rate`, `plans.default_reference_yaw_accel`;
-   0.125 rad/s^2 under the printed 0.25; alpha = inf: no shaping). Why half: psi is driven on a
+   The plan's yaw rate changes at no more than a_r: each step becomes a ramp centred on it (of
+   slope a_r for the plan's largest yaw-rate range, `plans.shape_yaw_rate`), the heading turned
+   unchanged (`plans.default_reference_yaw_accel`; 0.125 rad/s^2 under the printed 0.25;
+   alpha = inf: no shaping). Why half: psi is driven on a
    curve planned with ang_accel_frac alpha = alpha / 2, so the feedforward of a shaped reference
    plus the feedback never ask for more than alpha, and the leader drives its reference instead of
    overshooting the turn exit (an unshaped 90 deg turn at 3 m/s on R = 15 m: the leader 66 mrad past
-   its heading, the follower docked 23.9 mm / 31 mrad off; shaped: 0.13 mm). On the network the same
-   rule bounds the planned paths' v^2 |dkappa/ds| ([driving] yaw_accel_radps2). A scenario says
+   its heading, the follower docked 23.9 mm / 31 mrad off, issue 19; shaped: 0.13 mm). On the network
+   the same rule bounds the planned paths' v^2 |dkappa/ds| ([driving] yaw_accel_radps2, its default
+   where the controller is the rac). A scenario says
    otherwise with [controllers.rac] reference_yaw_accel_radps2 = a value, or "none" (the plan's steps
    as written; the paper's laws are run that way in the shipped paper scenarios).
 
