@@ -2,7 +2,6 @@
 angular-acceleration limits and a model mismatch (`portsim.paper.docking_study`)."""
 from __future__ import annotations
 
-import argparse
 import math
 import time
 from pathlib import Path
@@ -16,6 +15,10 @@ from portsim.util.progress import progress
 N_MAX = 5000  # approaches (and pairs per batch) at most
 
 
+# --settings keys -> `portsim.paper.docking_study.SETTINGS`, in that order
+SETTING_KEYS = ("literal", "1", "5", "inf", "mismatch")
+
+
 def add_parser(subparsers) -> None:
     p = subparsers.add_parser("docking-study", help="the rac's docking over generated approaches",
                               description=__doc__)
@@ -24,6 +27,9 @@ def add_parser(subparsers) -> None:
     p.add_argument("--out", type=Path, default=Path("out/docking_study"),
                    help="output folder [default: out/docking_study]: approaches.csv (a row per approach and setting), summary.csv")
     p.add_argument("--batch", type=int_arg(1, N_MAX), default=100, help=f"pairs per vectorised simulation, 1..{N_MAX}")
+    p.add_argument("--settings", nargs="+", choices=SETTING_KEYS, default=list(SETTING_KEYS), metavar="S",
+                   help=f"limit settings to run, of {', '.join(SETTING_KEYS)} [default: all] (each takes about "
+                        "1/5 of the time; literal = the printed 0.25 rad/s^2)")
     p.add_argument("--quiet", action="store_true", help="no progress bar, no summary")
     p.set_defaults(func=run)
 
@@ -33,8 +39,9 @@ def run(args) -> int:
 
     check_output_dir(args.out)  # refused before anything runs
     t0 = time.perf_counter()
-    with progress(len(SETTINGS) * math.ceil(args.n / args.batch), "docking study (batches)", args.quiet, unit="batch") as bar:
-        per = run_study(args.n, args.seed, batch=args.batch, progress=bar)
+    chosen = tuple(st for key, st in zip(SETTING_KEYS, SETTINGS) if key in args.settings)
+    with progress(len(chosen) * math.ceil(args.n / args.batch), "docking study (batches)", args.quiet, unit="batch") as bar:
+        per = run_study(args.n, args.seed, settings=chosen, batch=args.batch, progress=bar)
     summary = summarise(per)
     with atomic_output_dir(args.out) as tmp:
         write_csv(per, tmp / "approaches.csv")

@@ -2,9 +2,11 @@
 vectorised pair simulation over all approaches (`PairSimulation` with a plan per pair), the
 feasibility check before the run, per-approach errors and a summary table.
 
-The leader's plan is shaped the same way in every setting (`reference_yaw_accel_radps2` of the base
-scenario's rac: its yaw-rate steps become ramps), so a setting changes only what the actuators can
-do. Feasibility, before the run: the controller's necessary conditions (`rac.docking_feasibility`:
+The leader's plan is shaped the same way in every setting (the base scenario's shaping,
+`PairConfig.shaping_yaw_accel_radps2`: the default rule at its printed limit, 0.125 rad/s^2; its
+yaw-rate steps become ramps), so a setting changes only what the actuators can do. The approaches
+(`portsim.paper.approaches`): straight, one turn, S-bends, successive turns of equal and opposite
+sign. Feasibility, before the run: the controller's necessary conditions (`rac.docking_feasibility`:
 steering bound, speed and braking limits, the turn exit on the final straight) and, where the
 follower needs a docking path off the leader's path, that path as the run plans it
 (`PairSimulation.docking_demand`): within the follower's steering bound and angular-acceleration
@@ -85,6 +87,8 @@ def run_setting(approaches: list[Approach], setting: Setting, seed: int, cfg: Pa
     the follower against the rigid docking pose L_lvf behind the leader, largest distance to the
     leader's path, the feasibility verdict)."""
     cfg = cfg or base_config()
+    # the reference is the base scenario's in every setting (its limits' rule, pinned before they change)
+    cfg = replace(cfg, reference_yaw_accel_radps2=cfg.shaping_yaw_accel_radps2)
     lim_l = cfg.leader_limits.with_(ang_accel_max_radps2=setting.ang_accel_max_radps2)
     lim_f = cfg.follower_limits.with_(ang_accel_max_radps2=setting.ang_accel_max_radps2)
     spacing = cfg.spacing_m
@@ -120,7 +124,8 @@ def run_setting(approaches: list[Approach], setting: Setting, seed: int, cfg: Pa
         reason = docking_feasibility(
             speed_mps=plans[i].initial_speed_mps, decel_mps2=a.decel_mps2 * scales[i, 1], radius_m=a.radius_m,
             turn_rad=a.turn_rad, final_straight_m=a.final_straight_m, spacing_m=spacing, limits=lim_f,
-            tol_pos_m=TIGHT_TOL[0], tol_heading_rad=TIGHT_TOL[1], reference_yaw_accel_radps2=run_cfg.reference_yaw_accel_radps2)
+            tol_pos_m=TIGHT_TOL[0], tol_heading_rad=TIGHT_TOL[1], reference_yaw_accel_radps2=run_cfg.shaping_yaw_accel_radps2,
+            arcs=a.arcs)
         if not reason:
             reason = docking_path_reason(demand["overshoot_m"][i], demand["curvature_per_m"][i],
                                          demand["yaw_accel_radps2"][i], lim_f, a.final_straight_m)
@@ -146,7 +151,7 @@ def summarise(per_approach: pd.DataFrame) -> pd.DataFrame:
         f = g[g["feasible"]]
         tight = (f["stop_pos_err_m"] <= TIGHT_TOL[0]) & (f["stop_heading_err_rad"] <= TIGHT_TOL[1])
         loose = (f["stop_pos_err_m"] <= NETWORK_TOL[0]) & (f["stop_heading_err_rad"] <= NETWORK_TOL[1])
-        lat = f[(f["radius_m"] >= LATERAL_RADIUS_M) & np.isfinite(f["radius_m"]) & ~f["docking_path"]]
+        lat = f[(f["min_radius_m"] >= LATERAL_RADIUS_M) & np.isfinite(f["min_radius_m"]) & ~f["docking_path"]]
         reasons = g.loc[~g["feasible"], "reason"].str.split(":").str[0].value_counts()
         out.append({
             "setting": name, "n": len(g), "feasible": len(f),

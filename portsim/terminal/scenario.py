@@ -10,7 +10,8 @@ from dataclasses import replace
 from pathlib import Path
 
 
-from portsim.core.controllers import CONTROLLER_NAMES
+from portsim.core.controllers import CONTROLLER_NAMES, REGISTRY
+from portsim.core.plans import default_reference_yaw_accel
 from portsim.config.sections import (RIG_NOISE, check_within_limits, read_duration, read_gains, read_id, read_limits, read_noise, read_seed,
                                      read_supervisor, read_vehicle)
 from portsim.cosim.loop import DockingSettings, DrivingSettings, FleetVariant, UnitSpec
@@ -73,16 +74,18 @@ def read_single_agv(top: Table) -> VehicleType:
     return replace(d, body=body, steer_max_rad=math.radians(steer_deg))
 
 
-def read_driving(top: Table, limits) -> dict[str, DrivingSettings]:
+def read_driving(top: Table, limits, controller: str = "rac") -> dict[str, DrivingSettings]:
     """`[driving]`: the driving envelope of every fleet (cruise speed, acceleration, service
     braking, lateral acceleration, v^2 |dkappa/ds| bound), one set of defaults for all; a
     `[driving.small]` or `[driving.single]` table overrides any key for that fleet alone (an
     asymmetry: say its source and which way it biases the comparison, docs/fairness.md).
-    The yaw-acceleration bound defaults to half of `[limits] ang_accel_max_radps2` (the other
-    half is the controller's). Every value is checked against `[limits]`, both keys named."""
+    The yaw-acceleration bound defaults, for the rac, to half of `[limits] ang_accel_max_radps2`
+    (`plans.default_reference_yaw_accel`: the other half is the controller's); other controllers
+    keep the unbounded profile they were measured with. Every value is checked against
+    `[limits]`, both keys named."""
     drv = top.sub("driving", {})
     base = {"cruise_speed_mps": 6.0, "accel_mps2": 1.0, "decel_mps2": 0.5, "lateral_accel_mps2": 1.0,
-            "yaw_accel_radps2": 0.5 * limits.ang_accel_max_radps2}
+            "yaw_accel_radps2": default_reference_yaw_accel(limits.ang_accel_max_radps2) if controller == "rac" else math.inf}
     shared = {k: drv.get(k, float, v, *POSITIVE) for k, v in base.items()}
     out = {}
     for key, fleet in DRIVING_FLEETS.items():
@@ -225,14 +228,16 @@ def load_terminal_scenario(path: Path, duration_s: float | None = None, seed: in
     if spacing <= geom.length_m:
         raise form.err("spacing_m", f"{spacing:g} does not exceed the AGV's length from [vehicle] ({geom.length_m:g} m = "
                                     "wheelbase_m + front_overhang_m + rear_overhang_m): the pair's bodies would overlap")
-    formation_mode = form.get("mode", str, "rigid", lambda v: v in ("rigid", "path"), "'rigid' or 'path'")
+    # unset: the controller's own (`Law.formation_mode`: the rac on the leader's path)
+    formation_mode = form.get("mode", str, REGISTRY[name].formation_mode, lambda v: v in ("rigid", "path"),
+                              "'rigid' or 'path'")
     form.done()
 
     supervisor = read_supervisor(top, limits.speed_max_mps, limits)
     noise = read_noise(top, RIG_NOISE, control_step)  # on by default: the paper's rig-scale figures
 
     single_vehicle = read_single_agv(top)
-    driving = read_driving(top, limits)
+    driving = read_driving(top, limits, name)
 
     yl = top.sub("yielding", {})
     yielding = YieldSettings(**{k: yl.get(k, float, getattr(YieldSettings(), k), *POSITIVE) for k in YieldSettings.__dataclass_fields__})

@@ -57,6 +57,30 @@ rates), v_f and omega_f (commands). Added here:
    errors with time constant `filter_s` (0 = off), run on the prediction residual so it adds no lag
    to the motion the controller itself commands.
 
+4. Defaults: a scenario that names only the rac gets a docking controller. The gains above are
+   set for the full-size AGV and also dock the 1/15 rig (E2 with an empty [controllers.rac]:
+   0.99 mm / 0.29 mrad); the delay predicted over is the scenario's [noise] delay_s; the follower
+   runs on the leader's path (`Law.formation_mode` = "path"); in the paper simulation, where the
+   scenario has localisation noise, the error filter is on at filter_s = NOISE_FILTER_S (0.2 s; without it S3-noisy docks 2%
+   of its 50 seeds within 20 mm / 0.035 rad, with it 98%); and every plan the leader drives is
+   shaped first, whoever wrote it (a paper scenario, a user's file, the network's paths):
+
+       the shaping rule:  a_r = plans.REFERENCE_YAW_ACCEL_SHARE * alpha = alpha / 2
+                          (alpha = the smaller of the two AGVs' angular-acceleration limits)
+
+   The plan's yaw rate changes at no more than a_r: each step becomes a ramp centred on it (of
+   slope a_r for the plan's largest yaw-rate range, `plans.shape_yaw_rate`), the heading turned
+   unchanged (`plans.default_reference_yaw_accel`; 0.125 rad/s^2 under the printed 0.25;
+   alpha = inf: no shaping). Why half: psi is driven on a
+   curve planned with ang_accel_frac alpha = alpha / 2, so the feedforward of a shaped reference
+   plus the feedback never ask for more than alpha, and the leader drives its reference instead of
+   overshooting the turn exit (an unshaped 90 deg turn at 3 m/s on R = 15 m: the leader 66 mrad past
+   its heading, the follower docked 23.9 mm / 31 mrad off, issue 19; shaped: 0.13 mm). On the network
+   the same rule bounds the planned paths' v^2 |dkappa/ds| ([driving] yaw_accel_radps2, its default
+   where the controller is the rac). A scenario says
+   otherwise with [controllers.rac] reference_yaw_accel_radps2 = a value, or "none" (the plan's steps
+   as written; the paper's laws are run that way in the shipped paper scenarios).
+
 Everything is vectorised over N AGVs. A pure function of an explicit state array (N, k): the
 reference rates of the previous call (for a_ref), the error filter, and the commands still in the
 actuator's delay line, oldest first (layout `S_*`). The limits travel inside the parameter vector
@@ -74,6 +98,11 @@ from portsim.core.kinematics import (LIM_A_MAX, LIM_A_MIN, LIM_ALPHA, LIM_CURVAT
                                      LIM_V_MIN, N_LIMITS, limit_commands)
 
 
+# [s] the error filter a scenario with localisation noise gets unless it sets filter_s (`make_controller`):
+# S3-noisy without it 2% within 20 mm / 0.035 rad, with it 98%
+NOISE_FILTER_S = 0.2
+
+
 @dataclass(frozen=True)
 class RacGains:
     lookahead_m: float = 4.0  # [m] L_d: lateral error decays per L_d of distance travelled
@@ -82,7 +111,7 @@ class RacGains:
     brake_frac: float = 0.6  # share of the braking limit the braking curve plans with
     accel_frac: float = 0.6  # share of the acceleration limit (when ahead of the reference)
     ang_accel_frac: float = 0.5  # alpha' / alpha: share of the angular-acceleration limit for psi
-    filter_s: float = 0.0  # [s] time constant of the error filter (noise); 0 = off
+    filter_s: float = 0.0  # [s] time constant of the error filter (noise); 0 = off (NOISE_FILTER_S where the scenario has localisation noise)
     delay_s: float = 0.0  # [s] actuator delay to predict over (set from the scenario's [actuators])
 
     def __post_init__(self):
@@ -226,29 +255,39 @@ def command(p, state, x_e, y_e, theta_e, speed_ref_mps, omega_ref_radps, speed_m
 
 
 def docking_feasibility(*, speed_mps, decel_mps2, radius_m, turn_rad, final_straight_m, spacing_m, limits,
-                        tol_pos_m, tol_heading_rad, reference_yaw_accel_radps2: float = np.inf) -> str:
+                        tol_pos_m, tol_heading_rad, reference_yaw_accel_radps2: float = np.inf,
+                        arcs: tuple[tuple[float, float], ...] | None = None) -> str:
     """Can the rac dock a pair within (tol_pos_m, tol_heading_rad) on this approach under `limits`
     (the follower's `ActuatorLimits`)? "" if so, else the reason (first the name, then ': ' and figures).
+    The approach's arcs are `arcs` ((turn_rad, radius_m) in driving order, the last one before the
+    final straight), else the one arc (turn_rad, radius_m).
 
     Necessary conditions, from the limits (no fitted margins):
-    - the arc's radius is not below the steering bound L / tan(delta_max);
+    - no arc's radius is below the steering bound L / tan(delta_max);
     - the plan's speed and deceleration are inside the speed and braking limits;
-    - the turn exit: the reference's yaw rate v / R is unwound at a_r = min(reference_yaw_accel_radps2,
-      alpha) (the ramp is centred on the arc's end, so half of it lies on the final straight), which
-      covers v^2 / (2 R a_r) of the straight; a final straight
-      shorter than that ends with the leader still turning, so the pair stops before either AGV is on
-      the straight its docking pose lies on. (Whether the follower can reach a docking pose off the
-      leader's path is the docking path's own check: `PairSimulation.docking_demand`.)"""
-    if np.isfinite(radius_m) and turn_rad != 0 and radius_m < limits.min_turn_radius_m:
-        return f"radius below steering bound: R = {radius_m:.1f} m < {limits.min_turn_radius_m:.2f} m"
+    - the turn exit: the plan's yaw rate is shaped at a_r = min(reference_yaw_accel_radps2, alpha)
+      into ramps of T = (range of the plan's yaw rate) / a_r centred on its steps (`plans.shape_yaw_rate`;
+      one arc: range v / R, an S-bend: v / R1 + v / R2), so half of the last ramp lies on the final
+      straight and covers v T / 2 of it (one arc: v^2 / (2 R a_r)); a final straight shorter than
+      that ends with the leader still turning, so the pair stops before either AGV is on the straight
+      its docking pose lies on. (Whether the follower can reach a docking pose off the leader's path
+      is the docking path's own check: `PairSimulation.docking_demand`.)"""
+    if arcs is None:
+        arcs = ((turn_rad, radius_m),) if np.isfinite(radius_m) and turn_rad != 0 else ()
+    arcs = tuple((t, r) for t, r in arcs if t != 0 and np.isfinite(r))
+    for _, r in arcs:
+        if r < limits.min_turn_radius_m:
+            return f"radius below steering bound: R = {r:.1f} m < {limits.min_turn_radius_m:.2f} m"
     if speed_mps > limits.speed_max_mps:
         return f"speed above limit: {speed_mps:.2f} > {limits.speed_max_mps:.2f} m/s"
     if decel_mps2 > -limits.accel_min_mps2:
         return f"deceleration above braking limit: {decel_mps2:.2f} > {-limits.accel_min_mps2:.2f} m/s^2"
-    if np.isfinite(radius_m) and turn_rad != 0:
+    if arcs:
         a_r = min(reference_yaw_accel_radps2, limits.ang_accel_max_radps2)
-        unwind_m = speed_mps ** 2 / (2.0 * radius_m * a_r)  # [m] v (v / R) / (2 a_r)
+        rates = [0.0] + [np.sign(t) * speed_mps / r for t, r in arcs]
+        unwind_m = speed_mps * (max(rates) - min(rates)) / (2.0 * a_r)  # [m] v T / 2
         if final_straight_m < unwind_m:
+            what = "v^2 / (2 R a_r)" if len(arcs) == 1 else "v (yaw-rate range) / (2 a_r)"
             return (f"final straight shorter than the turn exit: {final_straight_m:.1f} m < "
-                    f"v^2 / (2 R a_r) = {unwind_m:.1f} m")
+                    f"{what} = {unwind_m:.1f} m")
     return ""
