@@ -1,0 +1,39 @@
+"""The headline KPIs of one short deterministic run of each fleet, pinned (issue 18 item 3).
+
+`portsim run` on the loop fixture (tests/fixtures/scenarios/loop_ops.toml: one crane, one block,
+4 small AGVs against 2 single 15 m AGVs) for 600 s, seed 1. Same code, seed and pinned versions
+give the same bytes on any x86-64 CPU (docs/reproducibility.md), so the tolerance is rounding
+only: a change to dispatch, driving, docking or the energy model moves at least one of these and
+must update them, saying why in its commit. Values measured on the one-vehicle-layer loop.
+"""
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from fixture_paths import FIXTURE_SCENARIOS_DIR
+from portsim.cli import main
+
+PINNED = {  # fleet -> metric -> value
+    "dual": {"jobs_completed": 5, "moves_per_hour": 36.0, "teu_per_hour": 54.0, "energy_kwh": 7.43557367,
+             "energy_kwh_per_move": 1.23926228, "energy_kwh_per_teu": 0.826174852,
+             "empty_travel_per_move_m": 910.53006, "qc_wait_per_move_s": 70.1166667, "collisions": 0},
+    "single": {"jobs_completed": 5, "moves_per_hour": 36.0, "teu_per_hour": 54.0, "energy_kwh": 9.64036974,
+               "energy_kwh_per_move": 1.60672829, "energy_kwh_per_teu": 1.07115219,
+               "empty_travel_per_move_m": 475.775346, "qc_wait_per_move_s": 72.3666667, "collisions": 0},
+}
+
+
+@pytest.fixture(scope="module")
+def kpis(tmp_path_factory):
+    out = tmp_path_factory.mktemp("pins") / "run"
+    assert main(["run", str(FIXTURE_SCENARIOS_DIR / "loop_ops.toml"), "--duration", "600", "--out", str(out), "--quiet"]) == 0
+    return json.loads((out / "kpis.json").read_text())
+
+
+@pytest.mark.parametrize("fleet", ["dual", "single"])
+def test_headline_kpis_of_a_short_run(kpis, fleet):
+    got = kpis[fleet]["metrics"]
+    for metric, value in PINNED[fleet].items():
+        assert got[metric] == pytest.approx(value, rel=1e-8, abs=1e-9), (fleet, metric, got[metric])
