@@ -61,7 +61,10 @@ def runs(tmp_path_factory):
     """The short run twice, at once: left alone, and with the features that differ disabled by hand."""
     base = tmp_path_factory.mktemp("repro")
     disabled = _clean_env(NPY_DISABLE_CPU_FEATURES=" ".join(_numpy_dispatch()),  # X86_V3 (AVX2, FMA3) and AVX-512
-                          OPENBLAS_CORETYPE="Prescott",  # SSE3 kernels
+                          # OpenBLAS on Nehalem, the x86-64-v2 floor numpy 2.x itself requires (SSE4.2): an older
+                          # core type (Prescott) is a CPU numpy cannot run on, and its gemm rounds matplotlib's
+                          # path transforms differently (a figure's pixels moved, every CSV the same)
+                          OPENBLAS_CORETYPE="Nehalem",
                           NUMBA_CPU_NAME="nehalem", NUMBA_CPU_FEATURES="")  # SSE4.2: no AVX, AVX2, FMA
     with ThreadPoolExecutor(2) as pool:
         normal = pool.submit(_run, base / "normal", _clean_env())
