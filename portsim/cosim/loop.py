@@ -31,7 +31,7 @@ from portsim.network.routes import Router, RoutePath, approach_of, conflict_junc
 from portsim.sumo.bridge import SumoBridge
 from portsim.core.vehicle import SMALL_AGV, VehicleType
 from portsim.cosim.traffic import (CompiledJunctionReservations, JunctionReservations, YieldSettings, body_overlaps,
-                                   body_samples, braking_cap_mps, speed_cap_from_gap, tail_gap)
+                                   braking_cap_mps, speed_cap_from_gap)
 
 
 
@@ -447,7 +447,6 @@ class Cosimulation:
         active = f.active.tolist()
         units = [i for i in self.drives if active[i]]  # in the order the trips began: first to ask, first served
         if units:
-            gap = self._hold_for_tail(gap, s_front, xf, yf, hf, units)
             pair_len = c.fleet.spacing_m + g.front_overhang_m + g.rear_overhang_m
             s_rear = s_front - np.where(f.st.follower >= 0, pair_len, g.length_m)
             stops = self.reservations.update_all(units, [self.drives[i].route.junctions for i in units], s_front, s_rear,
@@ -461,40 +460,6 @@ class Cosimulation:
             cap[faulty] = np.minimum(cap[faulty], braking_cap_mps(self.fault_stop_m[faulty] - f.s_vl[faulty],
                                                                   c.fault_settings.decel_mps2))
         f.speed_cap = cap
-
-    def _hold_for_tail(self, gap, s_front, xf, yf, hf, units):
-        """A lone driver whose rear end would swing into another body in the turn ahead
-        (`traffic.tail_gap`) stops short of it; where that turn lies in a junction, before the
-        junction, which it gives up if it holds it (a neighbour it waits for must be free to leave
-        through it)."""
-        c, g, f, st = self.cfg, self.cfg.geometry, self.fleet, self.fleet.st
-        on = ~self.parked
-        lone = f.active & (st.leader_of < 0) & (st.follower < 0) & on
-        if not lone.any():
-            return gap
-        owner = np.where(st.leader_of >= 0, st.leader_of, np.arange(len(self.ids)))
-        owner = np.where(self.partner >= 0, self.partner, owner)
-        idx = np.flatnonzero(on)
-        sx, sy, sv = body_samples(xf[idx], yf[idx], hf[idx], np.full(idx.size, g.length_m))
-        rear_reach = g.wheelbase_m + g.rear_overhang_m  # front axle to rear bumper
-        heading = st.theta_rad
-        rear_x = st.x_m - rear_reach * np.cos(heading)
-        rear_y = st.y_m - rear_reach * np.sin(heading)
-        n = len(self.ids)
-        tail = tail_gap(f.bank.lookup, st.s_vl_m, np.full(n, g.wheelbase_m), np.full(n, rear_reach),
-                        np.full(n, 0.5 * g.width_m), rear_x, rear_y, heading, sx, sy, np.full(sx.size, 0.5 * g.width_m),
-                        owner[idx[sv]] if sv.size else sv, c.yielding, active=lone, row_owner=owner)
-        for u in units:
-            if not math.isfinite(tail[u]):
-                continue
-            hold = float(tail[u])
-            spans = self.drives[u].route.junctions
-            ahead = [s_in for _j, s_in, _s_out in spans if s_front[u] < s_in <= s_front[u] + hold]
-            if ahead:
-                hold = max(min(ahead) - c.yielding.stop_line_m - s_front[u], 0.0)
-                self.reservations.release_ahead(u, spans, float(s_front[u]))
-            gap[u] = min(gap[u], hold)
-        return gap
 
     # ------------------------------------------------------------------ faults
     def where_is(self, agv: int) -> str:

@@ -123,58 +123,6 @@ def gap_ahead(bank_lookup, s_front_m, half_width_m, obstacle_x, obstacle_y, obst
     return gap
 
 
-def tail_gap(bank_lookup, s_axle_m, wheelbase_m, rear_reach_m, half_width_m, rear_x_m, rear_y_m, heading_rad,
-             obstacle_x, obstacle_y, obstacle_half_width_m, obstacle_owner_unit, settings: YieldSettings, active,
-             row_owner=None):
-    """How far [m] each unit's front axle may advance along its path before its rear end, swinging
-    out in a turn, reaches another body (inf when it never does within the look-ahead).
-
-    A long body turned about a point well ahead of its rear (the 15 m AGV's coordinated all-wheel
-    steering turns it about its centre) sweeps its rear end outside the lane in a tight turn. With
-    the front axle at s on the path of heading psi(s), the body's heading theta follows
-    d theta / ds = sin(psi - theta) / L (a bicycle of wheelbase L steering its front axle along the
-    path), integrated from the heading now; its rear end is `rear_reach_m` behind the front axle. An obstacle sample
-    within the half widths plus the margin of that rear end blocks, unless it lies behind the
-    unit's rear now (the vehicle queued behind it is no obstacle to its turn). `s_axle_m`,
-    `wheelbase_m`, `rear_reach_m`, `half_width_m`, the rear end now and the heading (N,); obstacles
-    as in `gap_ahead`."""
-    n = len(s_axle_m)
-    gap = np.full(n, np.inf)
-    if obstacle_x.size == 0:
-        return gap
-    steps = np.arange(1, int(settings.lookahead_m / settings.sample_step_m) + 1) * settings.sample_step_m
-    me = np.arange(n) if row_owner is None else np.asarray(row_owner)
-    reach = settings.lookahead_m + np.max(rear_reach_m) + 2.0 * settings.sample_step_m
-    dx = obstacle_x[None, :] - np.asarray(rear_x_m)[:, None]
-    dy = obstacle_y[None, :] - np.asarray(rear_y_m)[:, None]
-    cos_h, sin_h = np.cos(heading_rad)[:, None], np.sin(heading_rad)[:, None]
-    near = (dx ** 2 + dy ** 2 < reach ** 2) & (dx * cos_h + dy * sin_h > 0.0)  # beside or ahead of its rear
-    near &= obstacle_owner_unit[None, :] != me[:, None]
-    near &= np.asarray(active)[:, None]
-    rows, cols = np.nonzero(near)
-    if rows.size == 0:
-        return gap
-    ahead = np.asarray(s_axle_m)[:, None] + steps[None, :]
-    x, y, psi = bank_lookup(ahead)[:3]
-    # the body's heading as the front axle runs along the path: d theta / ds = sin(psi - theta) / L
-    # (a bicycle steering its front axle), from the heading now, one sample at a time
-    wb = np.asarray(wheelbase_m, dtype=float)
-    theta = np.empty_like(psi)
-    th = np.asarray(heading_rad, dtype=float).copy()
-    for w in range(steps.size):
-        th = th + settings.sample_step_m * np.sin(psi[:, w] - th) / wb
-        theta[:, w] = th
-    back = np.asarray(rear_reach_m, dtype=float)[:, None]
-    rx, ry = x - back * np.cos(theta), y - back * np.sin(theta)
-    d2 = (rx[rows] - obstacle_x[cols, None]) ** 2 + (ry[rows] - obstacle_y[cols, None]) ** 2  # (P, W)
-    corridor = np.asarray(half_width_m)[rows] + obstacle_half_width_m[cols] + settings.corridor_margin_m
-    hit = d2 < corridor[:, None] ** 2
-    any_hit = hit.any(axis=1)
-    first = np.argmax(hit, axis=1)
-    np.minimum.at(gap, rows[any_hit], steps[first[any_hit]] - settings.sample_step_m)
-    return gap
-
-
 def braking_cap_mps(distance_m, decel_mps2):
     """Speed [m/s] from which braking at `decel_mps2` stops within `distance_m` (0 at or past it)."""
     return np.sqrt(2.0 * np.asarray(decel_mps2, dtype=float) * np.maximum(np.asarray(distance_m, dtype=float), 0.0))
@@ -267,12 +215,6 @@ class JunctionReservations:
             del self.holder[j]
         self._cursor.pop(unit, None)
 
-    def release_ahead(self, unit: int, spans, s_front_m: float) -> None:
-        """Give up the junctions the unit holds but has not entered (it will wait before them)."""
-        for j, s_in, _s_out in spans:
-            if s_in > s_front_m and self.holder.get(j) == unit:
-                del self.holder[j]
-
 
 class CompiledJunctionReservations:
     """`JunctionReservations` with its state in arrays and `update_all` in one compiled call
@@ -329,10 +271,3 @@ class CompiledJunctionReservations:
     def release_all(self, unit: int) -> None:
         self.holder_of[self.holder_of == unit] = -1
         self.cur_valid[unit] = False
-
-    def release_ahead(self, unit: int, spans, s_front_m: float) -> None:
-        """`JunctionReservations.release_ahead`."""
-        for j, s_in, _s_out in spans:
-            k = self._index.get(j)
-            if k is not None and s_in > s_front_m and self.holder_of[k] == unit:
-                self.holder_of[k] = -1
