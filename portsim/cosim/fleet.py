@@ -83,7 +83,7 @@ class PathBank:
         return self._interp(s_m, 4)
 
     def lookup(self, s_m):
-        """(x, y, heading, curvature, profile speed) of every unit at its arc length s ((N,) or (N, W))."""
+        """(x, y, heading, curvature, profile speed, bound) of every unit at its arc length s ((N,) or (N, W))."""
         return tuple(self._interp(s_m, slice(None)))
 
 
