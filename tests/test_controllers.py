@@ -191,3 +191,32 @@ def test_make_controller_rejects_bad_names_and_gains():
         make_controller("pid", {"ki_lat": -0.1})
     with pytest.raises(TypeError, match=r"kp_long"):  # a PID gain name is not an SMC gain
         make_controller("smc", {"kp_long": 1.0})
+
+
+@pytest.mark.parametrize("lookahead_m", [None, 2.5])  # None: the default gains, L_d = 4.0 m
+def test_rac_lateral_error_decays_per_lookahead_distance(lookahead_m):
+    # the rac's surface psi = theta_c + atan(e_lat / L_d): started on it (psi = 0), a small lateral
+    # offset decays as exp(-s / L_d) per distance travelled, at any speed (rac.py, "1. Lateral").
+    # A 10 % change of L_d moves e(2 L_d) / e0 from 0.135 to 0.163 (issue 18's planted bug)
+    v_ref, e0, dt = 2.0, 0.02, DT
+    ctrl = make_controller("rac", {} if lookahead_m is None else {"lookahead_m": lookahead_m}, WIDE, dt)
+    lookahead_m = 4.0 if lookahead_m is None else lookahead_m
+    state = ctrl.init_state(1)
+    theta_e = 0.0
+    for _ in range(50):  # on the surface: theta_c = -atan(e_lat / L_d), e_lat = cos(theta_c) e0 when x_e = 0
+        theta_e = -math.atan(math.cos(theta_e) * e0 / lookahead_m)
+    xr, yr, thr = np.zeros(1), np.zeros(1), np.zeros(1)
+    xf, yf, thf = (np.array([c]) for c in _pose_with_error(0.0, e0, theta_e))
+    vf, wf = np.array([v_ref]), np.zeros(1)
+    lateral = []
+    for _ in range(int(round(3.0 * lookahead_m / v_ref / dt))):
+        e = tracking_error(xr, yr, thr, xf, yf, thf)
+        lateral.append(abs(float(yf[0] - yr[0])))  # the reference runs along y = 0
+        v_cmd, w_cmd, state = ctrl.command(state, e, v_ref, 0.0, dt, speed_mps=vf, omega_radps=wf)
+        vf, wf = limit_commands(v_cmd, w_cmd, vf, wf, WIDE, dt)
+        xf, yf, thf = integrate_pose(xf, yf, thf, vf, wf, dt)
+        xr, yr, thr = integrate_pose(xr, yr, thr, v_ref, 0.0, dt)
+    s = v_ref * dt * np.arange(len(lateral))
+    for k in (1.0, 2.0):
+        got = np.interp(k * lookahead_m, s, lateral) / e0
+        assert got == pytest.approx(math.exp(-k), rel=0.01), (k, got)  # measured within 0.6 %
