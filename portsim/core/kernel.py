@@ -397,15 +397,15 @@ def _row(bank_table, r, i, w):
 
 
 @njit(cache=True)
-def _profile(bank_s, bank_table, g, i):
+def _row_at(bank_s, bank_table, r, g, i):
+    """Row r of the bank at arc length g, seeking from segment i."""
     j = _seek(bank_s, g, i)
-    return _row(bank_table, 4, j, _weight(bank_s, g, j))
+    return _row(bank_table, r, j, _weight(bank_s, g, j))
 
 
 @njit(cache=True)
-def _bound(bank_s, bank_table, g, i):
-    j = _seek(bank_s, g, i)
-    return _row(bank_table, 5, j, _weight(bank_s, g, j))
+def _profile(bank_s, bank_table, g, i):
+    return _row_at(bank_s, bank_table, 4, g, i)
 
 
 @njit(cache=True)
@@ -461,7 +461,7 @@ def fleet_advance(n_sub, code, p, lim, sup, fc, bank_s, bank_table, bank_offset,
             seg_index[i, 0] = j
             wt = _weight(bank_s, g, j)
             k_vl[i] = _row(bank_table, 3, j, wt)
-            v_bound[i] = _max(_row(bank_table, 5, j, wt), _bound(bank_s, bank_table, g + fc[F_LOOKAHEAD], j)) if has_path[i] else np.inf
+            v_bound[i] = _max(_row(bank_table, 5, j, wt), _row_at(bank_s, bank_table, 5, g + fc[F_LOOKAHEAD], j)) if has_path[i] else np.inf
             if has_path[i]:
                 ref_x[i] = _row(bank_table, 0, j, wt)
                 ref_y[i] = _row(bank_table, 1, j, wt)
@@ -483,7 +483,7 @@ def fleet_advance(n_sub, code, p, lim, sup, fc, bank_s, bank_table, bank_offset,
             seg_index[led, 1] = j
             if has_path[led] and s_q >= 0.0:
                 wt = _weight(bank_s, g, j)
-                bound_fol[i] = _max(_row(bank_table, 5, j, wt), _bound(bank_s, bank_table, g + fc[F_LOOKAHEAD], j))
+                bound_fol[i] = _max(_row(bank_table, 5, j, wt), _row_at(bank_s, bank_table, 5, g + fc[F_LOOKAHEAD], j))
                 if path_mode:
                     ref_x[i] = _row(bank_table, 0, j, wt)
                     ref_y[i] = _row(bank_table, 1, j, wt)

@@ -101,16 +101,19 @@ def speed_bound(path: Path, speed_max_mps: float, lateral_accel_mps2: float, yaw
 
 def speed_profile(path: Path, s_stop_m: float, speed_max_mps: float, accel_mps2: float, decel_mps2: float,
                   lateral_accel_mps2: float, speed_start_mps: float = 0.0, s_start_m: float = 0.0,
-                  backend: str = "numpy", yaw_accel_radps2: float = np.inf, trailing_m: float = 0.0) -> np.ndarray:
+                  backend: str = "numpy", yaw_accel_radps2: float = np.inf, trailing_m: float = 0.0,
+                  bound_mps: np.ndarray | None = None) -> np.ndarray:
     """Fastest speed at every path sample within the limits that starts at `speed_start_mps` at
     `s_start_m` and stops at `s_stop_m`: curvature bound v <= sqrt(a_lat / |kappa|), the bound of
     the yaw acceleration a curvature change asks for, v^2 |dkappa/ds| <= yaw_accel_radps2 (a vehicle
     with an angular-acceleration limit cannot follow a curve entered faster), both over the last
     `trailing_m` of path too (a pair's follower drives the curve its leader has left at the pair's
     speed), then a forward (acceleration) and a backward (braking) pass. Zero beyond the stop. `backend`
-    "kernel": the two passes compiled (`portsim.core.kernel.speed_profile_passes`), same numbers."""
+    "kernel": the two passes compiled (`portsim.core.kernel.speed_profile_passes`), same numbers.
+    `bound_mps`: `speed_bound` of this path and these limits when the caller has it already."""
     s = path.s_m
-    v = speed_bound(path, speed_max_mps, lateral_accel_mps2, yaw_accel_radps2)
+    v = (speed_bound(path, speed_max_mps, lateral_accel_mps2, yaw_accel_radps2) if bound_mps is None
+         else np.array(bound_mps, dtype=float))
     if trailing_m > 0 and len(s) > 1:  # the smallest bound over [s - trailing_m, s] (the path's start before it)
         n = int(np.ceil(trailing_m / (s[1] - s[0]))) + 1
         v = sliding_window_view(np.concatenate([np.full(n - 1, v[0]), v]), n).min(axis=1)

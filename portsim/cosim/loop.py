@@ -348,14 +348,23 @@ class Cosimulation:
         rp = route_path(self.net, edges, conflicts=self.conflicts, extend_m=20.0)
         return rp, pos, rp.edge_start_s_m[len(edges) - 1] + stop_pos_m
 
-    def _profile(self, rp: RoutePath, s_start_m: float, s_stop_m: float, paired: bool) -> np.ndarray:
+    def _bound(self, rp: RoutePath) -> np.ndarray:
+        """The envelope's static bound along the trip's path (`core.paths.speed_bound`)."""
+        d = self.cfg.driving
+        return speed_bound(rp.path, min(d.cruise_speed_mps, self.cfg.fleet.limits.speed_max_mps), d.lateral_accel_mps2,
+                           d.yaw_accel_radps2)
+
+    def _profile(self, rp: RoutePath, s_start_m: float, s_stop_m: float, paired: bool,
+                 bound_mps: np.ndarray | None = None) -> np.ndarray:
         """The reference speed profile of a trip from rest at s_start to rest at s_stop (`drive`,
-        and `drive_time_s` for the dispatcher); a pair holds each bound until its follower is past."""
+        and `drive_time_s` for the dispatcher) on the bound (`_bound`); a pair holds each bound
+        until its follower is past."""
         d, limits = self.cfg.driving, self.cfg.fleet.limits
         return speed_profile(rp.path, s_stop_m, min(d.cruise_speed_mps, limits.speed_max_mps), d.accel_mps2,
                              d.decel_mps2, d.lateral_accel_mps2, speed_start_mps=0.0, s_start_m=s_start_m,
                              backend=self.cfg.fleet.backend, yaw_accel_radps2=d.yaw_accel_radps2,
-                             trailing_m=self.cfg.fleet.spacing_m if paired else 0.0)
+                             trailing_m=self.cfg.fleet.spacing_m if paired else 0.0,
+                             bound_mps=self._bound(rp) if bound_mps is None else bound_mps)
 
     def drive(self, agv: int, point: HandoverPoint | None, stop_offset_m: float, t_s: float,
               edge_id: str | None = None, pos_m: float | None = None) -> bool:
@@ -367,10 +376,8 @@ class Cosimulation:
         if routed is None:
             return False
         rp, s_start, s_stop = routed
-        profile = self._profile(rp, s_start, s_stop, paired=self.fleet.follower_of(agv) is not None)
-        d = self.cfg.driving
-        bound = speed_bound(rp.path, min(d.cruise_speed_mps, self.cfg.fleet.limits.speed_max_mps), d.lateral_accel_mps2,
-                            d.yaw_accel_radps2)
+        bound = self._bound(rp)  # computed once: the profile is built on it, and every command is capped by it
+        profile = self._profile(rp, s_start, s_stop, paired=self.fleet.follower_of(agv) is not None, bound_mps=bound)
         self.fleet.assign_path(agv, rp.path, profile, s_start, s_stop, bound)
         if not np.isnan(self.fault_stop_m[agv]):
             self.fault_stop_m[agv] = s_start  # a faulty unit sent on stays where it is

@@ -103,10 +103,6 @@ def gross_rate_moves_per_h(config) -> float:
     return float(sum(c.gross_rate_moves_per_h for c in config.workload.cranes))
 
 
-def fleet_size(config, fleet: str) -> int:
-    return int(config.fleet_size(fleet))
-
-
 def run_fleet(path: Path, overrides: Mapping[str, Any], seed: int, duration_s: float | None, fleet: str,
               logs: bool = False, fcd: bool = False) -> dict:
     """One fleet's run. Returns {"metrics": {kpi: value}, "kpis": the full KPI dict,
@@ -134,4 +130,4 @@ def run_fleet(path: Path, overrides: Mapping[str, Any], seed: int, duration_s: f
         if r.formations is not None:
             out_logs["formations"] = r.formations
     return {"metrics": dict(kpis["metrics"]), "kpis": kpis, "gross_rate_moves_per_h": gross_rate_moves_per_h(config),
-            "fleet_size": fleet_size(config, fleet), "logs": out_logs, "fcd_xml": fcd_xml}
+            "fleet_size": config.fleet_size(fleet), "logs": out_logs, "fcd_xml": fcd_xml}

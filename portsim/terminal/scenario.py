@@ -56,8 +56,8 @@ def _check_buffer_room(fl: Table, net_dir: Path, net, points, sizes: dict[str, i
 
 
 DRIVING_FLEETS = {"small": "dual", "single": "single"}  # [driving.<key>] -> fleet
-LIMIT_KINDS = {"speed": ("cruise_speed_mps",), "accel": ("accel_mps2",), "decel": ("decel_mps2",),
-               "yaw_accel": ("yaw_accel_radps2",)}  # [driving] keys -> the [limits] bound each obeys
+LIMIT_KIND = {"cruise_speed_mps": "speed", "accel_mps2": "accel", "decel_mps2": "decel",
+              "yaw_accel_radps2": "yaw_accel"}  # [driving] key -> the [limits] bound it obeys (`check_within_limits`)
 
 
 def read_single_agv(top: Table) -> VehicleType:
@@ -92,9 +92,8 @@ def read_driving(top: Table, limits, controller: str = "rac") -> dict[str, Drivi
         t = drv.sub(key, {})
         values = {k: t.get(k, float, shared[k], *POSITIVE) for k in base}
         t.done()
-        for k in base:  # a bound broken by a shared value names [driving], by an override [driving.<fleet>]
-            tbl = t if k in t.data else drv
-            check_within_limits(tbl, limits, **{kind: {k: values[k]} for kind, keys in LIMIT_KINDS.items() if k in keys})
+        for k, kind in LIMIT_KIND.items():  # a bound broken by a shared value names [driving], by an override [driving.<fleet>]
+            check_within_limits(t if k in t.data else drv, limits, **{kind: {k: values[k]}})
         out[fleet] = DrivingSettings(**values)
     drv.done()
     return out
