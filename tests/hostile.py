@@ -1,5 +1,6 @@
 """Helpers for the hostile-input tests: a small TOML writer, hypothesis strategies that mutate
-scenario documents, job CSVs and raw bytes, and the checks every bad-input outcome must pass."""
+scenario documents, job CSVs and raw bytes, the checks every bad-input outcome must pass, and
+`run_main` / `scenario_copy` for the command-line cases."""
 from __future__ import annotations
 
 import json
@@ -8,6 +9,9 @@ import os
 from pathlib import Path
 
 from hypothesis import strategies as st
+
+from fixture_paths import FIXTURE_NETWORKS_DIR, FIXTURE_SCENARIOS_DIR
+from portsim.cli import main
 
 # values a hostile user (or a typo) puts where a number, a string or a table belongs
 HOSTILE_VALUES = [0, -1, 1, 0.0, -0.0, -2.5, 1e-300, 1e308, -1e308, 2**63 - 1, -(2**63), 4294967296,
@@ -97,3 +101,24 @@ def assert_one_line(err: str, *names: str) -> str:
 def leftovers(folder: Path) -> list[str]:
     """Hidden temp folders / files portsim would have left in `folder`."""
     return sorted(n for n in os.listdir(folder) if ".tmp-" in n or ".old-" in n)
+
+
+LOOP = FIXTURE_NETWORKS_DIR / "loop"
+LOOP_OPS = FIXTURE_SCENARIOS_DIR / "loop_small_ops.toml"
+
+
+def run_main(capsys, *argv) -> tuple[int, str]:
+    """`portsim ARGV` in this process: (exit code, what it wrote to stderr)."""
+    rc = main([str(a) for a in argv])
+    return rc, capsys.readouterr().err
+
+
+def scenario_copy(tmp_path: Path, old: str = "", new: str = "", network: Path = LOOP, name: str = "s.toml") -> Path:
+    """loop_small_ops.toml with its network as an absolute path and one edit."""
+    text = LOOP_OPS.read_text().replace('network = "../networks/loop"', f'network = "{network}"')
+    if old:
+        assert text.count(old) == 1, old
+        text = text.replace(old, new)
+    p = tmp_path / name
+    p.write_text(text)
+    return p

@@ -13,29 +13,13 @@ from pathlib import Path
 
 import pytest
 
-from fixture_paths import FIXTURE_NETWORKS_DIR, FIXTURE_SCENARIOS_DIR, ROOT
-from hostile import assert_one_line, leftovers
+from fixture_paths import FIXTURE_NETWORKS_DIR, ROOT
+from hostile import LOOP_OPS, assert_one_line, leftovers, run_main, scenario_copy
 from portsim.cli import main
 from portsim.paper.scenario import PAPER_SCENARIO_DIR
 from portsim.util import signals
 from portsim.util.output import MARKER_NAME
 
-LOOP_OPS = FIXTURE_SCENARIOS_DIR / "loop_small_ops.toml"
-
-
-def run_main(capsys, *argv) -> tuple[int, str]:
-    rc = main([str(a) for a in argv])
-    return rc, capsys.readouterr().err
-
-
-def loop_ops_copy(tmp_path: Path, old: str = "", new: str = "", name: str = "s.toml") -> Path:
-    text = LOOP_OPS.read_text().replace('network = "../networks/loop"', f'network = "{FIXTURE_NETWORKS_DIR / "loop"}"')
-    if old:
-        assert text.count(old) == 1, old
-        text = text.replace(old, new)
-    p = tmp_path / name
-    p.write_text(text)
-    return p
 
 
 # ---- --out ---------------------------------------------------------------------------------------
@@ -114,7 +98,7 @@ def test_a_bad_option_as_a_process_exits_2_with_one_line(tmp_path):
 
 # ---- scenario files: one schema --------------------------------------------------------------
 def test_terminal_speed_min_above_max(tmp_path, capsys):
-    p = loop_ops_copy(tmp_path, "speed_max_mps = 10.0", "speed_max_mps = 10.0\nspeed_min_mps = 11.0")
+    p = scenario_copy(tmp_path, "speed_max_mps = 10.0", "speed_max_mps = 10.0\nspeed_min_mps = 11.0")
     rc, err = run_main(capsys, "run", p, "--duration", "2", "--out", tmp_path / "out")
     assert rc == 2
     assert assert_one_line(err) == f"portsim: error: {p}: [limits] speed_min_mps: must be <= speed_max_mps (10.0)"
@@ -126,7 +110,7 @@ SMC_GAINS = 'name = "smc"\n[controller.gains]\neps1 = 0.01\neps2 = 0.01\nxi1 = 0
 
 
 def test_terminal_rac_with_a_pid_gain(tmp_path, capsys):
-    p = loop_ops_copy(tmp_path, "[controller]\n" + SMC_GAINS, RAC + "lookahead_m = 4.0\nkp_long = 1.0\n")
+    p = scenario_copy(tmp_path, "[controller]\n" + SMC_GAINS, RAC + "lookahead_m = 4.0\nkp_long = 1.0\n")
     rc, err = run_main(capsys, "run", p, "--duration", "2", "--out", tmp_path / "out")
     assert rc == 2
     assert assert_one_line(err) == (f"portsim: error: {p}: [controller.gains] kp_long: unknown key (gains of 'rac': lookahead_m, "
@@ -137,11 +121,11 @@ def test_terminal_rac_with_a_pid_gain(tmp_path, capsys):
 def test_terminal_rac_with_its_own_gains_loads_and_checks_them(tmp_path, capsys):
     from portsim.terminal.scenario import load_terminal_scenario
 
-    p = loop_ops_copy(tmp_path, "[controller]\n" + SMC_GAINS, RAC + "lookahead_m = 3.0\nbrake_frac = 0.5\n")
+    p = scenario_copy(tmp_path, "[controller]\n" + SMC_GAINS, RAC + "lookahead_m = 3.0\nbrake_frac = 0.5\n")
     config, _, _ = load_terminal_scenario(p)
     assert config.fleet.controller == "rac"
     assert config.fleet.gains == (("lookahead_m", 3.0), ("brake_frac", 0.5))
-    p = loop_ops_copy(tmp_path, "[controller]\n" + SMC_GAINS, RAC + "brake_frac = 1.5\n")
+    p = scenario_copy(tmp_path, "[controller]\n" + SMC_GAINS, RAC + "brake_frac = 1.5\n")
     rc, err = run_main(capsys, "run", p, "--duration", "2", "--out", tmp_path / "out")
     assert rc == 2
     assert assert_one_line(err) == f"portsim: error: {p}: [controller.gains] brake_frac: must be in (0, 1] (got 1.5)"
@@ -170,7 +154,7 @@ def test_same_section_same_check_in_paper_and_terminal(tmp_path, section, key, v
     from portsim.util.errors import PortsimInputError
 
     for name, text, load in [("paper.toml", (PAPER_SCENARIO_DIR / "S1-feedback.toml").read_text(), load_paper_scenario),
-                             ("terminal.toml", loop_ops_copy(tmp_path).read_text(), load_terminal_scenario)]:
+                             ("terminal.toml", scenario_copy(tmp_path).read_text(), load_terminal_scenario)]:
         assert f"\n[{section}]" in text, name
         text = text.replace(f"\n[{section}]", f"\n[{section}]\n{key} = {value}", 1)
         # a key written twice is a TOML error; drop the file's own line for it
@@ -189,7 +173,7 @@ def test_missing_supervisor_means_no_feedback_in_both(tmp_path):
     from portsim.terminal.scenario import load_terminal_scenario
 
     paper = load_paper_scenario(PAPER_SCENARIO_DIR / "S3.toml")  # has no [supervisor]
-    text = loop_ops_copy(tmp_path).read_text()
+    text = scenario_copy(tmp_path).read_text()
     a, b = text.index("[supervisor]"), text.index("[driving]")
     p = tmp_path / "nosup.toml"
     p.write_text(text[:a] + text[b:])
@@ -200,7 +184,7 @@ def test_missing_supervisor_means_no_feedback_in_both(tmp_path):
 
 
 def test_implied_limit_is_for_paper_scenarios_only(tmp_path, capsys):
-    p = loop_ops_copy(tmp_path, "ang_accel_max_radps2 = 5.0", 'ang_accel_max_radps2 = "implied"')
+    p = scenario_copy(tmp_path, "ang_accel_max_radps2 = 5.0", 'ang_accel_max_radps2 = "implied"')
     rc, err = run_main(capsys, "run", p, "--duration", "2", "--out", tmp_path / "out")
     assert rc == 2
     assert assert_one_line(err) == (f"portsim: error: {p}: [limits] ang_accel_max_radps2: \"implied\" is for paper "
@@ -208,7 +192,7 @@ def test_implied_limit_is_for_paper_scenarios_only(tmp_path, capsys):
 
 
 def test_terminal_seed_out_of_sumo_range_in_the_file(tmp_path, capsys):
-    p = loop_ops_copy(tmp_path, "seed = 1\n", "seed = 4294967296\n")
+    p = scenario_copy(tmp_path, "seed = 1\n", "seed = 4294967296\n")
     rc, err = run_main(capsys, "run", p, "--out", tmp_path / "out")
     assert rc == 2
     assert assert_one_line(err) == f"portsim: error: {p}: [simulation] seed: must be in 0..2147483647 (got 4294967296)"
@@ -217,7 +201,7 @@ def test_terminal_seed_out_of_sumo_range_in_the_file(tmp_path, capsys):
 def test_jobs_csv_with_only_a_header_names_the_csv(tmp_path, capsys):
     jobs = tmp_path / "jobs.csv"
     jobs.write_text("job_id,kind,size_ft,crane_id,block_id\n")
-    text = loop_ops_copy(tmp_path).read_text()
+    text = scenario_copy(tmp_path).read_text()
     a, b = text.index("[workload]"), text.index("[[cranes]]")
     p = tmp_path / "s.toml"
     p.write_text(text[:a] + '[workload]\njobs_csv = "jobs.csv"\n\n' + text[b:])

@@ -18,30 +18,12 @@ from pathlib import Path
 import pytest
 
 from fixture_paths import FIXTURE_NETWORKS_DIR, FIXTURE_SCENARIOS_DIR, ROOT
-from hostile import assert_one_line, leftovers
+from hostile import LOOP, LOOP_OPS, assert_one_line, leftovers, run_main, scenario_copy
 from portsim.cli import main
 from portsim.paper.scenario import PAPER_SCENARIO_DIR
 from portsim.util.output import MARKER_NAME
 
-LOOP = FIXTURE_NETWORKS_DIR / "loop"
-LOOP_OPS = FIXTURE_SCENARIOS_DIR / "loop_small_ops.toml"
 SWEEPS = FIXTURE_SCENARIOS_DIR.parent / "sweeps"
-
-
-def run_main(capsys, *argv) -> tuple[int, str]:
-    rc = main([str(a) for a in argv])
-    return rc, capsys.readouterr().err
-
-
-def scenario_copy(tmp_path: Path, old: str = "", new: str = "", network: Path = LOOP, name: str = "s.toml") -> Path:
-    """loop_small_ops.toml with its network as an absolute path and one edit."""
-    text = LOOP_OPS.read_text().replace('network = "../networks/loop"', f'network = "{network}"')
-    if old:
-        assert text.count(old) == 1, old
-        text = text.replace(old, new)
-    p = tmp_path / name
-    p.write_text(text)
-    return p
 
 
 def truncated_loop(tmp_path: Path) -> Path:
