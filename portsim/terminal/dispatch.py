@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from functools import cached_property
 from typing import Callable, Mapping, Protocol, Sequence
 
 DistanceFn = Callable[[str, str], float]  # (carrier_id, point_id) -> route length [m]
@@ -36,7 +37,7 @@ class Task:
     def follower_id(self) -> str | None:
         return self.carrier_ids[1] if len(self.carrier_ids) > 1 else None
 
-    @property
+    @cached_property  # a frozen task: its jobs are worked out once
     def job_ids(self) -> tuple[str, ...]:
         seen: list[str] = []
         for leg in self.legs:

@@ -482,7 +482,7 @@ class OpsDirector:
                 c.state = "free"
         # dispatched where they stand: in a bay, or at the spot where their task just ended
         idle = self._idle(sim)
-        if idle and ops.pending():
+        if idle and ops.has_pending():
             if ops.point_distance_fn is None:
                 ops.point_distance_fn = lambda a, b: self._point_distance_m(sim, a, b)
                 ops.point_time_fn = lambda a, b: self._point_time_s(sim, a, b)

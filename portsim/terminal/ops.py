@@ -233,6 +233,9 @@ class TerminalOps:
         self._queue_len: dict[str, int] = {}
         self._queue_rows: list[tuple[float, str, int]] = []
         self._runs_s: list[tuple[float, float]] = []  # (ETA, actual) [s] of the last empty runs
+        self._traffic_factor = 1.0  # `traffic_factor` of `_runs_s`, kept: it changes only when a run ends
+        self._n_pending = len(self.jobs)  # jobs without a task (`has_pending`)
+        self._to_crane: dict[tuple, tuple[float, float]] = {}  # `_blocks_to_crane_s` parts per (stops, crane)
         self._t_s = self.start_s
 
     # ------------------------------------------------------------------ queries
@@ -269,6 +272,10 @@ class TerminalOps:
     def pending(self) -> tuple[str, ...]:
         """Job ids not yet assigned to a task, in job-list order."""
         return tuple(j for j, r in self.jobs.items() if not r.task_id)
+
+    def has_pending(self) -> bool:
+        """Any job not yet assigned to a task (`pending()` not empty), counted, not searched."""
+        return self._n_pending > 0
 
     def all_done(self) -> bool:
         """Every job dropped off and every task reported done."""
@@ -384,6 +391,8 @@ class TerminalOps:
         if ts.leg_k == 0 and ts.raw_eta_s > 0.0:  # an empty run ends: its time against its ETA
             self._runs_s.append((ts.raw_eta_s, t - ts.assigned_s))
             del self._runs_s[:-TRAFFIC_WINDOW]
+            if len(self._runs_s) >= TRAFFIC_MIN_RUNS:
+                self._traffic_factor = sum(a for _, a in self._runs_s) / sum(e for e, _ in self._runs_s)
         for jid in leg.job_ids:
             rec = self.jobs[jid]
             if leg.action == "pickup":
@@ -561,9 +570,7 @@ class TerminalOps:
         """How much longer than their ETAs the fleet's last empty runs took: sum of actual over
         sum of estimated times of the last `TRAFFIC_WINDOW` (1 before `TRAFFIC_MIN_RUNS`). The
         ETAs leave out traffic (queues, yielding at junctions); the dispatcher scales them by it."""
-        if len(self._runs_s) < TRAFFIC_MIN_RUNS:
-            return 1.0
-        return sum(a for _, a in self._runs_s) / sum(e for e, _ in self._runs_s)
+        return self._traffic_factor  # kept by `carrier_docked`, where a run ends
 
     def revise_eta(self, t: float, task_id: str, arrive_in_s: float) -> None:
         """The loop's estimate now: the task's carriers, driving, dock at its current leg's point
@@ -604,9 +611,13 @@ class TerminalOps:
         """[s] from docking at the first of `stops` (block, containers handed over there; in the
         order driven) to docking at the crane: the block handovers and the loaded runs between
         (`point_time_s`, times `traffic_factor`)."""
-        route = [b for b, _n in stops] + [crane_id]
-        return sum(self.blocks[b].handover_s * n for b, n in stops) + self.traffic_factor * sum(
-            self.point_time_s(a, b) for a, b in zip(route[:-1], route[1:]))
+        key = (tuple(stops), crane_id, self.point_time_fn, self.point_distance_fn)
+        parts = self._to_crane.get(key)
+        if parts is None:  # the handovers and the runs do not change: kept per stops (revised every step)
+            route = [b for b, _n in stops] + [crane_id]
+            parts = self._to_crane[key] = (sum(self.blocks[b].handover_s * n for b, n in stops),
+                                           sum(self.point_time_s(a, b) for a, b in zip(route[:-1], route[1:])))
+        return parts[0] + self.traffic_factor * parts[1]
 
     def point_time_s(self, a: str, b: str) -> float:
         """[s] of the run from point a to point b: the loop's `point_time_fn` when it gives one,
@@ -737,6 +748,7 @@ class TerminalOps:
         task = Task(f"T{len(self.tasks) + 1:04d}", chosen, chosen[0], legs)
         self.tasks[task.task_id] = _TaskState(task, t, raw_eta_s=raw_eta_s)
         eta_s = t + raw_eta_s * factor
+        self._n_pending -= len(jobs)
         for j in jobs:
             rec = self.jobs[j.job_id]
             rec.task_id, rec.carrier_ids, rec.assigned_s, rec.pickup_eta_s = task.task_id, chosen, t, eta_s
