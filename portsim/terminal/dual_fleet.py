@@ -155,6 +155,8 @@ class OpsDirector:
         self._units_sig = None
         self._point_col = None  # spot -> its column in `dispatch_distances_m`
         self._rows: dict = {}  # idle carriers -> their `dispatch_distances_m` rows, valid for `_units_sig`
+        self._round_key = None  # (idle carriers' signature, ops epoch) of the last round that started nothing
+        self.rounds = 0  # dispatch rounds run
 
     # ------------------------------------------------------------------ layout
     def agv_layout(self, spacing_m: float, wheelbase_m: float = 5.0):
@@ -372,7 +374,7 @@ class OpsDirector:
             unit = self._units[key] = self._unit_now(sim, chosen, station)
         return unit
 
-    def _units_valid(self, sim: DirectorHost, idle: list[str]) -> None:
+    def _units_valid(self, sim: DirectorHost, idle: list[str]) -> tuple:
         """Forget the kept units when anything they depend on changed since the last round: which
         carriers are idle, their states and where they rest, the buffer bays, the spots taken,
         the kept pairs."""
@@ -383,6 +385,7 @@ class OpsDirector:
             self._units.clear()
             self._rows.clear()
             self._units_sig = sig
+        return sig
 
     def _unit_now(self, sim: DirectorHost, chosen: tuple[str, ...], station: str) -> tuple[tuple[str, ...], float]:
         if len(chosen) == 1 or self.coupled.get(chosen[0]) == chosen[1]:
@@ -489,15 +492,20 @@ class OpsDirector:
             for tid, run in self.runs.items():  # the cranes' ready estimates with the units on their way
                 if run.phase in ("to_pick", "to_drop"):
                     ops.revise_eta(t_s, tid, ops.travel_s(sim.remaining_m(run.leader)))
-            soon = self._soon_free(sim, t_s) if ops.policy.uses_soon_free else None
-            self._units_valid(sim, idle)
-            distances = StationDistances(lambda cid, pid: self._distance_m(sim, cid, pid),
-                                         lambda cids, pids: self._distance_matrix(sim, cids, pids))
-            tasks = ops.dispatch(t_s, idle, distances, coupled=self.coupled,
-                                 unit_fn=lambda chosen, pid: self._unit(sim, chosen, pid), soon_free=soon)
-            self._ops_changed |= bool(tasks)
-            for task in tasks:
-                self._start(sim, task, t_s)
+            # a round only on an event (the ops' or the idle carriers'), or when the last round's
+            # waiting moves may be due by the clock or the revised ETAs (`TerminalOps.round_needed`)
+            key = (self._units_valid(sim, idle), ops.epoch)
+            if key != self._round_key or ops.round_needed(t_s, idle):
+                self.rounds += 1
+                soon = self._soon_free(sim, t_s) if ops.policy.uses_soon_free else None
+                distances = StationDistances(lambda cid, pid: self._distance_m(sim, cid, pid),
+                                             lambda cids, pids: self._distance_matrix(sim, cids, pids))
+                tasks = ops.dispatch(t_s, idle, distances, coupled=self.coupled,
+                                     unit_fn=lambda chosen, pid: self._unit(sim, chosen, pid), soon_free=soon)
+                self._round_key = None if tasks else (key[0], ops.epoch)  # new tasks: the next step's round sees them
+                self._ops_changed |= bool(tasks)
+                for task in tasks:
+                    self._start(sim, task, t_s)
         for leader_id in list(self.coupled):  # kept pairs without pair work: two single carriers
             self._split_kept(sim, leader_id)
         for c in self.carriers.values():

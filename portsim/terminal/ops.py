@@ -237,6 +237,8 @@ class TerminalOps:
         self._n_pending = len(self.jobs)  # jobs without a task (`has_pending`)
         self._to_crane: dict[tuple, tuple[float, float]] = {}  # `_blocks_to_crane_s` parts per (stops, crane)
         self._t_s = self.start_s
+        self.epoch = 0  # counts the ops' events (states of tasks, carriers, cranes): a round's inputs changed
+        self._memo: list[tuple[str, str, int, float | None]] | None = None  # the last round (`round_needed`)
 
     # ------------------------------------------------------------------ queries
     def task(self, task_id: str) -> Task:
@@ -287,6 +289,7 @@ class TerminalOps:
         old, since = self._carrier_state[cid]
         if old == state:
             return
+        self.epoch += 1
         if t > since:
             self._carrier_rows.append((cid, old, since, t))
         self._carrier_state[cid] = (state, max(t, since))
@@ -303,6 +306,7 @@ class TerminalOps:
         self._set_carrier(t, carrier_id, state)
 
     def _set_status(self, ts: _TaskState, status: str, t: float) -> None:
+        self.epoch += 1
         leg = self.current_leg(ts.task.task_id)
         before = ts.status in ("approach", "waiting")
         ts.status = status
@@ -338,6 +342,7 @@ class TerminalOps:
                 c.moves.append((c.ready_s, c.current_start_s, c.current_end_s, next_ready))
                 c.docked.pop(c.current, None)
                 c.ready_s, c.current = next_ready, None
+                self.epoch += 1
             if not c.queue or t + EPS_S < c.ready_s:
                 return
             picked = self._pick(c, t)
@@ -460,6 +465,7 @@ class TerminalOps:
         if t + EPS_S < end:
             return False
         delta = len(leg.job_ids) if leg.action == "pickup" else -len(leg.job_ids)
+        self.epoch += 1
         ts.leg_k += 1
         ts.status = "driving"
         for cid in ts.task.carrier_ids:
@@ -655,6 +661,49 @@ class TerminalOps:
         ahead = min(c.queue.index(j) for j in leg.job_ids if j in c.queue)
         return max(self._ready_estimate_s(c, t, ahead) - t, arrive_in_s) + c.spec.handling_s * len(leg.job_ids)
 
+    def _round_batch(self, t: float, budget: int) -> tuple[list[tuple[_CraneState, list[Job]]], list[Request]]:
+        """The round's tasks in urgency order, strict priority: stop at the first one `budget`
+        free carriers cannot cover (a 40 ft job is not starved by 20 ft jobs). Each crane's
+        `next_dispatch` is left past the batch's moves (`dispatch` takes back those that wait)."""
+        batch: list[tuple[_CraneState, list[Job]]] = []
+        requests: list[Request] = []
+        while budget:
+            crane, ready_s = self._candidate(t)
+            if crane is None or ready_s - t > self.horizon_s + EPS_S:
+                break
+            jobs = self._jobs_of_next_task(crane)
+            n = self.carriers_for(jobs[0])
+            if n > budget:
+                break
+            crane.next_dispatch += len(jobs)
+            budget -= n
+            batch.append((crane, jobs))
+            requests.append(Request(jobs[0].pickup_point, n, ready_s - t - self._pickup_to_crane_s(jobs)))
+        return batch, requests
+
+    def round_needed(self, t: float, idle_ids: Sequence[str]) -> bool:
+        """Whether a dispatch round at t could start a task that the last round (`dispatch`)
+        did not, with the same carriers idle and no ops event since (the caller checks those:
+        `epoch`, its own idle carriers): True when the round's batch differs (a move entered the
+        horizon, the urgency order changed) or a move that waited for the slack rule is now
+        due (its lead down to its unit's ETA plus the slack, with the ETAs revised since).
+        A move that waited behind its crane's earlier move, or for a carrier finishing its
+        task, waits for an event. Not re-checked: which carriers the policy would choose now
+        (its costs drift with the leads and the soon-free times between events)."""
+        if self._memo is None:
+            return True
+        batch, requests = self._round_batch(t, sum(1 for c in idle_ids if c not in self._carrier_task))
+        for crane, jobs in batch:
+            crane.next_dispatch -= len(jobs)
+        if len(batch) != len(self._memo):
+            return True
+        for (crane, jobs), r, (crane_id, job_id, n, due_at) in zip(batch, requests, self._memo):
+            if (crane.spec.point_id, jobs[0].job_id, r.n) != (crane_id, job_id, n):
+                return True
+            if due_at is not None and r.lead_s <= due_at:
+                return True
+        return False
+
     def dispatch(self, t: float, idle_ids: Sequence[str], distance_fn: DistanceFn,
                  coupled: Mapping[str, str] | None = None, unit_fn: UnitFn | None = None,
                  soon_free: Mapping[str, float] | None = None) -> list[Task]:
@@ -680,23 +729,8 @@ class TerminalOps:
         if unknown:
             raise ValueError(f"unknown carrier {unknown[0]!r}")
         free = [c for c in idle_ids if c not in self._carrier_task]
-        # the round's tasks in urgency order, strict priority: stop at the first one the free
-        # carriers cannot cover (a 40 ft job is not starved by 20 ft jobs)
-        batch: list[tuple[_CraneState, list[Job]]] = []
-        requests: list[Request] = []
-        budget = len(free)
-        while budget:
-            crane, ready_s = self._candidate(t)
-            if crane is None or ready_s - t > self.horizon_s + EPS_S:
-                break
-            jobs = self._jobs_of_next_task(crane)
-            n = self.carriers_for(jobs[0])
-            if n > budget:
-                break
-            crane.next_dispatch += len(jobs)  # taken back below for a task that waits
-            budget -= n
-            batch.append((crane, jobs))
-            requests.append(Request(jobs[0].pickup_point, n, ready_s - t - self._pickup_to_crane_s(jobs)))
+        batch, requests = self._round_batch(t, len(free))
+        self._memo = [(crane.spec.point_id, jobs[0].job_id, r.n, None) for (crane, jobs), r in zip(batch, requests)]
         if not batch:
             return []
         assigned: list[tuple[str, ...] | None] = [None] * len(requests)
@@ -721,7 +755,7 @@ class TerminalOps:
         out: list[Task] = []
         factor = self.traffic_factor
         waiting: set[str] = set()  # cranes whose next move waits this round
-        for (crane, jobs), chosen, r in zip(batch, assigned, requests):
+        for k, ((crane, jobs), chosen, r) in enumerate(zip(batch, assigned, requests)):
             key = crane.spec.point_id
             if key not in waiting and all(c in free for c in chosen):
                 if unit_fn is not None:
@@ -735,9 +769,11 @@ class TerminalOps:
                 # needed when: again, with the ETAs of this round's earlier moves of the crane
                 lead_s = (self._ready_estimate_s(crane, t, crane.queue.index(jobs[0].job_id)) - t
                           - self._pickup_to_crane_s(jobs))
-                if lead_s <= eta_s * factor + (self.keep_slack_s if kept else self.slack_s) + EPS_S:
+                due_at = eta_s * factor + (self.keep_slack_s if kept else self.slack_s) + EPS_S
+                if lead_s <= due_at:
                     out.append(self._start_task(t, jobs, tuple(chosen), distance_fn, eta_s, factor))
                     continue
+                self._memo[k] = (*self._memo[k][:3], due_at)  # due once its lead is down to this
             waiting.add(key)
             crane.next_dispatch -= len(jobs)  # not yet: this move and the crane's later ones
         return out
@@ -779,6 +815,7 @@ class TerminalOps:
         chosen = tuple(self.policy.assign([Request(leg.point_id, len(old), 0.0)], free, distance_fn)[0])
         if len(chosen) != len(old) or len(set(chosen)) != len(old) or any(c not in free for c in chosen):
             raise ValueError(f"policy {self.policy.name!r} chose {chosen} out of {free} (needed {len(old)})")
+        self.epoch += 1
         if ts.status == "approach":
             self._set_status(ts, "driving", t)  # the new carriers start their run: out of the point's queue
         ts.task = Task(task_id, chosen, chosen[0], ts.task.legs)
