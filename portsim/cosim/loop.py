@@ -12,6 +12,8 @@ Everything SUMO-specific goes through `SumoBridge`; this module never imports li
 """
 from __future__ import annotations
 
+import bisect
+
 import math
 from dataclasses import dataclass, field, replace
 from pathlib import Path
@@ -438,7 +440,7 @@ class Cosimulation:
 
     @staticmethod
     def _edge_pos(route: RoutePath, s_m: float) -> tuple[str, float]:
-        k = max(int(np.searchsorted(np.asarray(route.edge_start_s_m), s_m, side="right")) - 1, 0)
+        k = max(bisect.bisect_right(route.edge_start_s_m, s_m) - 1, 0)  # searchsorted's "right", on the tuple
         return route.edges[k], s_m - route.edge_start_s_m[k]
 
     def park(self, agv: int) -> None:

@@ -542,10 +542,16 @@ class OpsDirector:
     def _wait_of(self, sim: DirectorHost, k: int, cid: str, occupied: dict[str, str], t_s: float) -> Wait:
         """The one (place, id, cause) of carrier `cid` (meter index k), slow in the step to `t_s`."""
         c = self.carriers[cid]
+        run = self.runs.get(c.task_id) if c.task_id else None
+        if (run is not None and run.phase in self._AT_SPOT and c.state not in ("faulted", "held", "held_road", "unparking")
+                and not self._faulty(sim, c.agv)):  # at a spot: the spot is where it stands (`_here` not needed)
+            if run.phase in ("pick_settle", "drop_settle"):
+                return (*self._spot_place(sim, run.task.task_id), "settling")
+            status = self.ops.task_status(run.task.task_id, t_s)
+            return (*self._spot_place(sim, run.task.task_id), "handover" if status == "handover" else "crane_busy")
         here = self._here(sim, c)
         if c.state == "faulted" or self._faulty(sim, c.agv):
             return (*here, "fault")
-        run = self.runs.get(c.task_id) if c.task_id else None
         if run is None:  # no task: idle, or settling into the bay it goes to
             if c.state == "home":
                 return (*here, "settling") if sim.arrived(c.agv) else self._traffic_wait(sim, k, c, None, here)
@@ -559,11 +565,6 @@ class OpsDirector:
             return (*here, "forming")
         if c.state in ("home", "driving") and pair_forming:  # to the meeting bay, or the follower closing up
             return (*here, "forming") if sim.arrived(c.agv) else self._traffic_wait(sim, k, c, None, here)
-        if run.phase in ("pick_settle", "drop_settle"):
-            return (*self._spot_place(sim, run.task.task_id), "settling")
-        if run.phase in ("pick_wait", "drop_wait"):
-            status = self.ops.task_status(run.task.task_id, t_s)
-            return (*self._spot_place(sim, run.task.task_id), "handover" if status == "handover" else "crane_busy")
         return self._traffic_wait(sim, k, c, run, here, occupied)
 
     def _traffic_wait(self, sim: DirectorHost, k: int, c: _Carrier, run: _TaskRun | None, here: tuple[str, str],

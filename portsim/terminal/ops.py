@@ -511,15 +511,19 @@ class TerminalOps:
         time [s] (`_ready_estimate_s`)."""
         best, best_key = None, None
         for c in self.cranes.values():
-            if c.next_dispatch >= len(c.jobs):
-                continue
-            if self.max_in_flight_per_crane is not None and self._in_flight(c) >= self.max_in_flight_per_crane:
-                continue
-            jid = c.jobs[c.next_dispatch]
-            key = (self._ready_estimate_s(c, t, c.queue.index(jid) if jid in c.queue else 0), c.order)
-            if best_key is None or key < best_key:
+            key = self._candidate_key(c, t)
+            if key is not None and (best_key is None or key < best_key):
                 best, best_key = c, key
         return (best, best_key[0]) if best is not None else (None, math.nan)
+
+    def _candidate_key(self, c: _CraneState, t: float) -> tuple[float, int] | None:
+        """(ready estimate [s], crane order) of the crane's next undispatched job; None: none to dispatch."""
+        if c.next_dispatch >= len(c.jobs):
+            return None
+        if self.max_in_flight_per_crane is not None and self._in_flight(c) >= self.max_in_flight_per_crane:
+            return None
+        jid = c.jobs[c.next_dispatch]
+        return self._ready_estimate_s(c, t, c.queue.index(jid) if jid in c.queue else 0), c.order
 
     def next_pickups(self) -> list[str]:
         """The pick-up station of each crane's next undispatched job: where idle carriers will be
@@ -667,9 +671,14 @@ class TerminalOps:
         `next_dispatch` is left past the batch's moves (`dispatch` takes back those that wait)."""
         batch: list[tuple[_CraneState, list[Job]]] = []
         requests: list[Request] = []
+        # `_candidate` each time, with only the crane just taken priced again (the others' keys stand)
+        keys = {c.spec.point_id: self._candidate_key(c, t) for c in self.cranes.values()} if budget else {}
         while budget:
-            crane, ready_s = self._candidate(t)
-            if crane is None or ready_s - t > self.horizon_s + EPS_S:
+            live = [(k, c) for c in self.cranes.values() if (k := keys[c.spec.point_id]) is not None]
+            if not live:
+                break
+            (ready_s, _order), crane = min(live, key=lambda kc: kc[0])
+            if ready_s - t > self.horizon_s + EPS_S:
                 break
             jobs = self._jobs_of_next_task(crane)
             n = self.carriers_for(jobs[0])
@@ -679,6 +688,7 @@ class TerminalOps:
             budget -= n
             batch.append((crane, jobs))
             requests.append(Request(jobs[0].pickup_point, n, ready_s - t - self._pickup_to_crane_s(jobs)))
+            keys[crane.spec.point_id] = self._candidate_key(crane, t)
         return batch, requests
 
     def round_needed(self, t: float, idle_ids: Sequence[str]) -> bool:
