@@ -97,6 +97,14 @@ def main() -> None:
     parts = COSIM_PARTS + [(OpsDirector, "update", "director (ops, energy)")]
     config = config.of_fleet(args.fleet)
     go = run.run_fleet
+    directors = []  # the run's director, for its count of dispatch rounds
+    init = OpsDirector.__init__
+
+    def keep(self, *a, **k):
+        init(self, *a, **k)
+        directors.append(self)
+
+    OpsDirector.__init__ = keep
     for owner, name, label in parts:
         _timed(owner, name, label)
     with tempfile.TemporaryDirectory() as tmp:
@@ -106,6 +114,7 @@ def main() -> None:
     steps = r.sim_time_s / config.sumo_step_s
     _report(f"{args.scenario} {args.fleet}, {r.sim_time_s:g} s simulated ({r.sim_time_s / wall:.0f}x real time)", wall, cpu,
             steps)
+    print(f"  dispatch rounds: {sum(d.rounds for d in directors)} in {steps:.0f} SUMO steps")
 
 
 if __name__ == "__main__":
