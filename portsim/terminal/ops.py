@@ -593,8 +593,7 @@ class TerminalOps:
         leg = self.current_leg(task_id)
         if leg is None or ts.status != "driving" or not math.isfinite(arrive_in_s):
             return
-        jobs = [self.jobs[j].job for j in ts.task.job_ids]
-        crane_id = jobs[0].crane_id
+        crane_id = self.jobs[ts.task.job_ids[0]].job.crane_id  # a task's jobs share one crane
         legs = ts.task.legs
         k = ts.leg_k
         arrive_in_s *= self.traffic_factor

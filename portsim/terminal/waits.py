@@ -55,6 +55,8 @@ class WaitMeter:
         self.count: dict[Wait, int] = {}
         self._current: list[Wait | None] = [None] * n  # each AGV's spell: what it is counted under now
         self._hold: list[Wait | None] = [None] * n  # the last traffic hold of each AGV's spell
+        self._spells: set[int] = set()  # AGVs slow in the last step (their spells are open)
+        self._held: set[int] = set()  # AGVs with a hold set (`hold`) since their spell began
 
     def slow(self, speed_mps) -> np.ndarray:
         """Which AGVs stand or crawl at these speeds [m/s] (indices)."""
@@ -63,6 +65,7 @@ class WaitMeter:
     def hold(self, agv: int, wait: Wait) -> None:
         """A traffic hold binds the AGV now (`wait`: its place and a cause of TRAFFIC_CAUSES)."""
         self._hold[agv] = wait
+        self._held.add(agv)
 
     def held(self, agv: int) -> Wait | None:
         """The last traffic hold of the AGV's current slow spell (None: none yet)."""
@@ -72,11 +75,14 @@ class WaitMeter:
         """One step of `dt_s` [s]: `waits` gives the (place, id, cause) of every slow AGV
         (`slow(speed_mps)`, exactly those); the others' spells end."""
         slow = set(self.slow(speed_mps).tolist())
-        if slow != set(waits):
+        if slow != waits.keys():
             raise ValueError(f"waits given for {sorted(waits)}, the slow AGVs are {sorted(slow)}")
-        for k in range(len(self._current)):
-            if k not in slow:
-                self._current[k] = self._hold[k] = None
+        for k in self._spells - slow:  # spells that end: the AGV is above the crawl speed again
+            self._current[k] = self._hold[k] = None
+        for k in self._held - slow:
+            self._hold[k] = None
+        self._held &= slow
+        self._spells = slow
         for k, w in waits.items():
             if w[2] not in CAUSES or w[0] not in PLACES:
                 raise ValueError(f"unknown wait {w}")
