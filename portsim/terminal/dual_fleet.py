@@ -19,6 +19,15 @@ curves, acceleration, braking; not traffic) for a lone AGV or a kept pair, and f
 the formation below. It also fills in the station-to-station times of loads (`point_time_fn`)
 and, for the assignment policy, the carriers about to finish (`_soon_free`).
 
+Rounds on events. The ETAs of the units on their way are revised every step; a dispatch round
+runs only when the idle carriers (who, their states, where they rest, the bays, spots and kept
+pairs: `_units_valid`) or the ops' state (`TerminalOps.epoch`) changed since the last round that
+started nothing, or when `TerminalOps.round_needed` says a move came due (the clock, revised
+ETAs). About 1000 rounds in an hour instead of one in nearly every step. What a skipped round
+does not re-check is the policy's choice among carriers: the assignment's costs drift with the
+leads and the soon-free times between events, so a task may start a few steps apart from a
+round every step (docs/performance.md).
+
 Life of a pair task
 -------------------
 1. **Formation in the buffer, where the pair reaches the pick-up soonest** (`_meeting`). A new

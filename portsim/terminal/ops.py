@@ -15,6 +15,12 @@ Per loop step, in this order::
         ops.task_done(t, task_id)                 #   the task is over, its carriers are free
     for task in ops.dispatch(t, idle_ids, distance_fn): ...   # drive task.carrier_ids to task.legs[0]
 
+A loop may skip the dispatch round of a step when nothing happened since the last one that
+started nothing: the same idle carriers where they were, the same `epoch` (it counts the ops'
+events: task, carrier and crane states) and `round_needed(t, idle_ids)` False (the round's batch
+unchanged and none of its moves that waited for the slack rule due yet, with the ETAs revised
+since). `OpsDirector` does (rounds on events, `tests/test_dispatch_events.py`).
+
 Model
 -----
 * **Crane.** Each crane works its own queue (the job list filtered by crane, in list order).
