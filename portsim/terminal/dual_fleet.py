@@ -19,6 +19,15 @@ curves, acceleration, braking; not traffic) for a lone AGV or a kept pair, and f
 the formation below. It also fills in the station-to-station times of loads (`point_time_fn`)
 and, for the assignment policy, the carriers about to finish (`_soon_free`).
 
+Rounds on events. The ETAs of the units on their way are revised every step; a dispatch round
+runs only when the idle carriers (who, their states, where they rest, the bays, spots and kept
+pairs: `_units_valid`) or the ops' state (`TerminalOps.epoch`) changed since the last round that
+started nothing, or when `TerminalOps.round_needed` says a move came due (the clock, revised
+ETAs). About 1000 rounds in an hour instead of one in nearly every step. What a skipped round
+does not re-check is the policy's choice among carriers: the assignment's costs drift with the
+leads and the soon-free times between events, so a task may start a few steps apart from a
+round every step (docs/performance.md).
+
 Life of a pair task
 -------------------
 1. **Formation in the buffer, where the pair reaches the pick-up soonest** (`_meeting`). A new
@@ -155,6 +164,8 @@ class OpsDirector:
         self._units_sig = None
         self._point_col = None  # spot -> its column in `dispatch_distances_m`
         self._rows: dict = {}  # idle carriers -> their `dispatch_distances_m` rows, valid for `_units_sig`
+        self._round_key = None  # (idle carriers' signature, ops epoch) of the last round that started nothing
+        self.rounds = 0  # dispatch rounds run
 
     # ------------------------------------------------------------------ layout
     def agv_layout(self, spacing_m: float, wheelbase_m: float = 5.0):
@@ -372,7 +383,7 @@ class OpsDirector:
             unit = self._units[key] = self._unit_now(sim, chosen, station)
         return unit
 
-    def _units_valid(self, sim: DirectorHost, idle: list[str]) -> None:
+    def _units_valid(self, sim: DirectorHost, idle: list[str]) -> tuple:
         """Forget the kept units when anything they depend on changed since the last round: which
         carriers are idle, their states and where they rest, the buffer bays, the spots taken,
         the kept pairs."""
@@ -383,6 +394,7 @@ class OpsDirector:
             self._units.clear()
             self._rows.clear()
             self._units_sig = sig
+        return sig
 
     def _unit_now(self, sim: DirectorHost, chosen: tuple[str, ...], station: str) -> tuple[tuple[str, ...], float]:
         if len(chosen) == 1 or self.coupled.get(chosen[0]) == chosen[1]:
@@ -482,22 +494,27 @@ class OpsDirector:
                 c.state = "free"
         # dispatched where they stand: in a bay, or at the spot where their task just ended
         idle = self._idle(sim)
-        if idle and ops.pending():
+        if idle and ops.has_pending():
             if ops.point_distance_fn is None:
                 ops.point_distance_fn = lambda a, b: self._point_distance_m(sim, a, b)
                 ops.point_time_fn = lambda a, b: self._point_time_s(sim, a, b)
             for tid, run in self.runs.items():  # the cranes' ready estimates with the units on their way
                 if run.phase in ("to_pick", "to_drop"):
                     ops.revise_eta(t_s, tid, ops.travel_s(sim.remaining_m(run.leader)))
-            soon = self._soon_free(sim, t_s) if ops.policy.uses_soon_free else None
-            self._units_valid(sim, idle)
-            distances = StationDistances(lambda cid, pid: self._distance_m(sim, cid, pid),
-                                         lambda cids, pids: self._distance_matrix(sim, cids, pids))
-            tasks = ops.dispatch(t_s, idle, distances, coupled=self.coupled,
-                                 unit_fn=lambda chosen, pid: self._unit(sim, chosen, pid), soon_free=soon)
-            self._ops_changed |= bool(tasks)
-            for task in tasks:
-                self._start(sim, task, t_s)
+            # a round only on an event (the ops' or the idle carriers'), or when the last round's
+            # waiting moves may be due by the clock or the revised ETAs (`TerminalOps.round_needed`)
+            key = (self._units_valid(sim, idle), ops.epoch)
+            if key != self._round_key or ops.round_needed(t_s, idle):
+                self.rounds += 1
+                soon = self._soon_free(sim, t_s) if ops.policy.uses_soon_free else None
+                distances = StationDistances(lambda cid, pid: self._distance_m(sim, cid, pid),
+                                             lambda cids, pids: self._distance_matrix(sim, cids, pids))
+                tasks = ops.dispatch(t_s, idle, distances, coupled=self.coupled,
+                                     unit_fn=lambda chosen, pid: self._unit(sim, chosen, pid), soon_free=soon)
+                self._round_key = None if tasks else (key[0], ops.epoch)  # new tasks: the next step's round sees them
+                self._ops_changed |= bool(tasks)
+                for task in tasks:
+                    self._start(sim, task, t_s)
         for leader_id in list(self.coupled):  # kept pairs without pair work: two single carriers
             self._split_kept(sim, leader_id)
         for c in self.carriers.values():
@@ -534,10 +551,16 @@ class OpsDirector:
     def _wait_of(self, sim: DirectorHost, k: int, cid: str, occupied: dict[str, str], t_s: float) -> Wait:
         """The one (place, id, cause) of carrier `cid` (meter index k), slow in the step to `t_s`."""
         c = self.carriers[cid]
+        run = self.runs.get(c.task_id) if c.task_id else None
+        if (run is not None and run.phase in self._AT_SPOT and c.state not in ("faulted", "held", "held_road", "unparking")
+                and not self._faulty(sim, c.agv)):  # at a spot: the spot is where it stands (`_here` not needed)
+            if run.phase in ("pick_settle", "drop_settle"):
+                return (*self._spot_place(sim, run.task.task_id), "settling")
+            status = self.ops.task_status(run.task.task_id, t_s)
+            return (*self._spot_place(sim, run.task.task_id), "handover" if status == "handover" else "crane_busy")
         here = self._here(sim, c)
         if c.state == "faulted" or self._faulty(sim, c.agv):
             return (*here, "fault")
-        run = self.runs.get(c.task_id) if c.task_id else None
         if run is None:  # no task: idle, or settling into the bay it goes to
             if c.state == "home":
                 return (*here, "settling") if sim.arrived(c.agv) else self._traffic_wait(sim, k, c, None, here)
@@ -551,11 +574,6 @@ class OpsDirector:
             return (*here, "forming")
         if c.state in ("home", "driving") and pair_forming:  # to the meeting bay, or the follower closing up
             return (*here, "forming") if sim.arrived(c.agv) else self._traffic_wait(sim, k, c, None, here)
-        if run.phase in ("pick_settle", "drop_settle"):
-            return (*self._spot_place(sim, run.task.task_id), "settling")
-        if run.phase in ("pick_wait", "drop_wait"):
-            status = self.ops.task_status(run.task.task_id, t_s)
-            return (*self._spot_place(sim, run.task.task_id), "handover" if status == "handover" else "crane_busy")
         return self._traffic_wait(sim, k, c, run, here, occupied)
 
     def _traffic_wait(self, sim: DirectorHost, k: int, c: _Carrier, run: _TaskRun | None, here: tuple[str, str],

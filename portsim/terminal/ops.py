@@ -15,6 +15,12 @@ Per loop step, in this order::
         ops.task_done(t, task_id)                 #   the task is over, its carriers are free
     for task in ops.dispatch(t, idle_ids, distance_fn): ...   # drive task.carrier_ids to task.legs[0]
 
+A loop may skip the dispatch round of a step when nothing happened since the last one that
+started nothing: the same idle carriers where they were, the same `epoch` (it counts the ops'
+events: task, carrier and crane states) and `round_needed(t, idle_ids)` False (the round's batch
+unchanged and none of its moves that waited for the slack rule due yet, with the ETAs revised
+since). `OpsDirector` does (rounds on events, `tests/test_dispatch_events.py`).
+
 Model
 -----
 * **Crane.** Each crane works its own queue (the job list filtered by crane, in list order).
@@ -233,7 +239,12 @@ class TerminalOps:
         self._queue_len: dict[str, int] = {}
         self._queue_rows: list[tuple[float, str, int]] = []
         self._runs_s: list[tuple[float, float]] = []  # (ETA, actual) [s] of the last empty runs
+        self._traffic_factor = 1.0  # `traffic_factor` of `_runs_s`, kept: it changes only when a run ends
+        self._n_pending = len(self.jobs)  # jobs without a task (`has_pending`)
+        self._to_crane: dict[tuple, tuple[float, float]] = {}  # `_blocks_to_crane_s` parts per (stops, crane)
         self._t_s = self.start_s
+        self.epoch = 0  # counts the ops' events (states of tasks, carriers, cranes): a round's inputs changed
+        self._memo: list[tuple[str, str, int, float | None]] | None = None  # the last round (`round_needed`)
 
     # ------------------------------------------------------------------ queries
     def task(self, task_id: str) -> Task:
@@ -270,6 +281,10 @@ class TerminalOps:
         """Job ids not yet assigned to a task, in job-list order."""
         return tuple(j for j, r in self.jobs.items() if not r.task_id)
 
+    def has_pending(self) -> bool:
+        """Any job not yet assigned to a task (`pending()` not empty), counted, not searched."""
+        return self._n_pending > 0
+
     def all_done(self) -> bool:
         """Every job dropped off and every task reported done."""
         return all(not math.isnan(r.dropoff_done_s) for r in self.jobs.values()) and \
@@ -280,6 +295,7 @@ class TerminalOps:
         old, since = self._carrier_state[cid]
         if old == state:
             return
+        self.epoch += 1
         if t > since:
             self._carrier_rows.append((cid, old, since, t))
         self._carrier_state[cid] = (state, max(t, since))
@@ -296,6 +312,7 @@ class TerminalOps:
         self._set_carrier(t, carrier_id, state)
 
     def _set_status(self, ts: _TaskState, status: str, t: float) -> None:
+        self.epoch += 1
         leg = self.current_leg(ts.task.task_id)
         before = ts.status in ("approach", "waiting")
         ts.status = status
@@ -331,6 +348,7 @@ class TerminalOps:
                 c.moves.append((c.ready_s, c.current_start_s, c.current_end_s, next_ready))
                 c.docked.pop(c.current, None)
                 c.ready_s, c.current = next_ready, None
+                self.epoch += 1
             if not c.queue or t + EPS_S < c.ready_s:
                 return
             picked = self._pick(c, t)
@@ -384,6 +402,8 @@ class TerminalOps:
         if ts.leg_k == 0 and ts.raw_eta_s > 0.0:  # an empty run ends: its time against its ETA
             self._runs_s.append((ts.raw_eta_s, t - ts.assigned_s))
             del self._runs_s[:-TRAFFIC_WINDOW]
+            if len(self._runs_s) >= TRAFFIC_MIN_RUNS:
+                self._traffic_factor = sum(a for _, a in self._runs_s) / sum(e for e, _ in self._runs_s)
         for jid in leg.job_ids:
             rec = self.jobs[jid]
             if leg.action == "pickup":
@@ -451,6 +471,7 @@ class TerminalOps:
         if t + EPS_S < end:
             return False
         delta = len(leg.job_ids) if leg.action == "pickup" else -len(leg.job_ids)
+        self.epoch += 1
         ts.leg_k += 1
         ts.status = "driving"
         for cid in ts.task.carrier_ids:
@@ -496,15 +517,19 @@ class TerminalOps:
         time [s] (`_ready_estimate_s`)."""
         best, best_key = None, None
         for c in self.cranes.values():
-            if c.next_dispatch >= len(c.jobs):
-                continue
-            if self.max_in_flight_per_crane is not None and self._in_flight(c) >= self.max_in_flight_per_crane:
-                continue
-            jid = c.jobs[c.next_dispatch]
-            key = (self._ready_estimate_s(c, t, c.queue.index(jid) if jid in c.queue else 0), c.order)
-            if best_key is None or key < best_key:
+            key = self._candidate_key(c, t)
+            if key is not None and (best_key is None or key < best_key):
                 best, best_key = c, key
         return (best, best_key[0]) if best is not None else (None, math.nan)
+
+    def _candidate_key(self, c: _CraneState, t: float) -> tuple[float, int] | None:
+        """(ready estimate [s], crane order) of the crane's next undispatched job; None: none to dispatch."""
+        if c.next_dispatch >= len(c.jobs):
+            return None
+        if self.max_in_flight_per_crane is not None and self._in_flight(c) >= self.max_in_flight_per_crane:
+            return None
+        jid = c.jobs[c.next_dispatch]
+        return self._ready_estimate_s(c, t, c.queue.index(jid) if jid in c.queue else 0), c.order
 
     def next_pickups(self) -> list[str]:
         """The pick-up station of each crane's next undispatched job: where idle carriers will be
@@ -561,9 +586,7 @@ class TerminalOps:
         """How much longer than their ETAs the fleet's last empty runs took: sum of actual over
         sum of estimated times of the last `TRAFFIC_WINDOW` (1 before `TRAFFIC_MIN_RUNS`). The
         ETAs leave out traffic (queues, yielding at junctions); the dispatcher scales them by it."""
-        if len(self._runs_s) < TRAFFIC_MIN_RUNS:
-            return 1.0
-        return sum(a for _, a in self._runs_s) / sum(e for e, _ in self._runs_s)
+        return self._traffic_factor  # kept by `carrier_docked`, where a run ends
 
     def revise_eta(self, t: float, task_id: str, arrive_in_s: float) -> None:
         """The loop's estimate now: the task's carriers, driving, dock at its current leg's point
@@ -576,8 +599,7 @@ class TerminalOps:
         leg = self.current_leg(task_id)
         if leg is None or ts.status != "driving" or not math.isfinite(arrive_in_s):
             return
-        jobs = [self.jobs[j].job for j in ts.task.job_ids]
-        crane_id = jobs[0].crane_id
+        crane_id = self.jobs[ts.task.job_ids[0]].job.crane_id  # a task's jobs share one crane
         legs = ts.task.legs
         k = ts.leg_k
         arrive_in_s *= self.traffic_factor
@@ -604,9 +626,13 @@ class TerminalOps:
         """[s] from docking at the first of `stops` (block, containers handed over there; in the
         order driven) to docking at the crane: the block handovers and the loaded runs between
         (`point_time_s`, times `traffic_factor`)."""
-        route = [b for b, _n in stops] + [crane_id]
-        return sum(self.blocks[b].handover_s * n for b, n in stops) + self.traffic_factor * sum(
-            self.point_time_s(a, b) for a, b in zip(route[:-1], route[1:]))
+        key = (tuple(stops), crane_id, self.point_time_fn, self.point_distance_fn)
+        parts = self._to_crane.get(key)
+        if parts is None:  # the handovers and the runs do not change: kept per stops (revised every step)
+            route = [b for b, _n in stops] + [crane_id]
+            parts = self._to_crane[key] = (sum(self.blocks[b].handover_s * n for b, n in stops),
+                                           sum(self.point_time_s(a, b) for a, b in zip(route[:-1], route[1:])))
+        return parts[0] + self.traffic_factor * parts[1]
 
     def point_time_s(self, a: str, b: str) -> float:
         """[s] of the run from point a to point b: the loop's `point_time_fn` when it gives one,
@@ -644,6 +670,55 @@ class TerminalOps:
         ahead = min(c.queue.index(j) for j in leg.job_ids if j in c.queue)
         return max(self._ready_estimate_s(c, t, ahead) - t, arrive_in_s) + c.spec.handling_s * len(leg.job_ids)
 
+    def _round_batch(self, t: float, budget: int) -> tuple[list[tuple[_CraneState, list[Job]]], list[Request]]:
+        """The round's tasks in urgency order, strict priority: stop at the first one `budget`
+        free carriers cannot cover (a 40 ft job is not starved by 20 ft jobs). Each crane's
+        `next_dispatch` is left past the batch's moves (`dispatch` takes back those that wait)."""
+        batch: list[tuple[_CraneState, list[Job]]] = []
+        requests: list[Request] = []
+        # `_candidate` each time, with only the crane just taken priced again (the others' keys stand)
+        keys = {c.spec.point_id: self._candidate_key(c, t) for c in self.cranes.values()} if budget else {}
+        while budget:
+            live = [(k, c) for c in self.cranes.values() if (k := keys[c.spec.point_id]) is not None]
+            if not live:
+                break
+            (ready_s, _order), crane = min(live, key=lambda kc: kc[0])
+            if ready_s - t > self.horizon_s + EPS_S:
+                break
+            jobs = self._jobs_of_next_task(crane)
+            n = self.carriers_for(jobs[0])
+            if n > budget:
+                break
+            crane.next_dispatch += len(jobs)
+            budget -= n
+            batch.append((crane, jobs))
+            requests.append(Request(jobs[0].pickup_point, n, ready_s - t - self._pickup_to_crane_s(jobs)))
+            keys[crane.spec.point_id] = self._candidate_key(crane, t)
+        return batch, requests
+
+    def round_needed(self, t: float, idle_ids: Sequence[str]) -> bool:
+        """Whether a dispatch round at t could start a task that the last round (`dispatch`)
+        did not, with the same carriers idle and no ops event since (the caller checks those:
+        `epoch`, its own idle carriers): True when the round's batch differs (a move entered the
+        horizon, the urgency order changed) or a move that waited for the slack rule is now
+        due (its lead down to its unit's ETA plus the slack, with the ETAs revised since).
+        A move that waited behind its crane's earlier move, or for a carrier finishing its
+        task, waits for an event. Not re-checked: which carriers the policy would choose now
+        (its costs drift with the leads and the soon-free times between events)."""
+        if self._memo is None:
+            return True
+        batch, requests = self._round_batch(t, sum(1 for c in idle_ids if c not in self._carrier_task))
+        for crane, jobs in batch:
+            crane.next_dispatch -= len(jobs)
+        if len(batch) != len(self._memo):
+            return True
+        for (crane, jobs), r, (crane_id, job_id, n, due_at) in zip(batch, requests, self._memo):
+            if (crane.spec.point_id, jobs[0].job_id, r.n) != (crane_id, job_id, n):
+                return True
+            if due_at is not None and r.lead_s <= due_at:
+                return True
+        return False
+
     def dispatch(self, t: float, idle_ids: Sequence[str], distance_fn: DistanceFn,
                  coupled: Mapping[str, str] | None = None, unit_fn: UnitFn | None = None,
                  soon_free: Mapping[str, float] | None = None) -> list[Task]:
@@ -669,23 +744,8 @@ class TerminalOps:
         if unknown:
             raise ValueError(f"unknown carrier {unknown[0]!r}")
         free = [c for c in idle_ids if c not in self._carrier_task]
-        # the round's tasks in urgency order, strict priority: stop at the first one the free
-        # carriers cannot cover (a 40 ft job is not starved by 20 ft jobs)
-        batch: list[tuple[_CraneState, list[Job]]] = []
-        requests: list[Request] = []
-        budget = len(free)
-        while budget:
-            crane, ready_s = self._candidate(t)
-            if crane is None or ready_s - t > self.horizon_s + EPS_S:
-                break
-            jobs = self._jobs_of_next_task(crane)
-            n = self.carriers_for(jobs[0])
-            if n > budget:
-                break
-            crane.next_dispatch += len(jobs)  # taken back below for a task that waits
-            budget -= n
-            batch.append((crane, jobs))
-            requests.append(Request(jobs[0].pickup_point, n, ready_s - t - self._pickup_to_crane_s(jobs)))
+        batch, requests = self._round_batch(t, len(free))
+        self._memo = [(crane.spec.point_id, jobs[0].job_id, r.n, None) for (crane, jobs), r in zip(batch, requests)]
         if not batch:
             return []
         assigned: list[tuple[str, ...] | None] = [None] * len(requests)
@@ -710,7 +770,7 @@ class TerminalOps:
         out: list[Task] = []
         factor = self.traffic_factor
         waiting: set[str] = set()  # cranes whose next move waits this round
-        for (crane, jobs), chosen, r in zip(batch, assigned, requests):
+        for k, ((crane, jobs), chosen, r) in enumerate(zip(batch, assigned, requests)):
             key = crane.spec.point_id
             if key not in waiting and all(c in free for c in chosen):
                 if unit_fn is not None:
@@ -724,9 +784,11 @@ class TerminalOps:
                 # needed when: again, with the ETAs of this round's earlier moves of the crane
                 lead_s = (self._ready_estimate_s(crane, t, crane.queue.index(jobs[0].job_id)) - t
                           - self._pickup_to_crane_s(jobs))
-                if lead_s <= eta_s * factor + (self.keep_slack_s if kept else self.slack_s) + EPS_S:
+                due_at = eta_s * factor + (self.keep_slack_s if kept else self.slack_s) + EPS_S
+                if lead_s <= due_at:
                     out.append(self._start_task(t, jobs, tuple(chosen), distance_fn, eta_s, factor))
                     continue
+                self._memo[k] = (*self._memo[k][:3], due_at)  # due once its lead is down to this
             waiting.add(key)
             crane.next_dispatch -= len(jobs)  # not yet: this move and the crane's later ones
         return out
@@ -737,6 +799,7 @@ class TerminalOps:
         task = Task(f"T{len(self.tasks) + 1:04d}", chosen, chosen[0], legs)
         self.tasks[task.task_id] = _TaskState(task, t, raw_eta_s=raw_eta_s)
         eta_s = t + raw_eta_s * factor
+        self._n_pending -= len(jobs)
         for j in jobs:
             rec = self.jobs[j.job_id]
             rec.task_id, rec.carrier_ids, rec.assigned_s, rec.pickup_eta_s = task.task_id, chosen, t, eta_s
@@ -767,6 +830,7 @@ class TerminalOps:
         chosen = tuple(self.policy.assign([Request(leg.point_id, len(old), 0.0)], free, distance_fn)[0])
         if len(chosen) != len(old) or len(set(chosen)) != len(old) or any(c not in free for c in chosen):
             raise ValueError(f"policy {self.policy.name!r} chose {chosen} out of {free} (needed {len(old)})")
+        self.epoch += 1
         if ts.status == "approach":
             self._set_status(ts, "driving", t)  # the new carriers start their run: out of the point's queue
         ts.task = Task(task_id, chosen, chosen[0], ts.task.legs)
