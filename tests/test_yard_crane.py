@@ -47,7 +47,7 @@ def test_kth_agv_in_the_queue_waits_k_minus_1_services(k_agvs, service):
         assert ops.jobs[task.job_ids[0]].pickup_done_s == pytest.approx(start + HANDOVER_S)
         assert not ops.leg_done(start + HANDOVER_S - 0.05, task.task_id)
         assert ops.leg_done(start + HANDOVER_S, task.task_id)
-    assert ops._yard_free_s["block_0"] == pytest.approx(t0 + k_agvs * service)
+    assert ops.yard["block_0"].free_s == pytest.approx(t0 + k_agvs * service)
     # the carrier states: waiting the (k-1) S, then the handover
     cf = ops.carrier_frame(t0 + k_agvs * service + 100.0)
     waited = cf[cf.state == "waiting"].groupby("carrier_id").apply(lambda g: (g.end_s - g.start_s).sum())
@@ -69,7 +69,7 @@ def test_two_boxes_on_one_carrier_wait_for_the_crane_between_them():
     ops.carrier_docked(100.0, task.task_id, "block_0")
     assert ops.jobs["J1"].dropoff_done_s == pytest.approx(100.0 + HANDOVER_S)
     assert ops.jobs["J2"].dropoff_done_s == pytest.approx(100.0 + s1 + HANDOVER_S)
-    assert ops._yard_free_s["block_0"] == pytest.approx(100.0 + s1 + s2)
+    assert ops.yard["block_0"].free_s == pytest.approx(100.0 + s1 + s2)
     # between the two handovers the carrier waits for the crane (waits.csv: crane_busy)
     for t, status in ((105.0, "handover"), (100.0 + HANDOVER_S + 1.0, "waiting"), (100.0 + s1 + 1.0, "handover")):
         assert ops.task_status(task.task_id, t) == status

@@ -1,5 +1,6 @@
-"""Terminal operations: quay cranes, yard blocks, dispatch rounds and job bookkeeping (pure, no SUMO).
-The dispatch policies and the task types are in `portsim.terminal.dispatch`.
+"""Terminal operations: jobs, tasks, carriers, dispatch rounds and their estimates (pure, no SUMO).
+The cranes' own rules (a quay crane's queue and sequence, a block's stacking crane) are in
+`portsim.terminal.cranes`; the dispatch policies and the task types in `portsim.terminal.dispatch`.
 
 Fleet-agnostic and event-driven: the fleet loop (`portsim.cosim.loop`, both fleets) calls it at
 its own rate through the director and reports what its vehicles do. The loop owns vehicles and
@@ -103,13 +104,13 @@ from typing import Mapping, Sequence
 import pandas as pd
 
 from portsim.core.vehicle import DEFAULT_TYPES, VehicleType
+from portsim.terminal.cranes import EPS_S, QuayCrane, YardCrane
 from portsim.terminal.dispatch import (DispatchPolicy, DistanceFn, Leg, NearestFirst, PointDistanceFn, Request, Task,
                                       TravelTime, UnitFn)
 from portsim.terminal.workload import BlockSpec, CraneSpec, Job
 
 FLEETS = ("dual", "single")
 CARRIER_STATES = ("idle", "empty", "loaded", "docking", "waiting", "handover")
-EPS_S = 1e-9
 JOB_COLUMNS = ["job_id", "kind", "size_ft", "teu", "crane_id", "block_id", "fleet", "task_id", "carrier_ids",
                "assigned_s", "pickup_docked_s", "pickup_done_s", "dropoff_docked_s", "dropoff_done_s",
                "crane_seq", "crane_ready_s", "crane_start_s", "crane_done_s", "pickup_eta_s"]
@@ -135,27 +136,6 @@ class _JobRec:
     crane_done_s: float = math.nan
     pickup_eta_s: float = math.nan  # the dispatcher's estimate of pickup_docked_s
     crane_eta_s: float = math.nan  # and of the carrier's docking at the crane (the pick-up, or a load's drop-off)
-
-
-@dataclass
-class _CraneState:
-    spec: CraneSpec
-    order: int
-    jobs: list[str]  # original queue order
-    queue: list[str]  # not yet handled, current service order
-    next_dispatch: int = 0  # index into jobs
-    ready_s: float = 0.0
-    current: str | None = None
-    current_start_s: float = math.nan
-    current_end_s: float = math.nan
-    moves: list[tuple[float, float, float, float]] = field(default_factory=list)  # (ready, start, end, next_ready)
-    resequenced: int = 0
-    out_of_sequence: int = 0
-    docked: dict[str, float] = field(default_factory=dict)  # job id -> docked_s of carriers at the point
-
-    @property
-    def rest_s(self) -> float:
-        return self.spec.cycle_s - self.spec.handling_s
 
 
 @dataclass
@@ -209,16 +189,15 @@ class TerminalOps:
         self.slack_s = float(slack_s)  # [s] a task's carriers are sent at most this early for it
         self.keep_slack_s = self.slack_s if keep_slack_s is None else float(keep_slack_s)  # [s] a kept pair's
         self.carrier_ids = tuple(carrier_ids)
-        self.cranes: dict[str, _CraneState] = {}
+        self.cranes: dict[str, QuayCrane] = {}
         for k, spec in enumerate(cranes):
             mine = [j.job_id for j in jobs if j.crane_id == spec.point_id]
-            self.cranes[spec.point_id] = _CraneState(spec, k, mine, list(mine), ready_s=self.start_s)
+            self.cranes[spec.point_id] = QuayCrane(spec, k, mine, list(mine), ready_s=self.start_s)
         self.blocks = {b.point_id: b for b in blocks}
         # the yard crane of each block: each job's service time [s] (None: no yard crane, a block
         # serves any number of carriers at once), when it is free, who is docked waiting for it
         self.yard_service_s = None if yard_service_s is None else dict(yard_service_s)
-        self._yard_free_s = {b: self.start_s for b in self.blocks}
-        self._yard_queue: dict[str, list[str]] = {b: [] for b in self.blocks}
+        self.yard = {b.point_id: YardCrane(b, self.yard_service_s, free_s=self.start_s) for b in blocks}
         self.jobs: dict[str, _JobRec] = {}
         for j in jobs:
             if j.job_id in self.jobs:
@@ -328,63 +307,34 @@ class TerminalOps:
         self._t_s = max(self._t_s, t)
         for crane in self.cranes.values():
             self._advance_crane(crane, t)
-        for b, queue in self._yard_queue.items():
-            if queue:
+        for b, yard in self.yard.items():
+            if yard.queue:
                 self._advance_yard(b, t)
 
-    def _advance_crane(self, c: _CraneState, t: float) -> None:
-        h = c.spec.handling_s
-        while True:
-            if c.current is not None:
-                if t + EPS_S < c.current_end_s:
-                    return
-                rec = self.jobs[c.current]
-                rec.crane_done_s = c.current_end_s
+    def _category(self, job_id: str) -> tuple[str, int]:
+        j = self.jobs[job_id].job
+        return j.kind, j.size_ft
+
+    def _advance_crane(self, c: QuayCrane, t: float) -> None:
+        """The crane's moves done and started by t (`QuayCrane.advance`), in the jobs and tasks."""
+        for event in c.advance(t, self._category, self.resequence_after_s):
+            rec = self.jobs[event[1]]
+            if event[0] == "done":
+                end_s = event[2]
+                rec.crane_done_s = end_s
                 if rec.job.kind == "discharge":
-                    rec.pickup_done_s = c.current_end_s
+                    rec.pickup_done_s = end_s
                 else:
-                    rec.dropoff_done_s = c.current_end_s
-                next_ready = c.current_end_s + c.rest_s
-                c.moves.append((c.ready_s, c.current_start_s, c.current_end_s, next_ready))
-                c.docked.pop(c.current, None)
-                c.ready_s, c.current = next_ready, None
+                    rec.dropoff_done_s = end_s
                 self.epoch += 1
-            if not c.queue or t + EPS_S < c.ready_s:
-                return
-            picked = self._pick(c, t)
-            if picked is None:
-                return
-            jid, start = picked
-            rec = self.jobs[jid]
-            c.queue.remove(jid)
-            rec.crane_seq, rec.crane_ready_s, rec.crane_start_s = len(c.moves), c.ready_s, start
-            c.current, c.current_start_s, c.current_end_s = jid, start, start + h
+                continue
+            _, _jid, seq, ready_s, start = event
+            rec.crane_seq, rec.crane_ready_s, rec.crane_start_s = seq, ready_s, start
             ts = self.tasks[rec.task_id]
             if ts.status != "handover":
                 self._set_status(ts, "handover", start)
                 for cid in ts.task.carrier_ids:
                     self._set_carrier(start, cid, "handover")
-
-    def _pick(self, c: _CraneState, t: float) -> tuple[str, float] | None:
-        """(job, handover start) the crane serves next, or None (waiting for a carrier)."""
-        if not c.docked:
-            return None
-        head = c.queue[0]
-        if head in c.docked:
-            return head, max(c.ready_s, c.docked[head])
-        hj = self.jobs[head].job
-        for jid in c.queue[1:]:
-            if jid in c.docked:
-                j = self.jobs[jid].job
-                if (j.kind, j.size_ft) == (hj.kind, hj.size_ft):
-                    c.resequenced += 1
-                    return jid, max(c.ready_s, c.docked[jid])
-        first = next(j for j in c.queue if j in c.docked)
-        decide = max(c.ready_s, c.docked[first]) + self.resequence_after_s
-        if t + EPS_S >= decide:
-            c.out_of_sequence += 1
-            return first, decide
-        return None
 
     # ------------------------------------------------------------------ loop events
     def carrier_docked(self, t: float, task_id: str, point_id: str) -> None:
@@ -421,34 +371,27 @@ class TerminalOps:
         elif self.yard_service_s is None:
             self._block_handover(point_id, task_id, t)
         else:  # the block's crane serves in docking order
-            self._yard_queue[point_id].append(task_id)
+            self.yard[point_id].queue.append(task_id)
             self._advance_yard(point_id, t)
 
     def _advance_yard(self, block_id: str, t: float) -> None:
         """Start the handovers of the carriers docked at the block whose crane is free by t."""
-        queue = self._yard_queue[block_id]
-        while queue and self._yard_free_s[block_id] <= t + EPS_S:
-            tid = queue.pop(0)
-            self._block_handover(block_id, tid, max(self._yard_free_s[block_id], self.tasks[tid].docked_s))
+        yard = self.yard[block_id]
+        while (tid := yard.due(t)) is not None:
+            self._block_handover(block_id, tid, max(yard.free_s, self.tasks[tid].docked_s))
 
     def _block_handover(self, block_id: str, task_id: str, start: float) -> None:
         """The task's leg at the block from `start` [s]: its boxes one after another, each
         `handover_s` for the carrier; with a yard crane the next box (and the next carrier) only
         once the crane is back from the last one (its service time, at least the handover)."""
-        ts, leg, block = self.tasks[task_id], self.current_leg(task_id), self.blocks[block_id]
-        s = start
-        windows = []
-        for jid in leg.job_ids:
-            done = s + block.handover_s
-            windows.append((s, done))
+        ts, leg = self.tasks[task_id], self.current_leg(task_id)
+        ts.handover_windows = self.yard[block_id].serve(leg.job_ids, start)
+        for jid, (_s, done) in zip(leg.job_ids, ts.handover_windows):
             if leg.action == "pickup":
                 self.jobs[jid].pickup_done_s = done
             else:
                 self.jobs[jid].dropoff_done_s = done
-            ts.handover_end_s = done
-            s = done if self.yard_service_s is None else s + max(self.yard_service_s[jid], block.handover_s)
-        self._yard_free_s[block_id] = s
-        ts.handover_windows = tuple(windows)
+        ts.handover_end_s = ts.handover_windows[-1][1]
         self._set_status(ts, "handover", start)
         for cid in ts.task.carrier_ids:
             self._set_carrier(start, cid, "handover")
@@ -496,10 +439,10 @@ class TerminalOps:
             self._set_carrier(t, cid, "idle")
 
     # ------------------------------------------------------------------ dispatch
-    def _in_flight(self, c: _CraneState) -> int:
+    def _in_flight(self, c: QuayCrane) -> int:
         return sum(1 for j in c.queue if self.jobs[j].task_id)
 
-    def _ready_estimate_s(self, c: _CraneState, t: float, n_ahead: int) -> float:
+    def _ready_estimate_s(self, c: QuayCrane, t: float, n_ahead: int) -> float:
         """When the crane will be ready for the move behind the first `n_ahead` of its queue [s]:
         from its next ready time (not before now: a waiting crane is ready at the earliest now),
         each move ahead starts when both the crane and its carrier are there (docked, or its
@@ -512,7 +455,7 @@ class TerminalOps:
             ready = max(ready, arrive) + c.spec.cycle_s
         return ready
 
-    def _candidate(self, t: float) -> tuple[_CraneState, float] | tuple[None, float]:
+    def _candidate(self, t: float) -> tuple[QuayCrane, float] | tuple[None, float]:
         """The crane whose next undispatched job is most urgent and that job's estimated ready
         time [s] (`_ready_estimate_s`)."""
         best, best_key = None, None
@@ -522,7 +465,7 @@ class TerminalOps:
                 best, best_key = c, key
         return (best, best_key[0]) if best is not None else (None, math.nan)
 
-    def _candidate_key(self, c: _CraneState, t: float) -> tuple[float, int] | None:
+    def _candidate_key(self, c: QuayCrane, t: float) -> tuple[float, int] | None:
         """(ready estimate [s], crane order) of the crane's next undispatched job; None: none to dispatch."""
         if c.next_dispatch >= len(c.jobs):
             return None
@@ -541,7 +484,7 @@ class TerminalOps:
         """AGVs a job takes: a pair for a 40/45 ft box where one AGV does not carry it, else one."""
         return 1 if job.size_ft == 20 or self.vehicle.carries_40ft else 2
 
-    def _jobs_of_next_task(self, c: _CraneState) -> list[Job]:
+    def _jobs_of_next_task(self, c: QuayCrane) -> list[Job]:
         first = self.jobs[c.jobs[c.next_dispatch]].job
         out = [first]
         if self.vehicle.twin_20ft and first.size_ft == 20 and c.next_dispatch + 1 < len(c.jobs):
@@ -659,7 +602,7 @@ class TerminalOps:
             if ts.status == "handover":
                 return max(0.0, ts.handover_end_s - t)
             # with a yard crane: not before it is free of the carriers served or docked before it
-            free_in = 0.0 if self.yard_service_s is None else self._yard_free_s[leg.point_id] - t
+            free_in = 0.0 if self.yard_service_s is None else self.yard[leg.point_id].free_s - t
             return max(arrive_in_s, free_in) + self.blocks[leg.point_id].handover_s * len(leg.job_ids)
         c = self.cranes[leg.point_id]
         ends = [self.jobs[j].crane_done_s for j in leg.job_ids]
@@ -670,11 +613,11 @@ class TerminalOps:
         ahead = min(c.queue.index(j) for j in leg.job_ids if j in c.queue)
         return max(self._ready_estimate_s(c, t, ahead) - t, arrive_in_s) + c.spec.handling_s * len(leg.job_ids)
 
-    def _round_batch(self, t: float, budget: int) -> tuple[list[tuple[_CraneState, list[Job]]], list[Request]]:
+    def _round_batch(self, t: float, budget: int) -> tuple[list[tuple[QuayCrane, list[Job]]], list[Request]]:
         """The round's tasks in urgency order, strict priority: stop at the first one `budget`
         free carriers cannot cover (a 40 ft job is not starved by 20 ft jobs). Each crane's
         `next_dispatch` is left past the batch's moves (`dispatch` takes back those that wait)."""
-        batch: list[tuple[_CraneState, list[Job]]] = []
+        batch: list[tuple[QuayCrane, list[Job]]] = []
         requests: list[Request] = []
         # `_candidate` each time, with only the crane just taken priced again (the others' keys stand)
         keys = {c.spec.point_id: self._candidate_key(c, t) for c in self.cranes.values()} if budget else {}
