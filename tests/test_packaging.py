@@ -52,11 +52,12 @@ def test_installed_wheel_runs_terminal_a_outside_the_checkout(wheel, tmp_path):
     new_site = Path(subprocess.run([str(py), "-c", "import sysconfig; print(sysconfig.get_paths()['purelib'])"],
                                    check=True, capture_output=True, text=True).stdout.strip())
     (new_site / "_deps.pth").write_text(sysconfig.get_paths()["purelib"] + "\n")
+    env = {k: v for k, v in os.environ.items() if k not in ("PYTHONPATH", "SUMO_HOME")}
+    # without PYTHONPATH for pip too: a checkout on it (its portsim.egg-info) reads as installed
     subprocess.run([sys.executable, "-m", "pip", "--python", str(py), "install", "--no-deps", "-q", str(wheel)],
-                   check=True, capture_output=True)
+                   check=True, capture_output=True, env=env)
     work = tmp_path / "elsewhere"
     work.mkdir()
-    env = {k: v for k, v in os.environ.items() if k not in ("PYTHONPATH", "SUMO_HOME")}
     where = subprocess.run([str(py), "-c", "import portsim; print(portsim.__file__)"], cwd=work, env=env,
                            check=True, capture_output=True, text=True).stdout.strip()
     assert Path(where).is_relative_to(env_dir), where
