@@ -25,7 +25,7 @@ PARAM = re.compile(r'\s*<param key="zone" value="[^"]*"/>')
 def test_every_lane_in_exactly_one_zone(network):
     net = load_net(net_file_of(network))
     lengths, zones = network_lanes(net, str(network))
-    lane_ids = [lane.getID() for e in net.getEdges(withInternal=False) for lane in e.getLanes()]
+    lane_ids = [lane.getID() for e in net.getEdges(withInternal=True) for lane in e.getLanes()]  # junctions' too
     assert sorted(zones) == sorted(lane_ids) and len(lane_ids) == len(set(lane_ids))  # one zone per lane, each lane once
     assert unzoned_lanes(zones) == [] and UNZONED not in zone_names(zones)
     by_zone = {z: sum(lengths[l] for l in zones if zones[l] == z) for z in zone_names(zones)}
@@ -40,6 +40,22 @@ def test_terminal_a_zones():
     assert {zones[f"block{i}_{s}_0"] for i in range(6) for s in "ab"} == {"yard"}  # the loops prefixes missed
     assert zones["quay_road_0"] == zones["feed_1_0"] == zones["exit_3_0"] == "quay"
     assert zones["crane_road_0_0"] == zones["bypass_2_0"] == zones["cross_1_0"] == zones["west_1_0"] == "apron"
+
+
+def test_a_junction_lane_is_in_the_zone_it_leaves_from():
+    net = load_net(net_file_of(NETWORKS_DIR / "terminal_a"))
+    _, zones = network_lanes(net)
+    internal = [lane for e in net.getEdges(withInternal=True) if e.getFunction() == "internal" for lane in e.getLanes()]
+    assert len(internal) == 97 and all(zones[lane.getID()] != UNZONED for lane in internal)
+    checked = 0
+    for e in net.getEdges(withInternal=False):
+        for lane in e.getLanes():
+            for conn in lane.getOutgoing():
+                if conn.getViaLaneID():
+                    assert zones[conn.getViaLaneID()] == zones[lane.getID()]
+                    checked += 1
+    assert checked >= 92  # every connection's junction lane; the other 5 follow a junction lane before them
+    assert zones[":pe0_3_0"] == zones[":pe0_1_0"] and zones[":e_bypass_2_0"] == zones[":e_bypass_1_0"]
 
 
 def test_zone_param_survives_netconvert(tmp_path):

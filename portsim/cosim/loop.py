@@ -30,6 +30,7 @@ from portsim.cosim.director import Director
 from portsim.cosim.faults import FaultSettings, FaultSpec, active_faults, braking_distance_m
 from portsim.cosim.recorder import FleetResult, Recorder
 from portsim.network.routes import Router, RoutePath, approach_of, conflict_junctions, route_path
+from portsim.network.zones import network_lanes
 from portsim.sumo.bridge import SumoBridge
 from portsim.core.vehicle import SMALL_AGV, VehicleType
 from portsim.cosim.traffic import (CompiledJunctionReservations, JunctionReservations, YieldSettings, body_overlaps,
@@ -171,7 +172,7 @@ class Cosimulation:
         self.drives: dict[int, Drive] = {}
         self.reservations = (CompiledJunctionReservations(len(self.ids), self.conflicts) if config.fleet.backend == "kernel"
                              else JunctionReservations())
-        self.lane_ids = [lane.getID() for e in net.getEdges(withInternal=False) for lane in e.getLanes()]
+        self.lane_ids = list(network_lanes(net, str(config.net_file))[1])  # every lane, junctions included (zones.py)
         self.recorder = Recorder(config.fleet_name, self.lane_ids, config.lane_interval_s, config.sumo_step_s)
         self.faults = config.faults_of(config.fleet_name)
         unknown = sorted({f.agv_id for f in self.faults} - set(self.ids))

@@ -21,8 +21,8 @@ queues) and the loop's logs (lanes: time_s, lane_id, occupancy; dockings in
   uses every lane, and the zones add up to it (sum over zones of share x zone length = overall
   share x network length, at every sample). A lane's zone is its edge's `zone` param in the
   network (`portsim.network.zones`); the zones are the network's, the same rows for both fleets.
-  Only normal lanes are sampled: time inside junctions is in no zone (docs/terminal.md, "Zones
-  that add up").
+  Every lane is sampled, junction lanes in the zone of the lane they leave from (docs/terminal.md,
+  "Zones that add up").
 * **road_area_m2s**: sum over vehicles and time of length x width x dt of every vehicle on the
   road (the loop computes it exactly each step and passes it).
 * **queues**: per handover point, the number of units (a pair counts once) docking or docked and
