@@ -467,6 +467,21 @@ def test_speed_profile_passes_match_the_numpy_reference():
         assert want.max() > 1.0 and want[-1] == 0.0
 
 
+def test_compiled_square_is_numpy_scalar_power_and_cached():
+    """The profile's square (C's pow through glibc's `powf64`) gives numpy's float64 scalar `x ** 2`
+    bit for bit, also where x * x differs in the last bit (so LLVM has not folded it into a
+    product), and the passes are cached on disk (no compile at every start)."""
+    if not kernel.POW_CACHED:
+        pytest.skip("no powf64 in this libm: the uncached ctypes call is used")
+    rng = np.random.default_rng(29)
+    x = np.concatenate([rng.uniform(0.0, 8.0, 20000), rng.exponential(3.0, 20000), 10.0 ** rng.uniform(-6, 3, 10000)])
+    got = np.array([kernel._square_like_numpy_scalar(v) for v in x.tolist()])
+    want = np.array([np.float64(v) ** 2 for v in x])
+    np.testing.assert_array_equal(got, want)
+    assert np.count_nonzero(want != x * x) > 20  # the cases that tell pow from a product (measured: 48)
+    assert type(kernel.speed_profile_passes._cache).__name__ != "NullCache"
+
+
 def test_body_overlaps_kernel_matches_the_numpy_reference():
     """Random crowds of small and 15 m bodies (overlapping, touching-close and apart), plus pairs
     standing nose to tail as a formation does: the kernel's sweep finds the same pairs as the numpy

@@ -1029,19 +1029,30 @@ def reserve_junctions(units, s_front, s_rear, gap, span_lo, span_hi, span_juncti
 
 # ---------------------------------------------------------------------------- route planning
 # C's pow, as numpy's float64 scalar `x ** 2` calls it (it differs from x * x in the last bit in
-# about 1 case in 1000, so the compiled profile must square the same way to match)
+# about 1 case in 1000, so the compiled profile must square the same way to match). Called by
+# glibc's alias of pow, `powf64`, as an external symbol: a ctypes pointer is an address of this
+# process, so a kernel holding one cannot be cached and was compiled again at every start (0.66 s
+# of CPU, measured), and LLVM knows `pow` by name and would fold pow(x, 2.0) into x * x.
 _libm = ctypes.CDLL(ctypes.util.find_library("m"))
-_c_pow = _libm.pow
-_c_pow.restype = ctypes.c_double
-_c_pow.argtypes = (ctypes.c_double, ctypes.c_double)
+POW_CACHED = hasattr(_libm, "powf64")  # glibc >= 2.27; elsewhere the uncached ctypes call
+if POW_CACHED:
+    import llvmlite.binding as _llvm
+    from numba import types as _types
+
+    _llvm.load_library_permanently(ctypes.util.find_library("m"))
+    _c_pow = _types.ExternalFunction("powf64", _types.float64(_types.float64, _types.float64))
+else:
+    _c_pow = _libm.pow
+    _c_pow.restype = ctypes.c_double
+    _c_pow.argtypes = (ctypes.c_double, ctypes.c_double)
 
 
-@njit(cache=False)
+@njit(cache=POW_CACHED)
 def _square_like_numpy_scalar(x):
     return _c_pow(x, 2.0)
 
 
-@njit(cache=False)
+@njit(cache=POW_CACHED)
 def speed_profile_passes(v, s, ds, i_start, i_stop, s_stop, accel, decel):
     """The forward (acceleration) and backward (braking) passes of `paths.speed_profile`, in place
     (Python's min / max: on a tie the first)."""
