@@ -180,6 +180,10 @@ def _close_traci(conn) -> None:
             process.wait()
 
 
+def _not_running(*_args) -> None:
+    raise RuntimeError("SumoBridge is not running: use `with SumoBridge(...)` or start()")
+
+
 class SumoBridge:
     """A SUMO run driven step by step from Python. Use as a context manager.
 
@@ -229,6 +233,7 @@ class SumoBridge:
         self._sumo: Any = None  # the libsumo or traci module while running
         self._label: str | None = None  # traci connection label
         self._controlled: set[str] = set()
+        self._move_xy = self._set_prev_speed = self._sim_step = _not_running  # bound while running (`_bind_calls`)
         self.sumocfg_file: Path | None = None
         self.fcd_file: Path | None = None
 
@@ -321,6 +326,7 @@ class SumoBridge:
                 raise
             self._sumo = libsumo
             _active_libsumo = self
+        self._bind_calls()
         try:
             for spec in self.vehicle_types.values():
                 self._add_type(spec)
@@ -328,6 +334,20 @@ class SumoBridge:
             self.close()
             raise
         return self
+
+    def _bind_calls(self) -> None:
+        """The calls made every step (`place`, `step`): with libsumo its C functions themselves,
+        not the Python wrappers around them (`vehicle.moveToXY(*args, **kwargs)` forwarding to
+        `_libsumo.vehicle_moveToXY`: one frame less per call, twice per vehicle and step). The step
+        skips libsumo's step-listener manager: portsim registers no listener."""
+        api = self._sumo
+        c = getattr(getattr(api, "libsumo", None), "_libsumo", None) if not self.use_traci else None
+        if c is not None and all(hasattr(c, n) for n in ("vehicle_moveToXY", "vehicle_setPreviousSpeed", "simulation_step")):
+            self._move_xy, self._set_prev_speed, self._sim_step = (c.vehicle_moveToXY, c.vehicle_setPreviousSpeed,
+                                                                   c.simulation_step)
+        else:
+            self._move_xy, self._set_prev_speed = api.vehicle.moveToXY, api.vehicle.setPreviousSpeed
+            self._sim_step = api.simulationStep
 
     def close(self, normalise_outputs: bool = True) -> None:
         """End SUMO and flush its outputs, then strip their wall-clock / path stamps
@@ -345,6 +365,7 @@ class SumoBridge:
             if _active_libsumo is self:
                 _active_libsumo = None
             self._controlled.clear()
+            self._move_xy = self._set_prev_speed = self._sim_step = _not_running
         if normalise_outputs and self.out_dir is not None:
             for name in SUMO_OUTPUT_FILES:
                 if (self.out_dir / name).is_file():
@@ -364,7 +385,7 @@ class SumoBridge:
     def api(self) -> Any:
         """The libsumo / traci module (escape hatch; prefer the methods here)."""
         if self._sumo is None:
-            raise RuntimeError("SumoBridge is not running: use `with SumoBridge(...)` or start()")
+            _not_running()
         return self._sumo
 
     # ----- vehicles ---------------------------------------------------------------------------
@@ -452,12 +473,12 @@ class SumoBridge:
         xs, ys, navs = x.tolist(), y.tolist(), nav.tolist()
         edges = [""] * n if edge_ids is None else edge_ids
         lanes = [-1] * n if lane_indices is None else [int(k) for k in lane_indices]
-        move = self.api.vehicle.moveToXY
+        move = self._move_xy
         if speed_mps is None:
             for vid, edge, lane, xk, yk, nk in zip(veh_ids, edges, lanes, xs, ys, navs):
                 move(vid, edge, lane, xk, yk, nk, KEEP_ROUTE_EXACT, MATCH_THRESHOLD_M)
             return
-        set_prev = self.api.vehicle.setPreviousSpeed
+        set_prev = self._set_prev_speed
         speeds = np.asarray(speed_mps, dtype=float)
         speeds = (speeds if speeds.shape == (n,) else np.broadcast_to(speeds, (n,))).tolist()
         for vid, edge, lane, xk, yk, nk, vk in zip(veh_ids, edges, lanes, xs, ys, navs, speeds):
@@ -467,7 +488,7 @@ class SumoBridge:
     # ----- stepping and reading ---------------------------------------------------------------
     def step(self) -> float:
         """Advance one SUMO step; returns the new time [s]."""
-        self.api.simulationStep()
+        self._sim_step()
         if self._t_ms is None:
             self._t_ms = int(round(float(self.api.simulation.getTime()) * 1000.0))
         else:
