@@ -151,9 +151,11 @@ def draw_network(fig, ax, net_file, handover_points=(), lane_values=None, title=
     if buffers:
         ax.plot([], [], marker="s", color="tab:orange", alpha=0.5, linestyle="none", label="buffer bays")
 
+    by_style: dict[tuple[str, str], list[HandoverPoint]] = {}  # one artist per marker style, not per point
     for point in handover_points:
-        marker, colour = POINT_STYLE.get(point.kind, ("o", "tab:red"))
-        ax.plot(point.x_m, point.y_m, marker=marker, color=colour, markersize=7, zorder=5,
+        by_style.setdefault(POINT_STYLE.get(point.kind, ("o", "tab:red")), []).append(point)
+    for (marker, colour), group in by_style.items():
+        ax.plot([p.x_m for p in group], [p.y_m for p in group], marker=marker, color=colour, markersize=7, zorder=5,
                 markeredgecolor="black", linestyle="none")
     labels = [ax.annotate(name, (x, y), xytext=(0, 6), textcoords="offset points", ha="center", va="bottom", fontsize=7,
                           zorder=6, bbox=dict(boxstyle="round,pad=0.15", fc="white", ec="none", alpha=0.8))

@@ -44,9 +44,9 @@ def occupancy_over_time(out_png: Path, runs, net) -> None:
     lane_lengths, lane_zone = network_lanes(net)
     zones = ["overall", *zone_names(lane_zone)]
     fig, axes = plt.subplots(1, len(zones), figsize=(3.6 * len(zones) + 1, 4), sharey=True, squeeze=False)
+    series = {fleet: zone_series(run.lanes, lane_lengths, lane_zone) for fleet, run in runs.items()}  # once, not per zone
     for ax, zone in zip(axes[0], zones):
-        for fleet, run in runs.items():
-            zs = zone_series(run.lanes, lane_lengths, lane_zone)
+        for fleet, zs in series.items():
             z = zs[zs.zone == zone]
             ax.plot(z.time_s, z.occupancy, color=FLEET_COLOURS[fleet], label=FLEET_NAMES[fleet])
         ax.set(title=f"{zone}", xlabel="t [s]")
@@ -104,6 +104,7 @@ def waits_map(out_png: Path, runs, config) -> None:
     """One panel per fleet: the terminal's lanes, and a dot per place where its AGVs stood or
     crawled (waits.csv, every cause but idle and the handover itself), coloured and sized by the
     seconds lost there on one colour scale for both fleets."""
+    from matplotlib.collections import LineCollection
     from matplotlib.colors import Normalize
 
     from portsim.network.net import load_net
@@ -115,13 +116,12 @@ def waits_map(out_png: Path, runs, config) -> None:
         per_fleet[fleet] = w.groupby(["place", "place_id"], sort=True).total_s.sum()
     vmax = max([float(v.max()) for v in per_fleet.values() if len(v)] + [1.0])
     norm = Normalize(0.0, vmax)
+    lane_lines = [[p[:2] for p in lane.getShape()] for edge in net.getEdges(withInternal=False) for lane in edge.getLanes()]
     fig, axes = plt.subplots(len(runs), 1, figsize=(12, 5 * len(runs)), squeeze=False)
     sc = None
     for ax, (fleet, totals) in zip(axes[:, 0], per_fleet.items()):
-        for edge in net.getEdges(withInternal=False):
-            for lane in edge.getLanes():
-                xy = np.array([p[:2] for p in lane.getShape()])
-                ax.plot(xy[:, 0], xy[:, 1], color="0.8", lw=1.0, zorder=1)
+        ax.add_collection(LineCollection(lane_lines, colors="0.8", linewidths=1.0, zorder=1, capstyle="projecting",
+                                         joinstyle="round"))  # one artist, drawn as a Line2D per lane was
         if len(totals):
             xy = np.array([place_xy(net, config.points, pl, pid) for pl, pid in totals.index])
             v = totals.to_numpy()
