@@ -193,6 +193,22 @@ def test_speed_follows_motion(straight_net):
         assert b.speeds(["v"])[0] == pytest.approx(v_mps, abs=1e-9)
 
 
+def test_sumo_speed_is_the_displacements_whatever_speed_it_is_told(straight_net):
+    """Why the loop passes no speed to `place`: SUMO reports a placed vehicle's displacement over
+    the step as its speed and ignores setPreviousSpeed (standing still told 3 m/s reads 0; moving
+    0.3 m per 0.1 s step told 0 reads 3 m/s)."""
+    with SumoBridge(straight_net) as b:
+        b.add_vehicle("v", SMALL_AGV.type_id, ["ab", "bc"])
+        for _ in range(3):
+            b.place(["v"], [30.0], [-1.6], [0.0], speed_mps=3.0)
+            b.step()
+            assert b.speeds(["v"])[0] == 0.0
+        for k in range(1, 4):
+            b.place(["v"], [30.0 + 0.3 * k], [-1.6], [0.0], speed_mps=0.0)
+            b.step()
+            assert b.speeds(["v"])[0] == pytest.approx(3.0, abs=1e-9)
+
+
 def test_lane_occupancy_one_vehicle(straight_net):
     with SumoBridge(straight_net) as b:
         b.add_vehicle("v", SMALL_AGV.type_id, ["ab", "bc"])
