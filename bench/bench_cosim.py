@@ -78,12 +78,12 @@ def run_floor(config, ids, starts, poses):
     with SumoBridge(config.net_file, step_length_s=config.sumo_step_s, seed=config.seed) as bridge:
         for vid, edge in zip(ids, starts):
             bridge.add_vehicle(vid, SMALL_AGV.type_id, [edge], controlled=True)
-        x, y, h, _v = poses[0]
-        bridge.place(ids, x, y, h)  # the loop passes no speed either
+        x, y, h, v = poses[0]
+        bridge.place(ids, x, y, h, speed_mps=v)
         bridge.step()
         t0 = time.perf_counter()
-        for x, y, h, _v in poses:
-            bridge.place(ids, x, y, h)  # the loop passes no speed either
+        for x, y, h, v in poses:
+            bridge.place(ids, x, y, h, speed_mps=v)
             bridge.step()
         return time.perf_counter() - t0
 

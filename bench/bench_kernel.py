@@ -56,12 +56,12 @@ def run_floor(config, ids, starts, poses, out_dir):
     with _bridge(config, out_dir) as bridge:
         for vid, edge in zip(ids, starts):
             bridge.add_vehicle(vid, SMALL_AGV.type_id, [edge], controlled=True)
-        x, y, h, _v = poses[0]
-        bridge.place(ids, x, y, h)  # the loop passes no speed either
+        x, y, h, v = poses[0]
+        bridge.place(ids, x, y, h, speed_mps=v)
         bridge.step()
         t0, c0 = time.perf_counter(), time.thread_time()
-        for x, y, h, _v in poses:
-            bridge.place(ids, x, y, h)  # the loop passes no speed either
+        for x, y, h, v in poses:
+            bridge.place(ids, x, y, h, speed_mps=v)
             bridge.step()
         return time.perf_counter() - t0, time.thread_time() - c0
 

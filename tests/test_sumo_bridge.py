@@ -193,10 +193,10 @@ def test_speed_follows_motion(straight_net):
         assert b.speeds(["v"])[0] == pytest.approx(v_mps, abs=1e-9)
 
 
-def test_sumo_speed_is_the_displacements_whatever_speed_it_is_told(straight_net):
-    """Why the loop passes no speed to `place`: SUMO reports a placed vehicle's displacement over
-    the step as its speed and ignores setPreviousSpeed (standing still told 3 m/s reads 0; moving
-    0.3 m per 0.1 s step told 0 reads 3 m/s)."""
+def test_sumo_speed_is_the_displacements_on_a_lane(straight_net):
+    """What setPreviousSpeed does not do: on a lane SUMO reports a placed vehicle's displacement
+    over the step as its speed (standing still told 3 m/s reads 0; moving 0.3 m per 0.1 s step
+    told 0 reads 3 m/s). The speed told shows only where that measure fails (`SumoBridge.place`)."""
     with SumoBridge(straight_net) as b:
         b.add_vehicle("v", SMALL_AGV.type_id, ["ab", "bc"])
         for _ in range(3):

@@ -574,17 +574,13 @@ class Cosimulation:
                                              backend=self.cfg.fleet.backend):
             rec.collision(t_s, ids[on[a]], ids[on[b]], "outline", f"overlap {-clearance:.3f} m")
 
-    def _place(self, xf, yf, hf) -> None:
-        """Every AGV on the road at its front-bumper pose. No speed: SUMO takes a placed
-        vehicle's speed from its displacement whatever it is told (`SumoBridge.place`), so a
-        setPreviousSpeed per vehicle and step changed no output (terminal_a 600 s: all files
-        byte-identical without it)."""
+    def _place(self, xf, yf, hf, vf) -> None:
         if self.parked.any():
             on = np.flatnonzero(~self.parked)
             if on.size:
-                self.bridge.place([self.ids[i] for i in on], xf[on], yf[on], hf[on])
+                self.bridge.place([self.ids[i] for i in on], xf[on], yf[on], hf[on], speed_mps=vf[on])
         else:
-            self.bridge.place(self.ids, xf, yf, hf)
+            self.bridge.place(self.ids, xf, yf, hf, speed_mps=vf)
 
     def run(self, progress=None, record_poses: list | None = None) -> FleetResult:
         """Run to the configured duration. `record_poses`, if a list, gets (x, y, heading, speed)
@@ -597,7 +593,7 @@ class Cosimulation:
         for k, (vid, edge) in enumerate(zip(ids, self.start_edges)):
             if not self.parked[k]:
                 self.bridge.add_vehicle(vid, c.vehicle.type_id, [edge], controlled=True)
-        self._place(xf, yf, hf)
+        self._place(xf, yf, hf, vf)
         self.bridge.step()
         n_steps = int(round(c.duration_s / c.sumo_step_s))
         rec = self.recorder
@@ -608,7 +604,7 @@ class Cosimulation:
         for k in range(n_steps):
             self.fleet.advance(c.control_substeps)
             ids, xf, yf, hf, vf = self.front_bumpers()
-            self._place(xf, yf, hf)
+            self._place(xf, yf, hf, vf)
             if record_poses is not None:
                 record_poses.append((xf, yf, hf, vf))
             self.bridge.step()

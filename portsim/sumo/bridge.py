@@ -460,12 +460,12 @@ class SumoBridge:
         moveToXY with keepRoute=2 (exact pose, any lane) and the angle in navigational degrees,
         so SUMO's angle is ours and not the lane's. The pose shows in SUMO's state and outputs
         of the next `step()`. edge_ids / lane_indices are optional lane-matching hints.
-        speed_mps, when given, is written with setPreviousSpeed. It does not set the speed SUMO
-        reports (FCD, getSpeed): SUMO takes a placed vehicle's speed from its displacement over the
-        step (MSVehicle::Influencer::implicitSpeedRemote) and falls back to this one only for a
-        jump beyond the type's max speed x step (50 m/s: 5 m) or a vehicle not yet on the road;
-        it also sets the acceleration SUMO derives (not in portsim's outputs). The co-simulation
-        does not pass it (tests/test_sumo_bridge.py: SUMO's speed is the displacement's).
+        speed_mps, when given, is written with setPreviousSpeed. SUMO still reports a placed
+        vehicle's displacement over the step as its speed (FCD, getSpeed:
+        MSVehicle::Influencer::implicitSpeedRemote) nearly always; the speed told shows where that
+        measure fails, as the vehicle enters a lane (terminal_a hour without it: 16 of its FCD
+        speeds changed, e.g. 3.74 -> 0.42 m/s at 0.35 m into a lane; every other output the same).
+        It costs about 4 us per step at 24 vehicles.
         """
         x = np.asarray(front_x_m, dtype=float).reshape(-1)
         y = np.asarray(front_y_m, dtype=float).reshape(-1)
