@@ -465,7 +465,7 @@ class SumoBridge:
         MSVehicle::Influencer::implicitSpeedRemote) nearly always; the speed told shows where that
         measure fails, as the vehicle enters a lane (terminal_a hour without it: 16 of its FCD
         speeds changed, e.g. 3.74 -> 0.42 m/s at 0.35 m into a lane; every other output the same).
-        It costs about 4 us per step at 24 vehicles.
+        It costs 5-8 us per step at 24 vehicles (bench/placement_calls.py).
         """
         x = np.asarray(front_x_m, dtype=float).reshape(-1)
         y = np.asarray(front_y_m, dtype=float).reshape(-1)
