@@ -111,7 +111,12 @@ def checked_run():
             bad.append(("unit", chosen, station, got))
         return got
 
+    from portsim.terminal.ops import TerminalOps
+
     mp = pytest.MonkeyPatch()
+    # a round every step, as before rounds on events (tests/test_dispatch_events.py): the more
+    # rounds, the more of the tables and kept units the check compares
+    mp.setattr(TerminalOps, "round_needed", lambda self, t, idle_ids: True)
     mp.setattr(OpsDirector, "_distance_matrix", checked_matrix)
     mp.setattr(OpsDirector, "_unit", checked_unit)
     try:

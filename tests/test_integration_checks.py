@@ -135,6 +135,7 @@ def test_road_area_and_occupancy_from_fcd(tmp_path):
     lane_len = {ln.getID(): ln.getLength() for e in net.getEdges(withInternal=True) for ln in e.getLanes()}
     # the lane behind each lane a vehicle can be on (None where lanes merge: not unique)
     behind: dict[str, str | None] = {}
+    could_be_behind: dict[str, set[str]] = {}  # every lane that leads into a lane (where not unique: all of them)
     for e in net.getEdges(withInternal=False):
         for ln in e.getLanes():
             for conn in ln.getOutgoing():
@@ -142,11 +143,13 @@ def test_road_area_and_occupancy_from_fcd(tmp_path):
                 via = conn.getViaLaneID()
                 while via:
                     behind[via] = prev
+                    could_be_behind.setdefault(via, set()).add(prev)
                     prev = via
                     nxt = [c for c in net.getLane(via).getOutgoing() if c.getViaLaneID()]
                     via = nxt[0].getViaLaneID() if nxt else ""
                 to = conn.getToLane().getID()
                 behind[to] = prev if behind.get(to, prev) == prev else None
+                could_be_behind.setdefault(to, set()).add(prev)
     fcd_t = fcd.dropna().assign(time_s=lambda d: d.time_s.round(3))
     checked = 0
     for t, sample in lanes.groupby("time_s"):
@@ -161,8 +164,9 @@ def test_road_area_and_occupancy_from_fcd(tmp_path):
                 if left <= 1e-9:
                     break
                 prev = behind.get(lane)
-                if prev is None:
+                if prev is None:  # lanes merge here: the tail is on one of them, which is not known
                     unsure.add(lane)
+                    unsure.update(could_be_behind.get(lane, ()))
                     break
                 lane, on = prev, min(lane_len[prev], left)
         for lane_id, occ in zip(sample.lane_id, sample.occupancy):

@@ -10,6 +10,7 @@ from portsim.cosim.fleet import FleetSettings
 from portsim.cosim.loop import CosimConfig, Cosimulation, DrivingSettings
 from portsim.cosim.recorder import DOCKING_COLUMNS
 from portsim.util.errors import PortsimInputError
+from portsim.network.zones import network_lanes
 from portsim.terminal.dual_fleet import OpsDirector, slot_front_axle
 from portsim.terminal.kpis import compute_kpis
 from portsim.terminal.run import driving_travel
@@ -87,7 +88,7 @@ def test_same_seed_same_jobs_csv_bytes(loop, tmp_path):
         outs.append(path)
     assert outs[0].read_bytes() == outs[1].read_bytes()
     net, _ = loop
-    lengths = {lane.getID(): lane.getLength() for e in net.getEdges(withInternal=False) for lane in e.getLanes()}
+    lengths = network_lanes(net)[0]  # every lane the loop samples, junction lanes included
     k = compute_kpis("single", ops.jobs_frame(), ops.crane_frame(r.sim_time_s), ops.carrier_frame(r.sim_time_s),
                      ops.tasks_frame(), ops.queue_frame(), r.lanes, lengths, r.dockings, r.collisions, r.sim_time_s,
                      emergency_stops=len(r.emergency_stops), road_area_m2s=r.road_area_m2s)["metrics"]
