@@ -209,3 +209,50 @@ def test_a_unit_inside_a_junction_held_by_another_drives_on(compiled):
     stops = r2.update_all([0], [spans0], fronts, rears, gaps, cfg)
     assert stops[0] == pytest.approx(110.0 - 1.0 - 91.0)  # before J2, not "before" the J it is in
     assert r2.holder == {"J": 0, "J2": 2}
+
+
+def _merge_step(r, units, fronts, cfg):
+    """One `update_all` of three units on one junction J (each route's own J at 100-120 m):
+    6.2 m bodies, no gap ahead."""
+    spans = {u: (("J", 100.0, 120.0),) for u in range(3)}
+    fronts = np.asarray(fronts, dtype=float)
+    return r.update_all(units, [spans[u] for u in units], fronts, fronts - 6.2, np.full(3, np.inf), cfg)
+
+
+@pytest.mark.parametrize("compiled", [False, True], ids=["python", "kernel"])
+def test_a_junction_released_goes_to_the_unit_waiting_before_the_holder(compiled):
+    """Unit 0 waits at J's stop line, unit 1 (after it in the trips' order) holds J, unit 2
+    (after both) comes within its request distance. At the step unit 1's rear leaves J, unit 0
+    gets it: releases are made before anyone asks (with release and grant in one pass in the
+    trips' order, unit 0 asked while J was still held and unit 2 took it: terminal_a_doubled's
+    east-lane merge)."""
+    from portsim.cosim.traffic import CompiledJunctionReservations
+
+    cfg = YieldSettings(request_distance_m=30.0, stop_line_m=1.0)
+    r = CompiledJunctionReservations(3, ["J"]) if compiled else JunctionReservations()
+    stops = _merge_step(r, [1], [110.0, 110.0, 0.0], cfg)  # unit 1 in J takes it
+    assert np.isinf(stops[1]) and r.holder == {"J": 1}
+    stops = _merge_step(r, [0, 1, 2], [99.0, 125.0, 75.0], cfg)  # 0 at its stop line, 2 25 m out
+    assert stops[0] == pytest.approx(0.0) and stops[2] == pytest.approx(24.0) and r.holder == {"J": 1}
+    stops = _merge_step(r, [0, 1, 2], [99.0, 127.0, 77.0], cfg)  # 1's rear at 120.8: out of J
+    assert np.isinf(stops[0]) and stops[2] == pytest.approx(100.0 - 1.0 - 77.0) and r.holder == {"J": 0}
+
+
+@pytest.mark.parametrize("compiled", [False, True], ids=["python", "kernel"])
+def test_a_free_junction_goes_to_the_unit_refused_first(compiled):
+    """Unit 2 is refused J (held by unit 1) two steps before unit 0; when J comes free, unit 2
+    gets it though unit 0 comes first in the trips' order; unit 0 asks again and is refused,
+    and unit 2, once through, is no longer in the queue (`RequestQueue`)."""
+    from portsim.cosim.traffic import CompiledJunctionReservations
+
+    cfg = YieldSettings(request_distance_m=30.0, stop_line_m=1.0)
+    r = CompiledJunctionReservations(3, ["J"]) if compiled else JunctionReservations()
+    _merge_step(r, [1], [110.0, 110.0, 0.0], cfg)
+    stops = _merge_step(r, [0, 1, 2], [60.0, 112.0, 99.0], cfg)  # 0 beyond reach, 2 refused
+    assert np.isinf(stops[0]) and stops[2] == pytest.approx(0.0)
+    stops = _merge_step(r, [0, 1, 2], [80.0, 114.0, 99.0], cfg)  # 0 refused now too
+    assert stops[0] == pytest.approx(19.0) and stops[2] == pytest.approx(0.0)
+    assert r.queue.refused_since == {2: 1, 0: 2}
+    stops = _merge_step(r, [0, 1, 2], [99.0, 127.0, 99.0], cfg)  # 1 out: J free
+    assert r.holder == {"J": 2} and np.isinf(stops[2]) and stops[0] == pytest.approx(0.0)
+    assert r.queue.refused_since == {0: 2}

@@ -969,14 +969,46 @@ def swept_gap(bank_s, bank_table, bank_offset, hint, x, y, th, s_vl, follower, d
 
 
 @njit(cache=True)
-def reserve_junctions(units, s_front, s_rear, gap, span_lo, span_hi, span_junction, span_in, span_out, holder,
-                      cur_valid, cur_start, cur_rear, cur_next, request_m, stop_line_m):
-    """`portsim.cosim.traffic.JunctionReservations.update` for each unit of `units` in turn (the
-    first to ask gets a junction), state in arrays, in place: unit u's spans are
-    span_lo[u]:span_hi[u] of the span tables, in order of entry; `holder` (J,) the unit holding each
-    junction (-1 none); the cursor (`cur_*`, per unit): valid, the first span its rear has not
-    left, its rear at the last update, that span's entry. Returns the stop distance per unit (N,),
-    inf where none."""
+def _reservation_cursor(u, rear, reach, span_lo, span_hi, span_junction, span_in, span_out, holder, cur_valid,
+                        cur_start, cur_rear, cur_next):
+    """`JunctionReservations._near` for unit u: moves its cursor past the spans its rear has left
+    and it does not hold, in place; returns the end (exclusive, from span_lo[u]) of the spans
+    whose entry is within `reach`, which start at cur_start[u]."""
+    if not cur_valid[u] or rear < cur_rear[u]:  # a new route, or a longer unit (coupled)
+        cur_valid[u] = True
+        cur_start[u] = 0
+    lo, m = span_lo[u], span_hi[u] - span_lo[u]
+    start = cur_start[u]
+    while start < m and span_out[lo + start] < rear and holder[span_junction[lo + start]] != u:
+        start += 1  # left behind and not held: never wanted again while the rear only grows
+    cur_start[u], cur_rear[u] = start, rear
+    cur_next[u] = span_in[lo + start] if start < m else np.inf
+    end = start
+    while end < m and not span_in[lo + end] > reach:
+        end += 1
+    return end
+
+
+@njit(cache=True)
+def reserve_junctions(released, units, s_front, s_rear, gap, span_lo, span_hi, span_junction, span_in, span_out,
+                      holder, cur_valid, cur_start, cur_rear, cur_next, request_m, stop_line_m):
+    """`portsim.cosim.traffic.JunctionReservations.update_all`: `JunctionReservations.release` for
+    each unit of `released`, then `update` for each unit of `units` in turn (the first to ask gets
+    a junction), state in arrays, in place: unit u's spans are span_lo[u]:span_hi[u] of the span
+    tables, in order of entry; `holder` (J,) the unit holding each junction (-1 none); the cursor
+    (`cur_*`, per unit): valid, the first span its rear has not left, its rear at the last update,
+    that span's entry. Returns the stop distance per unit (N,), inf where none."""
+    for q in range(released.shape[0]):
+        u = released[q]
+        front, rear = s_front[u], s_rear[u]
+        reach = front + request_m + 1.0
+        if cur_valid[u] and rear >= cur_rear[u] and cur_next[u] > reach:
+            continue  # nothing near, nothing held
+        end = _reservation_cursor(u, rear, reach, span_lo, span_hi, span_junction, span_in, span_out, holder,
+                                  cur_valid, cur_start, cur_rear, cur_next)
+        for k in range(span_lo[u] + cur_start[u], span_lo[u] + end):
+            if holder[span_junction[k]] == u and rear > span_out[k]:
+                holder[span_junction[k]] = -1
     stops = np.full(s_front.shape[0], np.inf)
     for q in range(units.shape[0]):
         u = units[q]
@@ -985,18 +1017,9 @@ def reserve_junctions(units, s_front, s_rear, gap, span_lo, span_hi, span_juncti
         if cur_valid[u] and rear >= cur_rear[u] and cur_next[u] > reach:
             cur_rear[u] = rear  # the next span starts beyond reach: nothing to release or to ask for
             continue
-        if not cur_valid[u] or rear < cur_rear[u]:  # a new route, or a longer unit (coupled)
-            cur_valid[u] = True
-            cur_start[u] = 0
-        lo, m = span_lo[u], span_hi[u] - span_lo[u]
-        start = cur_start[u]
-        while start < m and span_out[lo + start] < rear and holder[span_junction[lo + start]] != u:
-            start += 1  # left behind and not held: never wanted again while the rear only grows
-        cur_start[u], cur_rear[u] = start, rear
-        cur_next[u] = span_in[lo + start] if start < m else np.inf
-        end = start
-        while end < m and not span_in[lo + end] > reach:
-            end += 1
+        end = _reservation_cursor(u, rear, reach, span_lo, span_hi, span_junction, span_in, span_out, holder,
+                                  cur_valid, cur_start, cur_rear, cur_next)
+        lo, start = span_lo[u], cur_start[u]
         if end == start:
             continue
         for k in range(lo + start, lo + end):

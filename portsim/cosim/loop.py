@@ -484,7 +484,7 @@ class Cosimulation:
         gap = f.traffic_gap(xf, yf, hf, self.partner, self.parked, g, c.yielding)
         s_front = f.s_vl + g.front_overhang_m
         active = f.active.tolist()
-        units = [i for i in self.drives if active[i]]  # in the order the trips began: first to ask, first served
+        units = [i for i in self.drives if active[i]]  # the trips' order; the reservations serve the refused first
         if units:
             pair_len = c.fleet.spacing_m + g.front_overhang_m + g.rear_overhang_m
             s_rear = s_front - np.where(f.st.follower >= 0, pair_len, g.length_m)

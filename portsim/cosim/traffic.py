@@ -8,7 +8,9 @@
    hold the junction before its front enters it. It asks for every conflict junction it will
    enter within `request_distance_m`, all at once (chained junctions a pair spans are taken
    together), gets them only if none is held by another unit, and releases each once its rear has
-   left it. Until granted, the junction entry acts as a stop line.
+   left it. Until granted, the junction entry acts as a stop line. Each step every unit first
+   releases what it has left, then the units ask, those refused before first, in the order of
+   their first refusal (`RequestQueue`): first refused, first served.
 3. **Swept path.** A body is not its path: on a curve the body's ends swing out of it. The
    unit's bodies are predicted along its window as the vehicle layer moves them: each control
    point (a driver's front axle, a follower's rear axle `spacing_m` behind on the path) on the
@@ -220,11 +222,48 @@ def speed_cap_from_gap(gap_m, settings: YieldSettings):
     return braking_cap_mps(np.asarray(gap_m, dtype=float) - settings.standstill_gap_m, settings.brake_mps2)
 
 
+class RequestQueue:
+    """The order units ask for junctions in, step by step: first refused, first served. A unit
+    refused (a stop line ahead) keeps the step of its first refusal until it gets through or
+    its trip ends; those refused go first, earliest first, then the rest in the order given
+    (the trips' order). Without it the order was the trips' alone, and with releases made in
+    that same pass a unit waiting at a stop line lost a junction, at the step it came free, to
+    one arriving later behind the releasing unit in the order (terminal_a_doubled: A29 stood
+    23 s at the east-lane merge while a pair 40 m back on the bypass went through)."""
+
+    def __init__(self):
+        self.refused_since: dict[int, int] = {}  # unit -> step of its first refusal in the current spell
+        self.step = 0
+
+    def order(self, units, spans_of):
+        """`units` and `spans_of` with the refused units first, earliest refusal first (stable)."""
+        units, spans_of = list(units), list(spans_of)
+        if not self.refused_since:
+            return units, spans_of
+        never = self.step + 1
+        k = sorted(range(len(units)), key=lambda i: self.refused_since.get(units[i], never))
+        return [units[i] for i in k], [spans_of[i] for i in k]
+
+    def note(self, units, stops) -> None:
+        """After a step's requests: a unit with a stop line is refused (since its first
+        refusal), one without is not."""
+        for u in units:
+            if stops[u] < math.inf:
+                self.refused_since.setdefault(u, self.step)
+            else:
+                self.refused_since.pop(u, None)
+        self.step += 1
+
+    def forget(self, unit: int) -> None:
+        self.refused_since.pop(unit, None)
+
+
 @dataclass
 class JunctionReservations:
     """Which unit holds which conflict junction."""
 
     holder: dict[str, int] = field(default_factory=dict)
+    queue: RequestQueue = field(default_factory=RequestQueue)
     # per unit: [its spans, their order by entry, the first one its rear has not left, its rear at
     # the last update, that first span's entry (inf: none left)]: each update visits only the
     # spans between the unit's rear and its request distance
@@ -287,20 +326,36 @@ class JunctionReservations:
         first_in = min(s_in for j, s_in in wanted if s_in > s_front_m and self.holder.get(j) != unit)
         return first_in - settings.stop_line_m - s_front_m
 
+    def release(self, unit: int, spans, s_front_m: float, s_rear_m: float, settings: YieldSettings) -> None:
+        """Release the junctions the unit's rear has left (what `update` does first)."""
+        s_reach_m = s_front_m + settings.request_distance_m + 1.0
+        cur = self._cursor.get(unit)
+        if cur is not None and cur[0] is spans and s_rear_m >= cur[3] and cur[4] > s_reach_m:
+            return  # nothing near, nothing held (`update`)
+        for junction, _s_in, s_out in self._near(unit, spans, s_rear_m, s_reach_m):
+            if self.holder.get(junction) == unit and s_rear_m > s_out:
+                del self.holder[junction]
+
     def update_all(self, units, spans_of, s_front_m, s_rear_m, gap_m, settings: YieldSettings) -> np.ndarray:
-        """`update` for each unit of `units` in turn (the order matters: the first to ask gets a
-        junction), `spans_of` their spans; s_front_m, s_rear_m, gap_m (N,) by unit. Returns the
-        stop distances (N,), inf where none."""
-        stops = np.full(len(s_front_m), np.inf)
+        """Every unit of `units` first releases what its rear has left, then each asks in the
+        order of `RequestQueue.order` (the order matters: the first to ask gets a junction);
+        `spans_of` their spans; s_front_m, s_rear_m, gap_m (N,) by unit. Returns the stop
+        distances (N,), inf where none."""
         fronts, rears, gaps = np.asarray(s_front_m).tolist(), np.asarray(s_rear_m).tolist(), np.asarray(gap_m).tolist()
         for u, spans in zip(units, spans_of):
+            self.release(u, spans, fronts[u], rears[u], settings)
+        stops = np.full(len(s_front_m), np.inf)
+        units, spans_of = self.queue.order(units, spans_of)
+        for u, spans in zip(units, spans_of):
             stops[u] = self.update(u, spans, fronts[u], rears[u], settings, gaps[u])
+        self.queue.note(units, stops)
         return stops
 
     def release_all(self, unit: int) -> None:
         for j in [j for j, u in self.holder.items() if u == unit]:
             del self.holder[j]
         self._cursor.pop(unit, None)
+        self.queue.forget(unit)
 
 
 class CompiledJunctionReservations:
@@ -318,6 +373,7 @@ class CompiledJunctionReservations:
         self.cur_next = np.zeros(n_units)  # [m]
         self._spans: list = [None] * n_units  # the spans object each unit's table was built from
         self._tables = None
+        self.queue = RequestQueue()
 
     @property
     def holder(self) -> dict[str, int]:
@@ -351,10 +407,15 @@ class CompiledJunctionReservations:
         from portsim.core import kernel
 
         f64 = lambda a: np.ascontiguousarray(a, dtype=np.float64)  # noqa: E731
-        return kernel.reserve_junctions(np.asarray(units, dtype=np.int64), f64(s_front_m), f64(s_rear_m), f64(gap_m),
-                                        *self._tables, self.holder_of, self.cur_valid, self.cur_start, self.cur_rear,
-                                        self.cur_next, settings.request_distance_m, settings.stop_line_m)
+        released = np.asarray(units, dtype=np.int64)  # the releases in the trips' order (order-free)
+        asking = np.asarray(self.queue.order(units, units)[0], dtype=np.int64)
+        stops = kernel.reserve_junctions(released, asking, f64(s_front_m), f64(s_rear_m), f64(gap_m),
+                                         *self._tables, self.holder_of, self.cur_valid, self.cur_start, self.cur_rear,
+                                         self.cur_next, settings.request_distance_m, settings.stop_line_m)
+        self.queue.note(asking.tolist(), stops)
+        return stops
 
     def release_all(self, unit: int) -> None:
         self.holder_of[self.holder_of == unit] = -1
         self.cur_valid[unit] = False
+        self.queue.forget(unit)
