@@ -24,17 +24,10 @@ from pathlib import Path
 
 import pandas as pd
 
-from portsim.terminal.kpis import EARLY_MARGIN_S
+from portsim.terminal.kpis import EARLY_MARGIN_S, unfinished_early_jobs
 from portsim.terminal.workload import DEFAULT_BLOCK_HANDOVER_S
 
 LOOKBACK_S = 300.0  # [s] the yard crane's queue shown from this long before the late job docked
-
-
-def late_jobs(jobs: pd.DataFrame, end_s: float) -> pd.DataFrame:
-    """Jobs dispatched at least EARLY_MARGIN_S before `end_s` whose drop-off did not end by it
-    (the rule of kpis' unfinished_early_jobs)."""
-    early = jobs[jobs.assigned_s.notna() & (jobs.assigned_s <= end_s - EARLY_MARGIN_S + 1e-9)]
-    return early[~(early.dropoff_done_s <= end_s + 1e-9)]
 
 
 def block_visits(jobs: pd.DataFrame, handover_s: float) -> pd.DataFrame:
@@ -66,7 +59,7 @@ def main() -> None:
         jobs = pd.read_csv(run / "jobs.csv")
         end_s = float(json.loads((run / "kpis.json").read_text())["duration_s"])
         for fleet, fj in jobs.groupby("fleet", sort=False):
-            late = late_jobs(fj, end_s)
+            late = unfinished_early_jobs(fj, end_s)
             print(f"{run} {fleet}: {len(late)} job(s) dispatched by {end_s - EARLY_MARGIN_S:g} s unfinished at {end_s:g} s")
             visits = block_visits(fj, handover_s)
             if service is not None:

@@ -8,7 +8,7 @@ import pandas as pd
 import pytest
 
 from portsim.terminal.cost import CostSettings, FleetCost
-from portsim.terminal.kpis import (COMPARISON_COLUMNS, EARLY_MARGIN_S, METRICS, comparison_frame, comparison_metrics,
+from portsim.terminal.kpis import (COMPARISON_COLUMNS, EARLY_MARGIN_S, unfinished_early_jobs, METRICS, comparison_frame, comparison_metrics,
                                    compute_kpis, kpis_json, queue_kpis, zone_occupancy_series)
 from portsim.terminal.spots import StandstillMeter
 from portsim.terminal.ops import CARRIER_COLUMNS, CRANE_COLUMNS, QUEUE_COLUMNS, TASK_COLUMNS
@@ -87,6 +87,7 @@ def test_unfinished_early_jobs_and_standstill():
     m = compute_kpis("dual", **f, duration_s=3600.0, road_area_m2s=0.0,
                      energy={"max_standstill_outside_buffer_s": 42.5})["metrics"]
     assert m["jobs_completed"] == 1 and m["unfinished_early_jobs"] == 2  # J2 and J3
+    assert unfinished_early_jobs(f["jobs"], 3600.0).job_id.tolist() == ["J2", "J3"]
     assert m["max_standstill_outside_buffer_s"] == 42.5
 
 

@@ -177,6 +177,12 @@ def fault_kpis(faults: pd.DataFrame | None, end_s: float) -> dict[str, float]:
             "reassigned": float((faults.outcome == "reassigned").sum())}
 
 
+def unfinished_early_jobs(jobs: pd.DataFrame, end_s: float) -> pd.DataFrame:
+    """The jobs dispatched at least `EARLY_MARGIN_S` before `end_s` whose drop-off did not end by it."""
+    early = jobs[jobs.assigned_s.notna() & (jobs.assigned_s <= end_s - EARLY_MARGIN_S + 1e-9)]
+    return early[~(early.dropoff_done_s <= end_s + 1e-9)]
+
+
 def compute_kpis(fleet: str, jobs: pd.DataFrame, cranes: pd.DataFrame, carriers: pd.DataFrame, tasks: pd.DataFrame,
                  queues: pd.DataFrame, lanes: pd.DataFrame, lane_lengths: Mapping[str, float], dockings: pd.DataFrame,
                  collisions: pd.DataFrame, duration_s: float, *, road_area_m2s: float, start_s: float = 0.0,
@@ -234,8 +240,7 @@ def compute_kpis(fleet: str, jobs: pd.DataFrame, cranes: pd.DataFrame, carriers:
     m["energy_kwh"] = float(e.get("energy_kwh", math.nan))
     m["energy_kwh_per_move"] = m["energy_kwh"] / moves if moves > 0 else math.nan
     m["energy_kwh_per_teu"] = m["energy_kwh"] / teu if teu > 0 else math.nan
-    early = jobs[jobs.assigned_s.notna() & (jobs.assigned_s <= end_s - EARLY_MARGIN_S + 1e-9)]
-    m["unfinished_early_jobs"] = float(len(early) - int(early.job_id.isin(done.job_id).sum()))
+    m["unfinished_early_jobs"] = float(len(unfinished_early_jobs(jobs, end_s)))
     m["max_standstill_outside_buffer_s"] = float(e.get("max_standstill_outside_buffer_s", math.nan))
     m.update(fault_kpis(faults, end_s))
     m.update(cost_kpis(m, int(m["agv_count"]), fleet, cost))
