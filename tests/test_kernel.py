@@ -50,6 +50,8 @@ def _random_state(rng, ctrl, n):
         st[:, rac.S_OBS_PNN] = rng.uniform(0, 1e-4, n)
         st[:, rac.S_OBS_PEN] = rng.uniform(-0.9, 0.9, n) * np.sqrt(st[:, rac.S_OBS_PEE] * st[:, rac.S_OBS_PNN])
         st[:, rac.S_OBS_E] = rng.normal(0, 0.3, n)
+        # units with a load lever (section 6) and without
+        st[:, rac.lever_column(ctrl.params)] = np.where(rng.random(n) < 0.5, rng.uniform(0.5, 5.0, n), 0.0)
     return st
 
 
@@ -138,6 +140,7 @@ def _random_fleet(rng, settings, n_pairs=6, n_lone=4):
     for k in range(n_pairs):  # followers near their virtual follower
         lead, fol = 2 * k, 2 * k + 1
         st.leader_of[fol], st.follower[lead] = lead, fol
+        fleet.law.ctrl.set_lever(st.ctrl_state, [lead, fol], 0.0)  # as `couple`: the lone units keep theirs
         st.active[fol] = st.has_path[fol] = False
         c, s = np.cos(st.theta_rad[lead]), np.sin(st.theta_rad[lead])
         st.x_m[fol] = st.x_m[lead] - 12.2 * c + rng.normal(0, 0.5)
@@ -146,6 +149,11 @@ def _random_fleet(rng, settings, n_pairs=6, n_lone=4):
     st.active[2 * n_pairs] = st.has_path[2 * n_pairs] = False  # a lone AGV holding
     st.speed_cap_mps[:] = np.where(rng.random(n) < 0.4, rng.uniform(0, 6, n), np.inf)  # traffic caps, some hard
     st.s_stop_m[1] = st.s_vl_m[1] + 0.01  # a driver about to reach its stop
+    lone = 2 * n_pairs + 1  # a lone driver in its final metres (the rac's load law, section 6)
+    st.s_stop_m[lone] = st.s_vl_m[lone] + 0.05
+    x, y, h, _ = paths[lone][0].pose_at(st.s_vl_m[lone])  # near its reference: the law unsaturated
+    st.x_m[lone], st.y_m[lone], st.theta_rad[lone] = x + 0.01, y - 0.01, h + 0.002
+    st.speed_mps[lone], st.v_vl_mps[lone], st.omega_radps[lone] = 0.3, 0.3, 0.0
     return fleet
 
 
@@ -163,7 +171,7 @@ def test_fleet_kernel_matches_the_numpy_step(name, mode, noise):
     # with [noise] the rac gets its delay from there
     gains = {k: v for k, v in GAINS[name].items() if not (k == "delay_s" and noise.delay_s > 0)}
     settings = FleetSettings(controller=name, gains=tuple(gains.items()), limits=LIMITS, formation_mode=mode,
-                             noise=noise, noise_seed=7)
+                             noise=noise, noise_seed=7, load_lever_m=2.5)
     a = _random_fleet(rng, replace(settings, backend="numpy"))
     b = _clone(a, "kernel")
     moved = a.st.copy()

@@ -56,6 +56,7 @@ PI = math.pi
 TWO_PI = 2.0 * math.pi
 R_LIM = _rac_layout.P_LIM
 R_Q = _rac_layout.S_QUEUE
+R_LC = _rac_layout.P_LC
 R = _rac_layout  # the other indices of the rac's parameter and state rows (compile-time constants)
 R_OBS_ON, R_OBS_A, R_OBS_Q, R_OBS_VAR0, R_OBS_R, R_OBS_HEAD = (R.P_OBS_ON, R.P_OBS_A, R.P_OBS_Q, R.P_OBS_VAR0,
                                                               R.P_OBS_R, R.P_OBS_HEAD_VAR)
@@ -225,6 +226,22 @@ def _observe_drift(p, st, x_e, y_e, th_e, v_own, off, dt):
 
 
 @njit(cache=True)
+def _steer_load(p, d, w_cmd, e_lat, e_al, th_c, c, eta_hat, vr, a_ref, wr, w_ahead, v_own):
+    """`rac.steer_load` for one unit with a lever d > 0."""
+    if a_ref < 0:
+        r = vr * vr / (2.0 * _max(-a_ref, 1e-12))
+    elif vr > 0:
+        r = math.inf
+    else:
+        r = 0.0
+    wgt = _clip(2.0 - 2.0 * r / d, 0.0, 1.0)
+    e_c = e_lat - d * math.sin(th_c)
+    w_c = wr + w_ahead - (v_own * e_c / p[R_LC] + v_own * math.sin(th_c) - wr * e_al
+                          - v_own * c * eta_hat) / (d * _max(c, 0.5))
+    return w_cmd + wgt * (w_c - w_cmd)
+
+
+@njit(cache=True)
 def _rac(p, st, x_e, y_e, th_e, vr, wr, v_own, w_own, off, v_course, dt):
     lim = p[R_LIM:R_LIM + 8]
     eta_hat = _observe_drift(p, st, x_e, y_e, th_e, v_own, off, dt) if p[R_OBS_ON] > 0.5 else 0.0
@@ -286,6 +303,9 @@ def _rac(p, st, x_e, y_e, th_e, vr, wr, v_own, w_own, off, v_course, dt):
     else:
         f = k_h * psi
     w_cmd = wr + wdot_ref * delay_s + drift + f
+    lever = st[R_Q + 2 * n_delay]
+    if lever > 0:
+        w_cmd = _steer_load(p, lever, w_cmd, e_lat, e_al, th_c, c, eta_hat, vr, a_ref, wr, wdot_ref * delay_s, v_own)
     bound = _min(abs(v_own) * lim[3], lim[4])
     w_cmd = _clip(w_cmd, -bound - 1e-12, bound + 1e-12)
     a_brake = p[3] * _max(-lim[5] - _max(-a_ref, 0.0), 0.05 * -lim[5])

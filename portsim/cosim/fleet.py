@@ -104,6 +104,9 @@ class FleetSettings:
     backend: str = "kernel"  # "kernel" (compiled, portsim.core.kernel) or "numpy" (the reference)
     noise: NoiseConfig = NoiseConfig()  # localisation noise, actuator delay, weather (default: none)
     noise_seed: int = 0  # the scenario's seed
+    # [m] a lone driver's load centre behind its control point (`core.docking.body_centre_behind_front_axle_m`):
+    # the rac docks the load, not the control point (`rac` section 6); a pair's and a follower's is 0
+    load_lever_m: float = 0.0
 
     def __post_init__(self):
         if self.backend not in BACKENDS:
@@ -140,6 +143,7 @@ class AgvFleet:
             theta_e_rad=z.copy(), distance_m=z.copy(), hard_brake=np.zeros(n, dtype=bool),
             ctrl_state=self.law.ctrl.init_state(n), seg_index=np.zeros((n, 2), dtype=np.int64),
             fifo=np.zeros((n, 2 * settings.noise.delay_steps(settings.dt_s))))  # at rest: the line holds zeros
+        self.law.ctrl.set_lever(self.st.ctrl_state, slice(None), settings.load_lever_m)  # every unit starts alone
         self.noise = NoiseSource(settings.noise, n, streams.key(settings.noise_seed, streams.FLEET_NOISE), settings.dt_s)
         self.bank = PathBank(n)
         self._constants = (self.law.supervisor.as_array(), fleet_constants(self.law))  # the kernel's arrays
@@ -213,6 +217,7 @@ class AgvFleet:
         if st.leader_of[leader] >= 0 or st.leader_of[follower] >= 0 or st.follower[leader] >= 0:
             raise ValueError(f"cannot couple {follower} behind {leader}")
         self._move_control_point(follower, to_rear=True)
+        self.law.ctrl.set_lever(st.ctrl_state, [leader, follower], 0.0)  # the container lies between them
         st.leader_of[follower] = leader
         st.follower[leader] = follower
         st.active[follower] = False
@@ -222,6 +227,7 @@ class AgvFleet:
         """The follower drives itself again, holding where it stands."""
         st = self.st
         st.follower[st.leader_of[follower]] = -1
+        self.law.ctrl.set_lever(st.ctrl_state, [st.leader_of[follower], follower], self.cfg.load_lever_m)
         st.leader_of[follower] = -1
         self._move_control_point(follower, to_rear=False)
         self.release(follower)

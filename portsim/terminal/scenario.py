@@ -15,6 +15,7 @@ from portsim.core.plans import default_reference_yaw_accel
 from portsim.config.sections import (RIG_NOISE, check_within_limits, read_duration, read_gains, read_id, read_limits, read_noise, read_seed,
                                      read_supervisor, read_vehicle)
 from portsim.cosim.loop import DockingSettings, DrivingSettings, FleetVariant, UnitSpec
+from portsim.core.docking import body_centre_behind_front_axle_m
 from portsim.core.geometry import BodyGeometry
 from portsim.core.vehicle import SINGLE_AGV, SMALL_AGV, VehicleType
 from portsim.util import streams
@@ -332,7 +333,8 @@ def load_terminal_scenario(path: Path, duration_s: float | None = None, seed: in
                              limits=replace(limits, wheelbase_m=g.wheelbase_m, steer_max_rad=vehicle.steer_max_rad),
                              supervisor=supervisor, spacing_m=spacing, dt_s=control_step,
                              body_reach_m=2.0 * g.wheelbase_m + g.front_overhang_m + g.rear_overhang_m,
-                             formation_mode=formation_mode, noise=noise, noise_seed=run_seed)
+                             formation_mode=formation_mode, noise=noise, noise_seed=run_seed,
+                             load_lever_m=body_centre_behind_front_axle_m(g))
 
     small_vehicle = replace(SMALL_AGV, body=geom, steer_max_rad=limits.steer_max_rad)
     variants = (FleetVariant(single_vehicle, fleet_settings(single_vehicle), driving["single"]),)

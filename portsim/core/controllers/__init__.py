@@ -70,6 +70,8 @@ class Law:
     noise_filter_s: float = 0.0
     # the law estimates the side-slip drift (gets its model from the scenario's [noise]: `rac` section 5)
     observes_drift: bool = False
+    # the state column of a unit's load lever (`rac` section 6), or None: the law steers its control point only
+    lever_column: Callable | None = None
 
 
 CODE_SMC, CODE_PID, CODE_RAC = 0, 1, 2
@@ -77,7 +79,8 @@ REGISTRY: dict[str, Law] = {
     "smc": Law("smc", CODE_SMC, SmcGains, smc.params, smc.state_size, smc.command),
     "pid": Law("pid", CODE_PID, PidGains, pid.params, pid.state_size, pid.command),
     "rac": Law("rac", CODE_RAC, RacGains, rac.params, rac.state_size, rac.command, uses_actuator_delay=True,
-               formation_mode="path", noise_filter_s=rac.NOISE_FILTER_S, observes_drift=True),
+               formation_mode="path", noise_filter_s=rac.NOISE_FILTER_S, observes_drift=True,
+               lever_column=rac.lever_column),
 }
 CONTROLLER_NAMES = tuple(REGISTRY)
 
@@ -100,6 +103,11 @@ class Controller:
 
     def init_state(self, n_agents: int) -> np.ndarray:
         return np.zeros((n_agents, self.law.state_size(self.params)))
+
+    def set_lever(self, state: np.ndarray, units, lever_m: float) -> None:
+        """Set the load lever [m] of `units` in `state` (a law without one ignores it)."""
+        if self.law.lever_column is not None:
+            state[units, self.law.lever_column(self.params)] = lever_m
 
     def command(self, state, err: TrackingError, speed_ref_mps, omega_ref_radps, dt_s: float, *, speed_mps,
                 omega_radps, course_offset_rad=0.0, course_speed_mps=None):

@@ -111,9 +111,36 @@ rates), v_f and omega_f (commands). Added here:
    the AGV crabs at eta and e_lat' = 0. Measured and what it does not cure: docs/noise.md
    ("The drift observer").
 
+6. The load, not the control point, is what docks (a lone AGV whose load sits a lever d behind its
+   control point: the small AGV's container 2.5 m behind its front axle; `lever_column`). Steering the
+   control point onto the lane leaves the body at the crab angle of section 5 (or any heading error),
+   and the container stops d sin(theta_c) aside: 13 mm at one std of the windy-wet gust. Its lateral
+   error e_c = e_lat - d sin(theta_c) moves as
+
+       e_c' = v sin(theta_c) - omega_ref e_al - v cos(theta_c) eta - d cos(theta_c) (omega_ref - omega)
+
+   so the yaw rate acts on it directly (turning right swings the load left), and in the final metres
+   the law sets it for e_c' = -v e_c / L_c (L_c = load_lookahead_m, per distance as section 1):
+
+       omega_c = omega_ref - (v e_c / L_c + v sin(theta_c) - omega_ref e_al - v cos(theta_c) eta_hat)
+                 / (d max(cos theta_c, 0.5))
+
+   (e_c > 0: the reference's load lies to the left, so the unit turns right and swings its load left).
+
+   A point behind a unicycle's has unstable zero dynamics going forwards (the heading drifts away per
+   d of distance), so this law runs only over the final approach, where the drift has no room: it
+   blends in as the reference's stopping distance r = v_ref^2 / (2 (-a_ref)) (braking; 0 at rest)
+   falls from d to d / 2 (weight clip(2 - 2 r / d, 0, 1)). Why d: with r = d to go on a straight the
+   load comes to rest where the control point is now whatever the heading, so from there on only the
+   yaw rate can still move it; before that the control point's own law holds it on the lane. The
+   heading error this costs stays inside the heading tolerance (measured: docs/noise.md, "Lone AGVs").
+   Pairs (the container between the two control points) and the 15 m AGV (its container on its
+   control point) have d = 0: the law above to the bit.
+
 Everything is vectorised over N AGVs. A pure function of an explicit state array (N, k): the
-reference rates of the previous call (for a_ref), the error filter, and the commands still in the
-actuator's delay line, oldest first (layout `S_*`). The limits travel inside the parameter vector
+reference rates of the previous call (for a_ref), the error filter, the commands still in the
+actuator's delay line, oldest first (layout `S_*`), and last the unit's load lever d (`lever_column`:
+set by whoever assigns the roles, `cosim.fleet`; 0 from `init_state`). The limits travel inside the parameter vector
 (`params(gains, limits, dt)`); the AGV's own rates and the reference's course offset and speed are
 the context every controller receives. Compiled twin: `portsim.core.kernel._rac`.
 """
@@ -150,6 +177,7 @@ class RacGains:
     drift_tau_s: float = 2.0  # [s]
     position_std_m: float = 0.0  # [m]
     heading_std_rad: float = 0.0  # [rad]
+    load_lookahead_m: float = 0.5  # [m] L_c: a lone unit's load error decays per L_c in the final approach (section 6)
 
     def __post_init__(self):
         for f in fields(self):
@@ -174,9 +202,9 @@ def braking_curve(e, accel, k):
 
 # parameter vector: the gains, the delay in control periods, the drift observer's constants (on, the
 # drift's correlation over a period a, its innovation variance q, its stationary variance, the position
-# and heading noise variances), then the limits (`LIM_*` layout)
+# and heading noise variances), L_c of section 6, then the limits (`LIM_*` layout)
 (P_LD, P_LH, P_KX, P_BRAKE, P_ACCEL, P_ANG, P_FILTER, P_DELAY, P_NDELAY, P_OBS_ON, P_OBS_A, P_OBS_Q, P_OBS_VAR0,
- P_OBS_R, P_OBS_HEAD_VAR, P_LIM) = range(16)
+ P_OBS_R, P_OBS_HEAD_VAR, P_LC, P_LIM) = range(17)
 # state row: previous reference rates, the error filter, the drift observer (primed, lateral error and drift
 # estimates, their covariance, the course error and along error of the previous period), the delay line
 # (oldest first)
@@ -196,11 +224,17 @@ def params(gains: RacGains, limits_arr, dt_s: float) -> np.ndarray:
     obs = [float(g.drift_std_rad > 0), a, var0 * (1.0 - a * a), var0,
            max(g.position_std_m, OBS_POSITION_FLOOR_M) ** 2, g.heading_std_rad ** 2]
     return np.concatenate([[g.lookahead_m, g.heading_m, g.long_gain, g.brake_frac, g.accel_frac, g.ang_accel_frac,
-                            g.filter_s, g.delay_s, float(n_delay)], obs, np.asarray(limits_arr, float)[:N_LIMITS]])
+                            g.filter_s, g.delay_s, float(n_delay)], obs, [g.load_lookahead_m],
+                           np.asarray(limits_arr, float)[:N_LIMITS]])
+
+
+def lever_column(p) -> int:
+    """The state column holding each unit's load lever d [m] (section 6): after the delay line."""
+    return S_QUEUE + 2 * int(p[P_NDELAY])
 
 
 def state_size(p) -> int:
-    return S_QUEUE + 2 * int(p[P_NDELAY])
+    return lever_column(p) + 1
 
 
 def predict_error(p, queue_v, queue_w, x_e, y_e, theta_e, speed_mps, omega_radps, speed_ref_mps, omega_ref_radps,
@@ -256,6 +290,20 @@ def observe_drift(p, state, new, x_e, y_e, theta_e, speed_mps, course_offset_rad
     new[:, S_OBS_PNN] = np.where(ok, pnn_pr - k_n * pen_pr, np.where(jump, pnn_pr, p[P_OBS_VAR0]))
     new[:, S_OBS], new[:, S_OBS_THC], new[:, S_OBS_EAL] = 1.0, th_c, e_al
     return new[:, S_OBS_ETA]
+
+
+def steer_load(p, lever_m, omega_cmd, e_lat, e_al, th_c, cos_th_c, eta_hat, v_ref, a_ref, w_ref, w_ahead, v_own):
+    """Section 6: the yaw rate blended towards the load's law over the final approach of units with a
+    lever (lever_m > 0; the others keep omega_cmd). `w_ahead`: the reference's yaw-rate change over the delay."""
+    has = lever_m > 0
+    d = np.where(has, lever_m, 1.0)
+    # the reference's stopping distance: braking v^2 / (2 (-a)), at rest 0, else none
+    r = np.where(a_ref < 0, v_ref * v_ref / (2.0 * np.maximum(-a_ref, 1e-12)), np.where(v_ref > 0, np.inf, 0.0))
+    wgt = np.clip(2.0 - 2.0 * r / d, 0.0, 1.0)
+    e_c = e_lat - d * np.sin(th_c)
+    omega_c = w_ref + w_ahead - (v_own * e_c / p[P_LC] + v_own * np.sin(th_c) - w_ref * e_al
+                                 - v_own * cos_th_c * eta_hat) / (d * np.maximum(cos_th_c, 0.5))
+    return np.where(has, omega_cmd + wgt * (omega_c - omega_cmd), omega_cmd)
 
 
 def command(p, state, x_e, y_e, theta_e, speed_ref_mps, omega_ref_radps, speed_mps, omega_radps,
@@ -323,6 +371,10 @@ def command(p, state, x_e, y_e, theta_e, speed_ref_mps, omega_ref_radps, speed_m
     else:
         f = k_h * psi
     omega_cmd = w_ref + wdot_ref * delay_s + surface_drift + f  # reference yaw rate of the moment the command acts
+    lever = state[:, lever_column(p)]
+    if np.any(lever > 0):
+        omega_cmd = steer_load(p, lever, omega_cmd, e_lat, e_al, th_c, c, eta_hat, v_ref, a_ref, w_ref,
+                               wdot_ref * delay_s, v_own)
     bound = np.minimum(np.abs(v_own) * lim[LIM_CURVATURE], lim[LIM_OMEGA_MAX])
     omega_cmd = np.clip(omega_cmd, -bound - 1e-12, bound + 1e-12)
 
