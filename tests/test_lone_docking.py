@@ -81,13 +81,14 @@ def test_a_lone_agv_docks_its_container_in_the_wind():
     pos = np.array([r["pos_err_m"] for r in rows])
     heading = np.abs([r["heading_err_rad"] for r in rows])
     front = np.array([r["leader_pos_err_m"] for r in rows])
-    # measured: all 60 within, container p95 6.8 mm, max 8.0 mm; heading max 24.6 mrad (the zero
-    # dynamics' cost, inside the 35 mrad tolerance)
+    # measured: all 60 within, container p95 7.0 mm, max 8.0 mm; heading max 17.6 mrad (the zero
+    # dynamics' cost, inside the 35 mrad tolerance; 24.6 mrad with the blend on the reference's distance
+    # to go alone, without the unit's lag behind it)
     assert _share_within(rows) == 1.0
     assert np.percentile(pos, 95) < 0.0080 and pos.max() < 0.0095, (np.percentile(pos, 95), pos.max())
-    assert heading.max() < 0.030, heading.max()
+    assert heading.max() < 0.020, heading.max()
     # the control point is what gave way: it stands off its own target by more than the container
-    # (medians measured 17.8 and 4.5 mm)
+    # (medians measured 14.8 and 4.5 mm)
     assert np.median(front) > 2.0 * np.median(pos), (np.median(front), np.median(pos))
 
 

@@ -234,6 +234,7 @@ def _steer_load(p, d, w_cmd, e_lat, e_al, th_c, c, eta_hat, vr, a_ref, wr, w_ahe
         r = math.inf
     else:
         r = 0.0
+    r = r + e_al
     wgt = _clip(2.0 - 2.0 * r / d, 0.0, 1.0)
     e_c = e_lat - d * math.sin(th_c)
     w_c = wr + w_ahead - (v_own * e_c / p[R_LC] + v_own * math.sin(th_c) - wr * e_al

@@ -129,8 +129,9 @@ rates), v_f and omega_f (commands). Added here:
 
    A point behind a unicycle's has unstable zero dynamics going forwards (the heading drifts away per
    d of distance), so this law runs only over the final approach, where the drift has no room: it
-   blends in as the reference's stopping distance r = v_ref^2 / (2 (-a_ref)) (braking; 0 at rest)
-   falls from d to d / 2 (weight clip(2 - 2 r / d, 0, 1)). Why d: with r = d to go on a straight the
+   blends in as the unit's distance to go, r = v_ref^2 / (2 (-a_ref)) + e_al (the reference's stopping
+   distance, 0 at rest, plus the unit's lag behind it), falls from d to d / 2 (weight
+   clip(2 - 2 r / d, 0, 1)). Why d: with r = d to go on a straight the
    load comes to rest where the control point is now whatever the heading, so from there on only the
    yaw rate can still move it; before that the control point's own law holds it on the lane. The
    heading error this costs stays inside the heading tolerance (measured: docs/noise.md, "Lone AGVs").
@@ -297,8 +298,9 @@ def steer_load(p, lever_m, omega_cmd, e_lat, e_al, th_c, cos_th_c, eta_hat, v_re
     lever (lever_m > 0; the others keep omega_cmd). `w_ahead`: the reference's yaw-rate change over the delay."""
     has = lever_m > 0
     d = np.where(has, lever_m, 1.0)
-    # the reference's stopping distance: braking v^2 / (2 (-a)), at rest 0, else none
-    r = np.where(a_ref < 0, v_ref * v_ref / (2.0 * np.maximum(-a_ref, 1e-12)), np.where(v_ref > 0, np.inf, 0.0))
+    # the unit's distance to go: the reference's stopping distance (braking v^2 / (2 (-a)), at rest 0,
+    # else none) plus the unit's lag behind it
+    r = np.where(a_ref < 0, v_ref * v_ref / (2.0 * np.maximum(-a_ref, 1e-12)), np.where(v_ref > 0, np.inf, 0.0)) + e_al
     wgt = np.clip(2.0 - 2.0 * r / d, 0.0, 1.0)
     e_c = e_lat - d * np.sin(th_c)
     omega_c = w_ref + w_ahead - (v_own * e_c / p[P_LC] + v_own * np.sin(th_c) - w_ref * e_al
