@@ -47,6 +47,7 @@ def main() -> None:
     ap.add_argument("--fleet", choices=("dual", "single"), default="dual")
     ap.add_argument("--duration", type=float)
     ap.add_argument("--seed", type=int)
+    ap.add_argument("--dockings", type=Path, help="write the run's docking rows (dockings.csv's columns) here")
     args = ap.parse_args()
     config, net, sid = load_terminal_scenario(resolve_scenario(args.scenario), duration_s=args.duration, seed=args.seed)
     cfg = config.of_fleet(args.fleet)
@@ -87,6 +88,8 @@ def main() -> None:
 
     loop.Cosimulation._update_traffic = logged_update
     run = run_fleet(cfg, net, Path(tempfile.mkdtemp()) / "sumo")
+    if args.dockings is not None:
+        run.dockings.to_csv(args.dockings, index=False)
     ids = carrier_ids(args.fleet, config.fleet_size(args.fleet))
     at = {round(r["t"], 6): k for k, r in enumerate(log)}
     causes = Counter()
