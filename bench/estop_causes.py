@@ -112,8 +112,7 @@ def main() -> None:
             print(f"   t={q['t']:7.1f} v={q['v'][j]:.3f} driver v={q['v'][drv]:.3f} v_vl={q['v_vl'][drv]:.3f} "
                   f"cap={q['cap'][drv]:.3f} gap={q['gap'][drv]:.2f} stop line={q['stops'][drv]:.2f} "
                   f"to stop={q['to_stop'][drv]:.2f}" + (f" follower v={q['v'][f]:.3f}" if f >= 0 else ""))
-    lanes = {lane.getID(): lane.getLength() for e in net.getEdges(withInternal=False) for lane in e.getLanes()}
-    m = fleet_kpis(run, cfg, lanes)["metrics"]
+    m = fleet_kpis(run, cfg, net)["metrics"]
     print(json.dumps({"scenario": sid, "fleet": args.fleet, "duration_s": config.duration_s,
                       "emergency_stops": len(run.emergency_stops), "causes": dict(sorted(causes.items())),
                       "collisions": len(run.collisions), "moves_per_hour": m["moves_per_hour"],
