@@ -115,7 +115,7 @@ def test_terminal_rac_with_a_pid_gain(tmp_path, capsys):
     assert rc == 2
     assert assert_one_line(err) == (f"portsim: error: {p}: [controller.gains] kp_long: unknown key (gains of 'rac': lookahead_m, "
                                     "heading_m, long_gain, brake_frac, accel_frac, ang_accel_frac, filter_s, delay_s, "
-                                    "drift_std_rad, drift_tau_s, position_std_m, heading_std_rad)")
+                                    "drift_std_rad, drift_tau_s, position_std_m, heading_std_rad, load_lookahead_m)")
     assert sorted(os.listdir(tmp_path)) == ["s.toml"]
 
 
