@@ -101,8 +101,11 @@ def test_summary_frame_of_hand_made_runs():
     sweep = load_sweep(SWEEPS / "loop_single.toml")
     values = {0: [10.0, 10.0, 40.0], 1: [1.0, 2.0, math.nan], 2: [math.nan] * 3, 3: [math.nan] * 3}
     runs = pd.DataFrame([{"point": p, "seed": seed, "fleet": "single", "status": "ok" if math.isfinite(v) else "error",
-                          "moves_per_hour": v} for p, vs in values.items() for seed, v in zip((1, 2, 3), vs)])
+                          "fleet_size": 1 + p // 2 if math.isfinite(v) else None, "moves_per_hour": v}
+                         for p, vs in values.items() for seed, v in zip((1, 2, 3), vs)])
     s = summary_frame(sweep, runs, [("moves_per_hour", "moves/h")]).set_index("point")
+    # the fleet's size: what its runs reported, else (every run failed) the point's override
+    assert list(s.fleet_size) == [1, 1, 2, 2]
     assert list(s.n) == [3, 2, 0, 0] and list(s.n_failed) == [0, 1, 3, 3] and set(s.unit) == {"moves/h"}
     half0 = 4.302652730 * math.sqrt(300.0) / math.sqrt(3.0)
     assert (s.loc[0, "mean"], s.loc[0, "std"]) == (20.0, pytest.approx(math.sqrt(300.0), rel=1e-12))
@@ -234,12 +237,13 @@ def sizes(scheduler, tmp_path_factory):
 def test_sweep_on_a_running_cluster(sizes):
     runs = read(sizes / "runs.csv")
     assert list(runs.columns) == ["point", "fleets.single_agvs", "fleets.small_agvs", "seed", "fleet", "fleet_size", "status",
-                                  "error", *KPI_NAMES, "gross_rate_moves_per_h", *TAIL_COLUMNS]
+                                  "error", *KPI_NAMES, "gross_rate_moves_per_h", "cranes", *TAIL_COLUMNS]
     # 2 points x 2 seeds x 2 fleets, in plan order
     assert list(zip(runs.point, runs.seed, runs.fleet)) == [(p, s, f) for p in (0, 1) for s in (1, 2) for f in ("dual", "single")]
     assert (runs.status == "ok").all() and runs.error.isna().all()
     assert list(runs.fleet_size) == [2, 1, 2, 1, 4, 2, 4, 2]
     assert (runs.agv_count == runs.fleet_size).all() and (runs.gross_rate_moves_per_h == 120.0).all()
+    assert (runs.cranes == 1).all()
     # each run is the terminal's own KPIs: the same as the fleet run in this process (the seed
     # draws the job list, issue 12: seed 1's and seed 2's differ)
     two = runs[runs.point == 1]
@@ -257,8 +261,9 @@ def test_sweep_on_a_running_cluster(sizes):
 
 def test_summary_has_the_t_intervals(sizes):
     runs, summary = read(sizes / "runs.csv"), read(sizes / "summary.csv")
-    assert list(summary.columns) == ["point", "fleets.single_agvs", "fleets.small_agvs", "fleet", "metric", "unit", "n",
-                                     "n_failed", "mean", "std", "ci95_low", "ci95_high"]
+    assert list(summary.columns) == ["point", "fleets.single_agvs", "fleets.small_agvs", "fleet", "fleet_size", "metric",
+                                     "unit", "n", "n_failed", "mean", "std", "ci95_low", "ci95_high"]
+    assert list(summary.drop_duplicates(["point", "fleet"]).fleet_size) == [2, 1, 4, 2]
     assert len(summary) == 2 * 2 * len(KPI_NAMES)
     s = summary.set_index(["point", "fleet", "metric"])
     for (p, f), g in runs.groupby(["point", "fleet"]):
@@ -270,7 +275,7 @@ def test_summary_has_the_t_intervals(sizes):
         assert row.ci95_high == pytest.approx(v.mean() + half, rel=1e-8, abs=1e-9)
     # the SUMO seed moves the single fleet, so its interval has a width
     assert s.loc[(0, "single", "qc_wait_s")]["std"] > 0
-    for png in ("moves_per_hour.png", "crane_waiting.png", "lane_occupancy.png"):
+    for png in ("sizing.png", "moves_per_hour.png", "crane_waiting.png", "lane_occupancy.png"):
         assert (sizes / "figures" / png).stat().st_size > 10000, png
 
 
@@ -282,15 +287,68 @@ def test_sweep_report_in_a_browser(sizes, tmp_path):
 
     seen = open_report(sizes / "report.html", tmp_path / "sweep.png")
     assert seen["title"] == "portsim sweep fx_loop_sizes"
-    assert len(seen["tables"]) >= len(REPORT_METRICS)
-    moves = seen["tables"][0]
+    assert len(seen["tables"]) >= len(REPORT_METRICS) + 1
+    # first the sizing answer (the tied sizes give each fleet its own curve too), then the curves
+    sizing = read(sizes / "sizing.csv")
+    assert seen["tables"][0]["head"][:3] == ["fleet", "target", "target [moves/h]"]
+    assert [float(r[2]) for r in seen["tables"][0]["rows"]] == pytest.approx(list(sizing.target_moves_per_h), rel=1e-3)
+    moves = seen["tables"][1]
     assert moves["head"][:3] == ["fleets.single_agvs", "fleets.small_agvs", "small AGVs (pairs for 40 ft): mean"]
     summary = read(sizes / "summary.csv").set_index(["point", "fleet", "metric"])
     for point, row in enumerate(moves["rows"]):
         assert [int(row[0]), int(row[1])] == [[1, 2], [2, 4]][point]
         assert float(row[2]) == pytest.approx(summary.loc[(point, "dual", "moves_per_hour"), "mean"], rel=1e-3)
-    assert len(seen["images"]) == 3 and all(w > 500 for w in seen["images"])
+    assert len(seen["images"]) == 4 and all(w > 500 for w in seen["images"])
     assert (tmp_path / "sweep.png").stat().st_size > 50_000
+
+
+@pytest.fixture(scope="module")
+def sized(scheduler, tmp_path_factory):
+    out = tmp_path_factory.mktemp("sweep") / "sized"
+    assert main(["sweep", str(SWEEPS / "loop_sized.toml"), "--scheduler", scheduler, "--out", str(out), "--quiet"]) == 0
+    return out
+
+
+def test_each_fleet_on_its_own_sizes_on_a_cluster(sized, sizes):
+    """[sizes]: 2 small sizes and 3 single sizes x 2 seeds = 10 runs, each fleet only over its own
+    sizes; a fleet's run is the same whatever the other fleet's size (the tied sweep's runs)."""
+    runs = read(sized / "runs.csv")
+    assert list(runs.columns[:6]) == ["point", "fleets.small_agvs", "fleets.single_agvs", "seed", "fleet", "fleet_size"]
+    assert list(zip(runs.fleet, runs.fleet_size, runs.seed)) == [
+        ("dual", 2, 1), ("dual", 2, 2), ("dual", 4, 1), ("dual", 4, 2),
+        ("single", 1, 1), ("single", 1, 2), ("single", 2, 1), ("single", 2, 2), ("single", 3, 1), ("single", 3, 2)]
+    assert (runs.status == "ok").all() and (runs.agv_count == runs.fleet_size).all()
+    dual, single = runs[runs.fleet == "dual"], runs[runs.fleet == "single"]
+    assert dual["fleets.single_agvs"].isna().all() and single["fleets.small_agvs"].isna().all()
+    assert list(dual["fleets.small_agvs"]) == list(dual.fleet_size) and list(single["fleets.single_agvs"]) == list(single.fleet_size)
+    tied = read(sizes / "runs.csv")
+    for fleet in ("dual", "single"):
+        a = runs[runs.fleet == fleet].set_index(["fleet_size", "seed"]).sort_index()
+        b = tied[tied.fleet == fleet].set_index(["fleet_size", "seed"]).sort_index()
+        common = a.index.intersection(b.index)
+        assert len(common) == 4  # sizes 2, 4 (small) and 1, 2 (single), 2 seeds
+        pd.testing.assert_frame_equal(a.loc[common, KPI_NAMES], b.loc[common, KPI_NAMES])
+    summary = read(sized / "summary.csv")
+    assert len(summary) == 5 * len(KPI_NAMES) and list(summary.drop_duplicates("point").fleet) == ["dual"] * 2 + ["single"] * 3
+    # the sizing answer from the summary: 90% / 95% of the loop's 120 moves/h
+    sizing = read(sized / "sizing.csv")
+    assert list(zip(sizing.fleet, sizing.share)) == [("dual", 0.9), ("dual", 0.95), ("single", 0.9), ("single", 0.95)]
+    assert list(sizing.target_moves_per_h) == pytest.approx([108.0, 114.0] * 2)
+    mph = summary[summary.metric == "moves_per_hour"]
+    for r in sizing.itertuples():
+        curve = mph[mph.fleet == r.fleet].sort_values("fleet_size")
+        best = curve["mean"].max()
+        if best < r.target_moves_per_h:  # 150 s runs make a move or two: the loop's cranes are far from it
+            assert math.isnan(r.agvs) and r.note.startswith("not reached in the swept range (best mean "
+                                                            f"{best:.1f} moves/h")
+        else:  # a rising curve: the size where its mean is the target, the inverse by np.interp
+            assert r.agvs == pytest.approx(np.interp(r.target_moves_per_h, curve["mean"], curve.fleet_size), rel=1e-9)
+    assert list(read(sized / "breakeven.csv").columns) == ["metric", "x", "value", "ahead_below", "separated"]
+    assert len(read(sized / "breakeven.csv")) == 0  # no common x: each fleet on its own sizes
+    assert (sized / "figures" / "sizing.png").stat().st_size > 20000
+    md = (sized / "sizing.md").read_text()
+    assert md.count("| small AGVs (pairs for 40 ft) | 90% of 120 = 108 moves/h |") == 1
+    assert md.count("| single 15 m AGVs | ") == 2 + 3  # two targets, three sizes
 
 
 def test_second_invocation_skips_completed_runs(sizes, scheduler, capsys):

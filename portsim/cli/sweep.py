@@ -69,7 +69,7 @@ def cmd_sweep(args) -> int:
             n_workers = len(client.scheduler_info(n_workers=-1)["workers"])
             with progress(len(runs), f"{sweep.sweep_id} (runs)", args.quiet, unit="run") as bar:
                 counts = execute(sweep, out, client, bar)
-        runs_csv, summary, breakeven = write_results(sweep, out)
+        runs_csv, summary, breakeven, sizing = write_results(sweep, out)
     except (KeyboardInterrupt, signals.Terminated) as exc:
         store = RunStore(out)
         n = sum(store.done(r.key) for r in runs)
@@ -78,19 +78,24 @@ def cmd_sweep(args) -> int:
                     "rebuilds runs.csv and summary.csv)" if n else "no run finished, nothing written")
         raise
     if not args.quiet:
-        print(f"{sweep.sweep_id}: {len(sweep.points())} points x {len(sweep.seeds)} seeds x {len(sweep.fleets)} fleets = "
+        fleets = "one fleet each" if sweep.sized else f"{len(sweep.fleets)} fleets"
+        print(f"{sweep.sweep_id}: {len(sweep.points())} points ({fleets}) x {len(sweep.seeds)} seeds = "
               f"{len(runs)} runs on {n_workers} workers: {counts['done']} done, {counts['failed']} failed, "
               f"{counts['skipped']} already stored")
         for r in runs_csv[runs_csv.status != "ok"].itertuples():
             print(f"  failed: point {r.point} seed {r.seed} {r.fleet}: {r.error}")
         mph = summary[summary.metric == "moves_per_hour"]
-        cols = [*sweep.axis_keys, "fleet", "n", "mean", "ci95_low", "ci95_high"]
+        cols = [*sweep.axis_keys, "fleet", "fleet_size", "n", "mean", "ci95_low", "ci95_high"]
         print("moves/h:\n" + mph[cols].to_string(index=False, float_format=lambda v: f"{v:.4g}"))
         for b in breakeven.itertuples():
             print(f"break-even: {sweep.x_key} = {b.x:.3g} at {b.value:.4g} moves/h ({b.ahead_below} ahead below; "
                   + ("intervals apart on both sides)" if b.separated else "within the 95% intervals)"))
+        one = lambda v: "-" if v != v else f"{v:.1f}"  # noqa: E731 - NaN: no value
+        for r in sizing.itertuples(index=False):
+            print(f"sizing: {r.fleet} at {r.share:.0%} of {r.gross_rate_moves_per_h:g} moves/h: {one(r.agvs)} AGVs "
+                  f"(band {one(r.agvs_ci_low)} - {one(r.agvs_ci_high)})" + (f"; {r.note}" if r.note else ""))
         print(f"wrote {out}: runs.csv ({len(runs_csv)} rows), summary.csv ({len(summary)} rows), breakeven.csv, "
-              "sweep.json, figures/, runs/<key>/")
+              "sizing.csv, sizing.md (the README's tables), report.html, sweep.json, figures/, runs/<key>/")
     return 0
 
 

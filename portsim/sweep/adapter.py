@@ -22,6 +22,7 @@ from portsim.sweep.overrides import apply_overrides, dumps
 from portsim.util.errors import PortsimInputError
 
 FLEETS = ("dual", "single")  # the terminal's fleet names, in comparison.csv order
+SIZE_KEYS = {"dual": "fleets.small_agvs", "single": "fleets.single_agvs"}  # the scenario key of each fleet's size
 # scenario keys holding a path relative to the scenario file; made absolute when the overridden
 # scenario is written elsewhere ("network" only when it has a slash: a bare name is looked up)
 _PATH_KEYS = (("network",), ("workload", "jobs_csv"))
@@ -103,10 +104,14 @@ def gross_rate_moves_per_h(config) -> float:
     return float(sum(c.gross_rate_moves_per_h for c in config.workload.cranes))
 
 
+def n_cranes(config) -> int:
+    return len(config.workload.cranes)
+
+
 def run_fleet(path: Path, overrides: Mapping[str, Any], seed: int, duration_s: float | None, fleet: str,
               logs: bool = False, fcd: bool = False) -> dict:
     """One fleet's run. Returns {"metrics": {kpi: value}, "kpis": the full KPI dict,
-    "gross_rate_moves_per_h", "fleet_size", "logs": {name: DataFrame} (when asked),
+    "gross_rate_moves_per_h", "cranes", "fleet_size", "logs": {name: DataFrame} (when asked),
     "fcd_xml": bytes or None (when asked)}."""
     from portsim.terminal.run import fleet_kpis, run_fleet as run_one
 
@@ -129,4 +134,4 @@ def run_fleet(path: Path, overrides: Mapping[str, Any], seed: int, duration_s: f
         if r.formations is not None:
             out_logs["formations"] = r.formations
     return {"metrics": dict(kpis["metrics"]), "kpis": kpis, "gross_rate_moves_per_h": gross_rate_moves_per_h(config),
-            "fleet_size": config.fleet_size(fleet), "logs": out_logs, "fcd_xml": fcd_xml}
+            "cranes": n_cranes(config), "fleet_size": config.fleet_size(fleet), "logs": out_logs, "fcd_xml": fcd_xml}

@@ -60,12 +60,13 @@ def run_task(run: dict) -> dict:
 
     t0 = time.perf_counter()
     record = {"run": run, "status": "ok", "error": "", "traceback": "", "metrics": {}, "gross_rate_moves_per_h": None,
-              "fleet_size": None}
+              "cranes": None, "fleet_size": None}
     kpis, files = None, {}
     try:
         r = adapter.run_fleet(Path(run["scenario"]), dict(run["overrides"]), run["seed"], run["duration_s"], run["fleet"],
                               logs=run["logs"], fcd=run["fcd"])
-        record.update(metrics=r["metrics"], gross_rate_moves_per_h=r["gross_rate_moves_per_h"], fleet_size=r["fleet_size"])
+        record.update(metrics=r["metrics"], gross_rate_moves_per_h=r["gross_rate_moves_per_h"], cranes=r["cranes"],
+                      fleet_size=r["fleet_size"])
         kpis = r["kpis"]
         for name, frame in r["logs"].items():
             buf = io.StringIO()
@@ -82,7 +83,7 @@ def run_task(run: dict) -> dict:
 def lost_record(run: Run, exc: BaseException) -> dict:
     """The record of a run whose task never returned (worker lost past the retries)."""
     return {"run": run.to_dict(), "status": "error", "error": one_line(exc), "traceback": "", "metrics": {},
-            "gross_rate_moves_per_h": None, "fleet_size": None, "wall_time_s": None, "worker": "", "rss_mb": None}
+            "gross_rate_moves_per_h": None, "cranes": None, "fleet_size": None, "wall_time_s": None, "worker": "", "rss_mb": None}
 
 
 def worker_env() -> dict[str, str]:

@@ -7,7 +7,11 @@
     seeds = 5                        # a count (seeds 1..5) or a list ([3, 8, 21])
     duration_s = 3600.0              # simulated seconds [default: the scenario's]
 
-    [[axis]]                         # one axis; keys in one [[axis]] move together
+    [sizes]                          # each fleet on its own sizes [AGVs]: a fleet runs only over its own
+    dual = [16, 24, 32]              # fleets.small_agvs
+    single = [8, 12, 16, 20]         # fleets.single_agvs
+
+    [[axis]]                         # (or, tied: one axis; keys in one [[axis]] move together)
     fleets.single_agvs = [8, 12, 16]
     fleets.small_agvs = [16, 24, 32]
 
@@ -16,10 +20,13 @@
     fcd = false                      # SUMO's fcd.xml per run
 
     [figures]
-    x = "fleets.single_agvs"         # the x axis of the figures [default: first key of the first axis]
+    x = "fleets.single_agvs"         # the x axis of the figures [default: first key of the first axis;
+                                     # with [sizes]: "fleet_size", each fleet's own AGVs]
     x_label = "single AGVs"
 
-Axes multiply (every combination is a point). An axis key is a dotted scenario key
+Axes multiply (every combination is a point). With `[sizes]` a point runs one fleet: each
+fleet's points are its sizes times the other axes, so no run of one fleet is repeated for each
+size of the other; without it every point runs every fleet. An axis key is a dotted scenario key
 (`portsim.sweep.overrides`), written bare or quoted (`"cranes.*.handling_s"`). Every point's
 scenario is loaded once here, so a bad value stops the sweep before it starts, with the
 loader's message. Strict like scenarios: one line naming the file and the key, exit 2.
@@ -39,6 +46,7 @@ from portsim.sweep import adapter
 from portsim.util.errors import PortsimInputError
 from portsim.util.resources import resolve_toml
 
+FLEET_SIZE_X = "fleet_size"  # the x of a [sizes] sweep: each fleet's own AGVs (runs.csv's fleet_size)
 RUN_FORMAT = 1  # part of every run key: bump when a stored run's meaning changes
 _RESERVED = {"simulation.seed": "seeds", "simulation.duration_s": "duration_s"}  # set by the sweep itself
 _SCALARS = (bool, int, float, str)
@@ -48,6 +56,7 @@ _SCALARS = (bool, int, float, str)
 class Axis:
     keys: tuple[str, ...]
     values: tuple[tuple[Any, ...], ...]  # values[i][j]: key j at step i
+    fleet: str | None = None  # None: every fleet runs over it; else only this fleet ([sizes])
 
 
 @dataclass(frozen=True)
@@ -90,22 +99,37 @@ class Sweep:
     def axis_keys(self) -> list[str]:
         return [k for a in self.axes for k in a.keys]
 
+    @property
+    def sized(self) -> bool:
+        """Each fleet on its own size axis (`[sizes]`): a point runs one fleet."""
+        return any(a.fleet is not None for a in self.axes)
+
+    def _plan(self) -> list[tuple[dict[str, Any], tuple[str, ...]]]:
+        """(overrides, fleets run there) per point: with [sizes], fleet by fleet (in FLEETS order)
+        its sizes times the shared axes; else the axes' product, every fleet at every point."""
+        shared = [a for a in self.axes if a.fleet is None]
+        if not self.sized:
+            return [(p, self.fleets) for p in _product(shared)]
+        return [(p, (f,)) for f in self.fleets for p in _product([a for a in self.axes if a.fleet == f] + shared)]
+
     def points(self) -> list[dict[str, Any]]:
         """{dotted key: value} per point, axes multiplied in file order (last axis fastest)."""
-        out = []
-        for combo in itertools.product(*[a.values for a in self.axes]):
-            point: dict[str, Any] = {}
-            for axis, values in zip(self.axes, combo):
-                point.update(zip(axis.keys, values))
-            out.append(point)
-        return out
+        return [p for p, _ in self._plan()]
+
+    def point_fleets(self) -> list[tuple[str, ...]]:
+        """The fleets that run at each point (one with [sizes], all of `fleets` without)."""
+        return [f for _, f in self._plan()]
+
+    def size_keys(self) -> list[str]:
+        """The fleet-size keys the sweep moves ([sizes], or a fleet's size key on an [[axis]])."""
+        return [k for k in adapter.SIZE_KEYS.values() if k in self.axis_keys]
 
     def runs(self) -> list[Run]:
         """Every run, ordered by point, seed, fleet."""
         out = []
-        for i, point in enumerate(self.points()):
+        for i, (point, fleets) in enumerate(self._plan()):
             for seed in self.seeds:
-                for fleet in self.fleets:
+                for fleet in fleets:
                     overrides = tuple(point.items())
                     out.append(Run(self._key(overrides, seed, fleet), i, overrides, seed, fleet, str(self.scenario),
                                    self.duration_s, self.logs, self.fcd))
@@ -127,6 +151,16 @@ class Sweep:
                        duration_s=self.duration_s if duration_s is None else float(duration_s))
 
 
+def _product(axes: list[Axis]) -> list[dict[str, Any]]:
+    out = []
+    for combo in itertools.product(*[a.values for a in axes]):
+        point: dict[str, Any] = {}
+        for axis, values in zip(axes, combo):
+            point.update(zip(axis.keys, values))
+        out.append(point)
+    return out
+
+
 def resolve_sweep(name_or_path: str) -> Path:
     """`fleet_size` -> sweeps/fleet_size.toml (working directory first, then the shipped ones);
     a path to a .toml file is taken as it is."""
@@ -144,7 +178,7 @@ def _flatten(data: dict, prefix: str = "") -> list[tuple[str, Any]]:
     return out
 
 
-def _axis(path: Path, i: int, row: Any, seen: set[str]) -> Axis:
+def _axis(path: Path, i: int, row: Any, seen: set[str], sized: frozenset[str] = frozenset()) -> Axis:
     t = Table(path, row, f"axis.{i}")
     items = _flatten(t.data)
     if not items:
@@ -154,7 +188,7 @@ def _axis(path: Path, i: int, row: Any, seen: set[str]) -> Axis:
         if key in _RESERVED:
             raise t.err(key, f"set by the sweep itself: use the sweep's {_RESERVED[key]}")
         if key in seen:
-            raise t.err(key, "already on another axis")
+            raise t.err(key, "already on [sizes] (each fleet's own sizes)" if key in sized else "already on another axis")
         seen.add(key)
         if not isinstance(values, list) or not values:
             raise t.err(key, f"expected a non-empty list of values, got {values!r}")
@@ -169,6 +203,34 @@ def _axis(path: Path, i: int, row: Any, seen: set[str]) -> Axis:
             raise t.err(key, f"{len(values)} values, but {first} on the same axis has {length} (keys on one axis move together)")
     keys = tuple(k for k, _ in items)
     return Axis(keys, tuple(tuple(items[j][1][s] for j in range(len(items))) for s in range(length)))
+
+
+def _sizes(top: Table, fleets: list[str], seen: set[str]) -> tuple[Axis, ...]:
+    """`[sizes]`: {fleet: [AGVs, ...]} -> one axis per fleet on its size key, that fleet's only."""
+    if "sizes" not in top.data:
+        return ()
+    t = top.sub("sizes", {})
+    unknown = sorted(set(t.data) - set(adapter.FLEETS))
+    if unknown:
+        raise t.err(unknown[0], f"unknown fleet (known: {', '.join(adapter.FLEETS)})")
+    axes = []
+    for fleet in adapter.FLEETS:
+        if fleet not in t.data:
+            if fleet in fleets:
+                raise t.err(fleet, f"missing: every fleet of fleets = {fleets!r} needs its sizes")
+            continue
+        if fleet not in fleets:
+            raise t.err(fleet, f"not one of fleets = {fleets!r}")
+        values = t.get(fleet, list)
+        if not values or not all(isinstance(v, int) and not isinstance(v, bool) for v in values):
+            raise t.err(fleet, f"expected a non-empty list of whole numbers of AGVs, got {values!r}")
+        if len(set(values)) != len(values):
+            raise t.err(fleet, f"repeated size in {values!r}")
+        key = adapter.SIZE_KEYS[fleet]
+        seen.add(key)
+        axes.append(Axis((key,), tuple((v,) for v in values), fleet))
+    t.done()
+    return tuple(axes)
 
 
 def _seeds(top: Table) -> tuple[int, ...]:
@@ -211,25 +273,36 @@ def load_sweep(path: Path, seeds: int | None = None, duration_s: float | None = 
     fleets = [f for f in adapter.FLEETS if f in fleets]  # one order, whatever the file's
     seed_list = _seeds(top)
     dur = top.get("duration_s", float, None, lambda v: v > 0, "> 0")
-    rows = top.get("axis", list, [])
     seen: set[str] = set()
-    axes = tuple(_axis(path, i, row, seen) for i, row in enumerate(rows))
+    if "fleets" not in top.data and isinstance(top.data.get("sizes"), dict):
+        fleets = [f for f in adapter.FLEETS if f in top.data["sizes"]] or fleets  # the fleets sized
+    axes = _sizes(top, fleets, seen)
+    rows = top.get("axis", list, [])
+    sized = frozenset(seen)
+    axes += tuple(_axis(path, i, row, seen, sized) for i, row in enumerate(rows))
     outputs = top.sub("outputs", {})
     logs = outputs.get("logs", bool, False)
     fcd = outputs.get("fcd", bool, False)
     outputs.done()
     figs = top.sub("figures", {})
-    keys = [k for a in axes for k in a.keys]
-    x_key = figs.get("x", str, keys[0] if keys else None, lambda v: v in keys, f"one of the axis keys ({', '.join(keys)})")
+    if any(a.fleet for a in axes):
+        x_key = figs.get("x", str, FLEET_SIZE_X, lambda v: v == FLEET_SIZE_X,
+                         f'"{FLEET_SIZE_X}" with [sizes] (each fleet against its own sizes)')
+    else:
+        keys = [k for a in axes for k in a.keys]
+        x_key = figs.get("x", str, keys[0] if keys else None, lambda v: v in keys,
+                         f"one of the axis keys ({', '.join(keys)})")
     x_label = figs.get("x_label", str, None)
     figs.done()
     top.done()
     sweep = Sweep(path, sweep_id, description, scenario, hashlib.sha256(scenario.read_bytes()).hexdigest(), axes,
                   seed_list, tuple(fleets), dur, logs, fcd, x_key, x_label).with_options(seeds, duration_s)
     if check_points:
-        for i, point in enumerate(sweep.points()):
+        for i, (point, runs_here) in enumerate(zip(sweep.points(), sweep.point_fleets())):
             try:
                 adapter.load_scenario(scenario, point, seed=sweep.seeds[0], duration_s=sweep.duration_s)
             except PortsimInputError as exc:
-                raise PortsimInputError(f"{path}: point {i}: {exc}") from None
+                f = runs_here[0]
+                where = f"[sizes] {f} = {point[adapter.SIZE_KEYS[f]]}" if sweep.sized else f"point {i}"
+                raise PortsimInputError(f"{path}: {where}: {exc}") from None
     return sweep
