@@ -3,8 +3,8 @@ same runs.csv (wall time, worker and memory aside) and summary.csv bytes from bo
 
     python bench/bench_sweep.py [--sweep NAME_OR_PATH] [--seeds N] [--duration S] [--workers 1 2]
 
-Default: `sweeps/fleet_size.toml` (terminal_a at equal capacity, 8 to 28 single AGVs against
-16 to 56 small ones) with 2 seeds of 120 simulated seconds: 24 runs. Times the runs alone
+Default: `sweeps/fleet_size.toml` (terminal_a, each fleet on its own sizes: 16 to 80 small
+AGVs, 8 to 40 15 m AGVs) with 2 seeds of 120 simulated seconds: 16 runs. Times the runs alone
 (cluster up, every run submitted, last result stored) and the cluster start separately, and
 prints the load average: on a shared machine other processes take cores from the workers, and
 the speed-up says so. "busy" is the sum of the runs' own wall times: busy / (workers x wall)
@@ -52,8 +52,8 @@ def main() -> None:
     with tempfile.TemporaryDirectory(prefix="bench_sweep-") as tmp:
         tmp = Path(tmp)
         sweep = load_sweep(resolve_sweep(args.sweep), seeds=args.seeds, duration_s=args.duration)
-        print(f"{sweep.sweep_id}: {len(sweep.points())} points x {len(sweep.seeds)} seeds x {len(sweep.fleets)} fleets = "
-              f"{len(sweep.runs())} runs, {sweep.duration_s} s simulated each")
+        print(f"{sweep.sweep_id}: {len(sweep.points())} points x {len(sweep.seeds)} seeds = {len(sweep.runs())} runs, "
+              f"{sweep.duration_s} s simulated each")
         times = {}
         for n in args.workers:
             load = os.getloadavg()[0]

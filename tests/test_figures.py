@@ -61,26 +61,35 @@ def _sweep_summary(sweep, moves):
     """A hand-made summary.csv of `sweep`: moves/h per point and fleet as given, 2 seeds."""
     import pandas as pd
 
+    from portsim.sweep import adapter
     from portsim.sweep.summary import summary_frame
 
-    rows = [{"point": p, **pt, "seed": seed, "fleet": f, "status": "ok", "moves_per_hour": moves[p] + 3.0 * seed}
-            for p, pt in enumerate(sweep.points()) for seed in (1, 2) for f in sweep.fleets]
+    rows = [{"point": p, **pt, "seed": seed, "fleet": f, "fleet_size": pt.get(adapter.SIZE_KEYS[f]), "status": "ok",
+             "moves_per_hour": moves[p] + 3.0 * seed}
+            for p, (pt, fleets) in enumerate(zip(sweep.points(), sweep.point_fleets())) for seed in (1, 2) for f in fleets]
     return summary_frame(sweep, pd.DataFrame(rows), [("moves_per_hour", "moves/h")])
 
 
 def test_sweep_x_ticks_are_the_fleet_sizes_and_the_label_reads():
-    """fleet_size.toml's six sizes (8 to 28 single AGVs) are the ticks, whole numbers; a key
-    without [figures] x_label is named in words."""
+    """fleet_size.toml's sizes (each fleet its own) are the ticks, whole numbers, as they are in
+    the tied form's six sizes; a key without [figures] x_label is named in words."""
     from fixture_paths import ROOT
     from portsim.sweep.figures import _plot_metric, key_label, x_label
     from portsim.sweep.spec import load_sweep
 
-    sweep = load_sweep(ROOT / "sweeps" / "fleet_size.toml")
-    fig, ax = plt.subplots()
-    _plot_metric(ax, sweep, _sweep_summary(sweep, [50.0, 70.0, 90.0, 100.0, 105.0, 108.0]), "moves_per_hour")
-    fig.canvas.draw()
-    ticks = list(ax.get_xticks())
-    plt.close(fig)
-    assert ticks == [8, 12, 16, 20, 24, 28]
-    loop = load_sweep(ROOT / "tests" / "fixtures" / "sweeps" / "loop_sizes.toml")  # no x_label
+    def ticks_of(sweep):
+        fig, ax = plt.subplots()
+        moves = [50.0 + 10.0 * i for i in range(len(sweep.points()))]
+        _plot_metric(ax, sweep, _sweep_summary(sweep, moves), "moves_per_hour")
+        fig.canvas.draw()
+        ticks = list(ax.get_xticks())
+        plt.close(fig)
+        return ticks
+
+    sweep = load_sweep(ROOT / "sweeps" / "fleet_size.toml", check_points=False)
+    sizes = sorted({v for p in sweep.points() for v in p.values()})
+    assert sweep.sized and len(sizes) <= 12 and ticks_of(sweep) == sizes
+    assert x_label(sweep) == "AGVs in the fleet (each fleet its own sizes)"
+    loop = load_sweep(ROOT / "tests" / "fixtures" / "sweeps" / "loop_sizes.toml")  # tied, no x_label
+    assert ticks_of(loop) == [1, 2]
     assert x_label(loop) == "single 15 m AGVs (with small AGVs)" and key_label("workload.n_jobs") == "jobs"
