@@ -108,6 +108,39 @@ def test_sizing_of_linear_curves_has_the_closed_form():
     assert "| small AGVs (pairs for 40 ft) | 90% of 120 = 108 moves/h | not reached | - | - | - |" in md
 
 
+def test_the_sizing_figure_marks_the_sizing_points():
+    """sizing.png's panels on the linear curves: the single fleet's diamonds at (2.4, 108) and
+    (2.7, 114), its bars from the band's crossings (the 95% one open to the largest size), the
+    targets as lines; the dual fleet, not reached, named in the note; integer ticks."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from portsim.sweep.figures import sizing_plot
+
+    sweep, runs = _runs({"single": _linear(60.0, 20.0, 0.5, (1, 2, 3)), "dual": _linear(50.0, 10.0, 1.0, (2, 4))},
+                        energy=lambda x: 2.0, cost_low=lambda x: 1.0 + 0.1 * x, cost_high=lambda x: 4.0 + 0.3 * x)
+    summary = summary_frame(sweep, runs, KPIS)
+    sizing = sizing_frame(sweep, runs, summary)
+    fig = sizing_plot(sweep, runs, summary, sizing)
+    ax, ac = fig.axes[:2]
+    fig.canvas.draw()
+    lines = [(tuple(np.round(ln.get_xdata(), 9)), tuple(np.round(ln.get_ydata(), 9)), ln.get_marker()) for ln in ax.lines]
+    h = T_975_1 * 0.5
+    assert ((2.4,), (108.0,), "D") in lines and ((2.7,), (114.0,), "D") in lines
+    assert (tuple(np.round([(108 - h - 60) / 20, (108 + h - 60) / 20], 9)), (108.0, 108.0), "None") in lines
+    assert (tuple(np.round([(114 - h - 60) / 20, 4.0], 9)), (114.0, 114.0), "None") in lines  # open: to the largest size
+    assert ((0.0, 1.0), (108.0, 108.0), "None") in lines and ((0.0, 1.0), (120.0, 120.0), "None") in lines  # axhlines
+    assert [t.get_text() for t in ax.texts if t.get_text().startswith("not reached")] == [
+        "not reached in the swept range: small AGVs (pairs for 40 ft) 90%, 95%"]
+    # the costs at 2.4 AGVs: 1.24 - 4.72 EUR per move
+    assert ((2.4, 2.4), (1.24, 4.72), "D") in [(tuple(np.round(ln.get_xdata(), 9)), tuple(np.round(ln.get_ydata(), 9)),
+                                                 ln.get_marker()) for ln in ac.lines]
+    assert list(ac.get_xticks()) == [1, 2, 3, 4]
+    plt.close(fig)
+
+
 def test_a_band_above_the_target_from_the_smallest_size():
     # single m(x) = 100 + 5 x, seeds -+ 1 (h = 12.7): the upper edge is above 108 at 1 AGV already,
     # the curve reaches 108 at 1.6, its lower edge at 1.6 + 12.7 / 5 = 4.14 > 3: open

@@ -62,6 +62,7 @@ def cmd_sweep(args) -> int:
     from portsim.sweep.execute import dask_client, execute
     from portsim.sweep.outputs import write_results
     from portsim.sweep.store import RunStore
+    from portsim.sweep.summary import other_keys
 
     runs = sweep.runs()
     try:
@@ -85,7 +86,8 @@ def cmd_sweep(args) -> int:
         for r in runs_csv[runs_csv.status != "ok"].itertuples():
             print(f"  failed: point {r.point} seed {r.seed} {r.fleet}: {r.error}")
         mph = summary[summary.metric == "moves_per_hour"]
-        cols = [*sweep.axis_keys, "fleet", "fleet_size", "n", "mean", "ci95_low", "ci95_high"]
+        keys = other_keys(sweep) if sweep.sized else sweep.axis_keys  # with [sizes]: fleet_size says the size
+        cols = [*keys, "fleet", "fleet_size", "n", "mean", "ci95_low", "ci95_high"]
         print("moves/h:\n" + mph[cols].to_string(index=False, float_format=lambda v: f"{v:.4g}"))
         for b in breakeven.itertuples():
             print(f"break-even: {sweep.x_key} = {b.x:.3g} at {b.value:.4g} moves/h ({b.ahead_below} ahead below; "

@@ -66,7 +66,7 @@ def integer_ticks(ax, x: np.ndarray) -> None:
 def _x(values: pd.Series) -> tuple[np.ndarray, list | None]:
     """Numeric x, or positions and tick labels for a categorical axis."""
     try:
-        return values.to_numpy(dtype=float), None
+        return values.astype(float).to_numpy(), None  # (a nullable count's missing value: NaN)
     except (TypeError, ValueError):
         labels = list(dict.fromkeys(values.tolist()))
         return np.array([labels.index(v) for v in values], dtype=float), labels
@@ -191,6 +191,17 @@ def sizing_figure(out_dir: Path, sweep: Sweep, runs: pd.DataFrame, summary: pd.D
 
     if not sweep.size_keys() or sizing.empty:
         return None
+    fig = sizing_plot(sweep, runs, summary, sizing)
+    path = Path(out_dir) / SIZING_FIGURE
+    fig.savefig(path, dpi=120, metadata=PNG_METADATA)
+    plt.close(fig)
+    return path
+
+
+def sizing_plot(sweep: Sweep, runs: pd.DataFrame, summary: pd.DataFrame, sizing: pd.DataFrame):
+    """The figure of sizing.png (moves/h above, cost per move below), not yet saved."""
+    import matplotlib.pyplot as plt
+
     ok = runs[runs.status == "ok"]
     fig, (ax, ac) = plt.subplots(2, 1, figsize=(8.0, 8.4), sharex=True, gridspec_kw={"height_ratios": [3, 2]})
     _plot_metric(ax, sweep, summary, "moves_per_hour", x_key=FLEET_SIZE_X)
@@ -214,6 +225,11 @@ def sizing_figure(out_dir: Path, sweep: Sweep, runs: pd.DataFrame, summary: pd.D
             ax.plot([r.agvs], [r.target_moves_per_h], marker="D", ms=7, color=color, mec="black", zorder=5)
             ax.annotate(f"{r.agvs:.1f}", (r.agvs, r.target_moves_per_h), textcoords="offset points", xytext=(4, 5),
                         fontsize=8, color=color)
+    missed = [f"{FLEET_NAMES[f]} {', '.join(f'{v:.0%}' for v in g.share)}"
+              for f, g in sizing[~np.isfinite(sizing.agvs.astype(float))].groupby("fleet", sort=False)]
+    if missed:  # no diamond to look for: say so on the figure
+        ax.text(0.01, 0.985, "not reached in the swept range: " + "; ".join(missed), transform=ax.transAxes,
+                fontsize=8, va="top", bbox={"facecolor": "white", "edgecolor": "0.7", "alpha": 0.9})
     ax.set_ylabel("terminal moves per hour")
     mph = summary[summary.metric == "moves_per_hour"]
     top = np.nanmax([ok.gross_rate_moves_per_h.max(), mph["mean"].max()])
@@ -231,8 +247,8 @@ def sizing_figure(out_dir: Path, sweep: Sweep, runs: pd.DataFrame, summary: pd.D
             if lo_f.empty:
                 continue
             color, name = FLEET_STYLE[fleet]
-            x = lo_f.fleet_size.to_numpy(float)
-            ac.fill_between(x, lo_f["mean"].to_numpy(float), hi_f["mean"].to_numpy(float), color=color, alpha=0.2, lw=0)
+            x = lo_f.fleet_size.astype(float).to_numpy()
+            ac.fill_between(x, lo_f["mean"].to_numpy(float), hi_f["mean"].to_numpy(float), color=color, alpha=0.15, lw=0)
             ac.plot(x, lo_f["mean"].to_numpy(float), "-", marker="o", ms=3, color=color, label=f"{name}: low - high")
             ac.plot(x, hi_f["mean"].to_numpy(float), "-", marker="o", ms=3, color=color)
     for r in sizing.itertuples(index=False):
@@ -247,7 +263,4 @@ def sizing_figure(out_dir: Path, sweep: Sweep, runs: pd.DataFrame, summary: pd.D
     ac.legend(fontsize=7.5)
     integer_ticks(ac, summary.fleet_size.dropna().to_numpy(float))
     fig.tight_layout()
-    path = Path(out_dir) / SIZING_FIGURE
-    fig.savefig(path, dpi=120, metadata=PNG_METADATA)
-    plt.close(fig)
-    return path
+    return fig

@@ -106,11 +106,11 @@ def sizing_frame(sweep: Sweep, runs: pd.DataFrame, summary: pd.DataFrame, shares
             r = ok[ok.point.isin(set(f.point)) & (ok.fleet == fleet)]
             if f.empty or r.empty:
                 continue
-            x = f.fleet_size.to_numpy(float)
+            x = f.fleet_size.astype(float).to_numpy()  # a size no run reported (all failed, not set): NaN
             at = {}
             for m, s in by_metric.items():
                 s = s[s.point.isin(set(f.point)) & (s.fleet == fleet)]
-                at[m] = (s.fleet_size.to_numpy(float), s["mean"].to_numpy(float))
+                at[m] = (s.fleet_size.astype(float).to_numpy(), s["mean"].to_numpy(float))
             gross = float(r.gross_rate_moves_per_h.mean())
             cranes = r.cranes.dropna().unique()
             for share in shares:
