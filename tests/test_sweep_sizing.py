@@ -45,6 +45,28 @@ def test_first_reach_of_a_line_and_its_edges():
     assert value_at(x, 2.0 * x + 1.0, 2.25) == pytest.approx(5.5) and math.isnan(value_at(x, x, 4.5))
 
 
+def test_first_reach_on_generated_curves():
+    """A second method on 300 generated curves (3-9 sizes, rising with noise, some dipping): the
+    curve interpolated by np.interp equals the target at the answer and stays below it on a
+    dense grid before it; a curve whose points all stay below never reaches."""
+    rng = np.random.default_rng(20)
+    for _ in range(300):
+        n = int(rng.integers(3, 10))
+        x = np.cumsum(rng.integers(1, 9, n)).astype(float)
+        y = np.cumsum(rng.normal(8.0, 10.0, n)) + 50.0  # steps of 8 -+ 10: some dip
+        target = float(rng.uniform(y.min() - 5.0, y.max() + 5.0))
+        agvs, how = first_reach(x, y, target)
+        if how == NOT_REACHED:
+            assert y.max() < target
+            continue
+        if how == BELOW:
+            assert agvs == x[0] and y[0] >= target
+            continue
+        assert np.interp(agvs, x, y) == pytest.approx(target, abs=1e-9)
+        grid = np.linspace(x[0], agvs, 400)[:-1]
+        assert (np.interp(grid, x, y) < target).all()
+
+
 def _runs(curves: dict[str, dict[int, list[float]]], energy, cost_low, cost_high) -> pd.DataFrame:
     """Runs of the loop_sized plan: {fleet: {size: moves/h per seed}}; energy and costs as
     functions of the size (the same in every seed)."""

@@ -5,8 +5,8 @@
   KPI of comparison.csv, the cranes' summed gross rate and their number, then wall time, worker
   and worker memory (the only columns that differ between two executions).
 * summary.csv: per point, fleet run there and KPI, with the fleet's size (AGVs), over the runs
-  that finished with a finite value: n,
-  mean, std (ddof = 1) and the 95% confidence interval of the mean from Student's t,
+  that finished with a finite value: n, mean, std (ddof = 1) and the 95% confidence interval of
+  the mean from Student's t,
   mean -+ t(0.975, n - 1) std / sqrt(n) (empty for n < 2), its low end clipped at 0: every KPI
   of comparison.csv is a count, rate, time, share, length, energy or cost, none below 0 (with 2
   seeds the t interval reached below 0 moves/h); n_failed counts the point's failed runs of that
@@ -75,7 +75,7 @@ def mean_ci(values: np.ndarray, level: float = 0.95) -> tuple[int, float, float,
     return n, mean, std, mean - half, mean + half
 
 
-def _fleet_size(sweep: Sweep, point: dict, fleet: str, g: pd.DataFrame):
+def _fleet_size(point: dict, fleet: str, g: pd.DataFrame):
     """AGVs of `fleet` at a point: what its runs reported, else the point's override (all failed)."""
     sizes = g["fleet_size"].dropna()
     if len(sizes):
@@ -90,7 +90,7 @@ def summary_frame(sweep: Sweep, runs: pd.DataFrame, kpis: Sequence[tuple[str, st
             g = runs[(runs.point == point) & (runs.fleet == fleet)]
             ok = g[g.status == "ok"]
             n_failed = int((g.status != "ok").sum())
-            size = _fleet_size(sweep, overrides, fleet, g)
+            size = _fleet_size(overrides, fleet, g)
             for metric, unit in kpis:
                 n, mean, std, lo, hi = mean_ci(ok[metric].to_numpy())
                 lo = max(lo, 0.0) if math.isfinite(lo) else lo  # no KPI is negative
