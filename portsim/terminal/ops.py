@@ -455,15 +455,18 @@ class TerminalOps:
             ready = max(ready, arrive) + c.spec.cycle_s
         return ready
 
-    def _candidate(self, t: float) -> tuple[QuayCrane, float] | tuple[None, float]:
+    def _candidate(self, t: float, keys: dict[str, tuple[float, int] | None] | None = None
+                   ) -> tuple[QuayCrane, float] | tuple[None, float]:
         """The crane whose next undispatched job is most urgent and that job's estimated ready
-        time [s] (`_ready_estimate_s`)."""
-        best, best_key = None, None
-        for c in self.cranes.values():
-            key = self._candidate_key(c, t)
-            if key is not None and (best_key is None or key < best_key):
-                best, best_key = c, key
-        return (best, best_key[0]) if best is not None else (None, math.nan)
+        time [s] (`_ready_estimate_s`). `keys`: the cranes' `_candidate_key`s already priced
+        (`_round_batch` prices again only the crane it took); default: priced now."""
+        if keys is None:
+            keys = {c.spec.point_id: self._candidate_key(c, t) for c in self.cranes.values()}
+        live = [(k, c) for c in self.cranes.values() if (k := keys[c.spec.point_id]) is not None]
+        if not live:
+            return None, math.nan
+        (ready_s, _order), crane = min(live, key=lambda kc: kc[0])  # keys are unique: the crane order breaks ties
+        return crane, ready_s
 
     def _candidate_key(self, c: QuayCrane, t: float) -> tuple[float, int] | None:
         """(ready estimate [s], crane order) of the crane's next undispatched job; None: none to dispatch."""
@@ -622,11 +625,8 @@ class TerminalOps:
         # `_candidate` each time, with only the crane just taken priced again (the others' keys stand)
         keys = {c.spec.point_id: self._candidate_key(c, t) for c in self.cranes.values()} if budget else {}
         while budget:
-            live = [(k, c) for c in self.cranes.values() if (k := keys[c.spec.point_id]) is not None]
-            if not live:
-                break
-            (ready_s, _order), crane = min(live, key=lambda kc: kc[0])
-            if ready_s - t > self.horizon_s + EPS_S:
+            crane, ready_s = self._candidate(t, keys)
+            if crane is None or ready_s - t > self.horizon_s + EPS_S:
                 break
             jobs = self._jobs_of_next_task(crane)
             n = self.carriers_for(jobs[0])
