@@ -6,11 +6,13 @@ from __future__ import annotations
 import json
 import math
 import os
+import subprocess
+import sys
 from pathlib import Path
 
 from hypothesis import strategies as st
 
-from fixture_paths import FIXTURE_NETWORKS_DIR, FIXTURE_SCENARIOS_DIR
+from fixture_paths import FIXTURE_NETWORKS_DIR, FIXTURE_SCENARIOS_DIR, TESTS_DIR
 from portsim.cli import main
 
 # values a hostile user (or a typo) puts where a number, a string or a table belongs
@@ -105,6 +107,17 @@ def leftovers(folder: Path) -> list[str]:
 
 LOOP = FIXTURE_NETWORKS_DIR / "loop"
 LOOP_OPS = FIXTURE_SCENARIOS_DIR / "loop_small_ops.toml"
+
+
+def sweep_refused(sweep_file: Path, out: Path) -> str:
+    """`python -m portsim sweep FILE --out OUT --workers 1` in a child process: exit 2 and nothing
+    written; returns its one stderr line (`assert_one_line`)."""
+    env = {**os.environ, "PYTHONPATH": str(TESTS_DIR.parent)}
+    proc = subprocess.run([sys.executable, "-m", "portsim", "sweep", str(sweep_file), "--out", str(out), "--workers", "1"],
+                          capture_output=True, text=True, env=env)
+    assert proc.returncode == 2, proc.stderr
+    assert not out.exists()
+    return assert_one_line(proc.stderr)
 
 
 def run_main(capsys, *argv) -> tuple[int, str]:

@@ -10,8 +10,6 @@ import json
 import logging
 import math
 import os
-import subprocess
-import sys
 import tomllib
 from pathlib import Path
 
@@ -20,6 +18,7 @@ import pandas as pd
 import pytest
 
 from fixture_paths import FIXTURE_SCENARIOS_DIR, SCENARIOS_DIR, TESTS_DIR
+from hostile import sweep_refused
 from portsim.cli import main
 from portsim.sweep import adapter, execute
 from portsim.sweep.overrides import apply_overrides, dumps
@@ -198,14 +197,8 @@ def test_sweep_file_validation_by_message(tmp_path, old, new, expected):
 def test_bad_sweep_file_exit_2_one_line_no_output(tmp_path):
     p = tmp_path / "bad.toml"
     p.write_text(GOOD.replace("small_agvs = [2, 4]", "small_agvs = [2, 0]"))
-    out = tmp_path / "out"
-    env = {**os.environ, "PYTHONPATH": str(TESTS_DIR.parent)}
-    proc = subprocess.run([sys.executable, "-m", "portsim", "sweep", str(p), "--out", str(out), "--workers", "1"],
-                          capture_output=True, text=True, env=env)
-    assert proc.returncode == 2, proc.stderr
-    lines = proc.stderr.strip().splitlines()
-    assert len(lines) == 1 and "bad.toml: point 1: " in lines[0] and "[fleets] small_agvs: must be >= 2" in lines[0]
-    assert not out.exists()
+    line = sweep_refused(p, tmp_path / "out")
+    assert "bad.toml: point 1: " in line and "[fleets] small_agvs: must be >= 2" in line
 
 
 @pytest.mark.parametrize("duration", ["inf", "nan", "0", "1e7"])

@@ -8,15 +8,13 @@ tables), so the band's edges are lines too.
 from __future__ import annotations
 
 import math
-import os
-import subprocess
-import sys
 
 import numpy as np
 import pandas as pd
 import pytest
 
 from fixture_paths import FIXTURE_SCENARIOS_DIR, TESTS_DIR
+from hostile import sweep_refused
 from portsim.sweep.sizing import BELOW, NO_BAND, NOT_REACHED, first_reach, sizing_frame, sizing_markdown, value_at
 from portsim.sweep.spec import load_sweep
 from portsim.sweep.summary import summary_frame
@@ -261,11 +259,5 @@ def test_sizes_missing_a_fleet_of_fleets(tmp_path):
 def test_bad_size_exit_2_one_line_no_output(tmp_path):
     p = tmp_path / "bad.toml"
     p.write_text(SIZED.replace("single = [1, 2]", "single = [1, 0]"))
-    out = tmp_path / "out"
-    env = {**os.environ, "PYTHONPATH": str(TESTS_DIR.parent)}
-    proc = subprocess.run([sys.executable, "-m", "portsim", "sweep", str(p), "--out", str(out), "--workers", "1"],
-                          capture_output=True, text=True, env=env)
-    assert proc.returncode == 2, proc.stderr
-    lines = proc.stderr.strip().splitlines()
-    assert len(lines) == 1 and "bad.toml: [sizes] single = 0: " in lines[0] and "[fleets] single_agvs: must be >= 1" in lines[0]
-    assert not out.exists()
+    line = sweep_refused(p, tmp_path / "out")
+    assert "bad.toml: [sizes] single = 0: " in line and "[fleets] single_agvs: must be >= 1" in line
