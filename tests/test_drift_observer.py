@@ -11,12 +11,11 @@ import numpy as np
 import pytest
 from scipy.linalg import solve_discrete_are
 
-from portsim.core.control import control_step
 from portsim.core.controllers import make_controller
 from portsim.core.controllers import rac
-from portsim.core.formation import tracking_error
 from portsim.core.kinematics import ActuatorLimits
 from portsim.core.noise import NoiseConfig
+from straight_stop import brake_to_stop
 
 DT = 0.01  # [s]
 # the windy-wet scenario's model: gusts of 0.3 deg drift, tau 2 s, 1 cm / 0.2 deg localisation noise
@@ -79,22 +78,9 @@ def _straight_docking(noise: NoiseConfig, drift_rad: float, observer: bool) -> f
     constant side force drifts it at `drift_rad`; returns the lateral error at rest [m]."""
     lim = ActuatorLimits()
     ctrl = make_controller("rac", {}, lim, DT, noise=noise if observer else None)
-    state = ctrl.init_state(1)
-    x, y, th, v, w = (np.zeros(1) for _ in range(5))
-    v[:] = 6.0
-    s_ref, v_ref = 0.0, 6.0
-    for k in range(int(round(30.0 / DT))):
-        a_ref = 0.0 if k * DT < 2.0 else -0.5
-        v_next = max(v_ref + a_ref * DT, 0.0)
-        v_mid = 0.5 * (v_ref + v_next)
-        e = tracking_error(np.array([s_ref]), np.zeros(1), np.zeros(1), x, y, th)
-        x, y, th, v, w, state, _ = control_step(ctrl, state, lim.as_array(), x, y, th, v, w, e.x_e, e.y_e, e.theta_e,
-                                                np.array([v_mid]), np.zeros(1), np.zeros(1), np.array([v_mid]), DT,
-                                                gust_rad=np.array([drift_rad]))
-        s_ref += v_mid * DT
-        v_ref = v_next
-    assert v[0] < 1e-3 and abs(x[0] - s_ref) < 0.005  # at rest at the stop
-    return abs(float(y[0]))
+    x, y, _th, v, s_ref = brake_to_stop(ctrl, ctrl.init_state(1), lim, DT, 6.0, 2.0, drift_rad)
+    assert v < 1e-3 and abs(x - s_ref) < 0.005  # at rest at the stop
+    return abs(y)
 
 
 def test_a_drifting_agv_docks_with_the_observer_and_misses_without():

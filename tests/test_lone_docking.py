@@ -10,15 +10,14 @@ import math
 import numpy as np
 import pytest
 
-from portsim.core.control import control_step
 from portsim.core.controllers import make_controller
 from portsim.core.docking import body_centre_behind_front_axle_m, docking_errors, within_tolerance
-from portsim.core.formation import tracking_error
 from portsim.core.kinematics import ActuatorLimits, AgvState
 from portsim.core.noise import NoiseConfig
 from portsim.core.paths import path_from_polyline, speed_bound, speed_profile
 from portsim.core.vehicle import SMALL_AGV
 from portsim.cosim.fleet import AgvFleet, FleetSettings
+from straight_stop import brake_to_stop
 
 DT = 0.01  # [s]
 LIMITS = ActuatorLimits(ang_accel_max_radps2=0.25)  # the printed limit; the small AGV's 5 m wheelbase, 35 deg
@@ -108,21 +107,9 @@ def _held_drift_docking(drift_rad: float, lever_m: float):
     ctrl = make_controller("rac", {}, LIMITS, DT, noise=noise)
     state = ctrl.init_state(1)
     ctrl.set_lever(state, slice(None), lever_m)
-    x, y, th, v, w = (np.zeros(1) for _ in range(5))
-    v[:] = 3.0
-    s_ref, v_ref = 0.0, 3.0
-    for k in range(int(round(30.0 / DT))):
-        a_ref = 0.0 if k * DT < 3.0 else -0.5
-        v_next = max(v_ref + a_ref * DT, 0.0)
-        v_mid = 0.5 * (v_ref + v_next)
-        e = tracking_error(np.array([s_ref]), np.zeros(1), np.zeros(1), x, y, th)
-        x, y, th, v, w, state, _ = control_step(ctrl, state, LIMITS.as_array(), x, y, th, v, w, e.x_e, e.y_e,
-                                                e.theta_e, np.array([v_mid]), np.zeros(1), np.zeros(1),
-                                                np.array([v_mid]), DT, gust_rad=np.array([drift_rad]))
-        s_ref += v_mid * DT
-        v_ref = v_next
-    assert v[0] < 1e-3
-    return float(y[0]), float(th[0]), float(y[0] - LEVER_M * math.sin(th[0]))
+    _x, y, th, v, _s = brake_to_stop(ctrl, state, LIMITS, DT, 3.0, 3.0, drift_rad)
+    assert v < 1e-3
+    return y, th, y - LEVER_M * math.sin(th)
 
 
 def test_a_held_drift_against_the_closed_form():
