@@ -50,6 +50,22 @@ class LeaderPlan:
         omega = np.array([s.omega_radps for s in self.segments] + [0.0])
         return omega[self.segment_index(t_s)]
 
+    def at_speed(self, scale: float) -> "LeaderPlan":
+        """The same path driven at `scale` times the speed (each segment's duration / scale, yaw rate and
+        acceleration * scale and * scale^2), except its final deceleration to rest, kept at the plan's
+        rate (from scale times the speed: it stops scale^2 as far on): a leader that runs off its plan's
+        speed and brakes as planned."""
+        starts, speeds = self._edges()
+        final = len(self.segments) if abs(speeds[-1]) > 1e-9 else max(
+            (i for i, sg in enumerate(self.segments) if sg.accel_mps2 < 0), default=len(self.segments))
+        segs = []
+        for i, sg in enumerate(self.segments):
+            if i == final:
+                segs.append(Segment(sg.duration_s * scale, sg.accel_mps2, sg.omega_radps))
+            else:
+                segs.append(Segment(sg.duration_s / scale, sg.accel_mps2 * scale * scale, sg.omega_radps * scale))
+        return LeaderPlan(self.initial_speed_mps * scale, tuple(segs))
+
     def curvature_at(self, t_s):
         """Planned path curvature omega / v [1/m]; 0 where the plan stands still."""
         v = self.speed_at(t_s)

@@ -130,6 +130,23 @@ DOCK_IRLS = 30  # reweighting passes (the first is least squares)
 DOCK_NEWTON = 20  # at most this many Newton passes after them, with the weights fixed
 DOCK_RESID = 1e-9  # [m, rad] the end conditions hold to this
 DOCK_BASIS = 12  # curvature shapes of the transition (two fix its end, the rest minimise the yaw acceleration)
+SPEED_SCALE_TOL = 1e-3  # a virtual leader off its predicted speed by more than this share is predicted at its own
+REPLAN_TOL_M = 1e-3  # [m] the docking path is re-planned on the measured braking where the docking pose moves more
+
+
+def prediction_tables(plans, t_grid, dt_s: float, yaw_accel_radps2: float) -> dict[str, np.ndarray]:
+    """The leader plans a docking prediction assumes, tabulated on t_grid (a column per plan): speed,
+    yaw rate shaped to yaw_accel_radps2 (`shape_yaw_rate`), travel (trapezoidal), the path's curvature
+    (at a standstill: the last moving step's), each (steps, n), and `end_k` (1, n), each plan's last step."""
+    speed = np.stack([p.speed_at(t_grid) for p in plans], axis=1)
+    omega = shape_yaw_rate(np.stack([p.omega_at(t_grid) for p in plans], axis=1), dt_s, yaw_accel_radps2)
+    travel = np.concatenate([np.zeros((1, len(plans))), np.cumsum(0.5 * (speed[1:] + speed[:-1]) * dt_s, axis=0)])
+    moving = speed > 1e-9
+    kappa = np.where(moving, omega / np.where(moving, speed, 1.0), np.nan)
+    kappa[0] = np.where(moving[0], kappa[0], 0.0)
+    kappa = pd.DataFrame(kappa).ffill().to_numpy()
+    end_k = np.array([[int(np.ceil(p.end_s / dt_s)) for p in plans]])  # (1, n)
+    return dict(speed=speed, omega=omega, travel=travel, kappa=kappa, end_k=end_k)
 
 
 def plan_docking_path(p0, kappa_base, dock_pose, sig_tr, v_tr, t_tr):
@@ -319,17 +336,14 @@ class PairSimulation:
         t_grid = np.arange(n + 1) * c.dt_s
         self._plan_speed = np.stack([p.speed_at(t_grid) for p in plans], axis=1)
         self._plan_omega = np.stack([p.omega_at(t_grid) for p in plans], axis=1)
-        self._pred_speed = np.stack([p.speed_at(t_grid) for p in predicted_plans], axis=1)
-        self._pred_omega = np.stack([p.omega_at(t_grid) for p in predicted_plans], axis=1)
         # the plans made feasible for an angular-acceleration limit, ahead of the run
         self._plan_omega = shape_yaw_rate(self._plan_omega, c.dt_s, c.shaping_yaw_accel_radps2)
-        self._pred_omega = shape_yaw_rate(self._pred_omega, c.dt_s, c.shaping_yaw_accel_radps2)
-        self._pred_end_k = np.array([int(np.ceil(p.end_s / c.dt_s)) for p in predicted_plans])
-        # the predicted plan's travel at every step, (steps, M): the prediction is synchronised to the
-        # leader's measured progress along the path, not to the clock (a leader faster or slower than
-        # its plan is on the same path, elsewhere in time)
-        step_m = 0.5 * (self._pred_speed[1:] + self._pred_speed[:-1]) * c.dt_s
-        self._pred_travel_m = np.concatenate([np.zeros((1, n_pairs)), np.cumsum(step_m, axis=0)])
+        # the predicted plans likewise, with their travel and curvature (`prediction_tables`): the
+        # prediction is synchronised to the leader's measured progress along the path, not to the clock
+        # (a leader faster or slower than its plan is on the same path, elsewhere in time)
+        self._t_grid = t_grid
+        self._predicted_plans = predicted_plans
+        self._pred = prediction_tables(predicted_plans, t_grid, c.dt_s, c.shaping_yaw_accel_radps2)
         n_end = int(round(c.duration_s / c.dt_s))
         # path mode: a docking path is due only where the leader's (shaped) path cannot hold the docking
         # pose: its final straight is shorter than DOCK_NEEDS_SPACINGS L_lvf, so at the stop the
@@ -338,8 +352,8 @@ class PairSimulation:
         # pose itself, and leaving the path earlier would only cut the turn. It needs a leader that does
         # not depend on the follower
         can_plan = self.path is not None and not c.faults and not c.supervisor.feedback
-        left_m = self._pred_travel_m[n_end] - self._pred_travel_m[:n_end]  # the predicted travel still to go
-        straight_m = final_straight_m(self._pred_omega[:n_end], left_m)
+        left_m = self._pred["travel"][n_end] - self._pred["travel"][:n_end]  # the predicted travel still to go
+        straight_m = final_straight_m(self._pred["omega"][:n_end], left_m)
         self._needs_plan = can_plan & np.isfinite(self._t_dock) & (straight_m < DOCK_NEEDS_SPACINGS * c.spacing_m)
 
     # views of the state (read by tests and the reproduction)
@@ -426,31 +440,119 @@ class PairSimulation:
         w, dw_du = smoothstep(u)
         return w, np.where(docking & (u < 1.0), dw_du * v / self._dock_len, 0.0), docked
 
+    def _braking(self, s: PairState) -> np.ndarray:
+        """(M,) bool: the virtual leader's last step was wholly in its plan's final deceleration to rest,
+        so its deceleration (`s.vl_accel_mps2`) and with it its stop are measured."""
+        return ((s.k - 1) * self.cfg.dt_s >= self._t_dock - 1e-9) & (s.vl_accel_mps2 < -1e-9)
+
+    def _tables(self, idx, scale):
+        """The prediction tables of the pairs `idx` (`prediction_tables`): their predicted plans, those
+        with scale != 1 driven at scale times the speed (`LeaderPlan.at_speed`)."""
+        out = {k: v[:, idx].copy() for k, v in self._pred.items()}
+        off = np.flatnonzero(scale != 1.0)
+        if off.size:
+            c = self.cfg
+            tab = prediction_tables([self._predicted_plans[idx[j]].at_speed(scale[j]) for j in off], self._t_grid,
+                                    c.dt_s, c.shaping_yaw_accel_radps2)
+            for k in out:
+                out[k][:, off] = tab[k]
+        return out
+
+    def _measured_braking(self, s: PairState, idx, tab):
+        """For the pairs `idx` whose virtual leader brakes (`_braking`): (v0, a, s_from), its speed and
+        deceleration now and the leader's travel, for `_predict_leader`; a = 0 for the others."""
+        a_m = np.where(self._braking(s)[idx], s.vl_accel_mps2[idx], 0.0)
+        return s.vl.speed_mps[idx], a_m, s.leader_s_m[idx]
+
     def _plan_docking(self, s: PairState, idx: np.ndarray, xp, yp, thp) -> None:
         """For the pairs `idx`: plan the follower's docking path from its current path reference
-        (xp, yp, thp, (M,)) (`_docking_paths`)."""
+        (xp, yp, thp, (M,)) (`_docking_paths`) on the leader's prediction: the predicted plan, at the
+        virtual leader's measured speed where it runs off the plan's by more than SPEED_SCALE_TOL, and
+        braking as measured where it already brakes (`_measured_braking`)."""
         sb, _, _, _, vb, wb = self.path.view()
         vl = s.vl
-        plans = self._docking_paths(s.k, idx, (vl.x_m[idx], vl.y_m[idx], vl.theta_rad[idx]),
-                                    s.leader_s_m[idx], sb[:, idx], vb[:, idx], wb[:, idx], xp[idx], yp[idx], thp[idx])
-        for i, plan in zip(idx, plans):
-            self._dock_plans[i] = plan
+        k_from = self._progress_step(idx, s.leader_s_m[idx])
+        v_pred = self._pred["speed"][k_from, idx]
+        scale = np.where(v_pred > 1e-9, vl.speed_mps[idx] / np.where(v_pred > 1e-9, v_pred, 1.0), 1.0)
+        braking = self._braking(s)[idx]
+        scale = np.where((np.abs(scale - 1.0) > SPEED_SCALE_TOL) & ~braking, scale, 1.0)
+        tab = self._tables(idx, scale)
+        plans = self._docking_paths(s.k, idx, (vl.x_m[idx], vl.y_m[idx], vl.theta_rad[idx]), s.leader_s_m[idx],
+                                    sb[:, idx], vb[:, idx], wb[:, idx], xp[idx], yp[idx], thp[idx], tab,
+                                    self._measured_braking(s, idx, tab) if braking.any() else None)
+        for j, (i, plan) in enumerate(zip(idx, plans)):
+            self._dock_plans[i] = dict(plan, scale=float(scale[j]), measured=bool(braking[j]))
 
-    def _docking_paths(self, k: int, idx, vl0, leader_s_m, sb, vb, wb, xp, yp, thp) -> list[dict]:
+    def _replan_docking(self, s: PairState, idx: np.ndarray) -> None:
+        """For the pairs `idx`, planned before their leaders braked and now braking: the leader predicted
+        again with its measured braking (`_measured_braking`); where it now stops with a docking pose
+        more than REPLAN_TOL_M from the planned one, the docking path is re-planned on it. The transition
+        stays (the follower is on it), only its straight changes: onto the measured docking pose's
+        projection on the transition's end line, run from the follower's reference now to it over the
+        leader's measured travel to go (a new `ratio`), the leader's prediction replaced by the measured
+        one. The docking pose's offset from that line (the measured pose against the predicted) is left
+        to the docking blend (`offset`: the anchor carries it, so the blend ends on the measured pose).
+        A docking pose behind the transition's end: the path is cut at the transition's point nearest it
+        (the follower stops there: what a braking shorter than predicted costs)."""
+        c = self.cfg
+        tab = self._tables(idx, np.array([self._dock_plans[i]["scale"] for i in idx]))
+        braking = self._measured_braking(s, idx, tab)
+        v0, a_m, s_l = braking
+        n_steps = int(np.ceil((v0 / np.abs(a_m)).max() / c.dt_s)) + int(round(2.0 / c.dt_s))
+        lx, ly, lth, lv, lw = self._predict_leader(tab, np.zeros(len(idx), dtype=int), s.vl.x_m[idx], s.vl.y_m[idx],
+                                                   s.vl.theta_rad[idx], n_steps, braking)
+        travelled = np.concatenate([np.zeros((1, len(idx))), np.cumsum(lv[:-1] * c.dt_s, axis=0)])
+        xd, yd, thd = virtual_follower(lx[-1], ly[-1], lth[-1], c.spacing_m)
+        for j, i in enumerate(idx):
+            p = self._dock_plans[i]
+            p["measured"] = True
+            px, py, pth = virtual_follower(*(p["lead"][r, -1] for r in range(3)), c.spacing_m)
+            if np.hypot(xd[j] - px, yd[j] - py) <= REPLAN_TOL_M:
+                continue
+            ss, x, y, th, kap, alpha = p["path"]
+            n_tr = DOCK_GRID + 1  # the transition's samples (then at most one more: the straight's end)
+            ce, se = np.cos(th[n_tr - 1]), np.sin(th[n_tr - 1])
+            along = ce * (xd[j] - x[n_tr - 1]) + se * (yd[j] - y[n_tr - 1])
+            if along >= 0.0:
+                path = (np.append(ss[:n_tr], ss[n_tr - 1] + along), np.append(x[:n_tr], x[n_tr - 1] + ce * along),
+                        np.append(y[:n_tr], y[n_tr - 1] + se * along), np.append(th[:n_tr], th[n_tr - 1]),
+                        np.append(kap[:n_tr], 0.0), np.append(alpha[:n_tr], 0.0))
+            else:
+                ahead = np.cos(thd[j]) * (xd[j] - x[:n_tr]) + np.sin(thd[j]) * (yd[j] - y[:n_tr])
+                path = tuple(a[:max(int(np.argmax(ahead <= 0.0)), 2)] for a in (ss, x, y, th, kap, alpha))
+            sig_now = p["sig0"] + (s_l[j] - p["s0"]) * p["ratio"]
+            ratio = max(path[0][-1] - sig_now, 0.0) / max(travelled[-1, j], 1e-12)
+            offset = np.array([path[1][-1] - xd[j], path[2][-1] - yd[j], wrap_angle(path[3][-1] - thd[j])])
+            self._dock_plans[i] = dict(p, s0=float(s_l[j]), sig0=float(sig_now), ratio=ratio, path=path, offset=offset,
+                                       lead=np.stack([lx[:, j], ly[:, j], lth[:, j], lv[:, j], lw[:, j]]),
+                                       lead_travel=travelled[:, j])
+
+    def _progress_step(self, idx, leader_s_m) -> np.ndarray:
+        """The step at which each pair's predicted plan has the leader's progress (the prediction is
+        synchronised by travel)."""
+        return np.array([int(np.searchsorted(self._pred["travel"][:, i], s_l)) for i, s_l in zip(idx, leader_s_m)])
+
+    def _docking_paths(self, k: int, idx, vl0, leader_s_m, sb, vb, wb, xp, yp, thp, tab, braking=None) -> list[dict]:
         """The docking path of each pair in `idx`, planned at step k: predict the leader to the end of its
-        plan (`_predict_leader` from the virtual leaders' poses vl0 = (x, y, theta)) and plan from the
+        plan (`_predict_leader` on the tables `tab` of `idx`, from the virtual leaders' poses vl0 = (x, y,
+        theta); with `braking`, as measured) and plan from the
         follower's path reference (xp, yp, thp) onto the backward extension of the leader's predicted
         final straight, ending L_lvf behind the leader's predicted final pose (`plan_docking_path`).
         leader_s_m: the leaders' arc length now; sb, vb, wb (steps, len(idx)): their recorded path
-        (arc length, speed, yaw rate). Each result a dict (k0, s0, ratio, path, lead: the predicted
+        (arc length, speed, yaw rate). Each result a dict (k0, s0, sig0 (the path's arc length at s0: 0),
+        ratio, path, offset (of the anchor: 0), lead: the predicted
         leader's rows and their travel, and what the follower needs on the path: yaw_accel_radps2 (its
         peak), curvature_per_m (its largest), overshoot_m (how far the path ends from the docking pose))."""
         c = self.cfg
         # where the predicted plan has the leader's progress; from there to its end (the leader is at
         # rest once its plan has ended and it has settled: no need to predict further)
-        k_from = np.array([int(np.searchsorted(self._pred_travel_m[:, i], s_l)) for i, s_l in zip(idx, leader_s_m)])
-        n_steps = int((self._pred_end_k[idx] - k_from).max()) + int(round(2.0 / c.dt_s))
-        lx, ly, lth, lv, lw = self._predict_leader(k_from, idx, *vl0, n_steps)  # (n_steps + 1, len(idx))
+        k_from = np.array([int(np.searchsorted(tab["travel"][:, j], s_l)) for j, s_l in enumerate(leader_s_m)])
+        n_steps = int((tab["end_k"] - k_from).max()) + int(round(2.0 / c.dt_s))
+        if braking is not None:
+            v0, a_m, _ = braking
+            t_stop = np.where(a_m < 0, v0 / np.abs(np.where(a_m < 0, a_m, -1.0)), 0.0)
+            n_steps = max(n_steps, int(np.ceil(t_stop.max() / c.dt_s)) + int(round(2.0 / c.dt_s)))
+        lx, ly, lth, lv, lw = self._predict_leader(tab, k_from, *vl0, n_steps, braking)  # (n_steps + 1, len(idx))
         xd, yd, thd = virtual_follower(lx[-1], ly[-1], lth[-1], c.spacing_m)
         travelled = np.concatenate([np.zeros((1, len(idx))), np.cumsum(lv[:-1] * c.dt_s, axis=0)])  # (steps + 1, .)
         dist = travelled[-1]  # the leader's remaining travel (a cumulative sum: the same bits for any batch)
@@ -472,7 +574,7 @@ class PairSimulation:
             path = plan_docking_path((xp[j], yp[j], thp[j]), k_tr, (xd[j], yd[j], thd[j]), sig_tr, v_tr, t_tr)
             ratio = path[0][-1] / max(dist[j], 1e-12)  # the follower's speed along the path over the leader's
             yaw_accel = float(np.abs(np.gradient(ratio * v_tr * path[4][:len(t_tr)], t_tr)).max())
-            out.append(dict(k0=k, s0=float(leader_s_m[j]), ratio=ratio, path=path,
+            out.append(dict(k0=k, s0=float(leader_s_m[j]), sig0=0.0, ratio=ratio, path=path, offset=np.zeros(3),
                             lead=np.stack([lx[:, j], ly[:, j], lth[:, j], lv[:, j], lw[:, j]]),
                             lead_travel=travelled[:, j], yaw_accel_radps2=yaw_accel,
                             curvature_per_m=float(np.abs(path[4]).max()),
@@ -499,7 +601,8 @@ class PairSimulation:
         if idx.size == 0:
             return out
         n_all = int(round(c.duration_s / c.dt_s))
-        lx, ly, lth, lv, lw = self._predict_leader(np.zeros(len(idx), dtype=int), idx, vl.x_m[idx], vl.y_m[idx],
+        tab = self._tables(idx, np.ones(len(idx)))
+        lx, ly, lth, lv, lw = self._predict_leader(tab, np.zeros(len(idx), dtype=int), vl.x_m[idx], vl.y_m[idx],
                                                    vl.theta_rad[idx], n_all)
         s_m = np.concatenate([np.zeros((1, len(idx))), np.cumsum(lv[:-1] * c.dt_s, axis=0)])
         for j, i in enumerate(idx):
@@ -510,28 +613,45 @@ class PairSimulation:
             xp, yp, thp, _ = path_reference(buf, s_m[k:k + 1, j], c.spacing_m)
             sb, _, _, _, vb, wb = buf.view()
             plan, = self._docking_paths(k, idx[j:j + 1], tuple(a[k:k + 1, j] for a in (lx, ly, lth)), s_m[k:k + 1, j],
-                                        sb, vb, wb, xp, yp, thp)
+                                        sb, vb, wb, xp, yp, thp, {key: v[:, j:j + 1] for key, v in tab.items()})
             for k in keys:
                 out[k][i] = plan[k]
         return out
 
-    def _predict_leader(self, k_from: np.ndarray, idx: np.ndarray, x, y, th, n_steps: int):
-        """The leaders of the pairs `idx` predicted over n_steps as their virtual leaders on the predicted
-        plans from the plans' steps k_from (len(idx),) on (the supervisor without feedback, exact arcs),
-        starting at the pose x, y, th at the plans' speed there: the leader tracks a reference that is
-        feasible for it (`shaping_yaw_accel_radps2`), and its tracking residual is what the docking blend's
-        measured-minus-predicted term takes up. Returns (x, y, theta, v, omega), each (n_steps + 1,
-        len(idx)): row r the pose after r steps and the rates held over the step after it."""
+    def _predict_leader(self, tab, k_from: np.ndarray, x, y, th, n_steps: int, braking=None):
+        """Leaders predicted over n_steps as their virtual leaders on the prediction tables `tab` (of
+        `prediction_tables`, a column per leader) from the tables' steps k_from on (the supervisor without
+        feedback, exact arcs), starting at the pose x, y, th at the tables' speed there: the leader tracks a
+        reference that is feasible for it (`shaping_yaw_accel_radps2`), and its tracking residual is what the
+        docking blend's measured-minus-predicted term takes up. `braking` (v0, a, s_from), where a < 0:
+        that leader brakes as measured instead, from v0 at a to rest, on the tables' path (their curvature
+        at the travel from s_from on). Returns (x, y, theta, v, omega), each (n_steps + 1, n): row r the
+        pose after r steps and the rates held over the step after it."""
         c, dt = self.cfg, self.cfg.dt_s
-        no = np.zeros(len(idx), dtype=bool)
+        n = len(k_from)
+        no = np.zeros(n, dtype=bool)
         sup = replace(c.supervisor, feedback=False)
-        last = len(self._pred_speed) - 2
-        v = self._pred_speed[np.minimum(k_from, last), idx]
+        speed_tab, omega_tab = tab["speed"], tab["omega"]
+        last = len(speed_tab) - 2
+        cols = np.arange(n)
+        v = speed_tab[np.minimum(k_from, last), cols]
+        if braking is not None:
+            v0, a_m, s_from = braking
+            meas = a_m < 0
+            r_s = np.arange(n_steps + 1)[:, None] * dt
+            v_tab = np.maximum(v0 + a_m * r_s, 0.0)  # (steps + 1, n)
+            trav = np.concatenate([np.zeros((1, n)), np.cumsum(0.5 * (v_tab[1:] + v_tab[:-1]) * dt, axis=0)])
+            k_tab = np.stack([np.interp(s_from[j] + trav[:, j], tab["travel"][:, j], tab["kappa"][:, j]) for j in range(n)],
+                             axis=1)
+            v = np.where(meas, v0, v)
         rows = []
         for r in range(n_steps):
             kk = np.minimum(k_from + r, last)
-            accel, omega, _, _ = supervise(sup, no, no, no, v, self._pred_speed[kk, idx], self._pred_speed[kk + 1, idx],
-                                           self._pred_omega[kk, idx], no, no, dt)
+            sp, sp1, om = speed_tab[kk, cols], speed_tab[kk + 1, cols], omega_tab[kk, cols]
+            if braking is not None:
+                sp, sp1, om = (np.where(meas, v_tab[r], sp), np.where(meas, v_tab[r + 1], sp1),
+                               np.where(meas, k_tab[r] * v_tab[r], om))
+            accel, omega, _, _ = supervise(sup, no, no, no, v, sp, sp1, om, no, no, dt)
             v_mid = v + 0.5 * accel * dt
             omega = np.broadcast_to(omega, x.shape)
             rows.append((x, y, th, v_mid, omega))
@@ -548,17 +668,21 @@ class PairSimulation:
         ref = np.stack([xp, yp, thp, kp]).astype(float)
         ratio = np.ones(self.m)
         lead = np.full((5, self.m), np.nan)
+        head_off = np.zeros(self.m)
         planned = np.array([p is not None for p in self._dock_plans])
         for i in np.flatnonzero(planned):
             p = self._dock_plans[i]
             ss, x, y, th, kap, _ = p["path"]
-            sig = (s.leader_s_m[i] - p["s0"]) * p["ratio"]
+            sig = p["sig0"] + (s.leader_s_m[i] - p["s0"]) * p["ratio"]
             ref[:, i] = [np.interp(sig, ss, x), np.interp(sig, ss, y), np.interp(sig, ss, th), np.interp(sig, ss, kap)]
             ratio[i] = p["ratio"]
             # the predicted leader at the real leader's progress since the plan (interpolated: one step
             # of the prediction is v dt, centimetres)
             d = s.leader_s_m[i] - p["s0"]
             lead[:, i] = [np.interp(d, p["lead_travel"], row) for row in p["lead"]]
+            lead[:2, i] += p["offset"][:2]
+            head_off[i] = p["offset"][2]
+        self._head_off = head_off
         return ref, ratio, lead, planned
 
     def step(self) -> dict[str, np.ndarray]:
@@ -582,18 +706,22 @@ class PairSimulation:
                 xp, yp, thp, kp = xvf, yvf, thvf, np.zeros(m)
             else:
                 xp, yp, thp, kp = path_reference(path, s.leader_s_m, c.spacing_m)
-            left_m = self._pred_travel_m[-1] - s.leader_s_m  # the predicted plan's travel left from the leader's progress
+            left_m = self._pred["travel"][-1] - s.leader_s_m  # the predicted plan's travel left from the leader's progress
             due = self._needs_plan & (left_m <= DOCK_PLAN_SPACINGS * c.spacing_m)
             due &= np.array([p is None for p in self._dock_plans])
             if due.any():
                 self._plan_docking(s, np.flatnonzero(due), xp, yp, thp)
+            # planned before the leader braked, and it now brakes: its measured stop (`_replan_docking`)
+            replan = self._braking(s) & np.array([p is not None and not p["measured"] for p in self._dock_plans])
+            if replan.any():
+                self._replan_docking(s, np.flatnonzero(replan))
             # the reference: the planned docking path (or the leader's path), plus, blended in over the
             # virtual leader's last dock_blend_m, the real leader's rigid point minus the anchor's: the
             # predicted leader's rigid point on a docking path (zero when the prediction is exact), the
             # path point itself elsewhere (the blend path -> rigid geometry)
             (xp, yp, thp, kp), ratio, pl, planned = self._anchor(s, xp, yp, thp, kp)
             xvp, yvp, thvp = virtual_follower(pl[0], pl[1], pl[2], c.spacing_m)
-            xa, ya, tha = np.where(planned, xvp, xp), np.where(planned, yvp, yp), np.where(planned, thvp, thp)
+            xa, ya, tha = np.where(planned, xvp, xp), np.where(planned, yvp, yp), np.where(planned, thvp + self._head_off, thp)
             xref = xp + dock_w * (xvf - xa)
             yref = yp + dock_w * (yvf - ya)
             thref = thp + dock_w * wrap_angle(thvf - tha)
@@ -692,7 +820,7 @@ class PairSimulation:
             w, _, _ = self._dock_weight(s, self.path, self.t_s, VL.speed_mps, s.vl_accel_mps2)
             (xp, yp, thp, _), _, pl, planned = self._anchor(s, *path_reference(self.path, s.leader_s_m, self.cfg.spacing_m))
             xvp, yvp, thvp = virtual_follower(pl[0], pl[1], pl[2], self.cfg.spacing_m)
-            xa, ya, tha = np.where(planned, xvp, xp), np.where(planned, yvp, yp), np.where(planned, thvp, thp)
+            xa, ya, tha = np.where(planned, xvp, xp), np.where(planned, yvp, yp), np.where(planned, thvp + self._head_off, thp)
             xvf, yvf, thvf = xp + w * (xvf - xa), yp + w * (yvf - ya), thp + w * wrap_angle(thvf - tha)
         err_f = tracking_error(xvf, yvf, thvf, F.x_m, F.y_m, F.theta_rad)
         err_l = tracking_error(VL.x_m, VL.y_m, VL.theta_rad, L.x_m, L.y_m, L.theta_rad)
