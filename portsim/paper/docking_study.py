@@ -81,11 +81,12 @@ def docking_path_reason(overshoot_m: float, curvature_per_m: float, yaw_accel_ra
     return f"{name}: {figures} ({note}final straight {final_straight_m:.1f} m < L_lvf)"
 
 
-def run_setting(approaches: list[Approach], setting: Setting, seed: int, cfg: PairConfig | None = None,
-                backend: str = "kernel") -> pd.DataFrame:
-    """One vectorised simulation of all approaches under `setting`: a row per approach (final errors of
-    the follower against the rigid docking pose L_lvf behind the leader, largest distance to the
-    leader's path, the feasibility verdict)."""
+def study_simulation(approaches: list[Approach], setting: Setting, seed: int, cfg: PairConfig | None = None,
+                     backend: str = "kernel", scales: np.ndarray | None = None):
+    """The vectorised pair simulation of all approaches under `setting`, as the study runs it: returns
+    (simulation, the plans driven, the predicted (nominal) plans, scales (n, 2) of the driven plans'
+    speed and deceleration, the run's configuration). scales: a mismatch setting's true speed and
+    deceleration factors (default: `mismatch_scales` of the seed)."""
     cfg = cfg or base_config()
     # the reference is the base scenario's in every setting (its limits' rule, pinned before they change)
     cfg = replace(cfg, reference_yaw_accel_radps2=cfg.shaping_yaw_accel_radps2)
@@ -94,7 +95,7 @@ def run_setting(approaches: list[Approach], setting: Setting, seed: int, cfg: Pa
     spacing = cfg.spacing_m
     nominal = tuple(a.plan() for a in approaches)
     if setting.mismatch:
-        scales = mismatch_scales(approaches, seed)
+        scales = mismatch_scales(approaches, seed) if scales is None else np.asarray(scales, float)
         plans = tuple(a.plan(s, d) for a, (s, d) in zip(approaches, scales))
     else:
         scales = np.ones((len(approaches), 2))
@@ -108,8 +109,22 @@ def run_setting(approaches: list[Approach], setting: Setting, seed: int, cfg: Pa
     leader0 = AgvState(lp[:, 0], lp[:, 1], lp[:, 2], v0)
     follower0 = AgvState(fp[:, 0], fp[:, 1], fp[:, 2], v0)
     sim = PairSimulation(run_cfg, n, leader0, follower0, backend=backend, plans=plans, predicted_plans=nominal)
+    return sim, plans, nominal, scales, run_cfg
+
+
+def run_setting(approaches: list[Approach], setting: Setting, seed: int, cfg: PairConfig | None = None,
+                backend: str = "kernel", scales: np.ndarray | None = None) -> pd.DataFrame:
+    """One vectorised simulation of all approaches under `setting` (`study_simulation`): a row per
+    approach (final errors of the follower against the rigid docking pose L_lvf behind the leader,
+    largest distance to the leader's path, the feasibility verdict)."""
+    sim, plans, nominal, scales, run_cfg = study_simulation(approaches, setting, seed, cfg, backend, scales)
+    lim_f, spacing, n = run_cfg.follower_limits, run_cfg.spacing_m, len(approaches)
     # before the run: what the follower's docking path would need, against what its actuators have
     demand = sim.docking_demand()
+    # under a mismatch, the same check on the plans the leaders really drive (what the vehicles could
+    # do, had the prediction been exact; the verdict `feasible` is on the predicted plans, as the run knows them)
+    true_demand = demand if plans is nominal else PairSimulation(
+        run_cfg, n, sim.leader, sim.follower, backend=backend, plans=plans).docking_demand()
     res = sim.run()
     xd, yd, thd = virtual_follower(res["leader_x_m"][-1], res["leader_y_m"][-1], res["leader_theta_rad"][-1], spacing)
     fx, fy, fth = res["follower_x_m"][-1], res["follower_y_m"][-1], res["follower_theta_rad"][-1]
@@ -129,8 +144,10 @@ def run_setting(approaches: list[Approach], setting: Setting, seed: int, cfg: Pa
         if not reason:
             reason = docking_path_reason(demand["overshoot_m"][i], demand["curvature_per_m"][i],
                                          demand["yaw_accel_radps2"][i], lim_f, a.final_straight_m)
+        true_reason = docking_path_reason(true_demand["overshoot_m"][i], true_demand["curvature_per_m"][i],
+                                          true_demand["yaw_accel_radps2"][i], lim_f, a.final_straight_m)
         row = a.row()
-        row.update(setting=setting.name, ang_accel_max_radps2=setting.ang_accel_max_radps2,
+        row.update(true_plan_docking_reason=true_reason, setting=setting.name, ang_accel_max_radps2=setting.ang_accel_max_radps2,
                    speed_scale=scales[i, 0], decel_scale=scales[i, 1], feasible=reason == "", reason=reason,
                    stop_pos_err_m=pos[i], stop_heading_err_rad=head[i],
                    max_lateral_dev_m=float(lateral_dev[t_turn[i]:, i].max()),
@@ -142,7 +159,8 @@ def run_setting(approaches: list[Approach], setting: Setting, seed: int, cfg: Pa
 
 
 def summarise(per_approach: pd.DataFrame) -> pd.DataFrame:
-    """One row per setting: shares within the tolerances among the feasible approaches, stop-error
+    """One row per setting: shares within the tolerances among the feasible approaches (and within 20 mm
+    among those also feasible on the plans the leaders drive: `feasible_true_plan`), stop-error
     percentiles, the largest lateral deviation on turns of radius >= 15 m where the follower stays on
     the leader's path (no docking path: where there is one, it leaves the path by construction), the
     infeasible count with reasons."""
@@ -153,6 +171,8 @@ def summarise(per_approach: pd.DataFrame) -> pd.DataFrame:
         loose = (f["stop_pos_err_m"] <= NETWORK_TOL[0]) & (f["stop_heading_err_rad"] <= NETWORK_TOL[1])
         lat = f[(f["min_radius_m"] >= LATERAL_RADIUS_M) & np.isfinite(f["min_radius_m"]) & ~f["docking_path"]]
         reasons = g.loc[~g["feasible"], "reason"].str.split(":").str[0].value_counts()
+        ft = f[f["true_plan_docking_reason"].fillna("") == ""]  # feasible on the plans driven, too
+        loose_t = (ft["stop_pos_err_m"] <= NETWORK_TOL[0]) & (ft["stop_heading_err_rad"] <= NETWORK_TOL[1])
         out.append({
             "setting": name, "n": len(g), "feasible": len(f),
             "within_5mm_5mrad": float(tight.mean()) if len(f) else np.nan,
@@ -162,6 +182,8 @@ def summarise(per_approach: pd.DataFrame) -> pd.DataFrame:
             "max_stop_err_m": float(f["stop_pos_err_m"].max()) if len(f) else np.nan,
             "max_heading_err_rad": float(f["stop_heading_err_rad"].max()) if len(f) else np.nan,
             "max_lateral_dev_R15_m": float(lat["max_lateral_dev_m"].max()) if len(lat) else np.nan,
+            "feasible_true_plan": len(ft),
+            "within_20mm_35mrad_true_plan": float(loose_t.mean()) if len(ft) else np.nan,
             "infeasible": int((~g["feasible"]).sum()),
             "infeasible_reasons": "; ".join(f"{k} ({v})" for k, v in reasons.items()),
         })

@@ -95,6 +95,14 @@ class PairConfig:
 FORMATION_MODES = ("rigid", "path")
 
 
+def final_braking_m(plan: LeaderPlan) -> float:
+    """[m] the travel of the plan's final deceleration to rest (0 when it does not end at rest)."""
+    t = docking_start_s(plan)
+    if not np.isfinite(t):
+        return 0.0
+    return float(plan.speed_at(t) ** 2 / (2.0 * abs(plan.segments[int(plan.segment_index(t))].accel_mps2)))
+
+
 def docking_start_s(plan: LeaderPlan) -> float:
     """Start of the plan's final deceleration to rest (inf when the plan does not end at rest)."""
     starts, speeds = plan._edges()
@@ -327,6 +335,11 @@ class PairSimulation:
         # path mode: a docking path is planned, per pair where one is due (`_needs_plan`, below), when
         # the plan has DOCK_PLAN_SPACINGS L_lvf of travel left, onto the leader's predicted final straight
         self._dock_plans: list[dict | None] = [None] * n_pairs
+        # the virtual leader's speed over its predicted plan's at the same progress, measured until the
+        # docking path is planned or the leader brakes (`_measure_speed`), and the predicted plans'
+        # final braking distances: a leader at scale times its plan's speed stops scale^2 as far on
+        self._speed_scale = np.ones(n_pairs)
+        self._pred_braking_m = np.array([final_braking_m(p) for p in predicted_plans])
         self._noisy = c.noise.sensing
         self._rngs = [streams.rng(c.noise_seed, streams.PAIR_NOISE, i) for i in range(n_pairs)] if self._noisy else None
         # the lateral gust on the leaders (first M) and the followers (last M); its own generator
@@ -464,6 +477,18 @@ class PairSimulation:
         a_m = np.where(self._braking(s)[idx], s.vl_accel_mps2[idx], 0.0)
         return s.vl.speed_mps[idx], a_m, s.leader_s_m[idx]
 
+    def _measure_speed(self, s: PairState) -> None:
+        """`_speed_scale` of the pairs that will plan a docking path and have not yet, while their virtual
+        leaders do not brake: its speed over the predicted plan's at the leader's progress, 1 within
+        SPEED_SCALE_TOL (a leader on its plan)."""
+        idx = np.flatnonzero(self._needs_plan & ~self._braking(s) & np.array([p is None for p in self._dock_plans]))
+        if idx.size == 0:
+            return
+        v_pred = self._pred["speed"][self._progress_step(idx, s.leader_s_m[idx]), idx]
+        moving = v_pred > 1e-9
+        scale = np.where(moving, s.vl.speed_mps[idx] / np.where(moving, v_pred, 1.0), 1.0)
+        self._speed_scale[idx] = np.where(np.abs(scale - 1.0) > SPEED_SCALE_TOL, scale, 1.0)
+
     def _plan_docking(self, s: PairState, idx: np.ndarray, xp, yp, thp) -> None:
         """For the pairs `idx`: plan the follower's docking path from its current path reference
         (xp, yp, thp, (M,)) (`_docking_paths`) on the leader's prediction: the predicted plan, at the
@@ -471,11 +496,8 @@ class PairSimulation:
         braking as measured where it already brakes (`_measured_braking`)."""
         sb, _, _, _, vb, wb = self.path.view()
         vl = s.vl
-        k_from = self._progress_step(idx, s.leader_s_m[idx])
-        v_pred = self._pred["speed"][k_from, idx]
-        scale = np.where(v_pred > 1e-9, vl.speed_mps[idx] / np.where(v_pred > 1e-9, v_pred, 1.0), 1.0)
+        scale = self._speed_scale[idx]
         braking = self._braking(s)[idx]
-        scale = np.where((np.abs(scale - 1.0) > SPEED_SCALE_TOL) & ~braking, scale, 1.0)
         tab = self._tables(idx, scale)
         plans = self._docking_paths(s.k, idx, (vl.x_m[idx], vl.y_m[idx], vl.theta_rad[idx]), s.leader_s_m[idx],
                                     sb[:, idx], vb[:, idx], wb[:, idx], xp[idx], yp[idx], thp[idx], tab,
@@ -506,7 +528,7 @@ class PairSimulation:
         for j, i in enumerate(idx):
             p = self._dock_plans[i]
             p["measured"] = True
-            px, py, pth = virtual_follower(*(p["lead"][r, -1] for r in range(3)), c.spacing_m)
+            px, py, _ = virtual_follower(*(p["lead"][r, -1] for r in range(3)), c.spacing_m)
             if np.hypot(xd[j] - px, yd[j] - py) <= REPLAN_TOL_M:
                 continue
             ss, x, y, th, kap, alpha = p["path"]
@@ -663,8 +685,9 @@ class PairSimulation:
     def _anchor(self, s: PairState, xp, yp, thp, kp):
         """The follower's reference before the docking blend, per pair: the planned docking path where
         one is planned (at the leader's progress since the plan), else the leader's path (xp, yp, thp, kp).
-        Returns ((x, y, theta, kappa), ratio, (x, y, theta, v, omega) of the predicted leader or None for
-        unplanned pairs (NaN there), planned mask)."""
+        Returns ((x, y, theta, kappa), ratio, (x, y, theta, v, omega) of the predicted leader (NaN for
+        unplanned pairs; shifted by a re-planned path's `offset`, so its rigid point ends on the path's
+        end), planned mask, the heading offset the anchor adds (rad; 0 but on a re-planned path))."""
         ref = np.stack([xp, yp, thp, kp]).astype(float)
         ratio = np.ones(self.m)
         lead = np.full((5, self.m), np.nan)
@@ -680,10 +703,9 @@ class PairSimulation:
             # of the prediction is v dt, centimetres)
             d = s.leader_s_m[i] - p["s0"]
             lead[:, i] = [np.interp(d, p["lead_travel"], row) for row in p["lead"]]
-            lead[:2, i] += p["offset"][:2]
+            lead[:2, i] += p["offset"][:2]  # a translation: the rigid point moves by as much
             head_off[i] = p["offset"][2]
-        self._head_off = head_off
-        return ref, ratio, lead, planned
+        return ref, ratio, lead, planned, head_off
 
     def step(self) -> dict[str, np.ndarray]:
         """Advance one control period; returns what held over it (for logging)."""
@@ -706,7 +728,9 @@ class PairSimulation:
                 xp, yp, thp, kp = xvf, yvf, thvf, np.zeros(m)
             else:
                 xp, yp, thp, kp = path_reference(path, s.leader_s_m, c.spacing_m)
-            left_m = self._pred["travel"][-1] - s.leader_s_m  # the predicted plan's travel left from the leader's progress
+            # the predicted plan's travel left from the leader's progress (at the leader's measured speed)
+            self._measure_speed(s)
+            left_m = self._pred["travel"][-1] - s.leader_s_m + (self._speed_scale ** 2 - 1.0) * self._pred_braking_m
             due = self._needs_plan & (left_m <= DOCK_PLAN_SPACINGS * c.spacing_m)
             due &= np.array([p is None for p in self._dock_plans])
             if due.any():
@@ -719,9 +743,9 @@ class PairSimulation:
             # virtual leader's last dock_blend_m, the real leader's rigid point minus the anchor's: the
             # predicted leader's rigid point on a docking path (zero when the prediction is exact), the
             # path point itself elsewhere (the blend path -> rigid geometry)
-            (xp, yp, thp, kp), ratio, pl, planned = self._anchor(s, xp, yp, thp, kp)
+            (xp, yp, thp, kp), ratio, pl, planned, head_off = self._anchor(s, xp, yp, thp, kp)
             xvp, yvp, thvp = virtual_follower(pl[0], pl[1], pl[2], c.spacing_m)
-            xa, ya, tha = np.where(planned, xvp, xp), np.where(planned, yvp, yp), np.where(planned, thvp + self._head_off, thp)
+            xa, ya, tha = np.where(planned, xvp, xp), np.where(planned, yvp, yp), np.where(planned, thvp + head_off, thp)
             xref = xp + dock_w * (xvf - xa)
             yref = yp + dock_w * (yvf - ya)
             thref = thp + dock_w * wrap_angle(thvf - tha)
@@ -818,9 +842,9 @@ class PairSimulation:
         xvf, yvf, thvf = virtual_follower(L.x_m, L.y_m, L.theta_rad, self.cfg.spacing_m)
         if self.path is not None and not np.all(s.docked):  # final sample: the reference of that moment
             w, _, _ = self._dock_weight(s, self.path, self.t_s, VL.speed_mps, s.vl_accel_mps2)
-            (xp, yp, thp, _), _, pl, planned = self._anchor(s, *path_reference(self.path, s.leader_s_m, self.cfg.spacing_m))
+            (xp, yp, thp, _), _, pl, planned, head_off = self._anchor(s, *path_reference(self.path, s.leader_s_m, self.cfg.spacing_m))
             xvp, yvp, thvp = virtual_follower(pl[0], pl[1], pl[2], self.cfg.spacing_m)
-            xa, ya, tha = np.where(planned, xvp, xp), np.where(planned, yvp, yp), np.where(planned, thvp + self._head_off, thp)
+            xa, ya, tha = np.where(planned, xvp, xp), np.where(planned, yvp, yp), np.where(planned, thvp + head_off, thp)
             xvf, yvf, thvf = xp + w * (xvf - xa), yp + w * (yvf - ya), thp + w * wrap_angle(thvf - tha)
         err_f = tracking_error(xvf, yvf, thvf, F.x_m, F.y_m, F.theta_rad)
         err_l = tracking_error(VL.x_m, VL.y_m, VL.theta_rad, L.x_m, L.y_m, L.theta_rad)
