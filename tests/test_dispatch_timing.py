@@ -239,7 +239,7 @@ def test_a_late_carrier_delays_the_moves_behind_it(d0, t):
 def test_the_traffic_factor_is_the_fleets_own_runs_against_their_etas():
     # generated empty runs: ETA d / 5 m/s, taking r times as long; the factor is sum(actual) /
     # sum(ETA) over the last TRAFFIC_WINDOW runs (1 before TRAFFIC_MIN_RUNS), and ETAs are scaled by it
-    from portsim.terminal.ops import TRAFFIC_MIN_RUNS, TRAFFIC_WINDOW
+    from portsim.terminal.estimates import TRAFFIC_MIN_RUNS, TRAFFIC_WINDOW
 
     rng = np.random.default_rng(3)
     n = TRAFFIC_WINDOW + 7

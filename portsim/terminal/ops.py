@@ -1,6 +1,8 @@
-"""Terminal operations: jobs, tasks, carriers, dispatch rounds and their estimates (pure, no SUMO).
+"""Terminal operations: jobs, tasks, carriers and dispatch rounds (pure, no SUMO).
 The cranes' own rules (a quay crane's queue and sequence, a block's stacking crane) are in
-`portsim.terminal.cranes`; the dispatch policies and the task types in `portsim.terminal.dispatch`.
+`portsim.terminal.cranes`; the dispatch policies and the task types in `portsim.terminal.dispatch`;
+the estimates the rounds use (travel, traffic factor, crane ready times, ETAs, when a carrier is
+free) in `portsim.terminal.estimates`.
 
 Fleet-agnostic and event-driven: the fleet loop (`portsim.cosim.loop`, both fleets) calls it at
 its own rate through the director and reports what its vehicles do. The loop owns vehicles and
@@ -98,13 +100,14 @@ Model
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Mapping, Sequence
 
 import pandas as pd
 
 from portsim.core.vehicle import DEFAULT_TYPES, VehicleType
 from portsim.terminal.cranes import EPS_S, QuayCrane, YardCrane
+from portsim.terminal.estimates import OpsEstimates
 from portsim.terminal.dispatch import (DispatchPolicy, DistanceFn, Leg, NearestFirst, PointDistanceFn, Request, Task,
                                       TravelTime, UnitFn)
 from portsim.terminal.workload import BlockSpec, CraneSpec, Job
@@ -151,11 +154,7 @@ class _TaskState:
     raw_eta_s: float = math.nan  # [s] the loop's ETA for the empty run, before `traffic_factor`
 
 
-TRAFFIC_WINDOW = 20  # empty runs the traffic factor is taken over (about 10 minutes of a fleet's work)
-TRAFFIC_MIN_RUNS = 5  # fewer: factor 1
-
-
-class TerminalOps:
+class TerminalOps(OpsEstimates):
     """Jobs, cranes, blocks and dispatch for one fleet. See the module docstring for the model.
 
     fleet: "dual" (small AGVs: lone for 20 ft, pairs for 40/45 ft) or "single" (15 m AGVs).
@@ -217,10 +216,8 @@ class TerminalOps:
         self._carrier_rows: list[tuple[str, str, float, float]] = []
         self._queue_len: dict[str, int] = {}
         self._queue_rows: list[tuple[float, str, int]] = []
-        self._runs_s: list[tuple[float, float]] = []  # (ETA, actual) [s] of the last empty runs
-        self._traffic_factor = 1.0  # `traffic_factor` of `_runs_s`, kept: it changes only when a run ends
         self._n_pending = len(self.jobs)  # jobs without a task (`has_pending`)
-        self._to_crane: dict[tuple, tuple[float, float]] = {}  # `_blocks_to_crane_s` parts per (stops, crane)
+        self._init_estimates()
         self._t_s = self.start_s
         self.epoch = 0  # counts the ops' events (states of tasks, carriers, cranes): a round's inputs changed
         self._memo: list[tuple[str, str, int, float | None]] | None = None  # the last round (`round_needed`)
@@ -350,10 +347,7 @@ class TerminalOps:
             raise ValueError(f"task {task_id}: docked twice at {point_id!r}")
         ts.docked_s = t
         if ts.leg_k == 0 and ts.raw_eta_s > 0.0:  # an empty run ends: its time against its ETA
-            self._runs_s.append((ts.raw_eta_s, t - ts.assigned_s))
-            del self._runs_s[:-TRAFFIC_WINDOW]
-            if len(self._runs_s) >= TRAFFIC_MIN_RUNS:
-                self._traffic_factor = sum(a for _, a in self._runs_s) / sum(e for e, _ in self._runs_s)
+            self._empty_run_ended(ts.raw_eta_s, t - ts.assigned_s)
         for jid in leg.job_ids:
             rec = self.jobs[jid]
             if leg.action == "pickup":
@@ -442,19 +436,6 @@ class TerminalOps:
     def _in_flight(self, c: QuayCrane) -> int:
         return sum(1 for j in c.queue if self.jobs[j].task_id)
 
-    def _ready_estimate_s(self, c: QuayCrane, t: float, n_ahead: int) -> float:
-        """When the crane will be ready for the move behind the first `n_ahead` of its queue [s]:
-        from its next ready time (not before now: a waiting crane is ready at the earliest now),
-        each move ahead starts when both the crane and its carrier are there (docked, or its
-        dispatch ETA at the crane, not before now; a move without a carrier yet: now) and the
-        next is ready a cycle later."""
-        ready = c.current_end_s + c.rest_s if c.current is not None else max(c.ready_s, t)
-        for jid in c.queue[:n_ahead]:
-            rec = self.jobs[jid]
-            arrive = c.docked.get(jid, max(rec.crane_eta_s, t) if not math.isnan(rec.crane_eta_s) else t)
-            ready = max(ready, arrive) + c.spec.cycle_s
-        return ready
-
     def _candidate(self, t: float, keys: dict[str, tuple[float, int] | None] | None = None
                    ) -> tuple[QuayCrane, float] | tuple[None, float]:
         """The crane whose next undispatched job is most urgent and that job's estimated ready
@@ -496,9 +477,6 @@ class TerminalOps:
                 out.append(nxt)
         return out
 
-    def _pd(self, a: str, b: str) -> float:
-        return 0.0 if a == b else float(self.point_distance_fn(a, b))
-
     def _legs(self, jobs: list[Job], carrier: str, distance_fn: DistanceFn) -> tuple[Leg, ...]:
         crane = jobs[0].crane_id
         ids = tuple(j.job_id for j in jobs)
@@ -522,99 +500,6 @@ class TerminalOps:
         if a.kind == "discharge":
             return (Leg(crane, "pickup", ids),) + tuple(Leg(p, "dropoff", js) for p, js in block_legs)
         return tuple(Leg(p, "pickup", js) for p, js in block_legs) + (Leg(crane, "dropoff", ids),)
-
-    def travel_s(self, d_m: float) -> float:
-        """[s] for an empty or loaded run of `d_m` metres (the fleet's `TravelTime`; 0 without)."""
-        return 0.0 if self.travel is None else float(self.travel(d_m))
-
-    @property
-    def traffic_factor(self) -> float:
-        """How much longer than their ETAs the fleet's last empty runs took: sum of actual over
-        sum of estimated times of the last `TRAFFIC_WINDOW` (1 before `TRAFFIC_MIN_RUNS`). The
-        ETAs leave out traffic (queues, yielding at junctions); the dispatcher scales them by it."""
-        return self._traffic_factor  # kept by `carrier_docked`, where a run ends
-
-    def revise_eta(self, t: float, task_id: str, arrive_in_s: float) -> None:
-        """The loop's estimate now: the task's carriers, driving, dock at its current leg's point
-        in `arrive_in_s` [s] (without traffic, like the dispatch ETAs: times `traffic_factor`).
-        Before the crane's leg, its jobs' ETA at the crane follows (a load still on its way to a
-        block: plus the block handovers and loaded runs left, `_blocks_to_crane_s`), and with it
-        the crane's ready estimate for the moves behind (`_ready_estimate_s`): a carrier late
-        for one move delays the next moves' dispatch instead of having them wait at the crane."""
-        ts = self.tasks[task_id]
-        leg = self.current_leg(task_id)
-        if leg is None or ts.status != "driving" or not math.isfinite(arrive_in_s):
-            return
-        crane_id = self.jobs[ts.task.job_ids[0]].job.crane_id  # a task's jobs share one crane
-        legs = ts.task.legs
-        k = ts.leg_k
-        arrive_in_s *= self.traffic_factor
-        if leg.point_id == crane_id:
-            eta_s = t + arrive_in_s
-        elif legs[-1].point_id == crane_id:  # a load: block legs still ahead of the crane
-            eta_s = t + arrive_in_s + self._blocks_to_crane_s([(lg.point_id, len(lg.job_ids)) for lg in legs[k:-1]], crane_id)
-        else:
-            return  # a discharge past its crane
-        for j in ts.task.job_ids:
-            self.jobs[j].crane_eta_s = eta_s
-
-    def _pickup_to_crane_s(self, jobs: list[Job]) -> float:
-        """[s] from docking at a task's first pick-up to docking at its crane: 0 for a discharge
-        (the crane is the pick-up); for a load the block handovers and the loaded runs between."""
-        if jobs[0].kind == "discharge":
-            return 0.0
-        boxes: dict[str, int] = {}  # block -> containers handed over there, in job order
-        for j in jobs:
-            boxes[j.block_id] = boxes.get(j.block_id, 0) + 1
-        return self._blocks_to_crane_s(list(boxes.items()), jobs[0].crane_id)
-
-    def _blocks_to_crane_s(self, stops: list[tuple[str, int]], crane_id: str) -> float:
-        """[s] from docking at the first of `stops` (block, containers handed over there; in the
-        order driven) to docking at the crane: the block handovers and the loaded runs between
-        (`point_time_s`, times `traffic_factor`)."""
-        key = (tuple(stops), crane_id, self.point_time_fn, self.point_distance_fn)
-        parts = self._to_crane.get(key)
-        if parts is None:  # the handovers and the runs do not change: kept per stops (revised every step)
-            route = [b for b, _n in stops] + [crane_id]
-            parts = self._to_crane[key] = (sum(self.blocks[b].handover_s * n for b, n in stops),
-                                           sum(self.point_time_s(a, b) for a, b in zip(route[:-1], route[1:])))
-        return parts[0] + self.traffic_factor * parts[1]
-
-    def point_time_s(self, a: str, b: str) -> float:
-        """[s] of the run from point a to point b: the loop's `point_time_fn` when it gives one,
-        else `travel_s` of `point_distance_fn`'s route (0 without either)."""
-        if a == b:
-            return 0.0
-        if self.point_time_fn is not None:
-            return float(self.point_time_fn(a, b))
-        return self.travel_s(self._pd(a, b)) if self.point_distance_fn is not None else 0.0
-
-    def free_in_s(self, t: float, carrier_id: str, arrive_in_s: float = 0.0) -> float:
-        """[s] until the carrier's task is over when it is on its last leg (a drop-off), given
-        that it docks there in `arrive_in_s` (0 when docked); inf when it has more legs or no
-        task. Blocks: the handover; cranes: the crane's estimated ready time for it, handling."""
-        tid = self._carrier_task.get(carrier_id)
-        if tid is None:
-            return math.inf
-        ts = self.tasks[tid]
-        if ts.leg_k != len(ts.task.legs) - 1:
-            return math.inf
-        leg = ts.task.legs[ts.leg_k]
-        arrive_in_s *= self.traffic_factor
-        if leg.point_id in self.blocks:
-            if ts.status == "handover":
-                return max(0.0, ts.handover_end_s - t)
-            # with a yard crane: not before it is free of the carriers served or docked before it
-            free_in = 0.0 if self.yard_service_s is None else self.yard[leg.point_id].free_s - t
-            return max(arrive_in_s, free_in) + self.blocks[leg.point_id].handover_s * len(leg.job_ids)
-        c = self.cranes[leg.point_id]
-        ends = [self.jobs[j].crane_done_s for j in leg.job_ids]
-        if c.current in leg.job_ids:
-            return max(0.0, c.current_end_s - t)
-        if all(not math.isnan(e) for e in ends):
-            return 0.0
-        ahead = min(c.queue.index(j) for j in leg.job_ids if j in c.queue)
-        return max(self._ready_estimate_s(c, t, ahead) - t, arrive_in_s) + c.spec.handling_s * len(leg.job_ids)
 
     def _round_batch(self, t: float, budget: int) -> tuple[list[tuple[QuayCrane, list[Job]]], list[Request]]:
         """The round's tasks in urgency order, strict priority: stop at the first one `budget`
