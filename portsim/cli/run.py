@@ -84,15 +84,13 @@ def _run_missions(args, config, net, scenario_id, out: Path) -> int:
 
 
 def _run_operations(args, config, net, scenario_id, out: Path) -> int:
-    from portsim.terminal.run import run_fleet, write_outputs
+    from portsim.terminal.run import run_fleets, write_outputs
 
     fleets = ("dual", "single") if args.fleet == "both" else (args.fleet,)
-    runs = {}
     with atomic_output_dir(out) as tmp:
-        for fleet in fleets:
-            sumo_dir = tmp / f"sumo_{fleet}"
-            with progress(config.duration_s, f"{scenario_id} {fleet} fleet (simulated s)", args.quiet, unit="s") as bar:
-                runs[fleet] = run_fleet(config.of_fleet(fleet), net, sumo_dir, gui=args.gui, progress=bar)
+        runs = run_fleets(config, net, tmp, fleets, gui=args.gui, parallel=not args.serial,
+                          progress=lambda fleet: progress(config.duration_s, f"{scenario_id} {fleet} fleet (simulated s)",
+                                                          args.quiet, unit="s"))
         comparison = write_outputs(tmp, runs, config, net, title=f"portsim run {scenario_id}")
         import pandas as pd
 
@@ -144,4 +142,6 @@ def add_parser(subparsers) -> None:
                    help="which fleet(s) to run on the job list [default: both]")
     p.add_argument("--quiet", action="store_true", help="no progress bar, no summary")
     p.add_argument("--gui", action="store_true", help="run the same through traci and sumo-gui")
+    p.add_argument("--serial", action="store_true", help="run the two fleets one after the other in this process "
+                                                         "[default: side by side in two processes; the same output]")
     p.set_defaults(func=cmd_run)

@@ -194,6 +194,7 @@ class Cosimulation:
         self._dist_cache: dict[tuple[str, float, str], float] = {}
         self._time_cache: dict[tuple[str, float, str, float, bool], float] = {}
         self._row_cache: dict[tuple, np.ndarray] = {}  # `dispatch_distances_m` rows
+        self._paths: dict[tuple[str, ...], tuple[RoutePath, np.ndarray]] = {}  # `_route_path`
         self.t_s = 0.0
 
     # ------------------------------------------------------------------ the director's view (DirectorHost)
@@ -262,9 +263,9 @@ class Cosimulation:
                 self._time_cache[key] = math.inf
             else:
                 edges = routed[0]
-                rp = route_path(self.net, edges, conflicts=self.conflicts, extend_m=20.0)
+                rp, bound = self._route_path(edges)
                 s_stop = rp.edge_start_s_m[len(edges) - 1] + to_pos_m
-                self._time_cache[key] = profile_time_s(rp.path.s_m, self._profile(rp, from_pos_m, s_stop, paired))
+                self._time_cache[key] = profile_time_s(rp.path.s_m, self._profile(rp, from_pos_m, s_stop, paired, bound))
         return self._time_cache[key]
 
     def drive_time_to_s(self, agv: int, edge_id: str, pos_m: float) -> float:
@@ -380,8 +381,22 @@ class Cosimulation:
         if routed is None:
             return None
         edges = routed[0]
-        rp = route_path(self.net, edges, conflicts=self.conflicts, extend_m=20.0)
+        rp = self._route_path(edges)[0]
         return rp, pos, rp.edge_start_s_m[len(edges) - 1] + stop_pos_m
+
+    def _route_path(self, edges) -> tuple[RoutePath, np.ndarray]:
+        """The reference path of a route and its envelope bound (`_bound`), built once per route:
+        the dispatcher prices about six trips per route it knows (49 routes for 283 prices in the
+        small fleet's first 10 s). Read-only arrays, shared by every trip on the route."""
+        key = tuple(edges)
+        hit = self._paths.get(key)
+        if hit is None:
+            rp = route_path(self.net, edges, conflicts=self.conflicts, extend_m=20.0)
+            bound = self._bound(rp)
+            for a in (*vars(rp.path).values(), bound):
+                a.setflags(write=False)
+            hit = self._paths[key] = (rp, bound)
+        return hit
 
     def _bound(self, rp: RoutePath) -> np.ndarray:
         """The envelope's static bound along the trip's path (`core.paths.speed_bound`)."""
@@ -390,7 +405,7 @@ class Cosimulation:
                            d.yaw_accel_radps2)
 
     def _profile(self, rp: RoutePath, s_start_m: float, s_stop_m: float, paired: bool,
-                 bound_mps: np.ndarray | None = None) -> np.ndarray:
+                 bound_mps: np.ndarray) -> np.ndarray:
         """The reference speed profile of a trip from rest at s_start to rest at s_stop (`drive`,
         and `drive_time_s` for the dispatcher) on the bound (`_bound`); a pair holds each bound
         until its follower is past."""
@@ -399,7 +414,7 @@ class Cosimulation:
                              d.decel_mps2, d.lateral_accel_mps2, speed_start_mps=0.0, s_start_m=s_start_m,
                              backend=self.cfg.fleet.backend, yaw_accel_radps2=d.yaw_accel_radps2,
                              trailing_m=self.cfg.fleet.spacing_m if paired else 0.0,
-                             bound_mps=self._bound(rp) if bound_mps is None else bound_mps)
+                             bound_mps=bound_mps)
 
     def drive(self, agv: int, point: HandoverPoint | None, stop_offset_m: float, t_s: float,
               edge_id: str | None = None, pos_m: float | None = None) -> bool:
@@ -411,7 +426,7 @@ class Cosimulation:
         if routed is None:
             return False
         rp, s_start, s_stop = routed
-        bound = self._bound(rp)  # computed once: the profile is built on it, and every command is capped by it
+        bound = self._route_path(rp.edges)[1]  # the profile is built on it, and every command is capped by it
         profile = self._profile(rp, s_start, s_stop, paired=self.fleet.follower_of(agv) is not None, bound_mps=bound)
         self.fleet.assign_path(agv, rp.path, profile, s_start, s_stop, bound)
         if not np.isnan(self.fault_stop_m[agv]):

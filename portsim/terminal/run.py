@@ -71,6 +71,33 @@ def run_fleet(config: TerminalConfig, net, sumo_dir: Path, gui: bool = False, pr
                             waits=director.waits_frame())
 
 
+def run_fleets(config: TerminalConfig, net, out_dir: Path, fleets, gui: bool = False, progress=None,
+               parallel: bool = True) -> dict[str, TerminalFleetRun]:
+    """`run_fleet` for each of `fleets` into `out_dir/sumo_<fleet>`. The fleets share nothing
+    (each its own SUMO, seed, job list and ops), so with `parallel` (two fleets, no GUI, fork
+    available) the last runs in a forked child beside the others, on the machine's second core:
+    the same bytes either way (tests/test_parallel_run.py). `progress(fleet)`: a context manager
+    giving that fleet's progress callback; the child's fleet shows none."""
+    from contextlib import nullcontext
+
+    from portsim.util import forked
+
+    bar = progress or (lambda fleet: nullcontext())
+    fleets = list(fleets)
+    child = None
+    if parallel and len(fleets) > 1 and not gui and forked.available():
+        last = fleets.pop()
+        child = forked.Forked(run_fleet, config.of_fleet(last), net, out_dir / f"sumo_{last}")
+    with child or nullcontext():
+        runs = {}
+        for fleet in fleets:
+            with bar(fleet) as cb:
+                runs[fleet] = run_fleet(config.of_fleet(fleet), net, out_dir / f"sumo_{fleet}", gui=gui, progress=cb)
+        if child is not None:
+            runs[last] = child.result()
+    return runs
+
+
 def fleet_kpis(run: TerminalFleetRun, config: TerminalConfig, net) -> dict:
     ops, t_end = run.ops, run.sim_time_s
     lane_lengths, lane_zone = network_lanes(net, str(config.net_file))
@@ -134,4 +161,4 @@ def write_outputs(out: Path, runs: dict[str, TerminalFleetRun], config: Terminal
     return comparison
 
 
-__all__ = ["run_fleet", "write_outputs", "TerminalFleetRun"]
+__all__ = ["run_fleet", "run_fleets", "write_outputs", "TerminalFleetRun"]
