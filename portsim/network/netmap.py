@@ -64,23 +64,58 @@ def plot_network(
     """Draw `net_file` to `out_png` and return its path. With `lane_values` ({lane_id: value})
     lanes are coloured by value (viridis, colour bar over `value_range`, default the values'
     own; values above it take the top colour); lanes without a value stay grey."""
+    return plot_networks(net_file, handover_points, [(out_png, lane_values, title)], value_label, buffers,
+                         value_range)[0]
+
+
+def plot_networks(net_file, handover_points, maps, value_label: str = "value", buffers: Iterable = (),
+                  value_range: tuple[float, float] | None = None) -> list[Path]:
+    """`plot_network` for each (out_png, lane_values, title) of `maps` (a run's fleets on one
+    scale). The network is drawn once: a later map whose values name the same lanes and need the
+    same colour-bar end as the one before is that figure with its lane colours and title
+    changed, the same pixels as drawn anew for a fraction of the cost (the lanes, junctions,
+    arrows and labels are most of a map's artists); any other map is drawn anew."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    out_png = Path(out_png)
-    out_png.parent.mkdir(parents=True, exist_ok=True)
-    fig, ax = plt.subplots(figsize=(12, 6), dpi=150)
-    draw_network(fig, ax, net_file, handover_points, lane_values, title, value_label, buffers, value_range)
-    fig.savefig(out_png, metadata=PNG_METADATA)
-    plt.close(fig)
-    return out_png
+    handover_points, buffers = list(handover_points), list(buffers)
+    written, fig, drawn = [], None, None  # drawn: (lane ids, colour-bar end) of the open figure
+    try:
+        for out_png, lane_values, title in maps:
+            out_png = Path(out_png)
+            out_png.parent.mkdir(parents=True, exist_ok=True)
+            if (drawn is not None and lane_values is not None and set(lane_values) == drawn[0]
+                    and _extend([lane_values[i] for i in lane_ids], value_range) == drawn[1]):
+                coll.set_array([float(lane_values[i]) for i in lane_ids])
+                ax.set_title(title if title is not None else Path(net_file).name)
+                fig.tight_layout()
+            else:
+                if fig is not None:
+                    plt.close(fig)
+                fig, ax = plt.subplots(figsize=(12, 6), dpi=150)
+                coll, lane_ids = draw_network(fig, ax, net_file, handover_points, lane_values, title, value_label,
+                                              buffers, value_range, lanes_out=True)
+                drawn = None if coll is None or value_range is None else \
+                    (set(lane_values), _extend([lane_values[i] for i in lane_ids], value_range))
+            fig.savefig(out_png, metadata=PNG_METADATA)
+            written.append(out_png)
+    finally:
+        if fig is not None:
+            plt.close(fig)
+    return written
+
+
+def _extend(values, value_range) -> str:
+    """The colour bar's end: an arrow when a drawn value lies above the scale."""
+    return "max" if value_range is not None and max(float(v) for v in values) > value_range[1] else "neither"
 
 
 def draw_network(fig, ax, net_file, handover_points=(), lane_values=None, title=None, value_label="value", buffers=(),
-                 value_range=None):
-    """`plot_network` onto `ax`; returns the station labels (matplotlib Text) it placed."""
+                 value_range=None, lanes_out=False):
+    """`plot_network` onto `ax`; returns the station labels (matplotlib Text) it placed, or with
+    `lanes_out` the coloured lanes' collection (None without values) and their lane ids in its order."""
     from matplotlib.collections import PatchCollection
     from matplotlib.patches import Polygon
 
@@ -95,7 +130,7 @@ def draw_network(fig, ax, net_file, handover_points=(), lane_values=None, title=
 
     xs: list[float] = []
     ys: list[float] = []
-    lane_patches, lane_colours_val = [], []
+    lane_patches = []
     plain_patches = []
     arrows = []
     for edge in net.getEdges(withInternal=True):
@@ -108,20 +143,20 @@ def draw_network(fig, ax, net_file, handover_points=(), lane_values=None, title=
             ys += [y for _, y in poly]
             patch = Polygon(poly, closed=True)
             if lane_values is not None and lane.getID() in lane_values:
-                lane_patches.append(patch)
-                lane_colours_val.append(float(lane_values[lane.getID()]))
+                lane_patches.append((lane.getID(), patch))
             else:
                 plain_patches.append(patch)
             if not edge.isSpecial() and lane.getLength() > 20.0:
                 arrows.append(shape)
     ax.add_collection(PatchCollection(plain_patches, facecolor="0.85", edgecolor="0.4", linewidth=0.3, zorder=2))
+    coll = None
     if lane_patches:
-        coll = PatchCollection(lane_patches, cmap="viridis", edgecolor="0.3", linewidth=0.3, zorder=3)
-        coll.set_array(lane_colours_val)
+        coll = PatchCollection([p for _, p in lane_patches], cmap="viridis", edgecolor="0.3", linewidth=0.3, zorder=3)
+        coll.set_array([float(lane_values[lane_id]) for lane_id, _ in lane_patches])
         extend = "neither"
         if value_range is not None:
             coll.set_clim(*value_range)
-            extend = "max" if max(lane_colours_val) > value_range[1] else "neither"
+            extend = _extend([lane_values[lane_id] for lane_id, _ in lane_patches], value_range)
         ax.add_collection(coll)
         fig.colorbar(coll, ax=ax, label=value_label, shrink=0.8, extend=extend)
 
@@ -177,4 +212,4 @@ def draw_network(fig, ax, net_file, handover_points=(), lane_values=None, title=
     ax.legend(loc="upper right", fontsize=7)
     ax.set_title(title if title is not None else Path(net_file).name)
     fig.tight_layout()
-    return labels
+    return (coll, [lane_id for lane_id, _ in lane_patches]) if lanes_out else labels

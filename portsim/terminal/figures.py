@@ -141,7 +141,7 @@ def waits_map(out_png: Path, runs, config) -> None:
 
 def terminal_figures(out_dir: Path, runs, config, net, comparison) -> list[Path]:
     """Every figure of a run into `out_dir`; returns their paths (the report shows them)."""
-    from portsim.network.netmap import plot_network
+    from portsim.network.netmap import plot_networks
     from portsim.network.zones import network_lanes
     from portsim.terminal.kpis import mean_lane_occupancy
 
@@ -157,9 +157,8 @@ def terminal_figures(out_dir: Path, runs, config, net, comparison) -> list[Path]
         written.append(out_dir / "waits_map.png")
     means = {fleet: mean_lane_occupancy(run.lanes) for fleet, run in runs.items()}
     scale = map_value_range(means, network_lanes(net)[0])
-    for fleet in runs:
-        plot_network(config.net_file, list(config.points.values()), out_dir / f"occupancy_map_{fleet}.png",
-                     lane_values=means[fleet], title=f"mean lane occupancy, {FLEET_NAMES[fleet]} (one scale for both fleets)",
-                     value_label="mean occupied m / lane m", value_range=scale)
-        written.append(out_dir / f"occupancy_map_{fleet}.png")
+    maps = [(out_dir / f"occupancy_map_{fleet}.png", means[fleet],
+             f"mean lane occupancy, {FLEET_NAMES[fleet]} (one scale for both fleets)") for fleet in runs]
+    written += plot_networks(config.net_file, list(config.points.values()), maps, value_label="mean occupied m / lane m",
+                             value_range=scale)
     return written
