@@ -93,3 +93,26 @@ def test_sweep_x_ticks_are_the_fleet_sizes_and_the_label_reads():
     loop = load_sweep(ROOT / "tests" / "fixtures" / "sweeps" / "loop_sizes.toml")  # tied, no x_label
     assert ticks_of(loop) == [1, 2]
     assert x_label(loop) == "single 15 m AGVs (with small AGVs)" and key_label("workload.n_jobs") == "jobs"
+
+
+@pytest.mark.parametrize("top", [0.5, 2.0])  # 2.0: the second map has a lane above the scale, its colour bar an arrow
+def test_maps_drawn_once_equal_maps_drawn_anew(tmp_path, top):
+    """`plot_networks` draws the network once and re-colours it for the next fleet: each PNG is
+    byte for byte the one `plot_network` draws alone, on generated lane values."""
+    import numpy as np
+
+    from portsim.network.net import load_net
+    from portsim.network.netmap import plot_network, plot_networks
+
+    net_file = net_file_of(TERMINAL_A)
+    points = load_handover_points(TERMINAL_A)
+    lanes = [lane.getID() for edge in load_net(net_file).getEdges(withInternal=True) for lane in edge.getLanes()]
+    rng = np.random.default_rng(7)
+    values = [dict(zip(lanes, rng.uniform(0.0, 1.0, len(lanes)))), dict(zip(lanes, rng.uniform(0.0, top, len(lanes))))]
+    maps = [(tmp_path / f"series_{k}.png", v, f"fleet {k}") for k, v in enumerate(values)]
+    plot_networks(net_file, points, maps, value_label="share", value_range=(0.0, 1.0))
+    for k, v in enumerate(values):
+        alone = plot_network(net_file, points, tmp_path / f"alone_{k}.png", lane_values=v, title=f"fleet {k}",
+                             value_label="share", value_range=(0.0, 1.0))
+        assert (tmp_path / f"series_{k}.png").read_bytes() == alone.read_bytes(), k
+    assert maps[0][0].read_bytes() != maps[1][0].read_bytes()  # the colours did change
