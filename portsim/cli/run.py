@@ -91,7 +91,7 @@ def _run_operations(args, config, net, scenario_id, out: Path) -> int:
         runs = run_fleets(config, net, tmp, fleets, gui=args.gui, parallel=not args.serial,
                           progress=lambda fleet: progress(config.duration_s, f"{scenario_id} {fleet} fleet (simulated s)",
                                                           args.quiet, unit="s"))
-        comparison = write_outputs(tmp, runs, config, net, title=f"portsim run {scenario_id}")
+        comparison = write_outputs(tmp, runs, config, net, title=f"portsim run {scenario_id}", parallel=not args.serial)
         import pandas as pd
 
         write_csv(pd.concat([r.ops.carrier_frame(r.sim_time_s).assign(fleet=f)[["fleet", "carrier_id", "state", "start_s", "end_s"]]
@@ -142,6 +142,7 @@ def add_parser(subparsers) -> None:
                    help="which fleet(s) to run on the job list [default: both]")
     p.add_argument("--quiet", action="store_true", help="no progress bar, no summary")
     p.add_argument("--gui", action="store_true", help="run the same through traci and sumo-gui")
-    p.add_argument("--serial", action="store_true", help="run the two fleets one after the other in this process "
-                                                         "[default: side by side in two processes; the same output]")
+    p.add_argument("--serial", action="store_true", help="everything in this process, the fleets one after the other "
+                                                         "[default: the second fleet and half the figures in a second "
+                                                         "process; the same output]")
     p.set_defaults(func=cmd_run)

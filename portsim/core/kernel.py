@@ -1117,3 +1117,13 @@ def speed_profile_passes(v, s, ds, i_start, i_stop, s_stop, accel, decel):
         if c < m:
             m = c
         v[i] = m
+
+
+def load_target() -> None:
+    """numba's CPU target (its typing and lowering registries), which a process loads at its first
+    compiled call (about 0.5 s of CPU), loaded now by the profile passes on two samples, typed as
+    a run calls them (a route's read-only arc lengths): a process forked after this inherits it
+    (`terminal.run.run_fleets`)."""
+    v, s = np.zeros(2), np.array([0.0, 1.0])
+    s.setflags(write=False)
+    speed_profile_passes(v, s, np.diff(s), 0, 1, 1.0, 1.0, 1.0)

@@ -141,17 +141,28 @@ def waits_map(out_png: Path, runs, config) -> None:
 
 def terminal_figures(out_dir: Path, runs, config, net, comparison) -> list[Path]:
     """Every figure of a run into `out_dir`; returns their paths (the report shows them)."""
-    from portsim.network.netmap import plot_networks
-    from portsim.network.zones import network_lanes
-    from portsim.terminal.kpis import mean_lane_occupancy
+    return comparison_figures(out_dir, runs, net, comparison) + run_figures(out_dir, runs, config, net)
 
+
+def comparison_figures(out_dir: Path, runs, net, comparison) -> list[Path]:
+    """The KPI bars (from the comparison, when both fleets ran) and occupancy over time."""
     written = []
     if comparison is not None:
         kpi_bars(out_dir / "kpi_bars.png", comparison)
         written.append(out_dir / "kpi_bars.png")
     occupancy_over_time(out_dir / "occupancy_by_zone.png", runs, net)
+    return written + [out_dir / "occupancy_by_zone.png"]
+
+
+def run_figures(out_dir: Path, runs, config, net) -> list[Path]:
+    """The figures that read the runs alone, not their KPIs: docking errors, the waits map and
+    the occupancy maps (so they can be drawn while the KPIs are computed, `terminal.run`)."""
+    from portsim.network.netmap import plot_networks
+    from portsim.network.zones import network_lanes
+    from portsim.terminal.kpis import mean_lane_occupancy
+
     docking_histograms(out_dir / "docking_errors.png", runs)
-    written += [out_dir / "occupancy_by_zone.png", out_dir / "docking_errors.png"]
+    written = [out_dir / "docking_errors.png"]
     if all(run.waits is not None for run in runs.values()):
         waits_map(out_dir / "waits_map.png", runs, config)
         written.append(out_dir / "waits_map.png")
@@ -159,6 +170,5 @@ def terminal_figures(out_dir: Path, runs, config, net, comparison) -> list[Path]
     scale = map_value_range(means, network_lanes(net)[0])
     maps = [(out_dir / f"occupancy_map_{fleet}.png", means[fleet],
              f"mean lane occupancy, {FLEET_NAMES[fleet]} (one scale for both fleets)") for fleet in runs]
-    written += plot_networks(config.net_file, list(config.points.values()), maps, value_label="mean occupied m / lane m",
-                             value_range=scale)
-    return written
+    return written + plot_networks(config.net_file, list(config.points.values()), maps,
+                                   value_label="mean occupied m / lane m", value_range=scale)

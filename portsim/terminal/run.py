@@ -86,6 +86,7 @@ def run_fleets(config: TerminalConfig, net, out_dir: Path, fleets, gui: bool = F
     fleets = list(fleets)
     child = None
     if parallel and len(fleets) > 1 and not gui and forked.available():
+        _load_before_fork(config)
         last = fleets.pop()
         child = forked.Forked(run_fleet, config.of_fleet(last), net, out_dir / f"sumo_{last}")
     with child or nullcontext():
@@ -96,6 +97,18 @@ def run_fleets(config: TerminalConfig, net, out_dir: Path, fleets, gui: bool = F
         if child is not None:
             runs[last] = child.result()
     return runs
+
+
+def _load_before_fork(config: TerminalConfig) -> None:
+    """What a fleet's run loads at its start, loaded once here so that a forked child inherits it
+    instead of loading it again: numba's target and the assignment's scipy.optimize (about 0.5
+    and 0.3 s of CPU per process)."""
+    import scipy.optimize  # noqa: F401  (terminal.dispatch imports it at its first round)
+
+    if config.fleet.backend == "kernel":
+        from portsim.core import kernel
+
+        kernel.load_target()
 
 
 def fleet_kpis(run: TerminalFleetRun, config: TerminalConfig, net) -> dict:
@@ -120,40 +133,47 @@ def _with_fleet(frame: pd.DataFrame, fleet: str) -> pd.DataFrame:
 
 
 def write_outputs(out: Path, runs: dict[str, TerminalFleetRun], config: TerminalConfig, net,
-                  title: str = "portsim run") -> pd.DataFrame | None:
-    """CSV logs, kpis.json, comparison.csv (both fleets), figures and report.html into `out`."""
+                  title: str = "portsim run", parallel: bool = True) -> pd.DataFrame | None:
+    """CSV logs, kpis.json, comparison.csv (both fleets), figures and report.html into `out`.
+    With `parallel` (and fork) the figures that read the runs alone are drawn in a forked child
+    while this process computes the KPIs, writes the tables and draws the rest: the same files."""
+    from contextlib import nullcontext
+
+    from portsim.terminal import figures as run_figures
     from portsim.terminal.kpis import kpis_json
+    from portsim.terminal.report import run_report_html
+    from portsim.util import forked
     from portsim.util.environment import ENVIRONMENT_KEY, environment
 
-    for run in runs.values():
-        run.kpis = fleet_kpis(run, config, net)
-    order = [f for f in FLEETS if f in runs]
-    write_csv(pd.concat([_with_fleet(runs[f].ops.jobs_frame(), f) for f in order], ignore_index=True), out / "jobs.csv")
-    write_csv(pd.concat([_with_fleet(runs[f].dockings, f) for f in order], ignore_index=True), out / "dockings.csv")
-    write_csv(pd.concat([_with_fleet(runs[f].lanes, f) for f in order], ignore_index=True), out / "lanes.csv")
-    write_csv(pd.concat([_with_fleet(runs[f].collisions, f) for f in order], ignore_index=True), out / "collisions.csv")
-    write_csv(pd.concat([_with_fleet(runs[f].emergency_stops, f) for f in order], ignore_index=True),
-              out / "emergency_stops.csv")
-    write_csv(pd.concat([_with_fleet(runs[f].faults, f) for f in order], ignore_index=True), out / "faults.csv")
-    write_csv(pd.concat([runs[f].waits for f in order], ignore_index=True), out / "waits.csv")
-    if "dual" in runs:
-        write_csv(runs["dual"].formations, out / "formations.csv")
-    note = (f"fleet sizes: {config.n_single_agvs} single 15 m AGVs against {config.n_small_agvs} small AGVs"
-            + (" (equal carrying capacity: N against 2N)" if config.n_small_agvs == 2 * config.n_single_agvs else ""))
-    kp = {"note": note, "workload": config.workload.source, "jobs": len(config.workload.jobs),
-          "duration_s": config.duration_s, **{f: runs[f].kpis for f in order},
-          ENVIRONMENT_KEY: environment()}  # the machine and versions: compare runs without it (docs/reproducibility.md)
-    (out / "kpis.json").write_text(kpis_json(kp))
-    comparison = None
-    if len(order) == 2:
-        comparison = comparison_frame(runs["dual"].kpis, runs["single"].kpis)
-        write_csv(comparison, out / "comparison.csv")
-    from portsim.terminal.figures import terminal_figures
-
-    from portsim.terminal.report import run_report_html
-
     (out / "figures").mkdir(exist_ok=True)
-    figures = terminal_figures(out / "figures", runs, config, net, comparison)
+    child = (forked.Forked(run_figures.run_figures, out / "figures", runs, config, net)
+             if parallel and forked.available() else None)
+    with child or nullcontext():
+        for run in runs.values():
+            run.kpis = fleet_kpis(run, config, net)
+        order = [f for f in FLEETS if f in runs]
+        write_csv(pd.concat([_with_fleet(runs[f].ops.jobs_frame(), f) for f in order], ignore_index=True), out / "jobs.csv")
+        write_csv(pd.concat([_with_fleet(runs[f].dockings, f) for f in order], ignore_index=True), out / "dockings.csv")
+        write_csv(pd.concat([_with_fleet(runs[f].lanes, f) for f in order], ignore_index=True), out / "lanes.csv")
+        write_csv(pd.concat([_with_fleet(runs[f].collisions, f) for f in order], ignore_index=True), out / "collisions.csv")
+        write_csv(pd.concat([_with_fleet(runs[f].emergency_stops, f) for f in order], ignore_index=True),
+                  out / "emergency_stops.csv")
+        write_csv(pd.concat([_with_fleet(runs[f].faults, f) for f in order], ignore_index=True), out / "faults.csv")
+        write_csv(pd.concat([runs[f].waits for f in order], ignore_index=True), out / "waits.csv")
+        if "dual" in runs:
+            write_csv(runs["dual"].formations, out / "formations.csv")
+        note = (f"fleet sizes: {config.n_single_agvs} single 15 m AGVs against {config.n_small_agvs} small AGVs"
+                + (" (equal carrying capacity: N against 2N)" if config.n_small_agvs == 2 * config.n_single_agvs else ""))
+        kp = {"note": note, "workload": config.workload.source, "jobs": len(config.workload.jobs),
+              "duration_s": config.duration_s, **{f: runs[f].kpis for f in order},
+              ENVIRONMENT_KEY: environment()}  # the machine and versions: compare runs without it (docs/reproducibility.md)
+        (out / "kpis.json").write_text(kpis_json(kp))
+        comparison = None
+        if len(order) == 2:
+            comparison = comparison_frame(runs["dual"].kpis, runs["single"].kpis)
+            write_csv(comparison, out / "comparison.csv")
+        figures = run_figures.comparison_figures(out / "figures", runs, net, comparison)
+        figures += child.result() if child is not None else run_figures.run_figures(out / "figures", runs, config, net)
     about = (f"{note}; {len(config.workload.jobs)} jobs ({config.workload.source}), {config.duration_s:g} s simulated, "
              f"seed {config.seed}.")
     (out / "report.html").write_text(run_report_html(title, about, {f: runs[f].kpis for f in order}, config.cost,
