@@ -2,9 +2,11 @@
 `python -m portsim --help`, wall clock and the child's CPU (user + sys, `RUSAGE_CHILDREN`, which
 counts a forked child of the run too), each command in a fresh process, `--runs` times; with
 `--against CHECKOUT` the same commands from that checkout (PYTHONPATH) alternated with this one's,
-so both see the same load. One warm-up run per checkout first (numba's cache, the OS's file cache).
+so both see the same load; with `--serial-too` this checkout's run with `--serial` as well (the
+fleets and figures in one process). One warm-up run of each first (numba's cache, the OS's file
+cache).
 
-    python bench/bench_startup.py [--runs 5] [--against /path/to/other/checkout] [--duration 10]
+    python bench/bench_startup.py [--runs 5] [--against /path/to/other/checkout] [--serial-too] [--duration 10]
 
 Timings only, no assertions: on a shared machine the wall clock holds other sessions' work; the
 load average is printed before and after.
@@ -40,14 +42,15 @@ def main() -> None:
     ap.add_argument("--runs", type=int, default=5)
     ap.add_argument("--duration", type=float, default=10.0, help="simulated seconds of the run")
     ap.add_argument("--against", type=Path, help="another checkout, run alternately with this one")
-    ap.add_argument("--extra", nargs="*", default=[], help="further arguments to this checkout's run (e.g. --serial)")
+    ap.add_argument("--serial-too", action="store_true", help="this checkout's run with --serial as well")
     args = ap.parse_args()
-    checkouts = {"this": HERE} | ({"other": args.against.resolve()} if args.against else {})
+    checkouts = {"this": HERE} | ({"serial": HERE} if args.serial_too else {}) | \
+        ({"other": args.against.resolve()} if args.against else {})
     results = {(name, what): [] for name in checkouts for what in ("run", "help")}
     print(f"load average at the start {os.getloadavg()[0]:.1f}")
     with tempfile.TemporaryDirectory() as tmp:
         def run_cmd(name):
-            extra = args.extra if name == "this" else []
+            extra = ["--serial"] if name == "serial" else []
             return [sys.executable, "-m", "portsim", "run", "terminal_a", "--duration", f"{args.duration:g}",
                     "--out", str(Path(tmp) / name), "--quiet", *extra]
 
@@ -56,8 +59,11 @@ def main() -> None:
         for _ in range(args.runs):
             for name, checkout in checkouts.items():
                 results[(name, "run")].append(timed(run_cmd(name), checkout))
-                results[(name, "help")].append(timed([sys.executable, "-m", "portsim", "--help"], checkout))
+                if name != "serial":
+                    results[(name, "help")].append(timed([sys.executable, "-m", "portsim", "--help"], checkout))
     for (name, what), rows in results.items():
+        if not rows:
+            continue
         walls, cpus = [w for w, _ in rows], [c for _, c in rows]
         print(f"{name:5s} {checkouts[name]}  {what:4s} wall median {statistics.median(walls):5.2f} s "
               f"({', '.join(f'{w:.2f}' for w in walls)}), CPU median {statistics.median(cpus):5.2f} s "

@@ -69,12 +69,13 @@ def plot_network(
 
 
 def plot_networks(net_file, handover_points, maps, value_label: str = "value", buffers: Iterable = (),
-                  value_range: tuple[float, float] | None = None) -> list[Path]:
+                  value_range: tuple[float, float] | None = None, net=None) -> list[Path]:
     """`plot_network` for each (out_png, lane_values, title) of `maps` (a run's fleets on one
     scale). The network is drawn once: a later map whose values name the same lanes and need the
     same colour-bar end as the one before is that figure with its lane colours and title
     changed, the same pixels as drawn anew for a fraction of the cost (the lanes, junctions,
-    arrows and labels are most of a map's artists); any other map is drawn anew."""
+    arrows and labels are most of a map's artists); any other map is drawn anew. `net`: the
+    sumolib net of `net_file` when the caller has it loaded already."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -96,7 +97,7 @@ def plot_networks(net_file, handover_points, maps, value_label: str = "value", b
                     plt.close(fig)
                 fig, ax = plt.subplots(figsize=(12, 6), dpi=150)
                 coll, lane_ids = draw_network(fig, ax, net_file, handover_points, lane_values, title, value_label,
-                                              buffers, value_range, lanes_out=True)
+                                              buffers, value_range, lanes_out=True, net=net)
                 drawn = None if coll is None or value_range is None else \
                     (set(lane_values), _extend([lane_values[i] for i in lane_ids], value_range))
             fig.savefig(out_png, metadata=PNG_METADATA)
@@ -113,14 +114,15 @@ def _extend(values, value_range) -> str:
 
 
 def draw_network(fig, ax, net_file, handover_points=(), lane_values=None, title=None, value_label="value", buffers=(),
-                 value_range=None, lanes_out=False):
+                 value_range=None, lanes_out=False, net=None):
     """`plot_network` onto `ax`; returns the station labels (matplotlib Text) it placed, or with
-    `lanes_out` the coloured lanes' collection (None without values) and their lane ids in its order."""
+    `lanes_out` the coloured lanes' collection (None without values) and their lane ids in its order.
+    `net`: `net_file` loaded (`load_net`), when the caller has it."""
     from matplotlib.collections import PatchCollection
     from matplotlib.patches import Polygon
 
     handover_points = list(handover_points)  # drawn, then read again for the legend
-    net = load_net(net_file)
+    net = load_net(net_file) if net is None else net
     junction_patches = []
     for node in net.getNodes():
         shape = node.getShape()

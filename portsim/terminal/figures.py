@@ -100,16 +100,13 @@ def place_xy(net, points, place: str, place_id: str) -> tuple[float, float]:
     return geomhelper.positionAtShapeOffset(shape, geomhelper.polyLength(shape) / 2.0)[:2]
 
 
-def waits_map(out_png: Path, runs, config) -> None:
+def waits_map(out_png: Path, runs, config, net) -> None:
     """One panel per fleet: the terminal's lanes, and a dot per place where its AGVs stood or
     crawled (waits.csv, every cause but idle and the handover itself), coloured and sized by the
     seconds lost there on one colour scale for both fleets."""
     from matplotlib.collections import LineCollection
     from matplotlib.colors import Normalize
 
-    from portsim.network.net import load_net
-
-    net = load_net(config.net_file)
     per_fleet = {}
     for fleet, run in runs.items():
         w = run.waits[~run.waits.cause.isin(LOST_CAUSES_EXCLUDED)]
@@ -164,11 +161,11 @@ def run_figures(out_dir: Path, runs, config, net) -> list[Path]:
     docking_histograms(out_dir / "docking_errors.png", runs)
     written = [out_dir / "docking_errors.png"]
     if all(run.waits is not None for run in runs.values()):
-        waits_map(out_dir / "waits_map.png", runs, config)
+        waits_map(out_dir / "waits_map.png", runs, config, net)
         written.append(out_dir / "waits_map.png")
     means = {fleet: mean_lane_occupancy(run.lanes) for fleet, run in runs.items()}
     scale = map_value_range(means, network_lanes(net)[0])
     maps = [(out_dir / f"occupancy_map_{fleet}.png", means[fleet],
              f"mean lane occupancy, {FLEET_NAMES[fleet]} (one scale for both fleets)") for fleet in runs]
     return written + plot_networks(config.net_file, list(config.points.values()), maps,
-                                   value_label="mean occupied m / lane m", value_range=scale)
+                                   value_label="mean occupied m / lane m", value_range=scale, net=net)
