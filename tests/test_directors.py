@@ -176,3 +176,49 @@ def test_drive_time_is_when_a_lone_agv_docks(start, target):
     eta = sim.drive_time_s(*start, p.edge_id, p.pos_m)
     docked = sim.run().dockings.time_s.iloc[0]
     assert abs(docked - eta) <= 3.0
+
+
+def test_drive_times_on_kept_route_paths_equal_paths_built_anew():
+    """`Cosimulation._route_path` builds a route's path and bound once: every drive time priced on
+    it, from generated stops along terminal_a's handover points, is the one a path built anew for
+    that trip gives, bit for bit; the kept arrays are read-only (no trip can bend another's)."""
+    import numpy as np
+
+    from portsim.core.paths import profile_time_s, speed_bound, speed_profile
+    from portsim.cosim.loop import ROUTE_MIN_AHEAD_M
+    from portsim.network.routes import route_path
+    from portsim.terminal.scenario import resolve_scenario
+
+    config, net, _ = load_terminal_scenario(resolve_scenario("terminal_a"))
+    c = config.of_fleet("dual")
+    sim = Cosimulation(c, net, FakeBridge())
+    d, limits = c.driving, c.fleet.limits
+    v_max = min(d.cruise_speed_mps, limits.speed_max_mps)
+    rng = np.random.default_rng(3)
+    points = sorted(c.points.values(), key=lambda p: p.point_id)
+    priced = 0
+    for k in range(60):
+        a, b = rng.choice(len(points), 2, replace=False)
+        start, end = points[a], points[b]
+        from_pos = start.pos_m + float(rng.uniform(-3.0, 3.0))  # a few metres around the point: other trips, same route
+        paired = bool(k % 2)
+        t = sim.drive_time_s(start.edge_id, from_pos, end.edge_id, end.pos_m, paired=paired)
+        routed = sim.router.route(start.edge_id, from_pos, end.edge_id, end.pos_m, min_ahead_m=ROUTE_MIN_AHEAD_M)
+        if routed is None:
+            assert t == np.inf
+            continue
+        rp = route_path(net, routed[0], conflicts=sim.conflicts, extend_m=20.0)
+        s_stop = rp.edge_start_s_m[len(routed[0]) - 1] + end.pos_m
+        v = speed_profile(rp.path, s_stop, v_max, d.accel_mps2, d.decel_mps2, d.lateral_accel_mps2, s_start_m=from_pos,
+                          backend=c.fleet.backend, yaw_accel_radps2=d.yaw_accel_radps2,
+                          trailing_m=c.fleet.spacing_m if paired else 0.0,
+                          bound_mps=speed_bound(rp.path, v_max, d.lateral_accel_mps2, d.yaw_accel_radps2))
+        assert t == profile_time_s(rp.path.s_m, v), (start.point_id, end.point_id, from_pos)
+        priced += 1
+    kept = list(sim._paths.values())
+    assert priced > 40 and len(kept) < priced  # routes were shared between the priced trips
+    rp, bound = kept[0]
+    with pytest.raises(ValueError, match="read-only"):
+        rp.path.x_m[0] = 0.0
+    with pytest.raises(ValueError, match="read-only"):
+        bound[0] = 0.0
