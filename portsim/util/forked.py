@@ -14,6 +14,7 @@ from __future__ import annotations
 import io
 import os
 import pickle
+import signal
 import traceback
 from typing import Any, Callable
 
@@ -66,11 +67,17 @@ def _child(conn, fn, args) -> None:
         value = ("ok", fn(*args))
     except BaseException as exc:  # every way out goes back to the parent, KeyboardInterrupt included
         value = ("error", exc)
+    for signum in (signal.SIGINT, signal.SIGTERM):  # nothing left to unwind: a signal now just ends the child
+        signal.signal(signum, signal.SIG_DFL)
     try:
-        conn.send_bytes(_dumps(value))
+        data = _dumps(value)
     except Exception:  # an unpicklable result or exception: the parent gets ChildFailed
         traceback.print_exc()
         os._exit(1)
+    try:
+        conn.send_bytes(data)
+    except OSError:  # the parent stopped listening (it is unwinding, and ends this child): nothing to tell
+        pass
     conn.close()
 
 
