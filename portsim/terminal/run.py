@@ -139,14 +139,14 @@ def write_outputs(out: Path, runs: dict[str, TerminalFleetRun], config: Terminal
     while this process computes the KPIs, writes the tables and draws the rest: the same files."""
     from contextlib import nullcontext
 
-    from portsim.terminal import figures as run_figures
+    from portsim.terminal import figures as figs
     from portsim.terminal.kpis import kpis_json
     from portsim.terminal.report import run_report_html
     from portsim.util import forked
     from portsim.util.environment import ENVIRONMENT_KEY, environment
 
     (out / "figures").mkdir(exist_ok=True)
-    child = (forked.Forked(run_figures.run_figures, out / "figures", runs, config, net)
+    child = (forked.Forked(figs.run_figures, out / "figures", runs, config, net)
              if parallel and forked.available() else None)
     with child or nullcontext():
         for run in runs.values():
@@ -172,8 +172,10 @@ def write_outputs(out: Path, runs: dict[str, TerminalFleetRun], config: Terminal
         if len(order) == 2:
             comparison = comparison_frame(runs["dual"].kpis, runs["single"].kpis)
             write_csv(comparison, out / "comparison.csv")
-        figures = run_figures.comparison_figures(out / "figures", runs, net, comparison)
-        figures += child.result() if child is not None else run_figures.run_figures(out / "figures", runs, config, net)
+        if child is None:
+            figures = figs.terminal_figures(out / "figures", runs, config, net, comparison)
+        else:
+            figures = figs.comparison_figures(out / "figures", runs, net, comparison) + child.result()
     about = (f"{note}; {len(config.workload.jobs)} jobs ({config.workload.source}), {config.duration_s:g} s simulated, "
              f"seed {config.seed}.")
     (out / "report.html").write_text(run_report_html(title, about, {f: runs[f].kpis for f in order}, config.cost,
