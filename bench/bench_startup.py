@@ -2,8 +2,9 @@
 `python -m portsim --help`, wall clock and the child's CPU (user + sys, `RUSAGE_CHILDREN`, which
 counts a forked child of the run too), each command in a fresh process, `--runs` times; with
 `--against CHECKOUT` the same commands from that checkout (PYTHONPATH) alternated with this one's,
-so both see the same load; with `--serial-too` this checkout's run with `--serial` as well (the
-fleets and figures in one process). One warm-up run of each first (numba's cache, the OS's file
+so both see the same load; each run with `--processes 2` (the second fleet and half the figures
+in a second process), with `--serial-too` also with `--processes 1` (all in one process; the
+other checkout's runs take its own default). One warm-up run of each first (numba's cache, the OS's file
 cache).
 
     python bench/bench_startup.py [--runs 5] [--against /path/to/other/checkout] [--serial-too] [--duration 10]
@@ -42,7 +43,7 @@ def main() -> None:
     ap.add_argument("--runs", type=int, default=5)
     ap.add_argument("--duration", type=float, default=10.0, help="simulated seconds of the run")
     ap.add_argument("--against", type=Path, help="another checkout, run alternately with this one")
-    ap.add_argument("--serial-too", action="store_true", help="this checkout's run with --serial as well")
+    ap.add_argument("--serial-too", action="store_true", help="this checkout's run with --processes 1 as well")
     args = ap.parse_args()
     checkouts = {"this": HERE} | ({"serial": HERE} if args.serial_too else {}) | \
         ({"other": args.against.resolve()} if args.against else {})
@@ -50,7 +51,7 @@ def main() -> None:
     print(f"load average at the start {os.getloadavg()[0]:.1f}")
     with tempfile.TemporaryDirectory() as tmp:
         def run_cmd(name):
-            extra = ["--serial"] if name == "serial" else []
+            extra = {"this": ["--processes", "2"], "serial": ["--processes", "1"]}.get(name, [])
             return [sys.executable, "-m", "portsim", "run", "terminal_a", "--duration", f"{args.duration:g}",
                     "--out", str(Path(tmp) / name), "--quiet", *extra]
 

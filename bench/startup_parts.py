@@ -6,6 +6,8 @@ counts other sessions' work; the CPU clocks hardly do.
 
     python bench/startup_parts.py [--duration 10] [--serial]
 
+Side by side is `--processes 2`; `--serial` is `--processes 1`.
+
 The same calls as `portsim.cli.run` (run_fleets, write_outputs), in this process; imports are
 timed from the interpreter's start (`time.process_time`). Timings only, no assertions.
 """
@@ -27,7 +29,7 @@ CHILDREN: list[tuple[str, float, float]] = []  # (child's function, its CPU, thi
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--duration", type=float, default=10.0)
-    ap.add_argument("--serial", action="store_true", help="everything in this process (portsim run --serial)")
+    ap.add_argument("--serial", action="store_true", help="everything in this process (portsim run --processes 1)")
     args = ap.parse_args()
     c = time.process_time()
     PARTS.append(("interpreter start-up, argparse", c))  # process_time counts from the process start

@@ -1,5 +1,5 @@
 """`portsim run` with the two fleets side by side (the second in a forked child, `terminal.run.
-run_fleets`) writes the same bytes as one after the other (`--serial`); `util.forked` carries a
+run_fleets`) writes the same bytes as one after the other (`--processes 1`); `util.forked` carries a
 child's result, its exception and nothing of its callbacks back."""
 from __future__ import annotations
 
@@ -28,8 +28,8 @@ def _files(root: Path) -> list[str]:
 
 @pytest.mark.skipif(not forked.available(), reason="no fork on this platform: run_fleets runs serially")
 def test_side_by_side_and_serial_write_the_same_bytes(tmp_path):
-    _run(tmp_path / "parallel")
-    _run(tmp_path / "serial", "--serial")
+    _run(tmp_path / "parallel", "--processes", "2")
+    _run(tmp_path / "serial", "--processes", "1")
     names = _files(tmp_path / "serial")
     assert names == _files(tmp_path / "parallel")
     # fcd.xml of both fleets, every CSV, kpis.json, the figures and the report
@@ -73,3 +73,11 @@ def test_forked_child_killed_is_an_error_not_a_value():
     with forked.Forked(lambda: os.kill(os.getpid(), signal.SIGKILL)) as child:
         with pytest.raises(forked.ChildFailed, match="exit code -9"):
             child.result()
+
+
+@pytest.mark.parametrize("cores,load,spare", [(2, 0.2, True), (2, 1.4, True), (2, 1.5, False), (2, 3.9, False),
+                                              (4, 3.4, True), (1, 0.0, False)])
+def test_a_second_process_only_where_the_load_leaves_a_core(monkeypatch, cores, load, spare):
+    monkeypatch.setattr(os, "cpu_count", lambda: cores)
+    monkeypatch.setattr(os, "getloadavg", lambda: (load, 0.0, 0.0))
+    assert forked.spare_core() is spare

@@ -85,13 +85,15 @@ def _run_missions(args, config, net, scenario_id, out: Path) -> int:
 
 def _run_operations(args, config, net, scenario_id, out: Path) -> int:
     from portsim.terminal.run import run_fleets, write_outputs
+    from portsim.util import forked
 
     fleets = ("dual", "single") if args.fleet == "both" else (args.fleet,)
+    parallel = forked.spare_core() if args.processes is None else args.processes == 2
     with atomic_output_dir(out) as tmp:
-        runs = run_fleets(config, net, tmp, fleets, gui=args.gui, parallel=not args.serial,
+        runs = run_fleets(config, net, tmp, fleets, gui=args.gui, parallel=parallel,
                           progress=lambda fleet: progress(config.duration_s, f"{scenario_id} {fleet} fleet (simulated s)",
                                                           args.quiet, unit="s"))
-        comparison = write_outputs(tmp, runs, config, net, title=f"portsim run {scenario_id}", parallel=not args.serial)
+        comparison = write_outputs(tmp, runs, config, net, title=f"portsim run {scenario_id}", parallel=parallel)
         import pandas as pd
 
         write_csv(pd.concat([r.ops.carrier_frame(r.sim_time_s).assign(fleet=f)[["fleet", "carrier_id", "state", "start_s", "end_s"]]
@@ -142,7 +144,8 @@ def add_parser(subparsers) -> None:
                    help="which fleet(s) to run on the job list [default: both]")
     p.add_argument("--quiet", action="store_true", help="no progress bar, no summary")
     p.add_argument("--gui", action="store_true", help="run the same through traci and sumo-gui")
-    p.add_argument("--serial", action="store_true", help="everything in this process, the fleets one after the other "
-                                                         "[default: the second fleet and half the figures in a second "
-                                                         "process; the same output]")
+    p.add_argument("--processes", type=int, choices=(1, 2),
+                   help="1: everything in this process, the fleets one after the other; 2: the second fleet and half "
+                        "the figures in a second process [default: 2 when the load average leaves a core free]; "
+                        "the same output either way")
     p.set_defaults(func=cmd_run)

@@ -24,6 +24,14 @@ def available() -> bool:
     return hasattr(os, "fork")
 
 
+def spare_core() -> bool:
+    """A second process would find a core to itself: two cores or more, and the 1-minute load
+    average (this process counts in it) below the cores less one half. Where other work holds the cores a second
+    process gains no wall time and costs CPU (docs/performance.md, branch `warm`)."""
+    cores = os.cpu_count() or 1
+    return available() and cores > 1 and os.getloadavg()[0] < cores - 0.5
+
+
 class ChildFailed(RuntimeError):
     """The child died without a result (killed, or its exception could not be pickled)."""
 
@@ -94,4 +102,4 @@ def _dumps(value) -> bytes:
     return buf.getvalue()
 
 
-__all__ = ["Forked", "ChildFailed", "available"]
+__all__ = ["Forked", "ChildFailed", "available", "spare_core"]
