@@ -155,3 +155,20 @@ def test_seed_2_draws_other_jobs_and_other_dual_results(tmp_path, out):
     differ = [k for k in ("jobs_completed", "qc_wait_s", "agv_cycle_time_s", "empty_travel_per_move_m", "energy_kwh")
               if m1[k] != m2[k]]
     assert len(differ) >= 3, differ  # the dual fleet's results follow the job list
+
+
+def test_a_finished_run_prints_its_whole_summary_through_a_pipe(tmp_path):
+    """`python -m portsim run` leaves with os._exit after a finished run (no interpreter
+    teardown): its summary, block-buffered on a pipe, must still arrive whole."""
+    import os
+
+    out = tmp_path / "out"
+    env = {k: v for k, v in os.environ.items() if k != "PYTHONUNBUFFERED"}  # buffered, as a user's shell has it
+    proc = subprocess.run([sys.executable, "-m", "portsim", "run", SCENARIO, "--out", str(out), "--duration", "20"],
+                          capture_output=True, text=True, env=env)
+    assert proc.returncode == 0, proc.stderr
+    lines = proc.stdout.splitlines()
+    assert lines[0].startswith("dual   fleet: 16 AGVs, 20 s simulated") and lines[1].startswith("single fleet: 8 AGVs")
+    assert lines[-1].startswith(f"wrote {out}: comparison.csv, kpis.json") and lines[-1].endswith("fcd.xml)")
+    metrics = pd.read_csv(out / "comparison.csv").metric
+    assert all(any(line.split()[:1] == [m] for line in lines) for m in metrics)  # every row of the table printed
