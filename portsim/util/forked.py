@@ -4,10 +4,10 @@ For work that shares nothing with what the caller does meanwhile (portsim run's 
 of the figures): the child is a fork, so it starts with every module the parent imported and every
 object it built, and pays no start-up. The result comes back as data: a function defined inside
 another (a closure, a lambda: a callback into the child's finished work, such as a director's
-look-ups into its closed simulation) is sent as None. An exception in the child (a bad input, Ctrl-C, SIGTERM) is
-raised again in the parent by `result()`; leaving the block early ends the child (SIGTERM: it
-unwinds, SUMO closed) and waits for it. POSIX only (`available()`); elsewhere callers run the
-function in-process.
+look-ups into its closed simulation) is sent as None. An exception in the child (a bad input,
+Ctrl-C, SIGTERM) is raised again in the parent by `result()`; leaving the block early ends the
+child (SIGTERM: it unwinds, SUMO closed) and waits for it. POSIX only (`available()`); elsewhere
+callers run the function in-process.
 """
 from __future__ import annotations
 
@@ -26,8 +26,8 @@ def available() -> bool:
 
 def spare_core() -> bool:
     """A second process would find a core to itself: two cores or more, and the 1-minute load
-    average (this process counts in it) below the cores less one half. Where other work holds the cores a second
-    process gains no wall time and costs CPU (docs/performance.md, branch `warm`)."""
+    average (this process counts in it) below the cores less one half. Where other work holds
+    the cores a second process gains no wall time and costs CPU (docs/performance.md, `warm`)."""
     cores = os.cpu_count() or 1
     return available() and cores > 1 and os.getloadavg()[0] < cores - 0.5
 
