@@ -1,4 +1,5 @@
 import os
+import signal
 import sys
 
 try:
@@ -8,6 +9,9 @@ except KeyboardInterrupt:  # Ctrl-C while the modules load: nothing has started
     sys.exit(130)
 
 code = main()
+# main has returned: its outputs are whole or removed. A Ctrl-C from here on would only cut the
+# interpreter's teardown short (Dask's and SUMO's finalisers) and end the process by SIGINT (exit -2).
+signal.signal(signal.SIGINT, signal.SIG_IGN)
 if code in (EXIT_INTERRUPTED, EXIT_TERMINATED) or (code == 0 and sys.argv[1:2] == ["run"]):
     # Everything is cleaned up by now (SUMO closed, temp folders removed). Leave at once: a
     # KeyboardInterrupt that once passed through an extension's callback can make the interpreter

@@ -296,10 +296,12 @@ def _stored_runs(out: Path) -> int:
 @pytest.mark.parametrize("when", ["starting", "running"])
 def test_d10_ctrl_c_mid_sweep(tmp_path, when):
     """SIGINT to the whole process group, as a terminal sends it: one line, exit 130, no worker
-    traceback, and the message says what stays (the stored runs, or nothing)."""
+    traceback, and the message says what stays (the stored runs, or nothing). Runs of an hour (about
+    5 s each on a quiet machine; the 8 of 60 s took 4.4 s in all, so the signal could land after
+    the last run) keep the sweep going when the signal comes."""
     out = tmp_path / "out"
     proc = subprocess.Popen([sys.executable, "-m", "portsim", "sweep", str(tiny_sweep(tmp_path)), "--out", str(out),
-                             "--seeds", "2", "--duration", "60", "--workers", "2", "--quiet"],
+                             "--seeds", "2", "--duration", "3600", "--workers", "2", "--quiet"],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=tmp_path, start_new_session=True,
                             env={**os.environ, "PYTHONPATH": str(ROOT)})
     try:

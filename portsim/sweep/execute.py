@@ -160,7 +160,13 @@ def dask_client(workers: int | None = None, scheduler: str | None = None):
             yield client
     finally:
         if cluster is not None:
-            cluster.close()
+            # a Ctrl-C in the middle of closing would leave worker processes unjoined (the resource
+            # tracker then warns of leaked semaphores): held, and raised once the cluster is closed
+            signals.hold()
+            try:
+                cluster.close()
+            finally:
+                signals.release()
 
 
 def execute(sweep: Sweep, out_dir: Path, client, bar=None, task: Callable[[dict], dict] = run_task,
