@@ -28,6 +28,28 @@ def test_defaults_without_the_tables(tmp_path):
     assert (SINGLE_AGV_ENERGY.empty_mass_kg, SMALL_AGV_ENERGY.empty_mass_kg) == (26000.0, 8800.0)
 
 
+
+def test_a_scenario_of_a_network_a_duration_and_a_job_count(tmp_path):
+    """What a user writes first: the network, [simulation] duration_s and [workload] n_jobs. It gets
+    the rac (the controller that docks with its defaults) and its envelope's yaw-acceleration
+    bound (half the printed 0.25 rad/s^2), the network's cranes at their design rate, 5 single
+    and 10 small AGVs per crane, the same settings for both fleets."""
+    p = tmp_path / "mine.toml"
+    p.write_text(f'id = "mine"\nnetwork = "{FIXTURE_SCENARIOS_DIR.parent / "networks" / "loop"}"\n'
+                 "[simulation]\nduration_s = 60\n[workload]\nn_jobs = 10\n")
+    config, _, _ = load_terminal_scenario(p)
+    n_cranes = len(config.workload.cranes)
+    assert n_cranes == 1
+    assert (config.n_single_agvs, config.n_small_agvs) == (5 * n_cranes, 10 * n_cranes)
+    for fleet in ("dual", "single"):
+        fc = config.of_fleet(fleet)
+        assert fc.fleet.controller == "rac"
+        assert fc.driving.yaw_accel_radps2 == pytest.approx(0.125, rel=1e-12)
+    with pytest.raises(PortsimInputError) as exc:  # a controller named wrong still fails, naming the key
+        p.write_text(p.read_text() + '[controller]\nname = "lqr"\n')
+        load_terminal_scenario(p)
+    assert str(exc.value).startswith(f"{p}: [controller] name:")
+
 def test_one_battery_technology_for_both_fleets(tmp_path):
     config, _, _ = load_terminal_scenario(_with(tmp_path, '[energy]\nbattery = "lead-acid"\n'))
     e = config.workload.energy

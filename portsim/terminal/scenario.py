@@ -9,7 +9,6 @@ import math
 from dataclasses import replace
 from pathlib import Path
 
-
 from portsim.core.controllers import CONTROLLER_NAMES, REGISTRY
 from portsim.core.plans import default_reference_yaw_accel
 from portsim.config.sections import (RIG_NOISE, check_within_limits, read_duration, read_gains, read_id, read_limits, read_noise, read_seed,
@@ -31,6 +30,8 @@ from portsim.network.net import NETWORKS_DIR, load_handover_points, load_net, re
 from portsim.network.zones import lane_zones
 from portsim.config.tables import NON_NEG, POSITIVE, Table, read_toml
 from portsim.cosim.traffic import YieldSettings
+
+DEFAULT_CONTROLLER = "rac"  # a terminal scenario without [controller] name
 
 SCENARIO_DIR = shipped_dir("scenarios")  # the scenarios that ship with portsim
 MAX_CONTROL_SUBSTEPS = 1000  # control steps per SUMO step at most (the shipped scenarios use 10)
@@ -222,8 +223,11 @@ def load_terminal_scenario(path: Path, duration_s: float | None = None, seed: in
     geom = read_vehicle(top)
     limits, _ = read_limits(top, geom.wheelbase_m)
 
-    ctrl = top.sub("controller")
-    name = ctrl.get("name", str, check=lambda v: v in CONTROLLER_NAMES, what=f"one of {', '.join(CONTROLLER_NAMES)}")
+    # unset: the rac, the controller that docks under the printed limits with its defaults
+    # (docs/paper.md, "Defaults that dock"); the paper's smc and pid stay a scenario's choice
+    ctrl = top.sub("controller", {})
+    name = ctrl.get("name", str, DEFAULT_CONTROLLER, check=lambda v: v in CONTROLLER_NAMES,
+                    what=f"one of {', '.join(CONTROLLER_NAMES)}")
     gains = tuple(read_gains(ctrl.sub("gains", {}), name).items())
     ctrl.done()
 
