@@ -151,8 +151,11 @@ def dask_client(workers: int | None = None, scheduler: str | None = None):
         previous = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
         signals.hold()
         try:
+            # the cluster's own log only at CRITICAL: a run's failure reaches its future (runs.csv's
+            # error column), and what Dask logs at ERROR is its shutdown (a worker still in a run when
+            # a Ctrl-C closes the scheduler logs a failed heartbeat with its traceback)
             cluster = LocalCluster(n_workers=n, processes=True, threads_per_worker=1, dashboard_address=":0",
-                                   silence_logs=logging.ERROR, env=worker_env(), preload=["portsim.sweep.worker_signals"])
+                                   silence_logs=logging.CRITICAL, env=worker_env(), preload=["portsim.sweep.worker_signals"])
         finally:
             signal.pthread_sigmask(signal.SIG_SETMASK, previous)
             signals.release()  # a Ctrl-C (or SIGTERM) meanwhile is raised here
