@@ -50,6 +50,30 @@ def test_a_scenario_of_a_network_a_duration_and_a_job_count(tmp_path):
         load_terminal_scenario(p)
     assert str(exc.value).startswith(f"{p}: [controller] name:")
 
+
+def test_a_fleet_that_does_not_fit_the_depot_is_refused_at_load_naming_its_key(tmp_path):
+    """A network without [[buffer]] stretches (single_lane_terminal: 26 generated depot slots of
+    20 m on 11 edges, for 4 cranes): the default 10 small AGVs per crane do not fit. Refused when the
+    scenario loads, one line naming the file and the key and saying it is the default (was: a
+    keyless "dual fleet: ..." once the run had started); a size that fits loads."""
+    net = FIXTURE_SCENARIOS_DIR.parent / "networks" / "single_lane_terminal"
+    p = tmp_path / "mine.toml"
+    base = f'id = "mine"\nnetwork = "{net}"\n[simulation]\nduration_s = 60\n[workload]\nn_jobs = 10\n'
+    p.write_text(base)
+    with pytest.raises(PortsimInputError) as exc:
+        load_terminal_scenario(p)
+    assert str(exc.value) == (f"{p}: [fleets] small_agvs: the small fleet's 40 AGVs do not fit in the depot of "
+                              "single_lane_terminal (26 slots of 20 m on 11 edges; the default, 10 per crane: set "
+                              "[fleets] small_agvs)")
+    p.write_text(base + "[fleets]\nsmall_agvs = 27\n")
+    with pytest.raises(PortsimInputError) as exc:
+        load_terminal_scenario(p)
+    assert str(exc.value) == (f"{p}: [fleets] small_agvs: the small fleet's 27 AGVs do not fit in the depot of "
+                              "single_lane_terminal (26 slots of 20 m on 11 edges)")
+    p.write_text(base + "[fleets]\nsmall_agvs = 26\n")
+    config, _, _ = load_terminal_scenario(p)
+    assert (config.n_single_agvs, config.n_small_agvs) == (20, 26)
+
 def test_one_battery_technology_for_both_fleets(tmp_path):
     config, _, _ = load_terminal_scenario(_with(tmp_path, '[energy]\nbattery = "lead-acid"\n'))
     e = config.workload.energy

@@ -362,16 +362,46 @@ def test_second_invocation_skips_completed_runs(sizes, scheduler, capsys):
     assert (sizes / "summary.csv").read_bytes() == summary_csv
 
 
+def test_a_point_that_does_not_fit_is_refused_before_any_run(tmp_path):
+    """A point whose fleet does not fit in the network's depot: refused when the sweep is read, one
+    line naming the sweep file, the point and the key (it used to fail at run time, as a run)."""
+    line = sweep_refused(SWEEPS / "loop_overflow.toml", tmp_path / "overflow")
+    assert line == (f"portsim: error: {SWEEPS / 'loop_overflow.toml'}: point 1: {FIXTURE_SCENARIOS_DIR / 'loop_ops.toml'} "
+                    "(with fleets.single_agvs = 60): [fleets] single_agvs: the single fleet's 60 AGVs do not fit in "
+                    "the depot of loop (8 slots of 20 m on 2 edges)")
+
+
+def _raise_for_three(run: dict) -> dict:
+    """A task whose run of 3 AGVs raises inside the run (as a defect in the simulation would)."""
+    if dict(run["overrides"]).get("fleets.single_agvs") == 3:
+        def broken(*args, **kwargs):
+            raise RuntimeError("a defect inside the run")
+        real, adapter.run_fleet = adapter.run_fleet, broken
+        try:
+            return execute.run_task(run)
+        finally:
+            adapter.run_fleet = real
+    return execute.run_task(run)
+
+
 def test_a_run_that_raises_is_recorded_and_the_sweep_finishes(scheduler, tmp_path):
-    out = tmp_path / "overflow"
-    assert main(["sweep", str(SWEEPS / "loop_overflow.toml"), "--scheduler", scheduler, "--out", str(out), "--quiet"]) == 0
+    from distributed import Client
+
+    from portsim.sweep.outputs import write_results
+
+    out = tmp_path / "raises"
+    sweep = load_sweep(SWEEPS / "loop_two_sizes.toml")
+    with Client(scheduler, set_as_default=False) as client:
+        counts = execute.execute(sweep, out, client, task=_raise_for_three)
+    assert counts == {"done": 1, "failed": 1, "skipped": 0}
+    write_results(sweep, out)
     runs = read(out / "runs.csv")
     assert list(runs.status) == ["ok", "error"]
-    assert runs.error[1] == "PortsimInputError: single fleet: 60 AGVs do not fit in the depot (8 slots of 20 m on 2 edges)"
+    assert runs.error[1] == "RuntimeError: a defect inside the run"
     assert pd.isna(runs.error[0]) and runs.agv_count[0] == 2 and runs[KPI_NAMES].iloc[1].isna().all()
     s = read(out / "summary.csv")
     mph = s[s.metric == "moves_per_hour"].set_index("fleets.single_agvs")
-    assert (mph.loc[2, "n"], mph.loc[2, "n_failed"], mph.loc[60, "n"], mph.loc[60, "n_failed"]) == (1, 0, 0, 1)
+    assert (mph.loc[2, "n"], mph.loc[2, "n_failed"], mph.loc[3, "n"], mph.loc[3, "n_failed"]) == (1, 0, 0, 1)
     failed = [d for d in (out / "runs").iterdir() if "Traceback" in (d / "run.json").read_text()]
     assert len(failed) == 1 and not (failed[0] / "kpis.json").exists()
 
@@ -401,12 +431,12 @@ def _crash_first_attempt(run: dict, marker_dir: str) -> dict:
 def test_a_lost_worker_is_replaced_and_its_run_retried(scheduler, tmp_path):
     from distributed import Client
 
-    sweep = load_sweep(SWEEPS / "loop_overflow.toml").with_options(duration_s=10.0)
+    sweep = load_sweep(SWEEPS / "loop_two_sizes.toml").with_options(duration_s=10.0)
     with Client(scheduler, set_as_default=False) as client:
         counts = execute.execute(sweep, tmp_path / "out", client,
                                  task=functools.partial(_crash_first_attempt, marker_dir=str(tmp_path)))
     assert (tmp_path / "crashed").exists()
-    assert counts == {"done": 1, "failed": 1, "skipped": 0}  # the depot overflow fails, the crashed run is rerun
+    assert counts == {"done": 2, "failed": 0, "skipped": 0}  # the crashed run is rerun
     crashed = (tmp_path / "crashed").read_text()
     rec = RunStore(tmp_path / "out").read(crashed)
     assert rec is not None and rec["run"]["key"] == crashed

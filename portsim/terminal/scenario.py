@@ -43,20 +43,28 @@ def resolve_scenario(name_or_path: str) -> Path:
 
 
 def _check_buffer_room(fl: Table, net_dir: Path, net, points, sizes: dict[str, int], small_length_m: float,
-                       single_length_m: float) -> None:
-    """Each fleet fits in the network's buffer bays. A network without [[buffer]] stretches gets
-    generated depot slots when its fleet starts (`spots.depot_slots`), checked there."""
+                       single_length_m: float, n_cranes: int) -> None:
+    """Each fleet fits in the network's buffer bays, or, on a network without [[buffer]]
+    stretches, in the depot slots its run generates (`spots.depot_slots`)."""
     from portsim.network.net import load_buffers
-    from portsim.terminal.spots import buffer_bays
+    from portsim.terminal.spots import buffer_bays, depot_slots
 
     stretches = load_buffers(net_dir, net)
     for key, fleet, length_m in (("single_agvs", "single", single_length_m), ("small_agvs", "small", small_length_m)):
         n = sizes[key]
+        default = "" if key in fl.data else f"; the default, {n // max(n_cranes, 1)} per crane: set [fleets] {key}"
         if stretches:
             room = len(buffer_bays(stretches, length_m))
             if n > room:
                 raise fl.err(key, f"the {fleet} fleet's {n} AGVs do not fit in the buffer of {net_dir.name} ({room} bays "
-                                  f"of {length_m:g} m)")
+                                  f"of {length_m:g} m{default})")
+        else:  # the depot slots its run would generate (`terminal.run.fleet_bays`), checked now: one line naming the key
+            try:
+                depot_slots(net, points, n, length_m, fleet=DRIVING_FLEETS[fleet])
+            except PortsimInputError as exc:
+                room = str(exc).split("(", 1)[1].rstrip(")")
+                raise fl.err(key, f"the {fleet} fleet's {n} AGVs do not fit in the depot of {net_dir.name} ({room}"
+                                  f"{default})") from None
 
 
 DRIVING_FLEETS = {"small": "dual", "single": "single"}  # [driving.<key>] -> fleet
@@ -277,7 +285,7 @@ def load_terminal_scenario(path: Path, duration_s: float | None = None, seed: in
         n_small = fl.get("small_agvs", int, 10 * n_cranes, lambda v: v >= 2, ">= 2 (40 ft jobs need a pair)")
         fl.done()
         _check_buffer_room(fl, net_dir, net, points, {"single_agvs": n_single, "small_agvs": n_small}, geom.length_m,
-                           single_vehicle.length_m)
+                           single_vehicle.length_m, n_cranes)
     top.seen.add("units")
     rows = raw.get("units", [])
     if workload is None and (not isinstance(rows, list) or not rows):
