@@ -471,7 +471,7 @@ class PairSimulation:
                 out[k][:, off] = tab[k]
         return out
 
-    def _measured_braking(self, s: PairState, idx, tab):
+    def _measured_braking(self, s: PairState, idx):
         """For the pairs `idx` whose virtual leader brakes (`_braking`): (v0, a, s_from), its speed and
         deceleration now and the leader's travel, for `_predict_leader`; a = 0 for the others."""
         a_m = np.where(self._braking(s)[idx], s.vl_accel_mps2[idx], 0.0)
@@ -501,7 +501,7 @@ class PairSimulation:
         tab = self._tables(idx, scale)
         plans = self._docking_paths(s.k, idx, (vl.x_m[idx], vl.y_m[idx], vl.theta_rad[idx]), s.leader_s_m[idx],
                                     sb[:, idx], vb[:, idx], wb[:, idx], xp[idx], yp[idx], thp[idx], tab,
-                                    self._measured_braking(s, idx, tab) if braking.any() else None)
+                                    self._measured_braking(s, idx) if braking.any() else None)
         for j, (i, plan) in enumerate(zip(idx, plans)):
             self._dock_plans[i] = dict(plan, scale=float(scale[j]), measured=bool(braking[j]))
 
@@ -518,7 +518,7 @@ class PairSimulation:
         (the follower stops there: what a braking shorter than predicted costs)."""
         c = self.cfg
         tab = self._tables(idx, np.array([self._dock_plans[i]["scale"] for i in idx]))
-        braking = self._measured_braking(s, idx, tab)
+        braking = self._measured_braking(s, idx)
         v0, a_m, s_l = braking
         n_steps = int(np.ceil((v0 / np.abs(a_m)).max() / c.dt_s)) + int(round(2.0 / c.dt_s))
         lx, ly, lth, lv, lw = self._predict_leader(tab, np.zeros(len(idx), dtype=int), s.vl.x_m[idx], s.vl.y_m[idx],

@@ -20,7 +20,7 @@ from portsim.util.output import write_csv
 from portsim.network.net import load_buffers
 from portsim.network.zones import network_lanes
 from portsim.sumo.bridge import SumoBridge
-from portsim.terminal.spots import buffer_bays, carrier_ids, depot_slots
+from portsim.terminal.spots import carrier_ids, fleet_parking
 from portsim.terminal.ops import TerminalOps
 from portsim.terminal.dispatch import TravelTime, make_policy
 from portsim.terminal.workload import yard_service_s
@@ -31,11 +31,8 @@ FLEETS = ("dual", "single")
 def fleet_bays(config: CosimConfig, net, n: int) -> list[tuple[str, float]]:
     """The buffer bays (edge, front-bumper position) of the scenario's network for the fleet's
     vehicles; a network without `[[buffer]]` stretches gets n generated depot slots instead."""
-    stretches = load_buffers(config.net_file.parent, net)
-    length_m = config.vehicle.length_m
-    if stretches:
-        return buffer_bays(stretches, length_m)
-    return depot_slots(net, config.points, n, length_m, fleet=config.fleet_name)
+    return fleet_parking(load_buffers(config.net_file.parent, net), net, config.points, n, config.vehicle.length_m,
+                         config.fleet_name)
 
 
 def driving_travel(driving: DrivingSettings, speed_max_mps: float = math.inf) -> TravelTime:

@@ -44,27 +44,23 @@ def resolve_scenario(name_or_path: str) -> Path:
 
 def _check_buffer_room(fl: Table, net_dir: Path, net, points, sizes: dict[str, int], small_length_m: float,
                        single_length_m: float, n_cranes: int) -> None:
-    """Each fleet fits in the network's buffer bays, or, on a network without [[buffer]]
-    stretches, in the depot slots its run generates (`spots.depot_slots`)."""
+    """Each fleet fits where its run will park it (`spots.fleet_parking`): the network's buffer
+    bays, or, on a network without [[buffer]] stretches, the depot slots it generates."""
     from portsim.network.net import load_buffers
-    from portsim.terminal.spots import buffer_bays, depot_slots
+    from portsim.terminal.spots import DepotFull, fleet_parking
 
     stretches = load_buffers(net_dir, net)
     for key, fleet, length_m in (("single_agvs", "single", single_length_m), ("small_agvs", "small", small_length_m)):
         n = sizes[key]
         default = "" if key in fl.data else f"; the default, {n // max(n_cranes, 1)} per crane: set [fleets] {key}"
-        if stretches:
-            room = len(buffer_bays(stretches, length_m))
-            if n > room:
-                raise fl.err(key, f"the {fleet} fleet's {n} AGVs do not fit in the buffer of {net_dir.name} ({room} bays "
-                                  f"of {length_m:g} m{default})")
-        else:  # the depot slots its run would generate (`terminal.run.fleet_bays`), checked now: one line naming the key
-            try:
-                depot_slots(net, points, n, length_m, fleet=DRIVING_FLEETS[fleet])
-            except PortsimInputError as exc:
-                room = str(exc).split("(", 1)[1].rstrip(")")
-                raise fl.err(key, f"the {fleet} fleet's {n} AGVs do not fit in the depot of {net_dir.name} ({room}"
-                                  f"{default})") from None
+        try:  # where its run will park it (`terminal.run.fleet_bays`), checked now: one line naming the key
+            room = len(fleet_parking(stretches, net, points, n, length_m, DRIVING_FLEETS[fleet]))
+        except DepotFull as exc:
+            raise fl.err(key, f"the {fleet} fleet's {n} AGVs do not fit in the depot of {net_dir.name} ({exc.room}"
+                              f"{default})") from None
+        if n > room:
+            raise fl.err(key, f"the {fleet} fleet's {n} AGVs do not fit in the buffer of {net_dir.name} ({room} bays "
+                              f"of {length_m:g} m{default})")
 
 
 DRIVING_FLEETS = {"small": "dual", "single": "single"}  # [driving.<key>] -> fleet

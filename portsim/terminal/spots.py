@@ -244,6 +244,23 @@ def depot_slots(net, points: Mapping[str, HandoverPoint], n: int, vehicle_length
         slots += [r[k] for r in per_edge if k < len(r)]
         k += 1
     if len(slots) < n:
-        raise PortsimInputError(f"{fleet} fleet: {n} AGVs do not fit in the depot ({len(slots)} slots of "
-                                f"{spacing_m:g} m on {len(per_edge)} edges)")
+        raise DepotFull(fleet, n, f"{len(slots)} slots of {spacing_m:g} m on {len(per_edge)} edges")
     return slots[:n]
+
+
+class DepotFull(PortsimInputError):
+    """More AGVs than a generated depot has slots; `room` says what it has."""
+
+    def __init__(self, fleet: str, n: int, room: str):
+        super().__init__(f"{fleet} fleet: {n} AGVs do not fit in the depot ({room})")
+        self.room = room
+
+
+def fleet_parking(stretches: Sequence[BufferStretch], net, points: Mapping[str, HandoverPoint], n: int,
+                  vehicle_length_m: float, fleet: str) -> list[tuple[str, float]]:
+    """Where a fleet of n vehicles parks: every bay of the network's `[[buffer]]` stretches cut at
+    the vehicle's length (`buffer_bays`; the caller checks there are n), or, on a network without
+    stretches, n generated depot slots (`depot_slots`; DepotFull when there are fewer)."""
+    if stretches:
+        return buffer_bays(stretches, vehicle_length_m)
+    return depot_slots(net, points, n, vehicle_length_m, fleet=fleet)
