@@ -65,48 +65,48 @@ S_OBS, S_E, S_ETA, S_PEE, S_PEN, S_PNN, S_THC, S_EAL = (R.S_OBS, R.S_OBS_E, R.S_
 OBS_GATE_SIGMAS, OBS_GATE_FLOOR_M = R.OBS_GATE_SIGMAS, R.OBS_GATE_FLOOR_M
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _max(a, b):
     """np.maximum of two numbers (on a tie the second, as numpy: it sets the sign of a zero)."""
     return a if a > b else b
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _min(a, b):
     """np.minimum of two numbers (on a tie the second, as numpy)."""
     return a if a < b else b
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _clip(x, lo, hi):
     """np.clip of an array element (np.minimum(np.maximum(x, lo), hi): on a tie the bound)."""
     return _min(_max(x, lo), hi)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _wrap(a):
     return (a + PI) % TWO_PI - PI
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _sign(a):
     return np.sign(a)
 
 
-@njit(cache=True)
-def _limit(vc, wc, vp, wp, lim, dt):
-    """`kinematics.limit_commands` for one AGV."""
-    vt = _min(_max(vc, lim[1]), lim[2])
-    v = vp + _min(_max(vt - vp, lim[5] * dt), lim[6] * dt)
-    ob = _min(abs(v) * lim[3], lim[4])
+@njit(cache=True, error_model="numpy", inline="always")
+def _limit(vc, wc, vp, wp, lim, o, dt):
+    """`kinematics.limit_commands` for one AGV, its limits at lim[o:o + 8]."""
+    vt = _min(_max(vc, lim[o + 1]), lim[o + 2])
+    v = vp + _min(_max(vt - vp, lim[o + 5] * dt), lim[o + 6] * dt)
+    ob = _min(abs(v) * lim[o + 3], lim[o + 4])
     wt = _min(_max(wc, -ob), ob)
-    step = lim[7] * dt
+    step = lim[o + 7] * dt
     w = wp + _min(_max(wt - wp, -step), step)
     w = _min(_max(w, -ob), ob)
     return v, w
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _integrate(x, y, th, v, w, dt):
     """`kinematics.integrate_pose` for one AGV."""
     h = 0.5 * w * dt
@@ -120,7 +120,7 @@ def _integrate(x, y, th, v, w, dt):
     return x + chord * math.cos(mid), y + chord * math.sin(mid), th + 2.0 * h
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _plant(x, y, th, v, w, dt, speed_factor, yaw_factor, gust):
     """`kinematics.integrate_plant` for one AGV."""
     vp = speed_factor * v
@@ -131,7 +131,7 @@ def _plant(x, y, th, v, w, dt, speed_factor, yaw_factor, gust):
     return xn - side * math.sin(mid), yn + side * math.cos(mid), thn
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _tracking_error(xr, yr, thr, x, y, th):
     dx = xr - x
     dy = yr - y
@@ -140,7 +140,7 @@ def _tracking_error(xr, yr, thr, x, y, th):
 
 
 # ---------------------------------------------------------------------------- controllers
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _smc(p, x_e, y_e, th_e, vr, wr):
     s1 = th_e + math.atan(vr * y_e)
     s2 = x_e
@@ -151,49 +151,49 @@ def _smc(p, x_e, y_e, th_e, vr, wr):
     return v, w
 
 
-@njit(cache=True)
-def _pid(p, st, x_e, y_e, th_e, vr, wr, dt):
+@njit(cache=True, error_model="numpy")
+def _pid(p, st, row, x_e, y_e, th_e, vr, wr, dt):
     e_v = x_e
     e_w = y_e + p[6] * math.sin(th_e)
-    if st[0] > 0.5:
-        u_v = st[1] + (p[0] * (e_v - st[3]) + p[1] * dt * e_v + (p[2] / dt) * (e_v - 2.0 * st[3] + st[4]))
-        u_w = st[2] + (p[3] * (e_w - st[5]) + p[4] * dt * e_w + (p[5] / dt) * (e_w - 2.0 * st[5] + st[6]))
-        st[4] = st[3]
-        st[6] = st[5]
+    if st[row, 0] > 0.5:
+        u_v = st[row, 1] + (p[0] * (e_v - st[row, 3]) + p[1] * dt * e_v + (p[2] / dt) * (e_v - 2.0 * st[row, 3] + st[row, 4]))
+        u_w = st[row, 2] + (p[3] * (e_w - st[row, 5]) + p[4] * dt * e_w + (p[5] / dt) * (e_w - 2.0 * st[row, 5] + st[row, 6]))
+        st[row, 4] = st[row, 3]
+        st[row, 6] = st[row, 5]
     else:
         u_v = (p[0] + p[1] * dt) * e_v
         u_w = (p[3] + p[4] * dt) * e_w
-        st[4] = e_v
-        st[6] = e_w
-    st[0] = 1.0
-    st[1] = u_v
-    st[2] = u_w
-    st[3] = e_v
-    st[5] = e_w
+        st[row, 4] = e_v
+        st[row, 6] = e_w
+    st[row, 0] = 1.0
+    st[row, 1] = u_v
+    st[row, 2] = u_w
+    st[row, 3] = e_v
+    st[row, 5] = e_w
     return vr + u_v, wr + u_w
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _braking_curve(e, accel, k):
     c = accel / k
     ae = abs(e)
     return _sign(e) * (2.0 * accel * ae) / (math.sqrt(2.0 * accel * ae + c * c) + c)
 
 
-@njit(cache=True)
-def _observe_drift(p, st, x_e, y_e, th_e, v_own, off, dt):
-    """`rac.observe_drift` for one AGV (before st[2] is overwritten): the drift-angle estimate."""
+@njit(cache=True, error_model="numpy", inline="always")
+def _observe_drift(p, st, row, x_e, y_e, th_e, v_own, off, dt):
+    """`rac.observe_drift` for one AGV (before st[row, 2] is overwritten; row: the AGV's state row): the drift-angle estimate."""
     th_c = _wrap(th_e + off)
     c, s = math.cos(th_c), math.sin(th_c)
     e_al = c * x_e + s * y_e
     e_lat = -s * x_e + c * y_e
     a, r = p[R_OBS_A], p[R_OBS_R]
-    if st[S_OBS] > 0.5:
-        thp, ealp = st[S_THC], st[S_EAL]
-        pee, pen, pnn = st[S_PEE], st[S_PEN], st[S_PNN]
+    if st[row, S_OBS] > 0.5:
+        thp, ealp = st[row, S_THC], st[row, S_EAL]
+        pee, pen, pnn = st[row, S_PEE], st[row, S_PEN], st[row, S_PNN]
         phi = -v_own * math.cos(thp) * dt
-        e_pr = st[S_E] + dt * (v_own * math.sin(thp) - st[2] * ealp) + phi * st[S_ETA]
-        eta_pr = a * st[S_ETA]
+        e_pr = st[row, S_E] + dt * (v_own * math.sin(thp) - st[row, 2] * ealp) + phi * st[row, S_ETA]
+        eta_pr = a * st[row, S_ETA]
         q_e = (dt * v_own) ** 2 * p[R_OBS_HEAD]
         pee_pr = pee + 2.0 * phi * pen + phi * phi * pnn + q_e
         pen_pr = a * (pen + phi * pnn)
@@ -202,30 +202,30 @@ def _observe_drift(p, st, x_e, y_e, th_e, v_own, off, dt):
         innov = e_lat - e_pr
         if abs(innov) <= OBS_GATE_SIGMAS * math.sqrt(s_in) + OBS_GATE_FLOOR_M:
             k_e, k_n = pee_pr / s_in, pen_pr / s_in
-            st[S_E] = e_pr + k_e * innov
-            st[S_ETA] = eta_pr + k_n * innov
-            st[S_PEE] = (1.0 - k_e) * pee_pr
-            st[S_PEN] = (1.0 - k_e) * pen_pr
-            st[S_PNN] = pnn_pr - k_n * pen_pr
+            st[row, S_E] = e_pr + k_e * innov
+            st[row, S_ETA] = eta_pr + k_n * innov
+            st[row, S_PEE] = (1.0 - k_e) * pee_pr
+            st[row, S_PEN] = (1.0 - k_e) * pen_pr
+            st[row, S_PNN] = pnn_pr - k_n * pen_pr
         else:  # a jump of the reference: restart the error, keep the drift estimate
-            st[S_E] = e_lat
-            st[S_ETA] = eta_pr
-            st[S_PEE] = r
-            st[S_PEN] = 0.0
-            st[S_PNN] = pnn_pr
+            st[row, S_E] = e_lat
+            st[row, S_ETA] = eta_pr
+            st[row, S_PEE] = r
+            st[row, S_PEN] = 0.0
+            st[row, S_PNN] = pnn_pr
     else:
-        st[S_E] = e_lat
-        st[S_ETA] = 0.0
-        st[S_PEE] = r
-        st[S_PEN] = 0.0
-        st[S_PNN] = p[R_OBS_VAR0]
-    st[S_OBS] = 1.0
-    st[S_THC] = th_c
-    st[S_EAL] = e_al
-    return st[S_ETA]
+        st[row, S_E] = e_lat
+        st[row, S_ETA] = 0.0
+        st[row, S_PEE] = r
+        st[row, S_PEN] = 0.0
+        st[row, S_PNN] = p[R_OBS_VAR0]
+    st[row, S_OBS] = 1.0
+    st[row, S_THC] = th_c
+    st[row, S_EAL] = e_al
+    return st[row, S_ETA]
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy", inline="always")
 def _steer_load(p, d, w_cmd, e_lat, e_al, th_c, c, eta_hat, vr, a_ref, wr, w_ahead, v_own):
     """`rac.steer_load` for one unit with a lever d > 0."""
     if a_ref < 0:
@@ -242,30 +242,29 @@ def _steer_load(p, d, w_cmd, e_lat, e_al, th_c, c, eta_hat, vr, a_ref, wr, w_ahe
     return w_cmd + wgt * (w_c - w_cmd)
 
 
-@njit(cache=True)
-def _rac(p, st, x_e, y_e, th_e, vr, wr, v_own, w_own, off, v_course, dt):
-    lim = p[R_LIM:R_LIM + 8]
-    eta_hat = _observe_drift(p, st, x_e, y_e, th_e, v_own, off, dt) if p[R_OBS_ON] > 0.5 else 0.0
-    if st[0] > 0.5:
-        a_ref = (vr - st[1]) / dt
-        wdot_ref = (wr - st[2]) / dt
+@njit(cache=True, error_model="numpy", inline="always")
+def _rac(p, st, row, x_e, y_e, th_e, vr, wr, v_own, w_own, off, v_course, dt):
+    eta_hat = _observe_drift(p, st, row, x_e, y_e, th_e, v_own, off, dt) if p[R_OBS_ON] > 0.5 else 0.0
+    if st[row, 0] > 0.5:
+        a_ref = (vr - st[row, 1]) / dt
+        wdot_ref = (wr - st[row, 2]) / dt
     else:
         a_ref = 0.0
         wdot_ref = 0.0
-    st[0] = 1.0
-    st[1] = vr
-    st[2] = wr
+    st[row, 0] = 1.0
+    st[row, 1] = vr
+    st[row, 2] = wr
     n_delay = int(p[8])
     delay_s = p[7]
     if n_delay > 0:
-        if st[7] < 0.5:  # at the start the line holds the current rates
+        if st[row, 7] < 0.5:  # at the start the line holds the current rates
             for i in range(n_delay):
-                st[R_Q + i] = v_own
-                st[R_Q + n_delay + i] = w_own
+                st[row, R_Q + i] = v_own
+                st[row, R_Q + n_delay + i] = w_own
         x, y, th = x_e, y_e, th_e
         v, w = v_own, w_own
         for i in range(n_delay):
-            v, w = _limit(st[R_Q + i], st[R_Q + n_delay + i], v, w, lim, dt)
+            v, w = _limit(st[row, R_Q + i], st[row, R_Q + n_delay + i], v, w, p, R_LIM, dt)
             v_r = v_course + a_ref * (i * dt)
             dx = y * w - v + v_r * math.cos(th + off)
             dy = -x * w + v_r * math.sin(th + off)
@@ -274,8 +273,8 @@ def _rac(p, st, x_e, y_e, th_e, vr, wr, v_own, w_own, off, v_course, dt):
         x_e, y_e, th_e = x, y, _wrap(th)
         v_own, w_own = v, w
     if p[6] > 0:
-        if st[3] > 0.5:
-            x, y, th = st[4], st[5], st[6]
+        if st[row, 3] > 0.5:
+            x, y, th = st[row, 4], st[row, 5], st[row, 6]
             v_d = v_course + a_ref * delay_s  # the reference's rates when the error acts (delay_s ahead)
             px = x + (y * w_own - v_own + v_d * math.cos(th + off)) * dt
             py = y + (-x * w_own + v_d * math.sin(th + off)) * dt
@@ -284,10 +283,10 @@ def _rac(p, st, x_e, y_e, th_e, vr, wr, v_own, w_own, off, v_course, dt):
             x_e = px + gain * (x_e - px)
             y_e = py + gain * (y_e - py)
             th_e = pth + gain * _wrap(th_e - pth)
-        st[3] = 1.0
-        st[4] = x_e
-        st[5] = y_e
-        st[6] = th_e
+        st[row, 3] = 1.0
+        st[row, 4] = x_e
+        st[row, 5] = y_e
+        st[row, 6] = th_e
     th_c = _wrap(th_e + off)
     c, s = math.cos(th_c), math.sin(th_c)
     e_al = c * x_e + s * y_e
@@ -297,57 +296,57 @@ def _rac(p, st, x_e, y_e, th_e, vr, wr, v_own, w_own, off, v_course, dt):
     psi = th_d + math.atan(e_lat / ld)
     a = (1.0 / ld) / (1.0 + (e_lat / ld) ** 2)
     drift = a * (v_own * math.sin(th_d) - wr * e_al)
-    alpha = p[5] * lim[7]
+    alpha = p[5] * p[R_LIM + 7]
     k_h = _max(abs(v_own), 1e-9) / p[1]
     if math.isfinite(alpha):
         f = _braking_curve(psi, alpha, k_h)
     else:
         f = k_h * psi
     w_cmd = wr + wdot_ref * delay_s + drift + f
-    lever = st[R_Q + 2 * n_delay]
+    lever = st[row, R_Q + 2 * n_delay]
     if lever > 0:
         w_cmd = _steer_load(p, lever, w_cmd, e_lat, e_al, th_c, c, eta_hat, vr, a_ref, wr, wdot_ref * delay_s, v_own)
-    bound = _min(abs(v_own) * lim[3], lim[4])
+    bound = _min(abs(v_own) * p[R_LIM + 3], p[R_LIM + 4])
     w_cmd = _clip(w_cmd, -bound - 1e-12, bound + 1e-12)
-    a_brake = p[3] * _max(-lim[5] - _max(-a_ref, 0.0), 0.05 * -lim[5])
-    a_up = p[4] * _max(lim[6] - _max(a_ref, 0.0), 0.05 * lim[6])
+    a_brake = p[3] * _max(-p[R_LIM + 5] - _max(-a_ref, 0.0), 0.05 * -p[R_LIM + 5])
+    a_up = p[4] * _max(p[R_LIM + 6] - _max(a_ref, 0.0), 0.05 * p[R_LIM + 6])
     a_e = a_brake if e_al >= 0 else a_up
     closing = _braking_curve(e_al, a_e, p[2])
     v_ff = v_course + a_ref * delay_s
     v_cmd = (v_ff + wr * e_lat + closing) / _max(c, 0.5)
-    v_cmd = _clip(v_cmd, lim[1], lim[2])
+    v_cmd = _clip(v_cmd, p[R_LIM + 1], p[R_LIM + 2])
     if n_delay > 0:
-        st[7] = 1.0
+        st[row, 7] = 1.0
         for i in range(n_delay - 1):
-            st[R_Q + i] = st[R_Q + i + 1]
-            st[R_Q + n_delay + i] = st[R_Q + n_delay + i + 1]
-        st[R_Q + n_delay - 1] = v_cmd
-        st[R_Q + 2 * n_delay - 1] = w_cmd
+            st[row, R_Q + i] = st[row, R_Q + i + 1]
+            st[row, R_Q + n_delay + i] = st[row, R_Q + n_delay + i + 1]
+        st[row, R_Q + n_delay - 1] = v_cmd
+        st[row, R_Q + 2 * n_delay - 1] = w_cmd
     return v_cmd, w_cmd
 
 
-@njit(cache=True)
-def _command(code, p, st, x_e, y_e, th_e, vr, wr, v_own, w_own, off, v_course, dt):
+@njit(cache=True, error_model="numpy", inline="always")
+def _command(code, p, st, row, x_e, y_e, th_e, vr, wr, v_own, w_own, off, v_course, dt):
     if code == CODE_SMC:
         return _smc(p, x_e, y_e, th_e, vr, wr)
     elif code == CODE_PID:
-        return _pid(p, st, x_e, y_e, th_e, vr, wr, dt)
-    return _rac(p, st, x_e, y_e, th_e, vr, wr, v_own, w_own, off, v_course, dt)
+        return _pid(p, st, row, x_e, y_e, th_e, vr, wr, dt)
+    return _rac(p, st, row, x_e, y_e, th_e, vr, wr, v_own, w_own, off, v_course, dt)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def command_arrays(code, p, state, x_e, y_e, th_e, vr, wr, v_own, w_own, off, v_course, dt):
     """The controller over N AGVs (state updated in place): (speed_cmd, omega_cmd)."""
     n = x_e.shape[0]
     v, w = np.empty(n), np.empty(n)
     for i in range(n):
-        v[i], w[i] = _command(code, p, state[i], x_e[i], y_e[i], th_e[i], vr[i], wr[i], v_own[i], w_own[i], off[i],
+        v[i], w[i] = _command(code, p, state, i, x_e[i], y_e[i], th_e[i], vr[i], wr[i], v_own[i], w_own[i], off[i],
                               v_course[i], dt)
     return v, w
 
 
 # ---------------------------------------------------------------------------- supervisor
-@njit(cache=True)
+@njit(cache=True, error_model="numpy", inline="always")
 def _supervise(sup, x_e, y_e, th_e, vl, plan, plan_next, plan_omega, fault, latched, dt):
     """`supervisor.supervise` for one pair: (accel, omega, mode, latched)."""
     a_fb = sup[SUP_ACCEL]
@@ -382,7 +381,7 @@ def _supervise(sup, x_e, y_e, th_e, vl, plan, plan_next, plan_omega, fault, latc
     return accel, omega, mode, latched
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def supervise_arrays(sup, x_e, y_e, th_e, vl, plan, plan_next, plan_omega, fault, latched, dt):
     """`supervisor.supervise` over arrays (for the cross-check tests)."""
     n = x_e.shape[0]
@@ -396,7 +395,7 @@ def supervise_arrays(sup, x_e, y_e, th_e, vl, plan, plan_next, plan_omega, fault
 
 
 # ---------------------------------------------------------------------------- control step
-@njit(cache=True)
+@njit(cache=True, error_model="numpy", inline="always")
 def _delay_line(fifo, i, d, v_cmd, w_cmd):
     """AGV i's actuator delay line of d periods (row: speeds, then yaw rates; oldest first), as
     `control.control_step`: push the new commands, return the ones leaving it."""
@@ -409,29 +408,30 @@ def _delay_line(fifo, i, d, v_cmd, w_cmd):
     return v_out, w_out
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy", inline="always")
 def _agv_step(code, p, ctrl_state, lim, x, y, th, v, w, i, x_e, y_e, th_e, vr, wr, off, v_course, dt, cmd_cap,
               fifo, d, frozen, stop, stop_decel, speed_factor, yaw_factor, gust):
-    """One control period of AGV i, in place: controller, command cap, delay line, limits, the
-    frozen / stop overrides, the plant's arc. The one per-AGV step of `control_step` and
-    `fleet_advance`. Returns the speed driven [m/s]."""
-    vc, wc = _command(code, p, ctrl_state[i], x_e, y_e, th_e, vr, wr, v[i], w[i], off, v_course, dt)
+    """One control period of AGV i at pose (x, y, th) and rates (v, w): controller, command cap,
+    delay line, limits, the frozen / stop overrides, the plant's arc. The one per-AGV step of
+    `control_step` and `fleet_advance`. ctrl_state and fifo are updated in place (row i); returns
+    the new (x, y, th, v, w), which the caller stores (the pose and rates pass as numbers, not
+    arrays: each array argument costs the compiled loop two atomic reference counts per call)."""
+    vc, wc = _command(code, p, ctrl_state, i, x_e, y_e, th_e, vr, wr, v, w, off, v_course, dt)
     vc = _min(vc, cmd_cap)
     if d > 0:
         vc, wc = _delay_line(fifo, i, d, vc, wc)
-    vn, wn = _limit(vc, wc, v[i], w[i], lim, dt)
+    vn, wn = _limit(vc, wc, v, w, lim, 0, dt)
     if frozen:
-        vn, wn = v[i], w[i]
+        vn, wn = v, w
     if stop:
-        braked = _max(v[i] - stop_decel * dt, 0.0)
-        curvature = w[i] / v[i] if v[i] > 1e-12 else 0.0
+        braked = _max(v - stop_decel * dt, 0.0)
+        curvature = w / v if v > 1e-12 else 0.0
         vn, wn = braked, braked * curvature
-    x[i], y[i], th[i] = _plant(x[i], y[i], th[i], vn, wn, dt, speed_factor, yaw_factor, gust)
-    v[i], w[i] = vn, wn
-    return vn
+    xn, yn, thn = _plant(x, y, th, vn, wn, dt, speed_factor, yaw_factor, gust)
+    return xn, yn, thn, vn, wn
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def control_step(code, p, ctrl_state, lim, x, y, th, v, w, x_e, y_e, th_e, vr, wr, off, v_course, dt,
                  cmd_cap, fifo, frozen, stop, stop_decel, plant, gust):
     """`control.control_step` for N AGVs, in place (x, y, th, v, w, ctrl_state, fifo). `plant`:
@@ -439,12 +439,13 @@ def control_step(code, p, ctrl_state, lim, x, y, th, v, w, x_e, y_e, th_e, vr, w
     n = x.shape[0]
     d = fifo.shape[1] // 2
     for i in range(n):
-        _agv_step(code, p, ctrl_state, lim, x, y, th, v, w, i, x_e[i], y_e[i], th_e[i], vr[i], wr[i], off[i],
-                  v_course[i], dt, cmd_cap[i], fifo, d, frozen[i], stop[i], stop_decel, plant[0], plant[1], gust[i])
+        x[i], y[i], th[i], v[i], w[i] = _agv_step(code, p, ctrl_state, lim, x[i], y[i], th[i], v[i], w[i], i, x_e[i],
+                                                  y_e[i], th_e[i], vr[i], wr[i], off[i], v_course[i], dt, cmd_cap[i],
+                                                  fifo, d, frozen[i], stop[i], stop_decel, plant[0], plant[1], gust[i])
 
 
 # ---------------------------------------------------------------------------- the path bank
-@njit(cache=True)
+@njit(cache=True, error_model="numpy", inline="always")
 def _seek(bank_s, g, i):
     """Largest index j with bank_s[j] <= g, clipped to [0, K-2] (np.searchsorted's answer), walking from i."""
     k = bank_s.shape[0]
@@ -459,30 +460,30 @@ def _seek(bank_s, g, i):
     return _min(i, k - 2)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy", inline="always")
 def _weight(bank_s, g, i):
     s0 = bank_s[i]
     return _min(_max((g - s0) / (bank_s[i + 1] - s0), 0.0), 1.0)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy", inline="always")
 def _row(bank_table, r, i, w):
     return bank_table[r, i] + w * (bank_table[r, i + 1] - bank_table[r, i])
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy", inline="always")
 def _row_at(bank_s, bank_table, r, g, i):
     """Row r of the bank at arc length g, seeking from segment i."""
     j = _seek(bank_s, g, i)
     return _row(bank_table, r, j, _weight(bank_s, g, j))
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy", inline="always")
 def _profile(bank_s, bank_table, g, i):
     return _row_at(bank_s, bank_table, 4, g, i)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def bank_lookup(bank_s, bank_table, bank_offset, s_m, hint):
     """Rows of every unit at its (N, W) arc lengths: (5, N, W); `hint` (N,) start indices."""
     n, m = s_m.shape
@@ -499,12 +500,14 @@ def bank_lookup(bank_s, bank_table, bank_offset, s_m, hint):
 
 
 # ---------------------------------------------------------------------------- the fleet
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def fleet_advance(n_sub, code, p, lim, sup, fc, bank_s, bank_table, bank_offset, x, y, th, v, w, leader_of,
                   follower, s_vl, v_vl, s_stop, active, has_path, cap, hold_x, hold_y, hold_th, x_e_out, y_e_out,
                   th_e_out, dist, hard_brake, ctrl_state, seg_index, fifo, pose_noise, gust):
     """`control.fleet_substep` n_sub times for all N AGVs, in place. `pose_noise` (n_sub, N, 3) and
-    `gust` (n_sub, N): each period's draws (`portsim.core.noise`), or (0, N, ...) for none."""
+    `gust` (n_sub, N): each period's draws (`portsim.core.noise`), or (0, N, ...) for none. The
+    read-only numbers lim, sup, fc may be arrays or tuples (`AgvFleet` passes tuples: no
+    reference counts in the loop)."""
     n = x.shape[0]
     d = fifo.shape[1] // 2
     noisy = pose_noise.shape[0] > 0
@@ -638,13 +641,15 @@ def fleet_advance(n_sub, code, p, lim, sup, fc, bank_s, bank_table, bank_offset,
         # the control step: controller, guard, limits, arc
         for i in range(n):
             g = gust[sub, i] if gusty else 0.0
-            vn = _agv_step(code, p, ctrl_state, lim, x, y, th, v, w, i, ex[i], ey[i], eth[i], ref_v[i], ref_w[i],
-                           off[i], csp[i], dt, ccap[i], fifo, d, False, False, 0.0, speed_factor, yaw_factor, g)
+            x[i], y[i], th[i], v[i], w[i] = _agv_step(code, p, ctrl_state, lim, x[i], y[i], th[i], v[i], w[i], i, ex[i],
+                                                      ey[i], eth[i], ref_v[i], ref_w[i], off[i], csp[i], dt, ccap[i],
+                                                      fifo, d, False, False, 0.0, speed_factor, yaw_factor, g)
+            vn = v[i]
             dist[i] += abs(vn) * dt
             s_vl[i] = s_vl[i] + v_mid[i] * dt
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def body_samples(x_front, y_front, heading, length, n_seg):
     """`portsim.cosim.traffic.body_samples` (n_seg + 1 points per body from front to rear bumper)."""
     nv = x_front.shape[0]
@@ -662,7 +667,7 @@ def body_samples(x_front, y_front, heading, length, n_seg):
 
 
 # ---------------------------------------------------------------------------- body outlines
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _corners(x, y, th, length, width, out_x, out_y):
     """`geometry.body_corners(x, y, th, length, 0.0, width)`: the front bumper is the reference."""
     c, s = math.cos(th), math.sin(th)
@@ -675,7 +680,7 @@ def _corners(x, y, th, length, width, out_x, out_y):
         out_y[k] = y + s * lx[k] + c * ly[k]
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _sat_separation(ax, ay, bx, by):
     """`geometry._sat_separation` of two rectangles (4 corners each), operation for operation."""
     best = -np.inf
@@ -696,7 +701,7 @@ def _sat_separation(ax, ay, bx, by):
     return best
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def body_overlaps(x_front, y_front, heading, length, width):
     """`geometry.body_overlaps` (no exemptions): (i, j, clearance) of every overlapping pair, i < j in
     lexicographic order. Bounding circles are swept along x (bodies sorted by their centres' x), so
@@ -739,12 +744,12 @@ def body_overlaps(x_front, y_front, heading, length, width):
 GRID_KEY_BASE = 1 << 21  # cell keys: (ix + base) * 2 base + (iy + base); cells of ~47 m: any terminal fits
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _cell_key(ix, iy):
     return (ix + GRID_KEY_BASE) * (2 * GRID_KEY_BASE) + (iy + GRID_KEY_BASE)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def gap_ahead(bank_s, bank_table, bank_offset, hint, s_front, half_width, ox, oy, ohw, oowner, me, active,
               lookahead_m, step_m, margin_m):
     """`portsim.cosim.traffic.gap_ahead` with the obstacle samples in a uniform grid (cells of the
@@ -801,7 +806,7 @@ def gap_ahead(bank_s, bank_table, bank_offset, hint, s_front, half_width, ox, oy
     return gap
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _sample_grid(ox, oy, cell_m):
     """The samples sorted by their cell of a uniform grid of `cell_m`: (order, sorted keys)."""
     keys = np.empty(ox.shape[0], np.int64)
@@ -811,7 +816,7 @@ def _sample_grid(ox, oy, cell_m):
     return order, keys[order]
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _samples_near(order, skeys, x, y, cell_m, out):
     """The samples in the 3 x 3 cells around (x, y) (every sample within `cell_m` of it, and some
     further) into out[:m], cell by cell; returns m."""
@@ -828,7 +833,7 @@ def _samples_near(order, skeys, x, y, cell_m, out):
     return m
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def fleet_gap_ahead(bank_s, bank_table, bank_offset, hint, x_front, y_front, heading, s_vl, leader_of, partner, parked,
                     active, length_m, front_overhang_m, half_width_m, n_seg, lookahead_m, step_m, margin_m,
                     x, y, th, follower, wheelbase_m, rear_overhang_m, spacing_m, reach_m, closer_m):
@@ -885,7 +890,7 @@ def fleet_gap_ahead(bank_s, bank_table, bank_offset, hint, x_front, y_front, hea
     return gap
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _segment_d2(px, py, ax, ay, bx, by):
     """`portsim.cosim.traffic._segment_d2` of one point and one segment."""
     ex, ey = bx - ax, by - ay
@@ -894,7 +899,7 @@ def _segment_d2(px, py, ax, ay, bx, by):
     return qx * qx + qy * qy
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _segment_pair_d2(ax, ay, bx, by, cx, cy, dx, dy):
     """`portsim.cosim.traffic.segment_pair_d2` of two segments."""
     d2 = _min(_min(_segment_d2(cx, cy, ax, ay, bx, by), _segment_d2(dx, dy, ax, ay, bx, by)),
@@ -908,14 +913,14 @@ def _segment_pair_d2(ax, ay, bx, by, cx, cy, dx, dy):
     return d2
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _body_segment(x, y, th, behind_m, ahead_m):
     """`traffic.body_segments` of one body: (ax, ay, bx, by)."""
     ux, uy = math.cos(th), math.sin(th)
     return x - behind_m * ux, y - behind_m * uy, x + ahead_m * ux, y + ahead_m * uy
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _window_bodies(bank_s, bank_table, offset, hint, s_m, back_m, step_m, n_w, behind_m, ahead_m, ax, ay, bx, by):
     """`traffic.body_segments` of one body along a unit's window, columns 1..n_w (column 0, where it
     is now, is the caller's): column w with its control point on the path at s_m + w step_m - back_m
@@ -930,7 +935,7 @@ def _window_bodies(bank_s, bank_table, offset, hint, s_m, back_m, step_m, n_w, b
                                                    behind_m, ahead_m)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def swept_gap(bank_s, bank_table, bank_offset, hint, x, y, th, s_vl, follower, drive, me, body_ax, body_ay, body_bx,
               body_by, oowner, half_width_m, wheelbase_m, front_overhang_m, rear_overhang_m, spacing_m, lookahead_m,
               step_m, margin_m, reach_m, closer_m):
@@ -989,7 +994,7 @@ def swept_gap(bank_s, bank_table, bank_offset, hint, x, y, th, s_vl, follower, d
     return gap
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _reservation_cursor(u, rear, reach, span_lo, span_hi, span_junction, span_in, span_out, holder, cur_valid,
                         cur_start, cur_rear, cur_next):
     """`JunctionReservations._near` for unit u: moves its cursor past the spans its rear has left
@@ -1010,7 +1015,7 @@ def _reservation_cursor(u, rear, reach, span_lo, span_hi, span_junction, span_in
     return end
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def reserve_junctions(released, units, s_front, s_rear, gap, span_lo, span_hi, span_junction, span_in, span_out,
                       holder, cur_valid, cur_start, cur_rear, cur_next, request_m, stop_line_m):
     """`portsim.cosim.traffic.JunctionReservations.update_all`: `JunctionReservations.release` for

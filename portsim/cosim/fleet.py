@@ -146,7 +146,11 @@ class AgvFleet:
         self.law.ctrl.set_lever(self.st.ctrl_state, slice(None), settings.load_lever_m)  # every unit starts alone
         self.noise = NoiseSource(settings.noise, n, streams.key(settings.noise_seed, streams.FLEET_NOISE), settings.dt_s)
         self.bank = PathBank(n)
-        self._constants = (self.law.supervisor.as_array(), fleet_constants(self.law))  # the kernel's arrays
+        # the kernel's read-only numbers (limits, supervisor, fleet) as tuples: passed by value, they
+        # cost the compiled loop no reference counting (`kernel.fleet_advance`); the controller's
+        # parameters stay an array (their length differs between controllers)
+        self._constants = (self.law.ctrl.params,) + tuple(
+            tuple(a.tolist()) for a in (self.law.limits, self.law.supervisor.as_array(), fleet_constants(self.law)))
 
     # ------------------------------------------------------------------ views of the state
     @property
@@ -276,7 +280,7 @@ class AgvFleet:
         from portsim.core import kernel  # compiled on first use (cached on disk)
 
         law, st = self.law, self.st
-        kernel.fleet_advance(n_substeps, law.ctrl.code, law.ctrl.params, law.limits, *self._constants, *bank, st.x_m, st.y_m, st.theta_rad, st.speed_mps, st.omega_radps,
+        kernel.fleet_advance(n_substeps, law.ctrl.code, *self._constants, *bank, st.x_m, st.y_m, st.theta_rad, st.speed_mps, st.omega_radps,
                              st.leader_of, st.follower, st.s_vl_m, st.v_vl_mps, st.s_stop_m, st.active, st.has_path,
                              st.speed_cap_mps, st.hold_x_m, st.hold_y_m, st.hold_theta_rad, st.x_e_m, st.y_e_m,
                              st.theta_e_rad, st.distance_m, st.hard_brake, st.ctrl_state, st.seg_index, st.fifo,
