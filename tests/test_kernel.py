@@ -519,3 +519,19 @@ def test_body_overlaps_kernel_matches_the_numpy_reference():
         assert traffic.body_overlaps(x, y, h, length, width) == want  # the numpy backend is the reference
         n_hits += len(got)
     assert n_hits > 150  # the family overlaps often
+
+
+def test_wrap_is_the_modulo_bit_for_bit():
+    """`kernel._wrap` skips the modulo where it is exact ([-pi, pi)): the same bits as Python's
+    `(a + pi) % 2 pi - pi` (numba's float modulo) on random angles, the branch's edges and beyond."""
+    import math
+
+    rng = np.random.default_rng(7)
+    pi = math.pi
+    edges = [-pi, pi, 0.0, -0.0, math.nextafter(pi, 0.0), math.nextafter(-pi, -4.0), math.nextafter(pi, 4.0),
+             2 * pi, -2 * pi, 1e-300, -1e-300, 1e6, -1e6, math.inf, -math.inf, math.nan]
+    values = np.concatenate([rng.uniform(-pi, pi, 20000), rng.normal(0.0, 30.0, 20000), np.array(edges)])
+    wrap = kernel._wrap
+    got = np.array([wrap(float(a)) for a in values])
+    want = np.array([(float(a) + pi) % (2 * pi) - pi for a in values])
+    assert got.tobytes() == want.tobytes()

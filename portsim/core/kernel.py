@@ -85,7 +85,10 @@ def _clip(x, lo, hi):
 
 @njit(cache=True, error_model="numpy")
 def _wrap(a):
-    return (a + PI) % TWO_PI - PI
+    x = a + PI
+    if 0.0 <= x < TWO_PI:  # fmod is exact: x % TWO_PI is x here, bit for bit (no libm call)
+        return x - PI
+    return x % TWO_PI - PI
 
 
 @njit(cache=True, error_model="numpy")
