@@ -43,10 +43,15 @@ class OpsEstimates:
         dispatch ETA at the crane, not before now; a move without a carrier yet: now) and the
         next is ready a cycle later."""
         ready = c.current_end_s + c.rest_s if c.current is not None else max(c.ready_s, t)
-        for jid in c.queue[:n_ahead]:
-            rec = self.jobs[jid]
-            arrive = c.docked.get(jid, max(rec.crane_eta_s, t) if not math.isnan(rec.crane_eta_s) else t)
-            ready = max(ready, arrive) + c.spec.cycle_s
+        if not n_ahead:
+            return ready
+        jobs, docked, cycle_s = self.jobs, c.docked, c.spec.cycle_s
+        for jid in c.queue[:n_ahead]:  # max() spelled out (the round's hot loop), ties as max() breaks them
+            arrive = docked.get(jid)
+            if arrive is None:
+                eta = jobs[jid].crane_eta_s
+                arrive = t if eta != eta or t > eta else eta  # no ETA (nan): now
+            ready = (arrive if arrive > ready else ready) + cycle_s
         return ready
 
     def _pd(self, a: str, b: str) -> float:

@@ -443,11 +443,14 @@ class TerminalOps(OpsEstimates):
         (`_round_batch` prices again only the crane it took); default: priced now."""
         if keys is None:
             keys = {c.spec.point_id: self._candidate_key(c, t) for c in self.cranes.values()}
-        live = [(k, c) for c in self.cranes.values() if (k := keys[c.spec.point_id]) is not None]
-        if not live:
+        best_key, crane = None, None
+        for c in self.cranes.values():  # the least key (unique: the crane order breaks ties)
+            k = keys[c.spec.point_id]
+            if k is not None and (best_key is None or k < best_key):
+                best_key, crane = k, c
+        if crane is None:
             return None, math.nan
-        (ready_s, _order), crane = min(live, key=lambda kc: kc[0])  # keys are unique: the crane order breaks ties
-        return crane, ready_s
+        return crane, best_key[0]
 
     def _candidate_key(self, c: QuayCrane, t: float) -> tuple[float, int] | None:
         """(ready estimate [s], crane order) of the crane's next undispatched job; None: none to dispatch."""
@@ -456,7 +459,11 @@ class TerminalOps(OpsEstimates):
         if self.max_in_flight_per_crane is not None and self._in_flight(c) >= self.max_in_flight_per_crane:
             return None
         jid = c.jobs[c.next_dispatch]
-        return self._ready_estimate_s(c, t, c.queue.index(jid) if jid in c.queue else 0), c.order
+        try:
+            n_ahead = c.queue.index(jid)
+        except ValueError:  # not in the crane's queue
+            n_ahead = 0
+        return self._ready_estimate_s(c, t, n_ahead), c.order
 
     def next_pickups(self) -> list[str]:
         """The pick-up station of each crane's next undispatched job: where idle carriers will be
