@@ -241,7 +241,8 @@ class OpsDirector:
 
     def _faulty(self, sim: DirectorHost, *agvs) -> bool:
         """Any of `agvs` in a fault (the set read once per update: faults change between updates only)."""
-        return bool(self._in_fault) and any(a in self._in_fault for a in agvs if a is not None)
+        in_fault = self._in_fault
+        return bool(in_fault) and any(a in in_fault for a in agvs if a is not None)
 
     def _reassign_faulty(self, sim: DirectorHost, t_s: float) -> None:
         """Tasks on their empty run with a carrier in a fault longer than `reassign_after_s`."""
@@ -527,15 +528,14 @@ class OpsDirector:
     def _meter_waits(self, sim: DirectorHost, t_s: float, dt_s: float) -> None:
         """The step's wait of every AGV standing or crawling (`portsim.terminal.waits`), read
         before this update changes any state: the states it stood in during the step."""
-        speeds = sim.speeds_mps(self._agvs)
-        slow = self.waits.slow(speeds)
-        if not slow.size:
-            self.waits.step(dt_s, speeds, {})
+        slow = self.waits.slow(sim.speeds_mps(self._agvs)).tolist()
+        if not slow:
+            self.waits.add(dt_s, {})
             return
         spots = self._spots(sim)
         occupied = {spots.held_by(tid): tid for tid, r in self.runs.items() if r.phase in self._AT_SPOT}
-        ids = self.ops.carrier_ids
-        self.waits.step(dt_s, speeds, {int(k): self._wait_of(sim, int(k), ids[k], occupied, t_s) for k in slow})
+        ids, wait_of = self.ops.carrier_ids, self._wait_of
+        self.waits.add(dt_s, {k: wait_of(sim, k, ids[k], occupied, t_s) for k in slow})
 
     def _here(self, sim: DirectorHost, c: _Carrier) -> tuple[str, str]:
         """(place, id) where the carrier stands: its bay's buffer edge when parked, else its lane (edge)."""
@@ -552,14 +552,15 @@ class OpsDirector:
         """The one (place, id, cause) of carrier `cid` (meter index k), slow in the step to `t_s`."""
         c = self.carriers[cid]
         run = self.runs.get(c.task_id) if c.task_id else None
+        faulty = c.agv in self._in_fault
         if (run is not None and run.phase in self._AT_SPOT and c.state not in ("faulted", "held", "held_road", "unparking")
-                and not self._faulty(sim, c.agv)):  # at a spot: the spot is where it stands (`_here` not needed)
+                and not faulty):  # at a spot: the spot is where it stands (`_here` not needed)
             if run.phase in ("pick_settle", "drop_settle"):
                 return (*self._spot_place(sim, run.task.task_id), "settling")
             status = self.ops.task_status(run.task.task_id, t_s)
             return (*self._spot_place(sim, run.task.task_id), "handover" if status == "handover" else "crane_busy")
         here = self._here(sim, c)
-        if c.state == "faulted" or self._faulty(sim, c.agv):
+        if c.state == "faulted" or faulty:
             return (*here, "fault")
         if run is None:  # no task: idle, or settling into the bay it goes to
             if c.state == "home":

@@ -77,19 +77,29 @@ class WaitMeter:
         slow = set(self.slow(speed_mps).tolist())
         if slow != waits.keys():
             raise ValueError(f"waits given for {sorted(waits)}, the slow AGVs are {sorted(slow)}")
+        self.add(dt_s, waits)
+
+    def add(self, dt_s: float, waits: dict[int, Wait]) -> None:
+        """`step` for a caller that took the keys of `waits` from `slow` (no check of them)."""
+        slow = set(waits)
         for k in self._spells - slow:  # spells that end: the AGV is above the crawl speed again
             self._current[k] = self._hold[k] = None
-        for k in self._held - slow:
-            self._hold[k] = None
-        self._held &= slow
+        if self._held:
+            for k in self._held - slow:
+                self._hold[k] = None
+            self._held &= slow
         self._spells = slow
+        total, count, current = self.total_s, self.count, self._current
         for k, w in waits.items():
-            if w[2] not in CAUSES or w[0] not in PLACES:
-                raise ValueError(f"unknown wait {w}")
-            self.total_s[w] = self.total_s.get(w, 0.0) + dt_s
-            if self._current[k] != w:
-                self.count[w] = self.count.get(w, 0) + 1
-                self._current[k] = w
+            t = total.get(w)
+            if t is None:  # a (place, id, cause) not seen before: checked once
+                if w[2] not in CAUSES or w[0] not in PLACES:
+                    raise ValueError(f"unknown wait {w}")
+                t = 0.0
+            total[w] = t + dt_s
+            if current[k] != w:
+                count[w] = count.get(w, 0) + 1
+                current[k] = w
 
     def frame(self) -> pd.DataFrame:
         """fleet, place, place_id, cause, total_s, count; by place, id, cause."""
