@@ -80,11 +80,11 @@ def test_energy_meter_gets_the_ops_payloads_of_every_step():
         def update(self, sim, t_s):
             self.ops.step(t_s)  # as update does first (idempotent)
             fresh = ([self.ops.carrier_payload_kg(c, self.container_mass_kg) for c in ids], [self.ops.on_duty(c) for c in ids])
-            meter_step = self.energy.step
-            self.energy.step = lambda v, payload, duty, dt: (steps.append((fresh, list(payload), list(duty))),
-                                                              meter_step(v, payload, duty, dt))
+            meter, advance = self.energy, self.energy.advance
+            meter.advance = lambda v, dt: (steps.append((fresh, meter.payload_kg.tolist(), meter.on_duty.tolist())),
+                                           advance(v, dt))
             super().update(sim, t_s)
-            del self.energy.step
+            del meter.advance
 
     director = Checked(ops, slot_front_axle(slots, config.geometry.front_overhang_m))
     with SumoBridge(config.net_file, step_length_s=config.sumo_step_s, seed=1) as bridge:

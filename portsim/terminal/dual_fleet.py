@@ -140,11 +140,9 @@ class OpsDirector:
         self._agvs = None  # AGV index of each carrier, in `ops.carrier_ids` order (set at the first update)
         self._odo_prev = np.zeros(len(ops.carrier_ids))  # [m] odometers at the last update
         self._t_prev_s = 0.0
-        # payload [kg] and duty of each carrier for the energy meter: they change only when the
-        # ops loads, unloads or (re)assigns carriers (leg_done, task_done, dispatch, reassign), so
-        # they are read again only after one of those (`_ops_changed`), not every step
-        self._payload_kg = np.zeros(len(ops.carrier_ids))
-        self._on_duty = np.zeros(len(ops.carrier_ids), dtype=bool)
+        # payload and duty of each carrier for the energy meter (`EnergyMeter.set_load`): they
+        # change only when the ops loads, unloads or (re)assigns carriers (leg_done, task_done,
+        # dispatch, reassign), so they are read again only after one of those, not every step
         self._ops_changed = True
         self._in_fault: set[int] = set()  # AGVs in a fault during this update (`DirectorHost.agvs_in_fault`)
         self.unpark_clearance_m = unpark_clearance_m
@@ -469,10 +467,10 @@ class OpsDirector:
         if dt_s > 0.0:  # one meter step per loop step, speeds from the AGVs' own odometers
             speeds = (odo - self._odo_prev) / dt_s
             if self._ops_changed:
-                self._payload_kg = np.array([ops.carrier_payload_kg(c, self.container_mass_kg) for c in ids], dtype=float)
-                self._on_duty = np.array([ops.on_duty(c) for c in ids], dtype=bool)
+                self.energy.set_load([ops.carrier_payload_kg(c, self.container_mass_kg) for c in ids],
+                                     [ops.on_duty(c) for c in ids])
                 self._ops_changed = False
-            self.energy.step(speeds, self._payload_kg, self._on_duty, dt_s)
+            self.energy.advance(speeds, dt_s)
             self.standstill.step(t_s, speeds, [self._in_bay(self.carriers[c]) for c in ids])
             self._meter_waits(sim, t_s, dt_s)
         self._odo_prev, self._t_prev_s = odo, t_s

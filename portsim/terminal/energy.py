@@ -117,10 +117,22 @@ def step_energy_j(v0_mps, v1_mps, mass_kg, dt_s: float, spec: EnergySpec, on_dut
     """Battery energy [J] of one step for each vehicle (arrays broadcast): traction + auxiliary."""
     v0 = np.asarray(v0_mps, dtype=float)
     v1 = np.asarray(v1_mps, dtype=float)
+    half_m, roll = _mass_terms(mass_kg, spec)
+    return _battery_j(v1 * v1 - v0 * v0, np.abs(v0) + np.abs(v1), half_m, roll, dt_s, spec,
+                      spec.aux_power_w * dt_s * np.asarray(on_duty, dtype=float))
+
+
+def _mass_terms(mass_kg, spec: EnergySpec):
+    """(m / 2, m g C_rr / 2): the factors of the kinetic and the rolling term of `_battery_j`."""
     m = np.asarray(mass_kg, dtype=float)
-    wheel = 0.5 * m * (v1 * v1 - v0 * v0) + m * G_MPS2 * spec.rolling_resistance * 0.5 * (np.abs(v0) + np.abs(v1)) * dt_s
+    return 0.5 * m, m * G_MPS2 * spec.rolling_resistance * 0.5
+
+
+def _battery_j(dv2, sum_abs_v, half_m, roll, dt_s: float, spec: EnergySpec, aux_j):
+    """`step_energy_j` from v1^2 - v0^2, |v0| + |v1|, `_mass_terms` and the auxiliary energy [J]."""
+    wheel = half_m * dv2 + roll * sum_abs_v * dt_s
     battery = np.where(wheel > 0.0, wheel / spec.drivetrain_efficiency, spec.regen_share * wheel)
-    return battery + spec.aux_power_w * dt_s * np.asarray(on_duty, dtype=float)
+    return battery + aux_j
 
 
 def trace_energy_j(speed_mps, dt_s: float, mass_kg, spec: EnergySpec, on_duty=None) -> float:
@@ -148,17 +160,33 @@ class EnergyMeter:
         self.distance_empty_m = np.zeros(self.n)
         self.distance_loaded_m = np.zeros(self.n)
         self._v_prev = np.zeros(self.n)
+        self._abs_prev = self._v2_prev = self._v_prev  # |v| and v^2 of the last step
+        self.set_load(np.zeros(self.n), np.zeros(self.n, dtype=bool))
+
+    def set_load(self, payload_kg, on_duty) -> None:
+        """Payload [kg] and duty of each vehicle from now on (kept until the next call)."""
+        self.payload_kg = payload = np.asarray(payload_kg, dtype=float)
+        self.on_duty = np.asarray(on_duty, dtype=bool)
+        self._duty = self.on_duty.astype(float)
+        self._half_m, self._roll = _mass_terms(self.spec.empty_mass_kg + payload, self.spec)
+        self._loaded = payload > 0.0
+        self._empty = ~self._loaded & self.on_duty  # on duty without a container
 
     def step(self, speed_mps, payload_kg, on_duty, dt_s: float) -> None:
+        self.set_load(payload_kg, on_duty)
+        self.advance(speed_mps, dt_s)
+
+    def advance(self, speed_mps, dt_s: float) -> None:
+        """One step to the speeds [m/s] at its end with the load of `set_load`."""
         v = np.asarray(speed_mps, dtype=float)
-        payload = np.asarray(payload_kg, dtype=float)
-        duty = np.asarray(on_duty, dtype=bool)
-        self.energy_j += step_energy_j(self._v_prev, v, self.spec.empty_mass_kg + payload, dt_s, self.spec, duty)
-        d = 0.5 * (np.abs(self._v_prev) + np.abs(v)) * dt_s
-        loaded = payload > 0.0
-        self.distance_loaded_m += np.where(loaded, d, 0.0)
-        self.distance_empty_m += np.where(~loaded & duty, d, 0.0)
-        self._v_prev = v
+        abs_v, v2 = np.abs(v), v * v
+        sum_abs = self._abs_prev + abs_v
+        self.energy_j += _battery_j(v2 - self._v2_prev, sum_abs, self._half_m, self._roll, dt_s, self.spec,
+                                    self.spec.aux_power_w * dt_s * self._duty)
+        d = 0.5 * sum_abs * dt_s
+        self.distance_loaded_m += np.where(self._loaded, d, 0.0)
+        self.distance_empty_m += np.where(self._empty, d, 0.0)
+        self._v_prev, self._abs_prev, self._v2_prev = v, abs_v, v2
 
     def totals(self) -> dict[str, float]:
         return {"energy_kwh": float(self.energy_j.sum()) / J_PER_KWH,
