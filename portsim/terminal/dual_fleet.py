@@ -138,6 +138,7 @@ class OpsDirector:
         self.waits = WaitMeter(ops.fleet, len(ops.carrier_ids))  # where the fleet loses time (waits.csv)
         self.container_mass_kg = dict(container_mass_kg)
         self._agvs = None  # AGV index of each carrier, in `ops.carrier_ids` order (set at the first update)
+        self._order: list[_Carrier] = []  # the carriers in that order
         self._odo_prev = np.zeros(len(ops.carrier_ids))  # [m] odometers at the last update
         self._t_prev_s = 0.0
         # payload and duty of each carrier for the energy meter (`EnergyMeter.set_load`): they
@@ -461,7 +462,8 @@ class OpsDirector:
         ids = self.ops.carrier_ids
         self._in_fault = sim.agvs_in_fault()
         if self._agvs is None:
-            self._agvs = np.array([self.carriers[c].agv for c in ids], dtype=np.int64)
+            self._order = [self.carriers[c] for c in ids]
+            self._agvs = np.array([c.agv for c in self._order], dtype=np.int64)
         odo = sim.odometers_m(self._agvs)
         dt_s = t_s - self._t_prev_s
         if dt_s > 0.0:  # one meter step per loop step, speeds from the AGVs' own odometers
@@ -471,7 +473,8 @@ class OpsDirector:
                                      [ops.on_duty(c) for c in ids])
                 self._ops_changed = False
             self.energy.advance(speeds, dt_s)
-            self.standstill.step(t_s, speeds, [self._in_bay(self.carriers[c]) for c in ids])
+            in_bay = self._in_bay
+            self.standstill.step(t_s, speeds, [in_bay(c) for c in self._order])
             self._meter_waits(sim, t_s, dt_s)
         self._odo_prev, self._t_prev_s = odo, t_s
         for c in self.carriers.values():  # AGVs with a task leave their bay when the lane is clear
@@ -483,13 +486,13 @@ class OpsDirector:
         self._reassign_faulty(sim, t_s)
         for run in list(self.runs.values()):
             self._advance(sim, run, t_s)
-        for c in self.carriers.values():  # AGVs at their bay park
-            if c.state == "home" and not c.task_id and sim.arrived(c.agv) and sim.settled(c.agv, c.t_state_s, t_s):
-                sim.park_here(c.agv)
-                sim.park(c.agv)
-                c.state = "parked"
-        for c in self.carriers.values():  # repaired after its task went to others
-            if c.state == "faulted" and not self._faulty(sim, c.agv):
+        for c in self.carriers.values():
+            if c.state == "home":  # at its bay: parks
+                if not c.task_id and sim.arrived(c.agv) and sim.settled(c.agv, c.t_state_s, t_s):
+                    sim.park_here(c.agv)
+                    sim.park(c.agv)
+                    c.state = "parked"
+            elif c.state == "faulted" and not self._faulty(sim, c.agv):  # repaired after its task went to others
                 c.state = "free"
         # dispatched where they stand: in a bay, or at the spot where their task just ended
         idle = self._idle(sim)

@@ -192,9 +192,11 @@ class StandstillMeter:
     def step(self, t_s: float, speed_mps, in_buffer) -> None:
         """Speeds at time t_s and whether each vehicle stands parked in a bay."""
         still = (np.abs(np.asarray(speed_mps, dtype=float)) < self.speed_mps) & ~np.asarray(in_buffer, dtype=bool)
-        self.since_s = np.where(still, np.where(np.isnan(self.since_s), self._t_prev_s, self.since_s), np.nan)
-        longer = still & (t_s - self.since_s > self.max_s)
-        self.max_s = np.where(longer, t_s - self.since_s, self.max_s)
+        # a spell goes on (began before t_prev) or begins at t_prev (nan: none open); nan when not still
+        self.since_s = np.where(still, np.fmin(self.since_s, self._t_prev_s), np.nan)
+        lasted_s = t_s - self.since_s
+        longer = lasted_s > self.max_s  # False where nan: not still
+        self.max_s = np.where(longer, lasted_s, self.max_s)
         self.max_start_s = np.where(longer, self.since_s, self.max_start_s)
         self._t_prev_s = t_s
 
