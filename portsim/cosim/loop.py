@@ -530,7 +530,8 @@ class Cosimulation:
         this step: the junction whose stop line it is, "" when the gap ahead is the tighter; (inf,
         "") for a unit not driving."""
         f = self.fleet
-        drv = int(f.leader_of[agv]) if f.leader_of[agv] >= 0 else agv
+        lead = int(f.leader_of[agv])
+        drv = lead if lead >= 0 else agv
         cap = float(self.hold_cap_mps[drv])
         if drv not in self.drives or not self.hold_junction[drv]:
             return cap, ""
@@ -550,7 +551,8 @@ class Cosimulation:
         if self.parked[agv]:
             return "buffer"
         f = self.fleet
-        drv = int(f.leader_of[agv]) if f.leader_of[agv] >= 0 else agv
+        lead = int(f.leader_of[agv])
+        drv = lead if lead >= 0 else agv
         if drv in self.drives:
             return self._edge_pos(self.drives[drv].route, float(f.s_vl[drv]))[0]
         return self.where[drv][0]

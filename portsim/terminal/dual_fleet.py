@@ -387,8 +387,8 @@ class OpsDirector:
         """Forget the kept units when anything they depend on changed since the last round: which
         carriers are idle, their states and where they rest, the buffer bays, the spots taken,
         the kept pairs."""
-        sig = (tuple(idle), tuple(self.carriers[c].state for c in idle),
-               tuple(sim.resting_at(self.carriers[c].agv) for c in idle), self.buffer.epoch,
+        carriers = self.carriers
+        sig = (tuple((c, carriers[c].state, sim.resting_at(carriers[c].agv)) for c in idle), self.buffer.epoch,
                None if self.spots is None else self.spots.epoch, tuple(self.coupled.items()))
         if sig != self._units_sig:
             self._units.clear()
