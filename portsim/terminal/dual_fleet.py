@@ -428,16 +428,20 @@ class OpsDirector:
         back = sim.spacing_m - sim.geometry.wheelbase_m  # [m] the follower's front axle behind its leader's
         margin = sim.spacing_m + sim.geometry.front_overhang_m + sim.geometry.rear_overhang_m  # [m] a pair's length
         free = self.buffer.free()
+        free_set = set(free)
         bays = self.buffer.bays
+        pair_s = {}  # bay -> the pair's run from it to the pick-up [s], the same for either leader
         best = blocked = None
         for leader, follower in ((pair,) if fixed else (pair, pair[::-1])):
             lc, fc = self.carriers[leader], self.carriers[follower]
             for k in ([self.buffer.bay_of(leader)] if lc.state == "parked" else free):
                 edge, pos = bays[k]
                 t_lead = 0.0 if lc.state == "parked" else sim.drive_time_to_s(lc.agv, edge, pos)
-                t_pair = sim.drive_time_s(edge, pos, spot.edge_id, spot.pos_m, paired=True)
+                t_pair = pair_s.get(k)
+                if t_pair is None:
+                    t_pair = pair_s[k] = sim.drive_time_s(edge, pos, spot.edge_id, spot.pos_m, paired=True)
                 kb = self.buffer.behind(k)
-                if (lc.state != "parked" and fc.state == "free" and kb is not None and kb in free
+                if (lc.state != "parked" and fc.state == "free" and kb is not None and kb in free_set
                         and pos - back - bays[kb][1] >= ROUTE_MIN_AHEAD_M - 1e-6):
                     plan = (leader, follower, k, kb,
                             max(t_lead, sim.drive_time_to_s(fc.agv, *bays[kb])) + t_pair)
