@@ -233,7 +233,8 @@ class OpsDirector:
 
     def _idle(self, sim: DirectorHost) -> list[str]:
         """Carriers the dispatcher may send: in a bay or where their task ended, not in a fault."""
-        return [cid for cid, c in self.carriers.items() if c.state in ("parked", "free") and not self._faulty(sim, c.agv)]
+        in_fault = self._in_fault  # `_faulty` of one carrier
+        return [cid for cid, c in self.carriers.items() if c.state in ("parked", "free") and c.agv not in in_fault]
 
     def task_of(self, agv_id: str) -> str:
         return self.ops.carrier_task(agv_id) or ""
@@ -542,13 +543,6 @@ class OpsDirector:
         ids, wait_of = self.ops.carrier_ids, self._wait_of
         self.waits.add(dt_s, {k: wait_of(sim, k, ids[k], occupied, t_s) for k in slow})
 
-    def _here(self, sim: DirectorHost, c: _Carrier) -> tuple[str, str]:
-        """(place, id) where the carrier stands: its bay's buffer edge when parked, else its lane (edge)."""
-        edge = sim.where_is(c.agv)
-        if edge == "buffer":
-            return "buffer", c.bay[0] if c.bay is not None else ""
-        return "lane", edge
-
     def _spot_place(self, sim: DirectorHost, tid: str) -> tuple[str, str]:
         pid = self._spots(sim).held_by(tid)
         return ("crane_spot" if sim.points[pid].kind == "crane" else "block_spot"), pid
@@ -559,12 +553,13 @@ class OpsDirector:
         run = self.runs.get(c.task_id) if c.task_id else None
         faulty = c.agv in self._in_fault
         if (run is not None and run.phase in self._AT_SPOT and c.state not in ("faulted", "held", "held_road", "unparking")
-                and not faulty):  # at a spot: the spot is where it stands (`_here` not needed)
+                and not faulty):  # at a spot: the spot is where it stands
             if run.phase in ("pick_settle", "drop_settle"):
                 return (*self._spot_place(sim, run.task.task_id), "settling")
             status = self.ops.task_status(run.task.task_id, t_s)
             return (*self._spot_place(sim, run.task.task_id), "handover" if status == "handover" else "crane_busy")
-        here = self._here(sim, c)
+        edge = sim.where_is(c.agv)  # (place, id) where it stands: its bay's buffer edge when parked, else its lane
+        here = ("buffer", c.bay[0] if c.bay is not None else "") if edge == "buffer" else ("lane", edge)
         if c.state == "faulted" or faulty:
             return (*here, "fault")
         if run is None:  # no task: idle, or settling into the bay it goes to
