@@ -138,13 +138,12 @@ class OpsDirector:
         self.waits = WaitMeter(ops.fleet, len(ops.carrier_ids))  # where the fleet loses time (waits.csv)
         self.container_mass_kg = dict(container_mass_kg)
         self._agvs = None  # AGV index of each carrier, in `ops.carrier_ids` order (set at the first update)
+        self._order: list[_Carrier] = []  # the carriers in that order
         self._odo_prev = np.zeros(len(ops.carrier_ids))  # [m] odometers at the last update
         self._t_prev_s = 0.0
-        # payload [kg] and duty of each carrier for the energy meter: they change only when the
-        # ops loads, unloads or (re)assigns carriers (leg_done, task_done, dispatch, reassign), so
-        # they are read again only after one of those (`_ops_changed`), not every step
-        self._payload_kg = np.zeros(len(ops.carrier_ids))
-        self._on_duty = np.zeros(len(ops.carrier_ids), dtype=bool)
+        # payload and duty of each carrier for the energy meter (`EnergyMeter.set_load`): they
+        # change only when the ops loads, unloads or (re)assigns carriers (leg_done, task_done,
+        # dispatch, reassign), so they are read again only after one of those, not every step
         self._ops_changed = True
         self._in_fault: set[int] = set()  # AGVs in a fault during this update (`DirectorHost.agvs_in_fault`)
         self.unpark_clearance_m = unpark_clearance_m
@@ -234,14 +233,16 @@ class OpsDirector:
 
     def _idle(self, sim: DirectorHost) -> list[str]:
         """Carriers the dispatcher may send: in a bay or where their task ended, not in a fault."""
-        return [cid for cid, c in self.carriers.items() if c.state in ("parked", "free") and not self._faulty(sim, c.agv)]
+        in_fault = self._in_fault  # `_faulty` of one carrier
+        return [cid for cid, c in self.carriers.items() if c.state in ("parked", "free") and c.agv not in in_fault]
 
     def task_of(self, agv_id: str) -> str:
         return self.ops.carrier_task(agv_id) or ""
 
     def _faulty(self, sim: DirectorHost, *agvs) -> bool:
         """Any of `agvs` in a fault (the set read once per update: faults change between updates only)."""
-        return bool(self._in_fault) and any(a in self._in_fault for a in agvs if a is not None)
+        in_fault = self._in_fault
+        return bool(in_fault) and any(a in in_fault for a in agvs if a is not None)
 
     def _reassign_faulty(self, sim: DirectorHost, t_s: float) -> None:
         """Tasks on their empty run with a carrier in a fault longer than `reassign_after_s`."""
@@ -387,8 +388,8 @@ class OpsDirector:
         """Forget the kept units when anything they depend on changed since the last round: which
         carriers are idle, their states and where they rest, the buffer bays, the spots taken,
         the kept pairs."""
-        sig = (tuple(idle), tuple(self.carriers[c].state for c in idle),
-               tuple(sim.resting_at(self.carriers[c].agv) for c in idle), self.buffer.epoch,
+        carriers = self.carriers
+        sig = (tuple((c, carriers[c].state, sim.resting_at(carriers[c].agv)) for c in idle), self.buffer.epoch,
                None if self.spots is None else self.spots.epoch, tuple(self.coupled.items()))
         if sig != self._units_sig:
             self._units.clear()
@@ -428,16 +429,20 @@ class OpsDirector:
         back = sim.spacing_m - sim.geometry.wheelbase_m  # [m] the follower's front axle behind its leader's
         margin = sim.spacing_m + sim.geometry.front_overhang_m + sim.geometry.rear_overhang_m  # [m] a pair's length
         free = self.buffer.free()
+        free_set = set(free)
         bays = self.buffer.bays
+        pair_s = {}  # bay -> the pair's run from it to the pick-up [s], the same for either leader
         best = blocked = None
         for leader, follower in ((pair,) if fixed else (pair, pair[::-1])):
             lc, fc = self.carriers[leader], self.carriers[follower]
             for k in ([self.buffer.bay_of(leader)] if lc.state == "parked" else free):
                 edge, pos = bays[k]
                 t_lead = 0.0 if lc.state == "parked" else sim.drive_time_to_s(lc.agv, edge, pos)
-                t_pair = sim.drive_time_s(edge, pos, spot.edge_id, spot.pos_m, paired=True)
+                t_pair = pair_s.get(k)
+                if t_pair is None:
+                    t_pair = pair_s[k] = sim.drive_time_s(edge, pos, spot.edge_id, spot.pos_m, paired=True)
                 kb = self.buffer.behind(k)
-                if (lc.state != "parked" and fc.state == "free" and kb is not None and kb in free
+                if (lc.state != "parked" and fc.state == "free" and kb is not None and kb in free_set
                         and pos - back - bays[kb][1] >= ROUTE_MIN_AHEAD_M - 1e-6):
                     plan = (leader, follower, k, kb,
                             max(t_lead, sim.drive_time_to_s(fc.agv, *bays[kb])) + t_pair)
@@ -462,17 +467,19 @@ class OpsDirector:
         ids = self.ops.carrier_ids
         self._in_fault = sim.agvs_in_fault()
         if self._agvs is None:
-            self._agvs = np.array([self.carriers[c].agv for c in ids], dtype=np.int64)
+            self._order = [self.carriers[c] for c in ids]
+            self._agvs = np.array([c.agv for c in self._order], dtype=np.int64)
         odo = sim.odometers_m(self._agvs)
         dt_s = t_s - self._t_prev_s
         if dt_s > 0.0:  # one meter step per loop step, speeds from the AGVs' own odometers
             speeds = (odo - self._odo_prev) / dt_s
             if self._ops_changed:
-                self._payload_kg = np.array([ops.carrier_payload_kg(c, self.container_mass_kg) for c in ids], dtype=float)
-                self._on_duty = np.array([ops.on_duty(c) for c in ids], dtype=bool)
+                self.energy.set_load([ops.carrier_payload_kg(c, self.container_mass_kg) for c in ids],
+                                     [ops.on_duty(c) for c in ids])
                 self._ops_changed = False
-            self.energy.step(speeds, self._payload_kg, self._on_duty, dt_s)
-            self.standstill.step(t_s, speeds, [self._in_bay(self.carriers[c]) for c in ids])
+            self.energy.advance(speeds, dt_s)
+            in_bay = self._in_bay
+            self.standstill.step(t_s, speeds, [in_bay(c) for c in self._order])
             self._meter_waits(sim, t_s, dt_s)
         self._odo_prev, self._t_prev_s = odo, t_s
         for c in self.carriers.values():  # AGVs with a task leave their bay when the lane is clear
@@ -484,13 +491,13 @@ class OpsDirector:
         self._reassign_faulty(sim, t_s)
         for run in list(self.runs.values()):
             self._advance(sim, run, t_s)
-        for c in self.carriers.values():  # AGVs at their bay park
-            if c.state == "home" and not c.task_id and sim.arrived(c.agv) and sim.settled(c.agv, c.t_state_s, t_s):
-                sim.park_here(c.agv)
-                sim.park(c.agv)
-                c.state = "parked"
-        for c in self.carriers.values():  # repaired after its task went to others
-            if c.state == "faulted" and not self._faulty(sim, c.agv):
+        for c in self.carriers.values():
+            if c.state == "home":  # at its bay: parks
+                if not c.task_id and sim.arrived(c.agv) and sim.settled(c.agv, c.t_state_s, t_s):
+                    sim.park_here(c.agv)
+                    sim.park(c.agv)
+                    c.state = "parked"
+            elif c.state == "faulted" and not self._faulty(sim, c.agv):  # repaired after its task went to others
                 c.state = "free"
         # dispatched where they stand: in a bay, or at the spot where their task just ended
         idle = self._idle(sim)
@@ -527,22 +534,14 @@ class OpsDirector:
     def _meter_waits(self, sim: DirectorHost, t_s: float, dt_s: float) -> None:
         """The step's wait of every AGV standing or crawling (`portsim.terminal.waits`), read
         before this update changes any state: the states it stood in during the step."""
-        speeds = sim.speeds_mps(self._agvs)
-        slow = self.waits.slow(speeds)
-        if not slow.size:
-            self.waits.step(dt_s, speeds, {})
+        slow = self.waits.slow(sim.speeds_mps(self._agvs)).tolist()
+        if not slow:
+            self.waits.add(dt_s, {})
             return
         spots = self._spots(sim)
         occupied = {spots.held_by(tid): tid for tid, r in self.runs.items() if r.phase in self._AT_SPOT}
-        ids = self.ops.carrier_ids
-        self.waits.step(dt_s, speeds, {int(k): self._wait_of(sim, int(k), ids[k], occupied, t_s) for k in slow})
-
-    def _here(self, sim: DirectorHost, c: _Carrier) -> tuple[str, str]:
-        """(place, id) where the carrier stands: its bay's buffer edge when parked, else its lane (edge)."""
-        edge = sim.where_is(c.agv)
-        if edge == "buffer":
-            return "buffer", c.bay[0] if c.bay is not None else ""
-        return "lane", edge
+        ids, wait_of = self.ops.carrier_ids, self._wait_of
+        self.waits.add(dt_s, {k: wait_of(sim, k, ids[k], occupied, t_s) for k in slow})
 
     def _spot_place(self, sim: DirectorHost, tid: str) -> tuple[str, str]:
         pid = self._spots(sim).held_by(tid)
@@ -552,14 +551,16 @@ class OpsDirector:
         """The one (place, id, cause) of carrier `cid` (meter index k), slow in the step to `t_s`."""
         c = self.carriers[cid]
         run = self.runs.get(c.task_id) if c.task_id else None
+        faulty = c.agv in self._in_fault
         if (run is not None and run.phase in self._AT_SPOT and c.state not in ("faulted", "held", "held_road", "unparking")
-                and not self._faulty(sim, c.agv)):  # at a spot: the spot is where it stands (`_here` not needed)
+                and not faulty):  # at a spot: the spot is where it stands
             if run.phase in ("pick_settle", "drop_settle"):
                 return (*self._spot_place(sim, run.task.task_id), "settling")
             status = self.ops.task_status(run.task.task_id, t_s)
             return (*self._spot_place(sim, run.task.task_id), "handover" if status == "handover" else "crane_busy")
-        here = self._here(sim, c)
-        if c.state == "faulted" or self._faulty(sim, c.agv):
+        edge = sim.where_is(c.agv)  # (place, id) where it stands: its bay's buffer edge when parked, else its lane
+        here = ("buffer", c.bay[0] if c.bay is not None else "") if edge == "buffer" else ("lane", edge)
+        if c.state == "faulted" or faulty:
             return (*here, "fault")
         if run is None:  # no task: idle, or settling into the bay it goes to
             if c.state == "home":
