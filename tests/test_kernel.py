@@ -464,15 +464,21 @@ def test_junction_reservations_kernel_matches_python(seed):
 
 
 def test_speed_profile_passes_match_the_numpy_reference():
+    """Bit for bit on generated paths, limits, starts and stops, lone units and pairs (the kernel
+    skips the square root where a sample is no faster than the one before it)."""
     rng = np.random.default_rng(19)
-    for (p, _) in _paths(rng, 6):
+    skipped = 0
+    for (p, _) in _paths(rng, 40):
         s_stop = rng.uniform(0.3, 0.95) * p.length_m
-        args = (p, s_stop, 6.0, rng.uniform(0.3, 1.0), rng.uniform(0.3, 1.0), rng.uniform(0.5, 2.0))
-        kw = dict(speed_start_mps=rng.uniform(0, 3), s_start_m=rng.uniform(0, 10))
+        args = (p, s_stop, rng.uniform(2.0, 8.0), rng.uniform(0.3, 1.0), rng.uniform(0.3, 1.0), rng.uniform(0.5, 2.0))
+        kw = dict(speed_start_mps=rng.uniform(0, 3), s_start_m=rng.uniform(0, 10),
+                  yaw_accel_radps2=rng.choice([np.inf, 0.125]), trailing_m=rng.choice([0.0, 12.2]))
         want = speed_profile(*args, **kw)
         got = speed_profile(*args, **kw, backend="kernel")
         np.testing.assert_array_equal(got, want)
         assert want.max() > 1.0 and want[-1] == 0.0
+        skipped += int(np.count_nonzero(np.diff(want) == 0.0))
+    assert skipped > 20000  # samples on plateaus, where the skip applies (measured: 30 312)
 
 
 def test_compiled_square_is_numpy_scalar_power_and_cached():

@@ -1107,10 +1107,18 @@ def _square_like_numpy_scalar(x):
 @njit(cache=POW_CACHED)
 def speed_profile_passes(v, s, ds, i_start, i_stop, s_stop, accel, decel):
     """The forward (acceleration) and backward (braking) passes of `paths.speed_profile`, in place
-    (Python's min / max: on a tie the first)."""
+    (Python's min / max: on a tie the first).
+
+    A sample no faster than the one it is reached from keeps its speed without the square root:
+    sqrt(pow(u, 2) + q) >= u whenever q > 1e-12 u^2 (pow is within an ulp), so the pass would not
+    lower it; pow, most of the passes' time, is then skipped (the same numbers, bit for bit)."""
     n = v.shape[0]
     for i in range(i_start, n - 1):
-        c = math.sqrt(_square_like_numpy_scalar(v[i]) + 2.0 * accel * ds[i])
+        u = v[i]
+        q = 2.0 * accel * ds[i]
+        if v[i + 1] <= u and q > 1e-12 * u * u:
+            continue
+        c = math.sqrt(_square_like_numpy_scalar(u) + q)
         if c < v[i + 1]:
             v[i + 1] = c
     for i in range(min(i_stop, n - 1) - 1, -1, -1):
@@ -1118,9 +1126,12 @@ def speed_profile_passes(v, s, ds, i_start, i_stop, s_stop, accel, decel):
         if 0.0 > remaining:
             remaining = 0.0
         m = v[i]
-        b = math.sqrt(_square_like_numpy_scalar(v[i + 1]) + 2.0 * decel * ds[i])
-        if b < m:
-            m = b
+        u = v[i + 1]
+        q = 2.0 * decel * ds[i]
+        if not (m <= u and q > 1e-12 * u * u):
+            b = math.sqrt(_square_like_numpy_scalar(u) + q)
+            if b < m:
+                m = b
         c = math.sqrt(2.0 * decel * remaining)
         if c < m:
             m = c
