@@ -220,6 +220,7 @@ class TerminalOps(OpsEstimates):
         self._init_estimates()
         self._t_s = self.start_s
         self.epoch = 0  # counts the ops' events (states of tasks, carriers, cranes): a round's inputs changed
+        self._stepped = (math.nan, -1)  # (t, epoch) after the last `step`
         self._memo: list[tuple[str, str, int, float | None]] | None = None  # the last round (`round_needed`)
 
     # ------------------------------------------------------------------ queries
@@ -301,12 +302,15 @@ class TerminalOps(OpsEstimates):
     # ------------------------------------------------------------------ cranes
     def step(self, t: float) -> None:
         """Advance crane timers to time t [s] (non-decreasing; repeated calls are harmless)."""
+        if t == self._stepped[0] and self.epoch == self._stepped[1]:
+            return  # advanced to t already, and every change to a crane or a yard bumps `epoch`
         self._t_s = max(self._t_s, t)
         for crane in self.cranes.values():
             self._advance_crane(crane, t)
         for b, yard in self.yard.items():
             if yard.queue:
                 self._advance_yard(b, t)
+        self._stepped = (t, self.epoch)
 
     def _category(self, job_id: str) -> tuple[str, int]:
         j = self.jobs[job_id].job
