@@ -97,13 +97,13 @@ def _sign(a):
 
 
 @njit(cache=True, error_model="numpy", inline="always")
-def _limit(vc, wc, vp, wp, lim, o, dt):
-    """`kinematics.limit_commands` for one AGV, its limits at lim[o:o + 8]."""
-    vt = _min(_max(vc, lim[o + 1]), lim[o + 2])
-    v = vp + _min(_max(vt - vp, lim[o + 5] * dt), lim[o + 6] * dt)
-    ob = _min(abs(v) * lim[o + 3], lim[o + 4])
+def _limit(vc, wc, vp, wp, lim, dt):
+    """`kinematics.limit_commands` for one AGV."""
+    vt = _min(_max(vc, lim[1]), lim[2])
+    v = vp + _min(_max(vt - vp, lim[5] * dt), lim[6] * dt)
+    ob = _min(abs(v) * lim[3], lim[4])
     wt = _min(_max(wc, -ob), ob)
-    step = lim[o + 7] * dt
+    step = lim[7] * dt
     w = wp + _min(_max(wt - wp, -step), step)
     w = _min(_max(w, -ob), ob)
     return v, w
@@ -155,24 +155,24 @@ def _smc(p, x_e, y_e, th_e, vr, wr):
 
 
 @njit(cache=True, error_model="numpy")
-def _pid(p, st, row, x_e, y_e, th_e, vr, wr, dt):
+def _pid(p, st, x_e, y_e, th_e, vr, wr, dt):
     e_v = x_e
     e_w = y_e + p[6] * math.sin(th_e)
-    if st[row, 0] > 0.5:
-        u_v = st[row, 1] + (p[0] * (e_v - st[row, 3]) + p[1] * dt * e_v + (p[2] / dt) * (e_v - 2.0 * st[row, 3] + st[row, 4]))
-        u_w = st[row, 2] + (p[3] * (e_w - st[row, 5]) + p[4] * dt * e_w + (p[5] / dt) * (e_w - 2.0 * st[row, 5] + st[row, 6]))
-        st[row, 4] = st[row, 3]
-        st[row, 6] = st[row, 5]
+    if st[0] > 0.5:
+        u_v = st[1] + (p[0] * (e_v - st[3]) + p[1] * dt * e_v + (p[2] / dt) * (e_v - 2.0 * st[3] + st[4]))
+        u_w = st[2] + (p[3] * (e_w - st[5]) + p[4] * dt * e_w + (p[5] / dt) * (e_w - 2.0 * st[5] + st[6]))
+        st[4] = st[3]
+        st[6] = st[5]
     else:
         u_v = (p[0] + p[1] * dt) * e_v
         u_w = (p[3] + p[4] * dt) * e_w
-        st[row, 4] = e_v
-        st[row, 6] = e_w
-    st[row, 0] = 1.0
-    st[row, 1] = u_v
-    st[row, 2] = u_w
-    st[row, 3] = e_v
-    st[row, 5] = e_w
+        st[4] = e_v
+        st[6] = e_w
+    st[0] = 1.0
+    st[1] = u_v
+    st[2] = u_w
+    st[3] = e_v
+    st[5] = e_w
     return vr + u_v, wr + u_w
 
 
@@ -184,19 +184,19 @@ def _braking_curve(e, accel, k):
 
 
 @njit(cache=True, error_model="numpy", inline="always")
-def _observe_drift(p, st, row, x_e, y_e, th_e, v_own, off, dt):
-    """`rac.observe_drift` for one AGV (before st[row, 2] is overwritten; row: the AGV's state row): the drift-angle estimate."""
+def _observe_drift(p, st, x_e, y_e, th_e, v_own, off, dt):
+    """`rac.observe_drift` for one AGV (before st[2] is overwritten): the drift-angle estimate."""
     th_c = _wrap(th_e + off)
     c, s = math.cos(th_c), math.sin(th_c)
     e_al = c * x_e + s * y_e
     e_lat = -s * x_e + c * y_e
     a, r = p[R_OBS_A], p[R_OBS_R]
-    if st[row, S_OBS] > 0.5:
-        thp, ealp = st[row, S_THC], st[row, S_EAL]
-        pee, pen, pnn = st[row, S_PEE], st[row, S_PEN], st[row, S_PNN]
+    if st[S_OBS] > 0.5:
+        thp, ealp = st[S_THC], st[S_EAL]
+        pee, pen, pnn = st[S_PEE], st[S_PEN], st[S_PNN]
         phi = -v_own * math.cos(thp) * dt
-        e_pr = st[row, S_E] + dt * (v_own * math.sin(thp) - st[row, 2] * ealp) + phi * st[row, S_ETA]
-        eta_pr = a * st[row, S_ETA]
+        e_pr = st[S_E] + dt * (v_own * math.sin(thp) - st[2] * ealp) + phi * st[S_ETA]
+        eta_pr = a * st[S_ETA]
         q_e = (dt * v_own) ** 2 * p[R_OBS_HEAD]
         pee_pr = pee + 2.0 * phi * pen + phi * phi * pnn + q_e
         pen_pr = a * (pen + phi * pnn)
@@ -205,27 +205,27 @@ def _observe_drift(p, st, row, x_e, y_e, th_e, v_own, off, dt):
         innov = e_lat - e_pr
         if abs(innov) <= OBS_GATE_SIGMAS * math.sqrt(s_in) + OBS_GATE_FLOOR_M:
             k_e, k_n = pee_pr / s_in, pen_pr / s_in
-            st[row, S_E] = e_pr + k_e * innov
-            st[row, S_ETA] = eta_pr + k_n * innov
-            st[row, S_PEE] = (1.0 - k_e) * pee_pr
-            st[row, S_PEN] = (1.0 - k_e) * pen_pr
-            st[row, S_PNN] = pnn_pr - k_n * pen_pr
+            st[S_E] = e_pr + k_e * innov
+            st[S_ETA] = eta_pr + k_n * innov
+            st[S_PEE] = (1.0 - k_e) * pee_pr
+            st[S_PEN] = (1.0 - k_e) * pen_pr
+            st[S_PNN] = pnn_pr - k_n * pen_pr
         else:  # a jump of the reference: restart the error, keep the drift estimate
-            st[row, S_E] = e_lat
-            st[row, S_ETA] = eta_pr
-            st[row, S_PEE] = r
-            st[row, S_PEN] = 0.0
-            st[row, S_PNN] = pnn_pr
+            st[S_E] = e_lat
+            st[S_ETA] = eta_pr
+            st[S_PEE] = r
+            st[S_PEN] = 0.0
+            st[S_PNN] = pnn_pr
     else:
-        st[row, S_E] = e_lat
-        st[row, S_ETA] = 0.0
-        st[row, S_PEE] = r
-        st[row, S_PEN] = 0.0
-        st[row, S_PNN] = p[R_OBS_VAR0]
-    st[row, S_OBS] = 1.0
-    st[row, S_THC] = th_c
-    st[row, S_EAL] = e_al
-    return st[row, S_ETA]
+        st[S_E] = e_lat
+        st[S_ETA] = 0.0
+        st[S_PEE] = r
+        st[S_PEN] = 0.0
+        st[S_PNN] = p[R_OBS_VAR0]
+    st[S_OBS] = 1.0
+    st[S_THC] = th_c
+    st[S_EAL] = e_al
+    return st[S_ETA]
 
 
 @njit(cache=True, error_model="numpy", inline="always")
@@ -246,28 +246,29 @@ def _steer_load(p, d, w_cmd, e_lat, e_al, th_c, c, eta_hat, vr, a_ref, wr, w_ahe
 
 
 @njit(cache=True, error_model="numpy", inline="always")
-def _rac(p, st, row, x_e, y_e, th_e, vr, wr, v_own, w_own, off, v_course, dt):
-    eta_hat = _observe_drift(p, st, row, x_e, y_e, th_e, v_own, off, dt) if p[R_OBS_ON] > 0.5 else 0.0
-    if st[row, 0] > 0.5:
-        a_ref = (vr - st[row, 1]) / dt
-        wdot_ref = (wr - st[row, 2]) / dt
+def _rac(p, st, x_e, y_e, th_e, vr, wr, v_own, w_own, off, v_course, dt):
+    lim = p[R_LIM:R_LIM + 8]
+    eta_hat = _observe_drift(p, st, x_e, y_e, th_e, v_own, off, dt) if p[R_OBS_ON] > 0.5 else 0.0
+    if st[0] > 0.5:
+        a_ref = (vr - st[1]) / dt
+        wdot_ref = (wr - st[2]) / dt
     else:
         a_ref = 0.0
         wdot_ref = 0.0
-    st[row, 0] = 1.0
-    st[row, 1] = vr
-    st[row, 2] = wr
+    st[0] = 1.0
+    st[1] = vr
+    st[2] = wr
     n_delay = int(p[8])
     delay_s = p[7]
     if n_delay > 0:
-        if st[row, 7] < 0.5:  # at the start the line holds the current rates
+        if st[7] < 0.5:  # at the start the line holds the current rates
             for i in range(n_delay):
-                st[row, R_Q + i] = v_own
-                st[row, R_Q + n_delay + i] = w_own
+                st[R_Q + i] = v_own
+                st[R_Q + n_delay + i] = w_own
         x, y, th = x_e, y_e, th_e
         v, w = v_own, w_own
         for i in range(n_delay):
-            v, w = _limit(st[row, R_Q + i], st[row, R_Q + n_delay + i], v, w, p, R_LIM, dt)
+            v, w = _limit(st[R_Q + i], st[R_Q + n_delay + i], v, w, lim, dt)
             v_r = v_course + a_ref * (i * dt)
             dx = y * w - v + v_r * math.cos(th + off)
             dy = -x * w + v_r * math.sin(th + off)
@@ -276,8 +277,8 @@ def _rac(p, st, row, x_e, y_e, th_e, vr, wr, v_own, w_own, off, v_course, dt):
         x_e, y_e, th_e = x, y, _wrap(th)
         v_own, w_own = v, w
     if p[6] > 0:
-        if st[row, 3] > 0.5:
-            x, y, th = st[row, 4], st[row, 5], st[row, 6]
+        if st[3] > 0.5:
+            x, y, th = st[4], st[5], st[6]
             v_d = v_course + a_ref * delay_s  # the reference's rates when the error acts (delay_s ahead)
             px = x + (y * w_own - v_own + v_d * math.cos(th + off)) * dt
             py = y + (-x * w_own + v_d * math.sin(th + off)) * dt
@@ -286,10 +287,10 @@ def _rac(p, st, row, x_e, y_e, th_e, vr, wr, v_own, w_own, off, v_course, dt):
             x_e = px + gain * (x_e - px)
             y_e = py + gain * (y_e - py)
             th_e = pth + gain * _wrap(th_e - pth)
-        st[row, 3] = 1.0
-        st[row, 4] = x_e
-        st[row, 5] = y_e
-        st[row, 6] = th_e
+        st[3] = 1.0
+        st[4] = x_e
+        st[5] = y_e
+        st[6] = th_e
     th_c = _wrap(th_e + off)
     c, s = math.cos(th_c), math.sin(th_c)
     e_al = c * x_e + s * y_e
@@ -299,42 +300,42 @@ def _rac(p, st, row, x_e, y_e, th_e, vr, wr, v_own, w_own, off, v_course, dt):
     psi = th_d + math.atan(e_lat / ld)
     a = (1.0 / ld) / (1.0 + (e_lat / ld) ** 2)
     drift = a * (v_own * math.sin(th_d) - wr * e_al)
-    alpha = p[5] * p[R_LIM + 7]
+    alpha = p[5] * lim[7]
     k_h = _max(abs(v_own), 1e-9) / p[1]
     if math.isfinite(alpha):
         f = _braking_curve(psi, alpha, k_h)
     else:
         f = k_h * psi
     w_cmd = wr + wdot_ref * delay_s + drift + f
-    lever = st[row, R_Q + 2 * n_delay]
+    lever = st[R_Q + 2 * n_delay]
     if lever > 0:
         w_cmd = _steer_load(p, lever, w_cmd, e_lat, e_al, th_c, c, eta_hat, vr, a_ref, wr, wdot_ref * delay_s, v_own)
-    bound = _min(abs(v_own) * p[R_LIM + 3], p[R_LIM + 4])
+    bound = _min(abs(v_own) * lim[3], lim[4])
     w_cmd = _clip(w_cmd, -bound - 1e-12, bound + 1e-12)
-    a_brake = p[3] * _max(-p[R_LIM + 5] - _max(-a_ref, 0.0), 0.05 * -p[R_LIM + 5])
-    a_up = p[4] * _max(p[R_LIM + 6] - _max(a_ref, 0.0), 0.05 * p[R_LIM + 6])
+    a_brake = p[3] * _max(-lim[5] - _max(-a_ref, 0.0), 0.05 * -lim[5])
+    a_up = p[4] * _max(lim[6] - _max(a_ref, 0.0), 0.05 * lim[6])
     a_e = a_brake if e_al >= 0 else a_up
     closing = _braking_curve(e_al, a_e, p[2])
     v_ff = v_course + a_ref * delay_s
     v_cmd = (v_ff + wr * e_lat + closing) / _max(c, 0.5)
-    v_cmd = _clip(v_cmd, p[R_LIM + 1], p[R_LIM + 2])
+    v_cmd = _clip(v_cmd, lim[1], lim[2])
     if n_delay > 0:
-        st[row, 7] = 1.0
+        st[7] = 1.0
         for i in range(n_delay - 1):
-            st[row, R_Q + i] = st[row, R_Q + i + 1]
-            st[row, R_Q + n_delay + i] = st[row, R_Q + n_delay + i + 1]
-        st[row, R_Q + n_delay - 1] = v_cmd
-        st[row, R_Q + 2 * n_delay - 1] = w_cmd
+            st[R_Q + i] = st[R_Q + i + 1]
+            st[R_Q + n_delay + i] = st[R_Q + n_delay + i + 1]
+        st[R_Q + n_delay - 1] = v_cmd
+        st[R_Q + 2 * n_delay - 1] = w_cmd
     return v_cmd, w_cmd
 
 
 @njit(cache=True, error_model="numpy", inline="always")
-def _command(code, p, st, row, x_e, y_e, th_e, vr, wr, v_own, w_own, off, v_course, dt):
+def _command(code, p, st, x_e, y_e, th_e, vr, wr, v_own, w_own, off, v_course, dt):
     if code == CODE_SMC:
         return _smc(p, x_e, y_e, th_e, vr, wr)
     elif code == CODE_PID:
-        return _pid(p, st, row, x_e, y_e, th_e, vr, wr, dt)
-    return _rac(p, st, row, x_e, y_e, th_e, vr, wr, v_own, w_own, off, v_course, dt)
+        return _pid(p, st, x_e, y_e, th_e, vr, wr, dt)
+    return _rac(p, st, x_e, y_e, th_e, vr, wr, v_own, w_own, off, v_course, dt)
 
 
 @njit(cache=True, error_model="numpy")
@@ -343,7 +344,7 @@ def command_arrays(code, p, state, x_e, y_e, th_e, vr, wr, v_own, w_own, off, v_
     n = x_e.shape[0]
     v, w = np.empty(n), np.empty(n)
     for i in range(n):
-        v[i], w[i] = _command(code, p, state, i, x_e[i], y_e[i], th_e[i], vr[i], wr[i], v_own[i], w_own[i], off[i],
+        v[i], w[i] = _command(code, p, state[i], x_e[i], y_e[i], th_e[i], vr[i], wr[i], v_own[i], w_own[i], off[i],
                               v_course[i], dt)
     return v, w
 
@@ -419,11 +420,11 @@ def _agv_step(code, p, ctrl_state, lim, x, y, th, v, w, i, x_e, y_e, th_e, vr, w
     `control_step` and `fleet_advance`. ctrl_state and fifo are updated in place (row i); returns
     the new (x, y, th, v, w), which the caller stores (the pose and rates pass as numbers, not
     arrays: each array argument costs the compiled loop two atomic reference counts per call)."""
-    vc, wc = _command(code, p, ctrl_state, i, x_e, y_e, th_e, vr, wr, v, w, off, v_course, dt)
+    vc, wc = _command(code, p, ctrl_state[i], x_e, y_e, th_e, vr, wr, v, w, off, v_course, dt)
     vc = _min(vc, cmd_cap)
     if d > 0:
         vc, wc = _delay_line(fifo, i, d, vc, wc)
-    vn, wn = _limit(vc, wc, v, w, lim, 0, dt)
+    vn, wn = _limit(vc, wc, v, w, lim, dt)
     if frozen:
         vn, wn = v, w
     if stop:
@@ -647,8 +648,7 @@ def fleet_advance(n_sub, code, p, lim, sup, fc, bank_s, bank_table, bank_offset,
             x[i], y[i], th[i], v[i], w[i] = _agv_step(code, p, ctrl_state, lim, x[i], y[i], th[i], v[i], w[i], i, ex[i],
                                                       ey[i], eth[i], ref_v[i], ref_w[i], off[i], csp[i], dt, ccap[i],
                                                       fifo, d, False, False, 0.0, speed_factor, yaw_factor, g)
-            vn = v[i]
-            dist[i] += abs(vn) * dt
+            dist[i] += abs(v[i]) * dt
             s_vl[i] = s_vl[i] + v_mid[i] * dt
 
 
