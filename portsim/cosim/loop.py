@@ -525,18 +525,21 @@ class Cosimulation:
                                                                   c.fault_settings.decel_mps2))
         f.speed_cap = cap
 
+    def _driver(self, agv: int) -> int:
+        """The AGV that drives `agv`'s unit: its leader when it follows one, else itself."""
+        lead = int(self.fleet.leader_of[agv])
+        return lead if lead >= 0 else agv
+
     def traffic_hold(self, agv: int) -> tuple[float, str]:
         """(speed cap [m/s], junction id) the traffic layer set on the AGV's unit (its driver's)
         this step: the junction whose stop line it is, "" when the gap ahead is the tighter; (inf,
         "") for a unit not driving."""
-        f = self.fleet
-        lead = int(f.leader_of[agv])
-        drv = lead if lead >= 0 else agv
+        drv = self._driver(agv)
         cap = float(self.hold_cap_mps[drv])
         if drv not in self.drives or not self.hold_junction[drv]:
             return cap, ""
         # the stop line is stop_line_m before the first junction it may not enter
-        s_in_m = float(f.s_vl[drv]) + self.cfg.geometry.front_overhang_m + float(self._stops_m[drv]) + \
+        s_in_m = float(self.fleet.s_vl[drv]) + self.cfg.geometry.front_overhang_m + float(self._stops_m[drv]) + \
             self.cfg.yielding.stop_line_m
         spans = self.drives[drv].route.junctions
         return cap, min(spans, key=lambda sp: abs(sp[1] - s_in_m))[0] if spans else ""
@@ -550,11 +553,9 @@ class Cosimulation:
         """The road an AGV stands on (its driver's edge), "buffer" when parked."""
         if self.parked[agv]:
             return "buffer"
-        f = self.fleet
-        lead = int(f.leader_of[agv])
-        drv = lead if lead >= 0 else agv
+        drv = self._driver(agv)
         if drv in self.drives:
-            return self._edge_pos(self.drives[drv].route, float(f.s_vl[drv]))[0]
+            return self._edge_pos(self.drives[drv].route, float(self.fleet.s_vl[drv]))[0]
         return self.where[drv][0]
 
     def _update_faults(self, t_s: float) -> None:

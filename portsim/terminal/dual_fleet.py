@@ -233,16 +233,14 @@ class OpsDirector:
 
     def _idle(self, sim: DirectorHost) -> list[str]:
         """Carriers the dispatcher may send: in a bay or where their task ended, not in a fault."""
-        in_fault = self._in_fault  # `_faulty` of one carrier
-        return [cid for cid, c in self.carriers.items() if c.state in ("parked", "free") and c.agv not in in_fault]
+        return [cid for cid, c in self.carriers.items() if c.state in ("parked", "free") and not self._faulty(sim, c.agv)]
 
     def task_of(self, agv_id: str) -> str:
         return self.ops.carrier_task(agv_id) or ""
 
     def _faulty(self, sim: DirectorHost, *agvs) -> bool:
         """Any of `agvs` in a fault (the set read once per update: faults change between updates only)."""
-        in_fault = self._in_fault
-        return bool(in_fault) and any(a in in_fault for a in agvs if a is not None)
+        return bool(self._in_fault) and any(a in self._in_fault for a in agvs if a is not None)
 
     def _reassign_faulty(self, sim: DirectorHost, t_s: float) -> None:
         """Tasks on their empty run with a carrier in a fault longer than `reassign_after_s`."""
@@ -551,7 +549,7 @@ class OpsDirector:
         """The one (place, id, cause) of carrier `cid` (meter index k), slow in the step to `t_s`."""
         c = self.carriers[cid]
         run = self.runs.get(c.task_id) if c.task_id else None
-        faulty = c.agv in self._in_fault
+        faulty = self._faulty(sim, c.agv)
         if (run is not None and run.phase in self._AT_SPOT and c.state not in ("faulted", "held", "held_road", "unparking")
                 and not faulty):  # at a spot: the spot is where it stands
             if run.phase in ("pick_settle", "drop_settle"):

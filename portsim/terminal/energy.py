@@ -153,14 +153,14 @@ class EnergyMeter:
     energy_j: np.ndarray = field(init=False)
     distance_empty_m: np.ndarray = field(init=False)  # driven on duty without a container
     distance_loaded_m: np.ndarray = field(init=False)
-    _v_prev: np.ndarray = field(init=False)
+    _abs_prev: np.ndarray = field(init=False)  # |v| of the last step
+    _v2_prev: np.ndarray = field(init=False)  # v^2 of the last step
 
     def __post_init__(self):
         self.energy_j = np.zeros(self.n)
         self.distance_empty_m = np.zeros(self.n)
         self.distance_loaded_m = np.zeros(self.n)
-        self._v_prev = np.zeros(self.n)
-        self._abs_prev = self._v2_prev = self._v_prev  # |v| and v^2 of the last step
+        self._abs_prev = self._v2_prev = np.zeros(self.n)  # at rest (replaced, never written into)
         self.set_load(np.zeros(self.n), np.zeros(self.n, dtype=bool))
 
     def set_load(self, payload_kg, on_duty) -> None:
@@ -186,7 +186,7 @@ class EnergyMeter:
         d = 0.5 * sum_abs * dt_s
         self.distance_loaded_m += np.where(self._loaded, d, 0.0)
         self.distance_empty_m += np.where(self._empty, d, 0.0)
-        self._v_prev, self._abs_prev, self._v2_prev = v, abs_v, v2
+        self._abs_prev, self._v2_prev = abs_v, v2
 
     def totals(self) -> dict[str, float]:
         return {"energy_kwh": float(self.energy_j.sum()) / J_PER_KWH,
