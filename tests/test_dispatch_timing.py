@@ -294,3 +294,55 @@ def test_the_slack_rule_scales_the_eta_by_the_traffic_factor():
     assert ops.dispatch(40.0, ["B"], lambda c, p: 174.0) == []  # ETA 34.8 s: 2 x 34.8 + 30 = 99.6 < 100
     assert [x.job_ids for x in ops.dispatch(40.0, ["B"], lambda c, p: 250.0)] == [("J1",)]
     assert ops.jobs_frame().set_index("job_id").loc["J1", "pickup_eta_s"] == pytest.approx(40.0 + 2.0 * 250.0 / 5.0)
+
+
+def test_a_move_keeps_the_soon_free_carrier_it_waits_for():
+    # J0 needed at 100 s at crane_0. At 0 s it is given B (free in 30 s, 100 m: 50 s) and waits.
+    # At 10 s C (free in 5 s, 50 m: 15 s) would be cheaper, but J0 is promised B: it waits on;
+    # once B is free, J0 starts with it. Without the promise J0 would move on to C, and to the
+    # next carrier about to finish after that, round after round
+    travel = TravelTime(5.0)
+    d = {"A": 900.0, "B": 100.0, "C": 50.0}
+    ops = TerminalOps(_discharges(1), [CRANE], BLOCKS, "dual", ["A", "B", "C"], policy=Assignment(travel),
+                      travel=travel)
+    ops.cranes["crane_0"].ready_s = 100.0
+    assert ops.dispatch(0.0, ["A"], lambda c, p: d[c], soon_free={"B": 30.0}) == []
+    assert ops.dispatch(10.0, ["A"], lambda c, p: d[c], soon_free={"B": 20.0, "C": 5.0}) == []
+    assert [t.carrier_ids for t in ops.dispatch(15.0, ["A", "C"], lambda c, p: d[c], soon_free={"B": 15.0})] == []
+    assert [t.carrier_ids for t in ops.dispatch(30.0, ["A", "B", "C"], lambda c, p: d[c])] == [("B",)]
+
+
+def test_a_promise_lapses_when_its_carrier_can_no_longer_be_there_in_time():
+    # as above, but at 10 s B's task runs late: free in 80 s + 20 s drive = 100 s, past J0's
+    # lead of 90 s; the round prices J0 again and sends C, idle and 15 s away
+    travel = TravelTime(5.0)
+    d = {"A": 900.0, "B": 100.0, "C": 75.0}
+    ops = TerminalOps(_discharges(1), [CRANE], BLOCKS, "dual", ["A", "B", "C"], policy=Assignment(travel),
+                      travel=travel)
+    ops.cranes["crane_0"].ready_s = 100.0
+    assert ops.dispatch(0.0, ["A"], lambda c, p: d[c], soon_free={"B": 30.0}) == []
+    assert [t.carrier_ids for t in ops.dispatch(10.0, ["A", "C"], lambda c, p: d[c], soon_free={"B": 80.0})] == [("C",)]
+    ops2 = TerminalOps(_discharges(1), [CRANE], BLOCKS, "dual", ["A", "B", "C"], policy=Assignment(travel),
+                       travel=travel)
+    ops2.cranes["crane_0"].ready_s = 100.0
+    assert ops2.dispatch(0.0, ["A"], lambda c, p: d[c], soon_free={"B": 30.0}) == []
+    assert ops2.dispatch(10.0, ["A", "C"], lambda c, p: d[c], soon_free={"B": 70.0}) == []  # 90 s: in time, kept
+
+
+def test_a_finishing_pair_is_one_unit_for_a_pair_move():
+    # J0 (40 ft, crane_0) needed at 100 s, J1 (20 ft, crane_1) at 50 s. A+B finish their task in
+    # 20 s, 100 m away (40 s), and stay coupled; C, D, E idle, 900 m away (180 s). Split, the
+    # cheapest assignment gives A to J1 and B + C to J0 (a new pair); kept as one unit, J0 waits
+    # for the pair and J1 takes C now, and J0 then starts with the pair coupled
+    travel = TravelTime(5.0)
+    d = {"A": 100.0, "B": 100.0, "C": 900.0, "D": 900.0, "E": 900.0}
+    jobs = [Job("J0", "discharge", 40, "crane_0", "block_0"), Job("J1", "discharge", 20, "crane_1", "block_0")]
+    cranes = [CRANE, CraneSpec("crane_1", 36.0, 10.0)]
+    for finishing, j1 in ((None, []), ({"A": "B"}, [("C",)])):
+        ops = TerminalOps(jobs, cranes, BLOCKS, "dual", list(d), policy=Assignment(travel), travel=travel)
+        ops.cranes["crane_0"].ready_s, ops.cranes["crane_1"].ready_s = 100.0, 50.0
+        tasks = ops.dispatch(0.0, ["C", "D", "E"], lambda c, p: d[c], soon_free={"A": 20.0, "B": 20.0},
+                             finishing_pairs=finishing)
+        assert [t.carrier_ids for t in tasks] == j1
+    tasks = ops.dispatch(20.0, ["A", "B", "D", "E"], lambda c, p: d[c], coupled={"A": "B"})
+    assert [t.carrier_ids for t in tasks] == [("A", "B")]  # the pair promised to J0 in the last loop

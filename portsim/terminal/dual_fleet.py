@@ -360,10 +360,11 @@ class OpsDirector:
         return out
 
     def _soon_free(self, sim: DirectorHost, t_s: float) -> dict[str, float]:
-        """Carriers on their task's last leg (a drop-off) -> seconds until they are free."""
+        """Carriers on their task's last leg (a drop-off) -> seconds until they are free; not a
+        unit in a fault (its drop-off waits for the repair)."""
         out = {}
         for tid, run in self.runs.items():
-            if self.ops.current_leg(tid) is not run.task.legs[-1]:
+            if self.ops.current_leg(tid) is not run.task.legs[-1] or self._faulty(sim, run.leader, run.follower):
                 continue
             # left of its drive: the remaining reference at cruise speed (it is on its way)
             arrive_s = self.ops.travel_s(sim.remaining_m(run.leader)) if run.phase == "to_drop" else 0.0
@@ -512,10 +513,14 @@ class OpsDirector:
             if key != self._round_key or ops.round_needed(t_s, idle):
                 self.rounds += 1
                 soon = self._soon_free(sim, t_s) if ops.policy.uses_soon_free else None
+                finishing = ({sim.ids[run.leader]: sim.ids[run.follower] for run in self.runs.values()
+                              if run.follower is not None and sim.ids[run.leader] in soon}
+                             if soon is not None and self.keep_pairs else None)
                 distances = StationDistances(lambda cid, pid: self._distance_m(sim, cid, pid),
                                              lambda cids, pids: self._distance_matrix(sim, cids, pids))
                 tasks = ops.dispatch(t_s, idle, distances, coupled=self.coupled,
-                                     unit_fn=lambda chosen, pid: self._unit(sim, chosen, pid), soon_free=soon)
+                                     unit_fn=lambda chosen, pid: self._unit(sim, chosen, pid), soon_free=soon,
+                                     finishing_pairs=finishing)
                 self._round_key = None if tasks else (key[0], ops.epoch)  # new tasks: the next step's round sees them
                 self._ops_changed |= bool(tasks)
                 for task in tasks:

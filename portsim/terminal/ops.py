@@ -83,7 +83,12 @@ Model
     delays the moves behind it.
   - soon-free carriers: a policy that uses them (`Assignment`) is also offered the carriers on
     their task's last leg with the seconds until they are free (`free_in_s`); a task given one
-    waits for it.
+    waits for it, and the carriers it was given are promised to it: later rounds give it the
+    same carriers, not priced again, until they are free and it starts (or they are neither
+    free nor finishing, or the move left the round's batch). Without the promise a move could
+    wait round after round for one finishing carrier after another, each taken elsewhere (a kept
+    pair's pair task, the buffer) the moment it was free (issue 22: a load waited 245 s so,
+    with 48 carriers idle, and made its crane late).
   - kept pairs: a pair still coupled from its last 40/45 ft job (`coupled` in `dispatch`) takes
     the round's next pair task before single carriers are paired for it.
   - **reassignment** (`reassign`): a task whose carriers have no box on board (a carrier out of
@@ -222,6 +227,9 @@ class TerminalOps(OpsEstimates):
         self.epoch = 0  # counts the ops' events (states of tasks, carriers, cranes): a round's inputs changed
         self._stepped = (math.nan, -1)  # (t, epoch) after the last `step`
         self._memo: list[tuple[str, str, int, float | None]] | None = None  # the last round (`round_needed`)
+        # a waiting move's first job id -> the carriers the policy gave it, one still on its task
+        # (`dispatch`: kept for it until they are free, not priced again each round)
+        self._promised: dict[str, tuple[str, ...]] = {}
 
     # ------------------------------------------------------------------ queries
     def task(self, task_id: str) -> Task:
@@ -560,7 +568,8 @@ class TerminalOps(OpsEstimates):
 
     def dispatch(self, t: float, idle_ids: Sequence[str], distance_fn: DistanceFn,
                  coupled: Mapping[str, str] | None = None, unit_fn: UnitFn | None = None,
-                 soon_free: Mapping[str, float] | None = None) -> list[Task]:
+                 soon_free: Mapping[str, float] | None = None,
+                 finishing_pairs: Mapping[str, str] | None = None) -> list[Task]:
         """Assign jobs to idle carriers. `idle_ids`: carriers the loop can send now, in a
         deterministic order (carriers the ops knows to be busy are skipped). `coupled`: idle
         pairs still coupled from their last 40/45 ft job (leader -> follower, both in idle_ids):
@@ -576,7 +585,11 @@ class TerminalOps(OpsEstimates):
         pair forms before it drives); default: the nearer leads, ETA = the longer `travel_s`.
         `soon_free` (carrier -> seconds until it is free, see `free_in_s`; `distance_fn` then
         measures from its last leg's point) is offered to a policy that uses it: a task given a
-        soon-free carrier waits for it. Returns the new tasks, in dispatch order; each task's
+        soon-free carrier waits for it, and keeps the carriers it was given (the promise, before
+        kept pairs and the policy) while they are free or finishing and their ETA is within the
+        move's lead. `finishing_pairs` (leader -> follower, both soon-free): pairs on their last
+        leg that stay coupled after it; each is offered as a kept pair to the round's pair moves
+        (if it can be there in time), never split for a lone carrier's move. Returns the new tasks, in dispatch order; each task's
         carriers are busy until `task_done`."""
         self.step(t)
         unknown = [c for c in idle_ids if c not in self._carrier_state]
@@ -588,15 +601,37 @@ class TerminalOps(OpsEstimates):
         if not batch:
             return []
         assigned: list[tuple[str, ...] | None] = [None] * len(requests)
-        pool = list(free)
-        pairs = [(a, b) for a, b in (coupled or {}).items() if a in free and b in free]
-        for k, r in enumerate(requests):
-            if r.n == 2 and pairs:
-                best = min(range(len(pairs)), key=lambda i: (float(distance_fn(pairs[i][0], r.point_id)), i))
-                assigned[k] = pairs.pop(best)
-                pool = [c for c in pool if c not in assigned[k]]
         soon = ({c: float(s) for c, s in (soon_free or {}).items() if c not in free and math.isfinite(s)}
                 if self.policy.uses_soon_free else {})
+        offered = set(free) | set(soon)
+        # a pair finishing its task stays coupled (`finishing_pairs`): one unit, for pair moves only
+        finishing = {a: b for a, b in (finishing_pairs or {}).items() if a in soon and b in soon}
+        in_pairs = set(finishing) | set(finishing.values())
+        # promises first: a move that waited for a carrier finishing its task takes it now it is free
+        # (or keeps waiting for it), so the move does not chase the next soon-free carrier each round
+        taken: set[str] = set()
+        for k, ((_crane, jobs), r) in enumerate(zip(batch, requests)):
+            p = self._promised.get(jobs[0].job_id)
+            if (p is not None and len(p) == r.n and not taken.intersection(p)
+                    and all(c in free or c in soon for c in p)
+                    and max(soon.get(c, 0.0) + self.travel_s(distance_fn(c, r.point_id)) for c in p) <= r.lead_s):
+                assigned[k] = p
+                taken.update(p)
+        pool = [c for c in free if c not in taken]
+        # kept pairs: (leader, follower, seconds until free); a finishing one only if in time for the move
+        pairs = ([(a, b, 0.0) for a, b in (coupled or {}).items() if a in pool and b in pool]
+                 + [(a, b, max(soon[a], soon[b])) for a, b in finishing.items() if a not in taken and b not in taken])
+        soon = {c: s for c, s in soon.items() if c not in taken and c not in in_pairs}
+        for k, r in enumerate(requests):
+            if r.n == 2 and pairs and assigned[k] is None:
+                def pair_key(i: int) -> tuple[float, float, int]:
+                    d_m = float(distance_fn(pairs[i][0], r.point_id))
+                    return pairs[i][2] + self.travel_s(d_m), d_m, i
+                keys = [pair_key(i) for i in range(len(pairs))]
+                options = [key for key in keys if pairs[key[2]][2] == 0.0 or key[0] <= r.lead_s]
+                if options:
+                    assigned[k] = pairs.pop(min(options)[2])[:2]
+                    pool = [c for c in pool if c not in assigned[k]]
         rest = [k for k, a in enumerate(assigned) if a is None]
         if rest:
             for k, chosen in zip(rest, self.policy.assign([requests[k] for k in rest], pool, distance_fn, soon or None,
@@ -604,8 +639,10 @@ class TerminalOps(OpsEstimates):
                 assigned[k] = chosen
         flat = [c for chosen in assigned for c in chosen]
         if (len(assigned) != len(requests) or any(len(a) != r.n for a, r in zip(assigned, requests))
-                or len(set(flat)) != len(flat) or any(c not in free and c not in soon for c in flat)):
+                or len(set(flat)) != len(flat) or any(c not in offered for c in flat)):
             raise ValueError(f"policy {self.policy.name!r} chose {assigned} out of {free} (needed {[r.n for r in requests]})")
+        self._promised = {jobs[0].job_id: tuple(chosen) for (_crane, jobs), chosen in zip(batch, assigned)
+                          if not all(c in free for c in chosen)}
         out: list[Task] = []
         factor = self.traffic_factor
         waiting: set[str] = set()  # cranes whose next move waits this round
