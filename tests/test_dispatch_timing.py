@@ -296,37 +296,35 @@ def test_the_slack_rule_scales_the_eta_by_the_traffic_factor():
     assert ops.jobs_frame().set_index("job_id").loc["J1", "pickup_eta_s"] == pytest.approx(40.0 + 2.0 * 250.0 / 5.0)
 
 
-def test_a_move_keeps_the_soon_free_carrier_it_waits_for():
-    # J0 needed at 100 s at crane_0. At 0 s it is given B (free in 30 s, 100 m: 50 s) and waits.
-    # At 10 s C (free in 5 s, 50 m: 15 s) would be cheaper, but J0 is promised B: it waits on;
-    # once B is free, J0 starts with it. Without the promise J0 would move on to C, and to the
-    # next carrier about to finish after that, round after round
+def _waiting_for_b(d):
+    """J0 needed at 100 s at crane_0; at 0 s the assignment gives it B (free in 30 s, d["B"] m
+    away at 5 m/s) rather than A (idle, d["A"] m), so it waits."""
     travel = TravelTime(5.0)
-    d = {"A": 900.0, "B": 100.0, "C": 50.0}
     ops = TerminalOps(_discharges(1), [CRANE], BLOCKS, "dual", ["A", "B", "C"], policy=Assignment(travel),
                       travel=travel)
     ops.cranes["crane_0"].ready_s = 100.0
     assert ops.dispatch(0.0, ["A"], lambda c, p: d[c], soon_free={"B": 30.0}) == []
+    return ops
+
+
+def test_a_move_keeps_the_soon_free_carrier_it_waits_for():
+    # J0 waits for B (100 m: 50 s). At 10 s C (free in 5 s, 50 m: 15 s) would be cheaper, but J0
+    # is promised B: it waits on; once B is free, J0 starts with it. Without the promise J0 would
+    # move on to C, and to the next carrier about to finish after that, round after round
+    d = {"A": 900.0, "B": 100.0, "C": 50.0}
+    ops = _waiting_for_b(d)
     assert ops.dispatch(10.0, ["A"], lambda c, p: d[c], soon_free={"B": 20.0, "C": 5.0}) == []
-    assert [t.carrier_ids for t in ops.dispatch(15.0, ["A", "C"], lambda c, p: d[c], soon_free={"B": 15.0})] == []
+    assert ops.dispatch(15.0, ["A", "C"], lambda c, p: d[c], soon_free={"B": 15.0}) == []
     assert [t.carrier_ids for t in ops.dispatch(30.0, ["A", "B", "C"], lambda c, p: d[c])] == [("B",)]
 
 
 def test_a_promise_lapses_when_its_carrier_can_no_longer_be_there_in_time():
-    # as above, but at 10 s B's task runs late: free in 80 s + 20 s drive = 100 s, past J0's
-    # lead of 90 s; the round prices J0 again and sends C, idle and 15 s away
-    travel = TravelTime(5.0)
+    # at 10 s B's task runs late: free in 80 s + 20 s drive = 100 s, past J0's lead of 90 s; the
+    # round prices J0 again and sends C, idle and 15 s away. Free in 70 s (90 s): kept
     d = {"A": 900.0, "B": 100.0, "C": 75.0}
-    ops = TerminalOps(_discharges(1), [CRANE], BLOCKS, "dual", ["A", "B", "C"], policy=Assignment(travel),
-                      travel=travel)
-    ops.cranes["crane_0"].ready_s = 100.0
-    assert ops.dispatch(0.0, ["A"], lambda c, p: d[c], soon_free={"B": 30.0}) == []
-    assert [t.carrier_ids for t in ops.dispatch(10.0, ["A", "C"], lambda c, p: d[c], soon_free={"B": 80.0})] == [("C",)]
-    ops2 = TerminalOps(_discharges(1), [CRANE], BLOCKS, "dual", ["A", "B", "C"], policy=Assignment(travel),
-                       travel=travel)
-    ops2.cranes["crane_0"].ready_s = 100.0
-    assert ops2.dispatch(0.0, ["A"], lambda c, p: d[c], soon_free={"B": 30.0}) == []
-    assert ops2.dispatch(10.0, ["A", "C"], lambda c, p: d[c], soon_free={"B": 70.0}) == []  # 90 s: in time, kept
+    late = _waiting_for_b(d).dispatch(10.0, ["A", "C"], lambda c, p: d[c], soon_free={"B": 80.0})
+    assert [t.carrier_ids for t in late] == [("C",)]
+    assert _waiting_for_b(d).dispatch(10.0, ["A", "C"], lambda c, p: d[c], soon_free={"B": 70.0}) == []
 
 
 def test_a_finishing_pair_is_one_unit_for_a_pair_move():
