@@ -85,7 +85,9 @@ Model
     their task's last leg with the seconds until they are free (`free_in_s`); a task given one
     waits for it, and the carriers it was given are promised to it: later rounds give it the
     same carriers, not priced again, until they are free and it starts (or they are neither
-    free nor finishing, or the move left the round's batch). Without the promise a move could
+    free nor finishing, their ETA is past the move's lead, or the move left the round's batch).
+    A pair finishing its task that stays coupled is one unit: offered to pair moves only, as a
+    kept pair. Without the promise a move could
     wait round after round for one finishing carrier after another, each taken elsewhere (a kept
     pair's pair task, the buffer) the moment it was free (issue 22: a load waited 245 s so,
     with 48 carriers idle, and made its crane late).
@@ -589,8 +591,8 @@ class TerminalOps(OpsEstimates):
         kept pairs and the policy) while they are free or finishing and their ETA is within the
         move's lead. `finishing_pairs` (leader -> follower, both soon-free): pairs on their last
         leg that stay coupled after it; each is offered as a kept pair to the round's pair moves
-        (if it can be there in time), never split for a lone carrier's move. Returns the new tasks, in dispatch order; each task's
-        carriers are busy until `task_done`."""
+        (if it can be there in time), never split for a lone carrier's move. Returns the new
+        tasks, in dispatch order; each task's carriers are busy until `task_done`."""
         self.step(t)
         unknown = [c for c in idle_ids if c not in self._carrier_state]
         if unknown:
