@@ -87,10 +87,9 @@ Model
     same carriers, not priced again, until they are free and it starts (or they are neither
     free nor finishing, their ETA is past the move's lead, or the move left the round's batch).
     A pair finishing its task that stays coupled is one unit: offered to pair moves only, as a
-    kept pair. Without the promise a move could
-    wait round after round for one finishing carrier after another, each taken elsewhere (a kept
-    pair's pair task, the buffer) the moment it was free (issue 22: a load waited 245 s so,
-    with 48 carriers idle, and made its crane late).
+    kept pair. Without the promise a move could wait round after round for one finishing
+    carrier after another, each taken elsewhere (a kept pair's pair task, the buffer) the moment
+    it was free (issue 22: a load waited 245 s so, with 48 carriers idle, and made its crane late).
   - kept pairs: a pair still coupled from its last 40/45 ft job (`coupled` in `dispatch`) takes
     the round's next pair task before single carriers are paired for it.
   - **reassignment** (`reassign`): a task whose carriers have no box on board (a carrier out of
@@ -614,8 +613,7 @@ class TerminalOps(OpsEstimates):
         taken: set[str] = set()
         for k, ((_crane, jobs), r) in enumerate(zip(batch, requests)):
             p = self._promised.get(jobs[0].job_id)
-            if (p is not None and len(p) == r.n and not taken.intersection(p)
-                    and all(c in free or c in soon for c in p)
+            if (p is not None and len(p) == r.n and offered.issuperset(p) and not taken.intersection(p)
                     and max(soon.get(c, 0.0) + self.travel_s(distance_fn(c, r.point_id)) for c in p) <= r.lead_s):
                 assigned[k] = p
                 taken.update(p)
@@ -625,15 +623,17 @@ class TerminalOps(OpsEstimates):
                  + [(a, b, max(soon[a], soon[b])) for a, b in finishing.items() if a not in taken and b not in taken])
         soon = {c: s for c, s in soon.items() if c not in taken and c not in in_pairs}
         for k, r in enumerate(requests):
-            if r.n == 2 and pairs and assigned[k] is None:
-                def pair_key(i: int) -> tuple[float, float, int]:
-                    d_m = float(distance_fn(pairs[i][0], r.point_id))
-                    return pairs[i][2] + self.travel_s(d_m), d_m, i
-                keys = [pair_key(i) for i in range(len(pairs))]
-                options = [key for key in keys if pairs[key[2]][2] == 0.0 or key[0] <= r.lead_s]
-                if options:
-                    assigned[k] = pairs.pop(min(options)[2])[:2]
-                    pool = [c for c in pool if c not in assigned[k]]
+            if r.n != 2 or not pairs or assigned[k] is not None:
+                continue
+            options = []  # (ETA [s], leader's distance [m], index): the least wins, ties by the list's order
+            for i, (leader, _follower, wait_s) in enumerate(pairs):
+                d_m = float(distance_fn(leader, r.point_id))
+                eta_s = wait_s + self.travel_s(d_m)
+                if wait_s == 0.0 or eta_s <= r.lead_s:
+                    options.append((eta_s, d_m, i))
+            if options:
+                assigned[k] = pairs.pop(min(options)[2])[:2]
+                pool = [c for c in pool if c not in assigned[k]]
         rest = [k for k, a in enumerate(assigned) if a is None]
         if rest:
             for k, chosen in zip(rest, self.policy.assign([requests[k] for k in rest], pool, distance_fn, soon or None,
