@@ -132,6 +132,34 @@ def test_gap_ahead_sees_a_vehicle_on_the_path_not_one_beside_it():
     assert np.isinf(far[0])  # 5 m to the side: outside the 3 m corridor
 
 
+@pytest.mark.parametrize("backend", ["numpy", "kernel"])
+def test_traffic_caps_closed_form_and_the_kernel_bit_for_bit(backend):
+    """`traffic_caps` on generated gaps and stop lines (clear, within the standstill gap, far):
+    the caps are sqrt(2 b (d - standstill)) of each distance, the stop line binds where its cap is
+    strictly the lower, the extra cap applies last; the kernel gives the numpy reference's bytes."""
+    from portsim.cosim.traffic import traffic_caps
+
+    cfg = YieldSettings(standstill_gap_m=3.0, brake_mps2=1.3)
+    rng = np.random.default_rng(5)
+    n = 400
+    gap = np.where(rng.random(n) < 0.3, np.inf, rng.uniform(-1.0, 60.0, n))
+    stops = np.where(rng.random(n) < 0.6, np.inf, rng.uniform(-2.0, 40.0, n))
+    gap[:5], stops[:5] = 17.0, 14.0  # ties (the stop line at the gap less the standstill gap): the gap's cap holds
+    extra = np.where(rng.random(n) < 0.7, np.inf, rng.uniform(0.0, 3.0, n))
+    held, hold_cap, cap = traffic_caps(gap, stops, extra, cfg, backend)
+    closed = lambda d: np.sqrt(2 * cfg.brake_mps2 * np.clip(d, 0.0, None))  # noqa: E731
+    gap_cap, stop_cap = closed(gap - cfg.standstill_gap_m), closed(stops)  # a stop line is where the front stops
+    # (stops + 3) - 3 rounds: a few ulps of 3 m, 1e-8 m/s in the cap where the line is 1e-7 m off
+    np.testing.assert_allclose(hold_cap, np.minimum(gap_cap, stop_cap), rtol=1e-12, atol=1e-7)
+    near = np.abs(stop_cap - gap_cap) < 1e-6
+    np.testing.assert_array_equal(held[~near], (stop_cap < gap_cap)[~near])
+    assert not held[:5].any() and 0 < held.sum() < n
+    np.testing.assert_array_equal(cap, np.minimum(hold_cap, extra))
+    ref = traffic_caps(gap, stops, extra, cfg, "numpy")
+    for got, want in zip((held, hold_cap, cap), ref):
+        assert got.tobytes() == want.tobytes()
+
+
 def test_own_body_is_not_an_obstacle():
     cfg = YieldSettings()
     xs, ys, _ = body_samples(np.array([30.0]), np.array([0.0]), np.array([0.0]), 6.2)

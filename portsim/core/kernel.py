@@ -1019,14 +1019,16 @@ def _reservation_cursor(u, rear, reach, span_lo, span_hi, span_junction, span_in
 
 
 @njit(cache=True, error_model="numpy")
-def reserve_junctions(released, units, s_front, s_rear, gap, span_lo, span_hi, span_junction, span_in, span_out,
-                      holder, cur_valid, cur_start, cur_rear, cur_next, request_m, stop_line_m):
+def reserve_junctions(released, s_front, s_rear, gap, span_lo, span_hi, span_junction, span_in, span_out,
+                      holder, cur_valid, cur_start, cur_rear, cur_next, refused_since, step, request_m, stop_line_m):
     """`portsim.cosim.traffic.JunctionReservations.update_all`: `JunctionReservations.release` for
-    each unit of `released`, then `update` for each unit of `units` in turn (the first to ask gets
-    a junction), state in arrays, in place: unit u's spans are span_lo[u]:span_hi[u] of the span
-    tables, in order of entry; `holder` (J,) the unit holding each junction (-1 none); the cursor
-    (`cur_*`, per unit): valid, the first span its rear has not left, its rear at the last update,
-    that span's entry. Returns the stop distance per unit (N,), inf where none."""
+    each unit of `released` (the trips' order), then `update` for each in the order of
+    `RequestQueue.order` (the first to ask gets a junction), and `RequestQueue.note`; state in
+    arrays, in place: unit u's spans are span_lo[u]:span_hi[u] of the span tables, in order of
+    entry; `holder` (J,) the unit holding each junction (-1 none); the cursor (`cur_*`, per unit):
+    valid, the first span its rear has not left, its rear at the last update, that span's entry;
+    `refused_since` (N,) the step of each unit's first refusal (-1 none), `step` this one.
+    Returns the stop distance per unit (N,), inf where none."""
     for q in range(released.shape[0]):
         u = released[q]
         front, rear = s_front[u], s_rear[u]
@@ -1038,6 +1040,17 @@ def reserve_junctions(released, units, s_front, s_rear, gap, span_lo, span_hi, s
         for k in range(span_lo[u] + cur_start[u], span_lo[u] + end):
             if holder[span_junction[k]] == u and rear > span_out[k]:
                 holder[span_junction[k]] = -1
+    # the refused first, earliest refusal first, else the trips' order: a stable insertion sort
+    m = released.shape[0]
+    units, keys = released.copy(), np.empty(m, np.int64)
+    for q in range(m):
+        keys[q] = refused_since[released[q]] if refused_since[released[q]] >= 0 else step + 1
+    for q in range(1, m):
+        key, u, r = keys[q], units[q], q - 1
+        while r >= 0 and keys[r] > key:
+            keys[r + 1], units[r + 1] = keys[r], units[r]
+            r -= 1
+        keys[r + 1], units[r + 1] = key, u
     stops = np.full(s_front.shape[0], np.inf)
     for q in range(units.shape[0]):
         u = units[q]
@@ -1076,7 +1089,29 @@ def reserve_junctions(released, units, s_front, s_rear, gap, span_lo, span_hi, s
             if wanted[k - start] and span_in[lo + k] > front and holder[span_junction[lo + k]] != u:
                 first_in = min(first_in, span_in[lo + k])
         stops[u] = first_in - stop_line_m - front
+    for q in range(m):  # refused: since its first refusal; through: out of the queue
+        u = units[q]
+        if stops[u] < np.inf:
+            if refused_since[u] < 0:
+                refused_since[u] = step
+        else:
+            refused_since[u] = -1
     return stops
+
+
+@njit(cache=True, error_model="numpy")
+def traffic_caps(gap, stops, extra_cap, standstill_m, brake):
+    """`portsim.cosim.traffic.traffic_caps`, operation for operation."""
+    n = gap.shape[0]
+    stop_line, hold_cap, cap = np.empty(n, np.bool_), np.empty(n), np.empty(n)
+    two_b = 2.0 * brake
+    for i in range(n):
+        gap_cap = math.sqrt(two_b * _max(gap[i] - standstill_m, 0.0))
+        stop_cap = math.sqrt(two_b * _max((stops[i] + standstill_m) - standstill_m, 0.0))
+        stop_line[i] = stop_cap < gap_cap
+        hold_cap[i] = _min(gap_cap, stop_cap)
+        cap[i] = _min(hold_cap[i], extra_cap[i])
+    return stop_line, hold_cap, cap
 
 
 # ---------------------------------------------------------------------------- route planning

@@ -34,7 +34,7 @@ from portsim.network.zones import network_lanes
 from portsim.sumo.bridge import SumoBridge
 from portsim.core.vehicle import SMALL_AGV, VehicleType
 from portsim.cosim.traffic import (CompiledJunctionReservations, JunctionReservations, YieldSettings, body_overlaps,
-                                   braking_cap_mps, speed_cap_from_gap)
+                                   braking_cap_mps, traffic_caps)
 
 
 
@@ -170,6 +170,7 @@ class Cosimulation:
         for leader, follower in couples:
             self.fleet.couple(leader, follower)
         self.drives: dict[int, Drive] = {}
+        self._driving = None  # (drivers in the trips' order, their routes' junction spans): `_trips`, cleared with every change of drives
         self.reservations = (CompiledJunctionReservations(len(self.ids), self.conflicts) if config.fleet.backend == "kernel"
                              else JunctionReservations())
         self.lane_ids = list(network_lanes(net, str(config.net_file))[1])  # every lane, junctions included (zones.py)
@@ -342,6 +343,7 @@ class Cosimulation:
     def halt(self, agv: int) -> None:
         """End a driver's trip where it stands (at rest, e.g. stopped by a fault): it rests there."""
         drv = self.drives.pop(agv, None)
+        self._driving = None
         if drv is not None:
             self._last_route[agv] = drv.route
             self.where[agv] = self._edge_pos(drv.route, float(self.fleet.s_vl[agv]))
@@ -433,6 +435,7 @@ class Cosimulation:
             self.fault_stop_m[agv] = s_start  # a faulty unit sent on stays where it is
         approach = approach_of(rp.path, s_stop - stop_offset_m)  # the box's centre stops offset behind
         self.drives[agv] = Drive(rp, point, s_stop, approach, t_s)
+        self._driving = None
         return True
 
     def arrived(self, agv: int) -> bool:
@@ -448,6 +451,7 @@ class Cosimulation:
     def park_here(self, agv: int) -> None:
         """End the driver's trip: it rests at its stop (and its follower behind it)."""
         drv = self.drives.pop(agv, None)
+        self._driving = None
         if drv is not None:
             self._last_route[agv] = drv.route  # to place its follower when they split
             self.where[agv] = self._edge_pos(drv.route, drv.s_stop_m)
@@ -497,32 +501,38 @@ class Cosimulation:
         return self.recorder.docking(row)
 
     # ------------------------------------------------------------------ traffic
+    def _trips(self) -> tuple[np.ndarray, list]:
+        """The drivers with a trip in the trips' order (`drives`' order) and their routes'
+        junction spans, made again only after a trip starts or ends."""
+        if self._driving is None:
+            units = list(self.drives)
+            self._driving = (np.array(units, dtype=np.int64), [self.drives[i].route.junctions for i in units])
+        return self._driving
+
     def _update_traffic(self, xf, yf, hf) -> None:
         c, g, f = self.cfg, self.cfg.geometry, self.fleet
-        gap = f.traffic_gap(xf, yf, hf, self.partner, self.parked, g, c.yielding)
-        s_front = f.s_vl + g.front_overhang_m
-        active = f.active.tolist()
-        units = [i for i in self.drives if active[i]]  # the trips' order; the reservations serve the refused first
-        if units:
-            pair_len = c.fleet.spacing_m + g.front_overhang_m + g.rear_overhang_m
-            s_rear = s_front - np.where(f.st.follower >= 0, pair_len, g.length_m)
-            stops = self.reservations.update_all(units, [self.drives[i].route.junctions for i in units], s_front, s_rear,
-                                                 gap, c.yielding)
+        y = c.yielding
+        gap = f.traffic_gap(xf, yf, hf, self.partner, self.parked, g, y)
+        units, spans = self._trips()
+        on = f.active[units]  # the trips' order; the reservations serve the refused first
+        if on.any():
+            if not on.all():
+                spans = [sp for sp, a in zip(spans, on.tolist()) if a]
+                units = units[on]
+            s_front = f.s_vl + g.front_overhang_m
+            s_rear = s_front - np.where(f.st.follower >= 0, c.fleet.spacing_m + g.front_overhang_m + g.rear_overhang_m,
+                                        g.length_m)
+            stops = self.reservations.update_all(units, spans, s_front, s_rear, gap, y)
         else:
             stops = np.full(len(self.ids), np.inf)
-        # the cap of the gap and of a junction's stop line apart (the tighter is why a unit waits,
-        # `traffic_hold`); their minimum is the cap of the tighter gap, bit for bit
-        gap_cap = speed_cap_from_gap(gap, c.yielding)
-        held = stops < math.inf  # a junction ahead it may not enter yet: a stop line
-        stop_cap = speed_cap_from_gap(np.where(held, stops + c.yielding.standstill_gap_m, np.inf), c.yielding)
-        self.hold_junction = stop_cap < gap_cap
-        self.hold_cap_mps = np.minimum(gap_cap, stop_cap)
+        # the caps of the gap and of a junction's stop line apart: the tighter is why a unit waits (`traffic_hold`)
+        self.hold_junction, self.hold_cap_mps, cap = traffic_caps(gap, stops, self.extra_cap, y, c.fleet.backend)
         self._stops_m = stops
-        cap = np.minimum(self.hold_cap_mps, self.extra_cap)
-        faulty = ~np.isnan(self.fault_stop_m) if self.faults else None  # stops are set only by faults
-        if faulty is not None and faulty.any():  # a faulty unit brakes to its stop at the fault deceleration, then stands
-            cap[faulty] = np.minimum(cap[faulty], braking_cap_mps(self.fault_stop_m[faulty] - f.s_vl[faulty],
-                                                                  c.fault_settings.decel_mps2))
+        if self.faults:  # a faulty unit brakes to its stop at the fault deceleration, then stands
+            faulty = ~np.isnan(self.fault_stop_m)  # stops are set only by faults
+            if faulty.any():
+                cap[faulty] = np.minimum(cap[faulty], braking_cap_mps(self.fault_stop_m[faulty] - f.s_vl[faulty],
+                                                                      c.fault_settings.decel_mps2))
         f.speed_cap = cap
 
     def _driver(self, agv: int) -> int:

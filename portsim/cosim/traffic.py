@@ -222,6 +222,21 @@ def speed_cap_from_gap(gap_m, settings: YieldSettings):
     return braking_cap_mps(np.asarray(gap_m, dtype=float) - settings.standstill_gap_m, settings.brake_mps2)
 
 
+def traffic_caps(gap_m, stops_m, extra_cap_mps, settings: YieldSettings, backend: str = "numpy"):
+    """Each unit's speed caps [m/s] from its gap ahead and its stop line (`stops_m`, front to the
+    stop line, inf: none) apart, as `speed_cap_from_gap`: (stop line the tighter (N,) bool, the
+    tighter cap, that under `extra_cap_mps`). The minimum of the two caps is the cap of the
+    tighter gap, bit for bit. `backend` "kernel": one compiled call (`kernel.traffic_caps`)."""
+    if backend == "kernel":
+        from portsim.core import kernel
+
+        return kernel.traffic_caps(gap_m, stops_m, extra_cap_mps, settings.standstill_gap_m, settings.brake_mps2)
+    gap_cap = speed_cap_from_gap(gap_m, settings)
+    stop_cap = speed_cap_from_gap(stops_m + settings.standstill_gap_m, settings)
+    hold_cap = np.minimum(gap_cap, stop_cap)
+    return stop_cap < gap_cap, hold_cap, np.minimum(hold_cap, extra_cap_mps)
+
+
 class RequestQueue:
     """The order units ask for junctions in, step by step: first refused, first served. A unit
     refused (a stop line ahead) keeps the step of its first refusal until it gets through or
@@ -373,7 +388,16 @@ class CompiledJunctionReservations:
         self.cur_next = np.zeros(n_units)  # [m]
         self._spans: list = [None] * n_units  # the spans object each unit's table was built from
         self._tables = None
-        self.queue = RequestQueue()
+        self.refused_since = np.full(n_units, -1, dtype=np.int64)  # `RequestQueue.refused_since` by unit, -1 none
+        self.step = 0  # `RequestQueue.step`
+
+    @property
+    def queue(self) -> RequestQueue:
+        """The request queue's state as a `RequestQueue` (a copy)."""
+        q = RequestQueue()
+        q.refused_since = {int(u): int(self.refused_since[u]) for u in np.flatnonzero(self.refused_since >= 0)}
+        q.step = self.step
+        return q
 
     @property
     def holder(self) -> dict[str, int]:
@@ -407,15 +431,14 @@ class CompiledJunctionReservations:
         from portsim.core import kernel
 
         f64 = lambda a: np.ascontiguousarray(a, dtype=np.float64)  # noqa: E731
-        released = np.asarray(units, dtype=np.int64)  # the releases in the trips' order (order-free)
-        asking = np.asarray(self.queue.order(units, units)[0], dtype=np.int64)
-        stops = kernel.reserve_junctions(released, asking, f64(s_front_m), f64(s_rear_m), f64(gap_m),
+        stops = kernel.reserve_junctions(np.asarray(units, dtype=np.int64), f64(s_front_m), f64(s_rear_m), f64(gap_m),
                                          *self._tables, self.holder_of, self.cur_valid, self.cur_start, self.cur_rear,
-                                         self.cur_next, settings.request_distance_m, settings.stop_line_m)
-        self.queue.note(asking.tolist(), stops)
+                                         self.cur_next, self.refused_since, self.step, settings.request_distance_m,
+                                         settings.stop_line_m)
+        self.step += 1
         return stops
 
     def release_all(self, unit: int) -> None:
         self.holder_of[self.holder_of == unit] = -1
         self.cur_valid[unit] = False
-        self.queue.forget(unit)
+        self.refused_since[unit] = -1  # `RequestQueue.forget`
