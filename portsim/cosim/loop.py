@@ -187,6 +187,7 @@ class Cosimulation:
         self._stops_m = np.full(len(self.ids), np.inf)  # [m] front to the stop line of a held junction
         self.partner = np.full(len(self.ids), -1, dtype=int)  # joining follower -> its leader (not an obstacle)
         self.parked = np.zeros(len(self.ids), dtype=bool)  # off the road, out of SUMO
+        self._on_road_key, self._on_road_cache = None, None  # `_on_road`
         for i in director.parked_at_start():
             self.parked[i] = True
         self._body_length_m = np.full(len(self.ids), config.geometry.length_m)  # [m] per body, for the overlap check
@@ -591,27 +592,33 @@ class Cosimulation:
         self.fault_stop_m[new] = f.s_vl[new] + braking_distance_m(v, self.cfg.fault_settings.decel_mps2)
 
     # ------------------------------------------------------------------ main loop
+    def _on_road(self) -> tuple[np.ndarray | None, list[str]]:
+        """(indices of the AGVs on the road, None when all are; their ids), made again only when
+        `parked` changed."""
+        key = self.parked.tobytes()
+        if key != self._on_road_key:
+            on = np.flatnonzero(~self.parked) if self.parked.any() else None
+            self._on_road_key, self._on_road_cache = key, (on, self.ids if on is None else [self.ids[i] for i in on])
+        return self._on_road_cache
+
     def _check_collisions(self, t_s: float, xf, yf, hf) -> None:
         """SUMO's collision list and our own body-outline overlap check of the AGVs on the road."""
-        rec, ids = self.recorder, self.ids
+        rec = self.recorder
         rec.sumo_collisions(t_s, self.bridge.collisions())
-        if self.parked.any():
-            on = np.flatnonzero(~self.parked)
+        on, ids = self._on_road()
+        if on is not None:
             xf, yf, hf = xf[on], yf[on], hf[on]
-        else:
-            on = range(len(ids))
         m = len(xf)
         for a, b, clearance in body_overlaps(xf, yf, hf, self._body_length_m[:m], self._body_width_m[:m],
                                              backend=self.cfg.fleet.backend):
-            rec.collision(t_s, ids[on[a]], ids[on[b]], "outline", f"overlap {-clearance:.3f} m")
+            rec.collision(t_s, ids[a], ids[b], "outline", f"overlap {-clearance:.3f} m")
 
     def _place(self, xf, yf, hf, vf) -> None:
-        if self.parked.any():
-            on = np.flatnonzero(~self.parked)
-            if on.size:
-                self.bridge.place([self.ids[i] for i in on], xf[on], yf[on], hf[on], speed_mps=vf[on])
-        else:
-            self.bridge.place(self.ids, xf, yf, hf, speed_mps=vf)
+        on, ids = self._on_road()
+        if on is None:
+            self.bridge.place(ids, xf, yf, hf, speed_mps=vf)
+        elif on.size:
+            self.bridge.place(ids, xf[on], yf[on], hf[on], speed_mps=vf[on])
 
     def run(self, progress=None, record_poses: list | None = None) -> FleetResult:
         """Run to the configured duration. `record_poses`, if a list, gets (x, y, heading, speed)
