@@ -151,7 +151,8 @@ def test_traffic_caps_closed_form_and_the_kernel_bit_for_bit(backend):
     gap_cap, stop_cap = closed(gap - cfg.standstill_gap_m), closed(stops)  # a stop line is where the front stops
     # (stops + 3) - 3 rounds: a few ulps of 3 m, 1e-8 m/s in the cap where the line is 1e-7 m off
     np.testing.assert_allclose(hold_cap, np.minimum(gap_cap, stop_cap), rtol=1e-12, atol=1e-7)
-    near = np.abs(stop_cap - gap_cap) < 1e-6
+    with np.errstate(invalid="ignore"):  # both inf: not near, and not held (checked below)
+        near = np.abs(stop_cap - gap_cap) < 1e-6
     np.testing.assert_array_equal(held[~near], (stop_cap < gap_cap)[~near])
     assert not held[:5].any() and 0 < held.sum() < n
     np.testing.assert_array_equal(cap, np.minimum(hold_cap, extra))
