@@ -23,7 +23,7 @@ from pathlib import Path
 import numpy as np
 
 READ_ONLY = (2, 3, 4, 5)  # p, lim, sup, fc: read-only numbers (left out of the digest)
-TUPLES = (3, 4, 5)  # passed as tuples, as `AgvFleet.advance` does
+TUPLES = (2, 3, 4, 5)  # passed as tuples, as `AgvFleet.advance` does
 
 
 def capture(fleet: str, first: int, last: int, out: Path) -> None:

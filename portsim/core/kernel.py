@@ -247,7 +247,8 @@ def _steer_load(p, d, w_cmd, e_lat, e_al, th_c, c, eta_hat, vr, a_ref, wr, w_ahe
 
 @njit(cache=True, error_model="numpy", inline="always")
 def _rac(p, st, x_e, y_e, th_e, vr, wr, v_own, w_own, off, v_course, dt):
-    lim = p[R_LIM:R_LIM + 8]
+    lim = (p[R_LIM], p[R_LIM + 1], p[R_LIM + 2], p[R_LIM + 3], p[R_LIM + 4], p[R_LIM + 5], p[R_LIM + 6],
+           p[R_LIM + 7])  # numbers, not a view: p may be a tuple (no reference counts in the fleet's loop)
     eta_hat = _observe_drift(p, st, x_e, y_e, th_e, v_own, off, dt) if p[R_OBS_ON] > 0.5 else 0.0
     if st[0] > 0.5:
         a_ref = (vr - st[1]) / dt
@@ -400,19 +401,6 @@ def supervise_arrays(sup, x_e, y_e, th_e, vl, plan, plan_next, plan_omega, fault
 
 # ---------------------------------------------------------------------------- control step
 @njit(cache=True, error_model="numpy", inline="always")
-def _delay_line(fifo, i, d, v_cmd, w_cmd):
-    """AGV i's actuator delay line of d periods (row: speeds, then yaw rates; oldest first), as
-    `control.control_step`: push the new commands, return the ones leaving it."""
-    v_out, w_out = fifo[i, 0], fifo[i, d]
-    for k in range(d - 1):
-        fifo[i, k] = fifo[i, k + 1]
-        fifo[i, d + k] = fifo[i, d + k + 1]
-    fifo[i, d - 1] = v_cmd
-    fifo[i, 2 * d - 1] = w_cmd
-    return v_out, w_out
-
-
-@njit(cache=True, error_model="numpy", inline="always")
 def _agv_step(code, p, ctrl_state, lim, x, y, th, v, w, i, x_e, y_e, th_e, vr, wr, off, v_course, dt, cmd_cap,
               fifo, d, frozen, stop, stop_decel, speed_factor, yaw_factor, gust):
     """One control period of AGV i at pose (x, y, th) and rates (v, w): controller, command cap,
@@ -422,8 +410,15 @@ def _agv_step(code, p, ctrl_state, lim, x, y, th, v, w, i, x_e, y_e, th_e, vr, w
     arrays: each array argument costs the compiled loop two atomic reference counts per call)."""
     vc, wc = _command(code, p, ctrl_state[i], x_e, y_e, th_e, vr, wr, v, w, off, v_course, dt)
     vc = _min(vc, cmd_cap)
-    if d > 0:
-        vc, wc = _delay_line(fifo, i, d, vc, wc)
+    if d > 0:  # the delay line of d periods (row i: speeds, then yaw rates, oldest first), as `control.control_step`:
+        # the new commands in, the oldest out (spelled out here: fifo handed to a helper cost two atomic reference counts)
+        v_out, w_out = fifo[i, 0], fifo[i, d]
+        for k in range(d - 1):
+            fifo[i, k] = fifo[i, k + 1]
+            fifo[i, d + k] = fifo[i, d + k + 1]
+        fifo[i, d - 1] = vc
+        fifo[i, 2 * d - 1] = wc
+        vc, wc = v_out, w_out
     vn, wn = _limit(vc, wc, v, w, lim, dt)
     if frozen:
         vn, wn = v, w
@@ -510,7 +505,7 @@ def fleet_advance(n_sub, code, p, lim, sup, fc, bank_s, bank_table, bank_offset,
                   th_e_out, dist, hard_brake, ctrl_state, seg_index, fifo, pose_noise, gust):
     """`control.fleet_substep` n_sub times for all N AGVs, in place. `pose_noise` (n_sub, N, 3) and
     `gust` (n_sub, N): each period's draws (`portsim.core.noise`), or (0, N, ...) for none. The
-    read-only numbers lim, sup, fc may be arrays or tuples (`AgvFleet` passes tuples: no
+    read-only numbers p, lim, sup, fc may be arrays or tuples (`AgvFleet` passes tuples: no
     reference counts in the loop)."""
     n = x.shape[0]
     d = fifo.shape[1] // 2

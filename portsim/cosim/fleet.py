@@ -38,6 +38,7 @@ PATH_GAP_M = 1.0e6  # [m] arc-length offset between units' paths in the bank (ke
 NO_BOUND_MPS = 1.0e9  # [m/s] the bound row where there is none (finite: the bank interpolates it)
 _STUB_ROWS = np.vstack([np.zeros((5, 2)), np.full((1, 2), NO_BOUND_MPS)])  # x, y, heading, curvature, profile, bound
 BACKENDS = ("kernel", "numpy")
+KERNEL_PARAMS_LEN = 32  # a controller's parameters as the kernel gets them, padded (the rac has 24, smc and pid 7)
 
 
 class PathBank:
@@ -146,10 +147,13 @@ class AgvFleet:
         self.law.ctrl.set_lever(self.st.ctrl_state, slice(None), settings.load_lever_m)  # every unit starts alone
         self.noise = NoiseSource(settings.noise, n, streams.key(settings.noise_seed, streams.FLEET_NOISE), settings.dt_s)
         self.bank = PathBank(n)
-        # the kernel's read-only numbers (limits, supervisor, fleet) as tuples: passed by value, they
-        # cost the compiled loop no reference counting (`kernel.fleet_advance`); the controller's
-        # parameters stay an array (their length differs between controllers)
-        self._constants = (self.law.ctrl.params,) + tuple(
+        # the kernel's read-only numbers (the controller's parameters, limits, supervisor, fleet) as
+        # tuples: passed by value, they cost the compiled loop no reference counting
+        # (`kernel.fleet_advance`); the parameters padded to one length, one compiled loop for every law
+        params = self.law.ctrl.params.tolist()
+        if len(params) > KERNEL_PARAMS_LEN:
+            raise ValueError(f"controller {settings.controller!r}: {len(params)} parameters, the kernel takes {KERNEL_PARAMS_LEN}")
+        self._constants = (tuple(params) + (0.0,) * (KERNEL_PARAMS_LEN - len(params)),) + tuple(
             tuple(a.tolist()) for a in (self.law.limits, self.law.supervisor.as_array(), fleet_constants(self.law)))
 
     # ------------------------------------------------------------------ views of the state
