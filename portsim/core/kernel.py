@@ -773,6 +773,7 @@ def gap_ahead(bank_s, bank_table, bank_offset, hint, s_front, half_width, ox, oy
             continue
         j = hint[u]
         have_window = False
+        x_lo, x_hi, y_lo, y_hi = 0.0, 0.0, 0.0, 0.0
         g = bank_offset[u] + (s_front[u] + steps[0])
         j = _seek(bank_s, g, j)
         wt = _weight(bank_s, g, j)
@@ -783,14 +784,23 @@ def gap_ahead(bank_s, bank_table, bank_offset, hint, s_front, half_width, ox, oy
                 continue
             if not (wx[0] - ox[c]) ** 2 + (wy[0] - oy[c]) ** 2 < reach2:
                 continue
-            if not have_window:  # the rest of the window, once something is near
+            if not have_window:  # the rest of the window, once something is near, and its bounding box
                 jj = j
+                x_lo, x_hi, y_lo, y_hi = wx[0], wx[0], wy[0], wy[0]
                 for w in range(1, n_w):
                     g = bank_offset[u] + (s_front[u] + steps[w])
                     jj = _seek(bank_s, g, jj)
                     wt = _weight(bank_s, g, jj)
                     wx[w], wy[w] = _row(bank_table, 0, jj, wt), _row(bank_table, 1, jj, wt)
+                    x_lo, x_hi = min(x_lo, wx[w]), max(x_hi, wx[w])
+                    y_lo, y_hi = min(y_lo, wy[w]), max(y_hi, wy[w])
                 have_window = True
+            corridor = half_width[u] + ohw[c] + margin_m
+            # farther than the corridor from the window's box (with a margin over rounding): from every
+            # window point too, so it cannot stop the unit (the scan below would find best >= corridor^2)
+            out = corridor + 1e-6
+            if ox[c] < x_lo - out or ox[c] > x_hi + out or oy[c] < y_lo - out or oy[c] > y_hi + out:
+                continue
             best = np.inf
             jb = 0
             for w in range(n_w):
@@ -798,7 +808,6 @@ def gap_ahead(bank_s, bank_table, bank_offset, hint, s_front, half_width, ox, oy
                 if d2 < best:
                     best = d2
                     jb = w
-            corridor = half_width[u] + ohw[c] + margin_m
             if best < corridor ** 2:
                 gap[u] = _min(gap[u], steps[jb] - 0.5 * step_m)
     return gap
