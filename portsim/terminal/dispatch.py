@@ -70,17 +70,24 @@ class TravelTime:
         if not (self.speed_mps > 0 and self.accel_mps2 > 0 and self.decel_mps2 > 0):
             raise ValueError(f"speed, acceleration and deceleration must be > 0, got {self}")
 
-    def __call__(self, d_m):
-        import numpy as np
-
+    @cached_property  # a frozen profile: worked out once, not at each of the loop's ETAs per step
+    def _ramps(self) -> tuple[float, float, float]:
+        """(k [s^2/m]: time lost per m/s of speed gained and shed, [m] to reach the speed and stop
+        again, [s] the ramps' time over a run at the speed all the way)."""
         v = self.speed_mps
-        k = 1.0 / self.accel_mps2 + 1.0 / self.decel_mps2  # [s^2/m] time lost per m/s of speed gained and shed
-        ramp_m = 0.5 * v * v * k  # [m] to reach v and stop again
+        k = 1.0 / self.accel_mps2 + 1.0 / self.decel_mps2
+        return k, 0.5 * v * v * k, 0.5 * v * k
+
+    def __call__(self, d_m):
+        v = self.speed_mps
+        k, ramp_m, ramps_s = self._ramps
         if isinstance(d_m, (float, int)):  # one run: the same IEEE operations without numpy's overhead
             d = float(d_m)
-            return d / v + 0.5 * v * k if d >= ramp_m else math.sqrt(2.0 * max(d, 0.0) * k)
+            return d / v + ramps_s if d >= ramp_m else math.sqrt(2.0 * max(d, 0.0) * k)
+        import numpy as np
+
         d = np.asarray(d_m, dtype=float)
-        out = np.where(d >= ramp_m, d / v + 0.5 * v * k, np.sqrt(2.0 * np.maximum(d, 0.0) * k))
+        out = np.where(d >= ramp_m, d / v + ramps_s, np.sqrt(2.0 * np.maximum(d, 0.0) * k))
         return float(out) if out.ndim == 0 else out
 
 

@@ -233,13 +233,15 @@ class OpsDirector:
 
     def _idle(self, sim: DirectorHost) -> list[str]:
         """Carriers the dispatcher may send: in a bay or where their task ended, not in a fault."""
-        return [cid for cid, c in self.carriers.items() if c.state in ("parked", "free") and not self._faulty(sim, c.agv)]
+        in_fault = self._in_fault
+        return [cid for cid, c in self.carriers.items() if c.state in ("parked", "free") and c.agv not in in_fault]
 
     def task_of(self, agv_id: str) -> str:
         return self.ops.carrier_task(agv_id) or ""
 
     def _faulty(self, sim: DirectorHost, *agvs) -> bool:
-        """Any of `agvs` in a fault (the set read once per update: faults change between updates only)."""
+        """Any of `agvs` in a fault (the set read once per update: faults change between updates
+        only). For one carrier in a per-step loop: `agv in self._in_fault`, the same test."""
         return bool(self._in_fault) and any(a in self._in_fault for a in agvs if a is not None)
 
     def _reassign_faulty(self, sim: DirectorHost, t_s: float) -> None:
@@ -481,8 +483,9 @@ class OpsDirector:
             self.standstill.step(t_s, speeds, [in_bay(c) for c in self._order])
             self._meter_waits(sim, t_s, dt_s)
         self._odo_prev, self._t_prev_s = odo, t_s
+        in_fault = self._in_fault  # `_faulty` of one carrier, in the loops over all of them
         for c in self.carriers.values():  # AGVs with a task leave their bay when the lane is clear
-            if c.state == "unparking" and not self._faulty(sim, c.agv) and sim.clear_to_unpark(c.agv, self.unpark_clearance_m):
+            if c.state == "unparking" and c.agv not in in_fault and sim.clear_to_unpark(c.agv, self.unpark_clearance_m):
                 sim.unpark(c.agv)
                 self.buffer.release(sim.ids[c.agv])
                 c.state, c.bay = "waiting", None
@@ -496,7 +499,7 @@ class OpsDirector:
                     sim.park_here(c.agv)
                     sim.park(c.agv)
                     c.state = "parked"
-            elif c.state == "faulted" and not self._faulty(sim, c.agv):  # repaired after its task went to others
+            elif c.state == "faulted" and c.agv not in in_fault:  # repaired after its task went to others
                 c.state = "free"
         # dispatched where they stand: in a bay, or at the spot where their task just ended
         idle = self._idle(sim)
@@ -504,9 +507,10 @@ class OpsDirector:
             if ops.point_distance_fn is None:
                 ops.point_distance_fn = lambda a, b: self._point_distance_m(sim, a, b)
                 ops.point_time_fn = lambda a, b: self._point_time_s(sim, a, b)
+            revise_eta, travel_s, remaining_m = ops.revise_eta, ops.travel_s, sim.remaining_m
             for tid, run in self.runs.items():  # the cranes' ready estimates with the units on their way
                 if run.phase in ("to_pick", "to_drop"):
-                    ops.revise_eta(t_s, tid, ops.travel_s(sim.remaining_m(run.leader)))
+                    revise_eta(t_s, tid, travel_s(remaining_m(run.leader)))
             # a round only on an event (the ops' or the idle carriers'), or when the last round's
             # waiting moves may be due by the clock or the revised ETAs (`TerminalOps.round_needed`)
             key = (self._units_valid(sim, idle), ops.epoch)
@@ -528,7 +532,7 @@ class OpsDirector:
         for leader_id in list(self.coupled):  # kept pairs without pair work: two single carriers
             self._split_kept(sim, leader_id)
         for c in self.carriers.values():
-            if c.state == "free" and not self._faulty(sim, c.agv):
+            if c.state == "free" and c.agv not in in_fault:
                 self._send_to_buffer(sim, c.agv, t_s)
 
     # ------------------------------------------------------------------ waits
@@ -554,7 +558,7 @@ class OpsDirector:
         """The one (place, id, cause) of carrier `cid` (meter index k), slow in the step to `t_s`."""
         c = self.carriers[cid]
         run = self.runs.get(c.task_id) if c.task_id else None
-        faulty = self._faulty(sim, c.agv)
+        faulty = c.agv in self._in_fault
         if (run is not None and run.phase in self._AT_SPOT and c.state not in ("faulted", "held", "held_road", "unparking")
                 and not faulty):  # at a spot: the spot is where it stands
             if run.phase in ("pick_settle", "drop_settle"):

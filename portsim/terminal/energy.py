@@ -183,9 +183,9 @@ class EnergyMeter:
         sum_abs = self._abs_prev + abs_v
         self.energy_j += _battery_j(v2 - self._v2_prev, sum_abs, self._half_m, self._roll, dt_s, self.spec,
                                     self.spec.aux_power_w * dt_s * self._duty)
-        d = 0.5 * sum_abs * dt_s
-        self.distance_loaded_m += np.where(self._loaded, d, 0.0)
-        self.distance_empty_m += np.where(self._empty, d, 0.0)
+        d = sum_abs * (0.5 * dt_s)  # the same product as (0.5 sum_abs) dt: halving is exact
+        np.add(self.distance_loaded_m, d, out=self.distance_loaded_m, where=self._loaded)  # only where it counts
+        np.add(self.distance_empty_m, d, out=self.distance_empty_m, where=self._empty)
         self._abs_prev, self._v2_prev = abs_v, v2
 
     def totals(self) -> dict[str, float]:

@@ -76,8 +76,10 @@ class OpsEstimates:
         the crane's ready estimate for the moves behind (`_ready_estimate_s`): a carrier late
         for one move delays the next moves' dispatch instead of having them wait at the crane."""
         ts = self.tasks[task_id]
+        if ts.status != "driving" or not math.isfinite(arrive_in_s):
+            return
         leg = self.current_leg(task_id)
-        if leg is None or ts.status != "driving" or not math.isfinite(arrive_in_s):
+        if leg is None:
             return
         crane_id = self.jobs[ts.task.job_ids[0]].job.crane_id  # a task's jobs share one crane
         legs = ts.task.legs

@@ -457,8 +457,8 @@ class TerminalOps(OpsEstimates):
         if keys is None:
             keys = {c.spec.point_id: self._candidate_key(c, t) for c in self.cranes.values()}
         best_key, crane = None, None
-        for c in self.cranes.values():  # the least key (unique: the crane order breaks ties)
-            k = keys[c.spec.point_id]
+        for crane_id, c in self.cranes.items():  # the least key (unique: the crane order breaks ties)
+            k = keys[crane_id]
             if k is not None and (best_key is None or k < best_key):
                 best_key, crane = k, c
         if crane is None:

@@ -37,6 +37,7 @@ from __future__ import annotations
 import csv
 import math
 from dataclasses import dataclass
+from functools import cached_property
 from pathlib import Path
 from typing import Mapping, Sequence
 
@@ -90,7 +91,7 @@ class CraneSpec:
     gross_rate_moves_per_h: float = DEFAULT_GROSS_RATE_MOVES_PER_H  # [moves/h] when never waiting
     handling_s: float = DEFAULT_CRANE_HANDLING_S  # [s] handover with a docked carrier
 
-    @property
+    @cached_property  # frozen: worked out once (the dispatcher's ready estimates read it every step)
     def cycle_s(self) -> float:
         """[s] from one handover start to the next when the crane never waits."""
         return 3600.0 / self.gross_rate_moves_per_h
