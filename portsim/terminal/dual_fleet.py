@@ -157,6 +157,7 @@ class OpsDirector:
         self.formation_rows: list[dict] = []
         self.kept_pair_tasks = 0
         self._meetings: dict = {}  # `_meeting` plans by (pair, station, buffer epoch, where they stand)
+        self._pair_runs_s: dict[tuple[int, str], float] = {}  # (bay, station) -> a pair's run [s] (`_meeting`)
         self._stations = None  # (station -> index, route table of the stations' first spots [m])
         self._station_times: dict[tuple[str, str], float] = {}  # `_point_time_s` [s]
         self._units: dict = {}  # `_unit` by (carriers, station), valid for `_units_sig`
@@ -432,16 +433,16 @@ class OpsDirector:
         free = self.buffer.free()
         free_set = set(free)
         bays = self.buffer.bays
-        pair_s = {}  # bay -> the pair's run from it to the pick-up [s], the same for either leader
+        pair_s = self._pair_runs_s  # (bay, station) -> the pair's run [s]: for either leader, bays and spots stay put
         best = blocked = None
         for leader, follower in ((pair,) if fixed else (pair, pair[::-1])):
             lc, fc = self.carriers[leader], self.carriers[follower]
             for k in ([self.buffer.bay_of(leader)] if lc.state == "parked" else free):
                 edge, pos = bays[k]
                 t_lead = 0.0 if lc.state == "parked" else sim.drive_time_to_s(lc.agv, edge, pos)
-                t_pair = pair_s.get(k)
+                t_pair = pair_s.get((k, station))
                 if t_pair is None:
-                    t_pair = pair_s[k] = sim.drive_time_s(edge, pos, spot.edge_id, spot.pos_m, paired=True)
+                    t_pair = pair_s[(k, station)] = sim.drive_time_s(edge, pos, spot.edge_id, spot.pos_m, paired=True)
                 kb = self.buffer.behind(k)
                 if (lc.state != "parked" and fc.state == "free" and kb is not None and kb in free_set
                         and pos - back - bays[kb][1] >= ROUTE_MIN_AHEAD_M - 1e-6):

@@ -101,6 +101,7 @@ class BufferBays:
         self._bay_of: dict[str, int] = {}
         self.epoch = 0  # counts changes of who holds which bay (callers cache on it)
         self._onward: dict[tuple[int, str], float] = {}  # (bay, station) -> route [m]
+        self._free: tuple[int, tuple[int, ...]] | None = None  # (epoch, `free()` then)
 
     def assign_in_order(self, carrier_ids: Sequence[str]) -> list[tuple[str, float]]:
         """Start: carrier k in bay k' (bays spread over the stretches round-robin)."""
@@ -117,6 +118,7 @@ class BufferBays:
         for cid, k in zip(carrier_ids, order):
             self.occupant[k], self._bay_of[cid] = cid, k
             out.append(self.bays[k])
+        self.epoch += 1
         return out
 
     def nearest_free(self, carrier_id: str, distance_fn: Callable[[str, float], float],
@@ -146,9 +148,12 @@ class BufferBays:
             self._onward[key] = float(onward_fn(*self.bays[k], station))
         return self._onward[key]
 
-    def free(self) -> list[int]:
-        """Indices of the bays nobody holds, in bay order."""
-        return [k for k, occ in enumerate(self.occupant) if occ is None]
+    def free(self) -> tuple[int, ...]:
+        """Indices of the bays nobody holds, in bay order (kept per `epoch`: every change of an
+        occupant bumps it)."""
+        if self._free is None or self._free[0] != self.epoch:
+            self._free = (self.epoch, tuple(k for k, occ in enumerate(self.occupant) if occ is None))
+        return self._free[1]
 
     def behind(self, k: int) -> int | None:
         """The bay right behind bay k in its row (same edge, the next position upstream), if any."""
