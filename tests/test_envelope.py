@@ -134,3 +134,19 @@ def test_the_swept_path_rule_predicts_the_body_where_it_drives(both):
     err = np.maximum(np.hypot(got[0] - want[0], got[1] - want[1]), np.hypot(got[2] - want[2], got[3] - want[3]))
     assert np.abs(single["kappa"]).max() > 0.045  # the bend is in the run
     assert err.max() < 0.08, err.max()
+
+
+def test_trailing_min_is_the_sliding_window_minimum():
+    """A pair's bound over its trailing metres (`core.paths.trailing_min`): the same numbers as the
+    sliding window's minimum it replaces, for every window length and path length."""
+    from numpy.lib.stride_tricks import sliding_window_view
+
+    from portsim.core.paths import trailing_min
+
+    rng = np.random.default_rng(7)
+    for _ in range(500):
+        v = np.round(rng.random(int(rng.integers(1, 300))) * 8.0, int(rng.integers(0, 4)))
+        v[rng.random(len(v)) < 0.02] = np.inf
+        n = int(rng.integers(1, 120))
+        window = sliding_window_view(np.concatenate([np.full(n - 1, v[0]), v]), n).min(axis=1)
+        assert trailing_min(v, n).tobytes() == window.tobytes()

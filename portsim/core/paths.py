@@ -9,7 +9,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from numpy.lib.stride_tricks import sliding_window_view
 
 DEFAULT_SPACING_M = 0.25  # [m] resampling step
 DEFAULT_SMOOTHING_M = 3.0  # [m] window of the heading / curvature moving average
@@ -99,6 +98,18 @@ def speed_bound(path: Path, speed_max_mps: float, lateral_accel_mps2: float, yaw
     return v
 
 
+def trailing_min(v: np.ndarray, n: int) -> np.ndarray:
+    """The least of each sample of `v` and the n - 1 before it (v[0] standing in before the
+    start): a sliding window's minimum, in log2(n) passes of `np.minimum` instead of n per
+    sample (a pair's profile: n = 50 at 0.25 m samples). The same numbers: a minimum picks."""
+    m = np.concatenate([np.full(n - 1, v[0]), v])  # m[j]: the least of the padded samples j .. j + w - 1
+    w = 1
+    while 2 * w <= n:
+        m = np.minimum(m[:-w], m[w:])
+        w *= 2
+    return np.minimum(m[:len(v)], m[n - w:n - w + len(v)])  # two windows of w (w <= n < 2w) cover n
+
+
 def speed_profile(path: Path, s_stop_m: float, speed_max_mps: float, accel_mps2: float, decel_mps2: float,
                   lateral_accel_mps2: float, speed_start_mps: float = 0.0, s_start_m: float = 0.0,
                   backend: str = "numpy", yaw_accel_radps2: float = np.inf, trailing_m: float = 0.0,
@@ -115,8 +126,7 @@ def speed_profile(path: Path, s_stop_m: float, speed_max_mps: float, accel_mps2:
     v = (speed_bound(path, speed_max_mps, lateral_accel_mps2, yaw_accel_radps2) if bound_mps is None
          else np.array(bound_mps, dtype=float))
     if trailing_m > 0 and len(s) > 1:  # the smallest bound over [s - trailing_m, s] (the path's start before it)
-        n = int(np.ceil(trailing_m / (s[1] - s[0]))) + 1
-        v = sliding_window_view(np.concatenate([np.full(n - 1, v[0]), v]), n).min(axis=1)
+        v = trailing_min(v, int(np.ceil(trailing_m / (s[1] - s[0]))) + 1)
     v[s >= s_stop_m] = 0.0
     ds = np.diff(s)
     i_start = int(np.searchsorted(s, s_start_m))
