@@ -391,13 +391,13 @@ class OpsDirector:
         carriers are idle, their states and where they rest, the buffer bays, the spots taken,
         the kept pairs."""
         carriers = self.carriers
-        sig = (tuple((c, carriers[c].state, sim.resting_at(carriers[c].agv)) for c in idle), self.buffer.epoch,
+        sig = (tuple([(c, carriers[c].state, sim.resting_at(carriers[c].agv)) for c in idle]), self.buffer.epoch,
                None if self.spots is None else self.spots.epoch, tuple(self.coupled.items()))
         if sig != self._units_sig:
             self._units.clear()
             self._rows.clear()
             self._units_sig = sig
-        return sig
+        return self._units_sig  # an equal one: the kept object, so the round's key compares by identity
 
     def _unit_now(self, sim: DirectorHost, chosen: tuple[str, ...], station: str) -> tuple[tuple[str, ...], float]:
         if len(chosen) == 1 or self.coupled.get(chosen[0]) == chosen[1]:
@@ -679,7 +679,8 @@ class OpsDirector:
     def _advance(self, sim: DirectorHost, run: _TaskRun, t_s: float) -> None:
         ops, tid = self.ops, run.task.task_id
         leader, follower = run.leader, run.follower
-        if run.phase == "to_bay":  # a new pair: its leader (and its follower, if it can) parked in bays
+        phase = run.phase  # each branch below returns once it has moved the run on
+        if phase == "to_bay":  # a new pair: its leader (and its follower, if it can) parked in bays
             lc, fc = self.carriers[sim.ids[leader]], self.carriers[sim.ids[follower]]
             for agv, c in ((leader, lc), (follower, fc)):
                 if c.state == "home" and sim.arrived(agv) and sim.settled(agv, c.t_state_s, t_s):
@@ -695,7 +696,7 @@ class OpsDirector:
                     fc.state = "waiting"
                     self._send_follower_to_join(sim, run, t_s)
             return
-        if run.phase == "join":
+        if phase == "join":
             fc = self.carriers[sim.ids[follower]]
             if fc.state == "driving" and sim.arrived(follower) and sim.stopped(follower):
                 sim.park_here(follower)
@@ -703,7 +704,7 @@ class OpsDirector:
             elif t_s - run.t_phase_s > self.formation_timeout_s and not run.formation_row["failed"]:
                 run.formation_row["failed"] = f"follower did not reach its leader within {self.formation_timeout_s:g} s"
             return
-        if run.phase == "leader_out":
+        if phase == "leader_out":
             if not self._faulty(sim, leader, follower) and sim.clear_to_unpark(leader, self.unpark_clearance_m, shield=follower):
                 sim.unpark(leader)
                 self.buffer.release(sim.ids[leader])
@@ -716,18 +717,18 @@ class OpsDirector:
                 run.phase, run.t_phase_s = "to_pick", t_s
                 self._send(sim, run, t_s)
             return
-        if run.phase in ("to_pick", "to_drop"):
+        if phase in ("to_pick", "to_drop"):
             if self.carriers[sim.ids[leader]].state != "driving":
                 return
             if self._approaching(sim, run, t_s):
                 run.phase, run.t_phase_s = ("pick_settle" if run.phase == "to_pick" else "drop_settle"), t_s
                 run.docking_reported = False
             return
-        if run.phase in ("pick_settle", "drop_settle"):
+        if phase in ("pick_settle", "drop_settle"):
             if sim.settled(leader, run.t_phase_s, t_s):
                 self._dock(sim, run, t_s)
             return
-        if run.phase in ("pick_wait", "drop_wait") and not self._faulty(sim, leader, follower) and ops.leg_done(t_s, tid):
+        if phase in ("pick_wait", "drop_wait") and not self._faulty(sim, leader, follower) and ops.leg_done(t_s, tid):
             self._ops_changed = True  # a box loaded or unloaded
             self._spots(sim).release(tid)
             sim.park_here(leader)

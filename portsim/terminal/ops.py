@@ -408,8 +408,10 @@ class TerminalOps(OpsEstimates):
         then complete, `current_leg` moves to the next one and the carriers may leave."""
         self.step(t)
         ts = self.tasks[task_id]
+        if ts.status != "handover":  # the common answer, before the leg is looked up
+            return False
         leg = self.current_leg(task_id)
-        if leg is None or ts.status != "handover":
+        if leg is None:
             return False
         if leg.point_id in self.cranes:
             ends = [self.jobs[j].crane_done_s for j in leg.job_ids]
