@@ -157,6 +157,7 @@ class OpsDirector:
         self.formation_rows: list[dict] = []
         self.kept_pair_tasks = 0
         self._meetings: dict = {}  # `_meeting` plans by (pair, station, buffer epoch, where they stand)
+        self._pair_runs_s: dict[tuple[int, str], float] = {}  # (bay, station) -> a pair's run [s] (`_meeting`)
         self._stations = None  # (station -> index, route table of the stations' first spots [m])
         self._station_times: dict[tuple[str, str], float] = {}  # `_point_time_s` [s]
         self._units: dict = {}  # `_unit` by (carriers, station), valid for `_units_sig`
@@ -233,13 +234,15 @@ class OpsDirector:
 
     def _idle(self, sim: DirectorHost) -> list[str]:
         """Carriers the dispatcher may send: in a bay or where their task ended, not in a fault."""
-        return [cid for cid, c in self.carriers.items() if c.state in ("parked", "free") and not self._faulty(sim, c.agv)]
+        in_fault = self._in_fault
+        return [cid for cid, c in self.carriers.items() if c.state in ("parked", "free") and c.agv not in in_fault]
 
     def task_of(self, agv_id: str) -> str:
         return self.ops.carrier_task(agv_id) or ""
 
     def _faulty(self, sim: DirectorHost, *agvs) -> bool:
-        """Any of `agvs` in a fault (the set read once per update: faults change between updates only)."""
+        """Any of `agvs` in a fault (the set read once per update: faults change between updates
+        only). For one carrier in a per-step loop: `agv in self._in_fault`, the same test."""
         return bool(self._in_fault) and any(a in self._in_fault for a in agvs if a is not None)
 
     def _reassign_faulty(self, sim: DirectorHost, t_s: float) -> None:
@@ -388,13 +391,13 @@ class OpsDirector:
         carriers are idle, their states and where they rest, the buffer bays, the spots taken,
         the kept pairs."""
         carriers = self.carriers
-        sig = (tuple((c, carriers[c].state, sim.resting_at(carriers[c].agv)) for c in idle), self.buffer.epoch,
+        sig = (tuple([(c, carriers[c].state, sim.resting_at(carriers[c].agv)) for c in idle]), self.buffer.epoch,
                None if self.spots is None else self.spots.epoch, tuple(self.coupled.items()))
         if sig != self._units_sig:
             self._units.clear()
             self._rows.clear()
             self._units_sig = sig
-        return sig
+        return self._units_sig  # an equal one: the kept object, so the round's key compares by identity
 
     def _unit_now(self, sim: DirectorHost, chosen: tuple[str, ...], station: str) -> tuple[tuple[str, ...], float]:
         if len(chosen) == 1 or self.coupled.get(chosen[0]) == chosen[1]:
@@ -430,16 +433,16 @@ class OpsDirector:
         free = self.buffer.free()
         free_set = set(free)
         bays = self.buffer.bays
-        pair_s = {}  # bay -> the pair's run from it to the pick-up [s], the same for either leader
+        pair_s = self._pair_runs_s  # (bay, station) -> the pair's run [s]: for either leader, bays and spots stay put
         best = blocked = None
         for leader, follower in ((pair,) if fixed else (pair, pair[::-1])):
             lc, fc = self.carriers[leader], self.carriers[follower]
             for k in ([self.buffer.bay_of(leader)] if lc.state == "parked" else free):
                 edge, pos = bays[k]
                 t_lead = 0.0 if lc.state == "parked" else sim.drive_time_to_s(lc.agv, edge, pos)
-                t_pair = pair_s.get(k)
+                t_pair = pair_s.get((k, station))
                 if t_pair is None:
-                    t_pair = pair_s[k] = sim.drive_time_s(edge, pos, spot.edge_id, spot.pos_m, paired=True)
+                    t_pair = pair_s[(k, station)] = sim.drive_time_s(edge, pos, spot.edge_id, spot.pos_m, paired=True)
                 kb = self.buffer.behind(k)
                 if (lc.state != "parked" and fc.state == "free" and kb is not None and kb in free_set
                         and pos - back - bays[kb][1] >= ROUTE_MIN_AHEAD_M - 1e-6):
@@ -481,8 +484,9 @@ class OpsDirector:
             self.standstill.step(t_s, speeds, [in_bay(c) for c in self._order])
             self._meter_waits(sim, t_s, dt_s)
         self._odo_prev, self._t_prev_s = odo, t_s
+        in_fault = self._in_fault  # `_faulty` of one carrier, in the loops over all of them
         for c in self.carriers.values():  # AGVs with a task leave their bay when the lane is clear
-            if c.state == "unparking" and not self._faulty(sim, c.agv) and sim.clear_to_unpark(c.agv, self.unpark_clearance_m):
+            if c.state == "unparking" and c.agv not in in_fault and sim.clear_to_unpark(c.agv, self.unpark_clearance_m):
                 sim.unpark(c.agv)
                 self.buffer.release(sim.ids[c.agv])
                 c.state, c.bay = "waiting", None
@@ -496,7 +500,7 @@ class OpsDirector:
                     sim.park_here(c.agv)
                     sim.park(c.agv)
                     c.state = "parked"
-            elif c.state == "faulted" and not self._faulty(sim, c.agv):  # repaired after its task went to others
+            elif c.state == "faulted" and c.agv not in in_fault:  # repaired after its task went to others
                 c.state = "free"
         # dispatched where they stand: in a bay, or at the spot where their task just ended
         idle = self._idle(sim)
@@ -504,9 +508,10 @@ class OpsDirector:
             if ops.point_distance_fn is None:
                 ops.point_distance_fn = lambda a, b: self._point_distance_m(sim, a, b)
                 ops.point_time_fn = lambda a, b: self._point_time_s(sim, a, b)
+            revise_eta, travel_s, remaining_m = ops.revise_eta, ops.travel_s, sim.remaining_m
             for tid, run in self.runs.items():  # the cranes' ready estimates with the units on their way
                 if run.phase in ("to_pick", "to_drop"):
-                    ops.revise_eta(t_s, tid, ops.travel_s(sim.remaining_m(run.leader)))
+                    revise_eta(t_s, tid, travel_s(remaining_m(run.leader)))
             # a round only on an event (the ops' or the idle carriers'), or when the last round's
             # waiting moves may be due by the clock or the revised ETAs (`TerminalOps.round_needed`)
             key = (self._units_valid(sim, idle), ops.epoch)
@@ -528,7 +533,7 @@ class OpsDirector:
         for leader_id in list(self.coupled):  # kept pairs without pair work: two single carriers
             self._split_kept(sim, leader_id)
         for c in self.carriers.values():
-            if c.state == "free" and not self._faulty(sim, c.agv):
+            if c.state == "free" and c.agv not in in_fault:
                 self._send_to_buffer(sim, c.agv, t_s)
 
     # ------------------------------------------------------------------ waits
@@ -554,7 +559,7 @@ class OpsDirector:
         """The one (place, id, cause) of carrier `cid` (meter index k), slow in the step to `t_s`."""
         c = self.carriers[cid]
         run = self.runs.get(c.task_id) if c.task_id else None
-        faulty = self._faulty(sim, c.agv)
+        faulty = c.agv in self._in_fault
         if (run is not None and run.phase in self._AT_SPOT and c.state not in ("faulted", "held", "held_road", "unparking")
                 and not faulty):  # at a spot: the spot is where it stands
             if run.phase in ("pick_settle", "drop_settle"):
@@ -674,7 +679,8 @@ class OpsDirector:
     def _advance(self, sim: DirectorHost, run: _TaskRun, t_s: float) -> None:
         ops, tid = self.ops, run.task.task_id
         leader, follower = run.leader, run.follower
-        if run.phase == "to_bay":  # a new pair: its leader (and its follower, if it can) parked in bays
+        phase = run.phase  # each branch below returns once it has moved the run on
+        if phase == "to_bay":  # a new pair: its leader (and its follower, if it can) parked in bays
             lc, fc = self.carriers[sim.ids[leader]], self.carriers[sim.ids[follower]]
             for agv, c in ((leader, lc), (follower, fc)):
                 if c.state == "home" and sim.arrived(agv) and sim.settled(agv, c.t_state_s, t_s):
@@ -690,7 +696,7 @@ class OpsDirector:
                     fc.state = "waiting"
                     self._send_follower_to_join(sim, run, t_s)
             return
-        if run.phase == "join":
+        if phase == "join":
             fc = self.carriers[sim.ids[follower]]
             if fc.state == "driving" and sim.arrived(follower) and sim.stopped(follower):
                 sim.park_here(follower)
@@ -698,7 +704,7 @@ class OpsDirector:
             elif t_s - run.t_phase_s > self.formation_timeout_s and not run.formation_row["failed"]:
                 run.formation_row["failed"] = f"follower did not reach its leader within {self.formation_timeout_s:g} s"
             return
-        if run.phase == "leader_out":
+        if phase == "leader_out":
             if not self._faulty(sim, leader, follower) and sim.clear_to_unpark(leader, self.unpark_clearance_m, shield=follower):
                 sim.unpark(leader)
                 self.buffer.release(sim.ids[leader])
@@ -711,18 +717,18 @@ class OpsDirector:
                 run.phase, run.t_phase_s = "to_pick", t_s
                 self._send(sim, run, t_s)
             return
-        if run.phase in ("to_pick", "to_drop"):
+        if phase in ("to_pick", "to_drop"):
             if self.carriers[sim.ids[leader]].state != "driving":
                 return
             if self._approaching(sim, run, t_s):
                 run.phase, run.t_phase_s = ("pick_settle" if run.phase == "to_pick" else "drop_settle"), t_s
                 run.docking_reported = False
             return
-        if run.phase in ("pick_settle", "drop_settle"):
+        if phase in ("pick_settle", "drop_settle"):
             if sim.settled(leader, run.t_phase_s, t_s):
                 self._dock(sim, run, t_s)
             return
-        if run.phase in ("pick_wait", "drop_wait") and not self._faulty(sim, leader, follower) and ops.leg_done(t_s, tid):
+        if phase in ("pick_wait", "drop_wait") and not self._faulty(sim, leader, follower) and ops.leg_done(t_s, tid):
             self._ops_changed = True  # a box loaded or unloaded
             self._spots(sim).release(tid)
             sim.park_here(leader)

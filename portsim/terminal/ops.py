@@ -408,8 +408,10 @@ class TerminalOps(OpsEstimates):
         then complete, `current_leg` moves to the next one and the carriers may leave."""
         self.step(t)
         ts = self.tasks[task_id]
+        if ts.status != "handover":  # the common answer, before the leg is looked up
+            return False
         leg = self.current_leg(task_id)
-        if leg is None or ts.status != "handover":
+        if leg is None:
             return False
         if leg.point_id in self.cranes:
             ends = [self.jobs[j].crane_done_s for j in leg.job_ids]
@@ -457,8 +459,8 @@ class TerminalOps(OpsEstimates):
         if keys is None:
             keys = {c.spec.point_id: self._candidate_key(c, t) for c in self.cranes.values()}
         best_key, crane = None, None
-        for c in self.cranes.values():  # the least key (unique: the crane order breaks ties)
-            k = keys[c.spec.point_id]
+        for crane_id, c in self.cranes.items():  # the least key (unique: the crane order breaks ties)
+            k = keys[crane_id]
             if k is not None and (best_key is None or k < best_key):
                 best_key, crane = k, c
         if crane is None:
