@@ -1,7 +1,8 @@
 """The control kernel alone, on the calls of a real run: capture `kernel.fleet_advance`'s arguments
 for SUMO steps A..B of a fleet's run of terminal_a, then re-run them (each call on fresh copies)
 and print the best CPU time per call and a digest of every array the kernel writes (the same
-digest before and after a change: the same numbers, bit for bit).
+digest before and after a change: the same numbers, bit for bit). The path bank, which the
+kernel only reads, is stored once per rebuild and not copied for each call.
 
     python bench/replay_kernel.py capture --fleet dual --steps 6000 6600 --out calls.pkl
     python bench/replay_kernel.py replay calls.pkl [--repeats 9]
@@ -23,6 +24,7 @@ from pathlib import Path
 import numpy as np
 
 READ_ONLY = (2, 3, 4, 5)  # p, lim, sup, fc: read-only numbers (left out of the digest)
+BANK = (6, 7, 8)  # bank_s, bank_table, bank_offset: read-only, shared by the calls until the bank is rebuilt
 TUPLES = (2, 3, 4, 5)  # passed as tuples, as `AgvFleet.advance` does
 
 
@@ -32,10 +34,16 @@ def capture(fleet: str, first: int, last: int, out: Path) -> None:
     from portsim.terminal.scenario import load_terminal_scenario, resolve_scenario
 
     original, calls, k = kernel.fleet_advance, [], [0]
+    banks: dict[int, tuple[np.ndarray, np.ndarray]] = {}  # id -> (the bank's array, its copy): one copy per bank
+
+    def kept(i, a):
+        if i in BANK:  # the original is held, so its id is not reused while the capture runs
+            return banks.setdefault(id(a), (a, a.copy()))[1]
+        return a.copy() if isinstance(a, np.ndarray) else a
 
     def recording(*args):
         if first <= k[0] < last:
-            calls.append([a.copy() if isinstance(a, np.ndarray) else a for a in args])
+            calls.append([kept(i, a) for i, a in enumerate(args)])
         k[0] += 1
         return original(*args)
 
@@ -53,7 +61,7 @@ def replay(path: Path, repeats: int) -> None:
     from portsim.core import kernel
 
     calls = pickle.loads(path.read_bytes())
-    fresh = lambda c: [a.copy() if isinstance(a, np.ndarray) else a for a in c]  # noqa: E731
+    fresh = lambda c: [a.copy() if isinstance(a, np.ndarray) and i not in BANK else a for i, a in enumerate(c)]  # noqa: E731
     kernel.fleet_advance(*fresh(calls[0]))  # compiled or loaded before timing
     best, digest = np.inf, None
     for _ in range(repeats):
@@ -65,7 +73,7 @@ def replay(path: Path, repeats: int) -> None:
         h = hashlib.sha1()
         for c in prepared:
             for i, a in enumerate(c):
-                if isinstance(a, np.ndarray) and i not in READ_ONLY:
+                if isinstance(a, np.ndarray) and i not in READ_ONLY + BANK:
                     h.update(a.tobytes())
         digest = h.hexdigest()
     print(f"{len(calls)} calls: best {best / len(calls) * 1e6:.1f} us a call; digest {digest}")
