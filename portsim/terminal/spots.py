@@ -129,13 +129,12 @@ class BufferBays:
         the next pick-ups; cached, bays and routes do not move); ties: bay order."""
         self.release(carrier_id)
         best, best_d = None, math.inf
-        for k, occ in enumerate(self.occupant):
-            if occ is None:
-                d = distance_fn(*self.bays[k])
-                if next_stations and onward_fn is not None:
-                    d += sum(self._onward_m(k, st, onward_fn) for st in next_stations) / len(next_stations)
-                if d < best_d:
-                    best, best_d = k, d
+        for k in self.free():
+            d = distance_fn(*self.bays[k])
+            if next_stations and onward_fn is not None:
+                d += sum(self._onward_m(k, st, onward_fn) for st in next_stations) / len(next_stations)
+            if d < best_d:
+                best, best_d = k, d
         if best is None:
             raise RuntimeError(f"{carrier_id}: no free buffer bay")
         self.occupant[best], self._bay_of[carrier_id] = carrier_id, best
