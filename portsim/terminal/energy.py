@@ -146,10 +146,13 @@ def trace_energy_j(speed_mps, dt_s: float, mass_kg, spec: EnergySpec, on_duty=No
 
 @dataclass
 class EnergyMeter:
-    """Accumulates battery energy and distance per vehicle, one `step` per simulation step."""
+    """Accumulates battery energy and distance per vehicle, one `step` per simulation step.
+    `compiled`: `advance` runs `meter_kernel.energy_advance` (the same bits as the numpy
+    reference, `_advance_numpy`)."""
 
     spec: EnergySpec
     n: int
+    compiled: bool = True
     energy_j: np.ndarray = field(init=False)
     distance_empty_m: np.ndarray = field(init=False)  # driven on duty without a container
     distance_loaded_m: np.ndarray = field(init=False)
@@ -160,7 +163,7 @@ class EnergyMeter:
         self.energy_j = np.zeros(self.n)
         self.distance_empty_m = np.zeros(self.n)
         self.distance_loaded_m = np.zeros(self.n)
-        self._abs_prev = self._v2_prev = np.zeros(self.n)  # at rest (replaced, never written into)
+        self._abs_prev, self._v2_prev = np.zeros(self.n), np.zeros(self.n)  # at rest (the kernel writes into them)
         self.set_load(np.zeros(self.n), np.zeros(self.n, dtype=bool))
 
     def set_load(self, payload_kg, on_duty) -> None:
@@ -178,6 +181,17 @@ class EnergyMeter:
 
     def advance(self, speed_mps, dt_s: float) -> None:
         """One step to the speeds [m/s] at its end with the load of `set_load`."""
+        if not self.compiled:
+            return self._advance_numpy(speed_mps, dt_s)
+        from portsim.terminal import meter_kernel
+
+        meter_kernel.energy_advance(np.ascontiguousarray(speed_mps, dtype=float), dt_s, self.spec.aux_power_w * dt_s,
+                                    self._abs_prev, self._v2_prev, self._half_m, self._roll,
+                                    self.spec.drivetrain_efficiency, self.spec.regen_share, self._duty, self._loaded,
+                                    self._empty, self.energy_j, self.distance_loaded_m, self.distance_empty_m)
+
+    def _advance_numpy(self, speed_mps, dt_s: float) -> None:
+        """`advance` in numpy: the reference of the kernel."""
         v = np.asarray(speed_mps, dtype=float)
         abs_v, v2 = np.abs(v), v * v
         sum_abs = self._abs_prev + abs_v

@@ -185,8 +185,10 @@ class BufferBays:
 class StandstillMeter:
     """Longest standstill outside the buffer per vehicle [s], one `step` per simulation step."""
 
-    def __init__(self, n: int, speed_mps: float = STANDSTILL_SPEED_MPS, ids: Sequence[str] | None = None):
-        self.speed_mps = speed_mps
+    def __init__(self, n: int, speed_mps: float = STANDSTILL_SPEED_MPS, ids: Sequence[str] | None = None,
+                 compiled: bool = True):
+        """`compiled`: `step` runs `meter_kernel.standstill_step` (the same bits as `_step_numpy`)."""
+        self.speed_mps, self.compiled = speed_mps, compiled
         self.ids = list(ids) if ids is not None else [str(k) for k in range(n)]
         self.since_s = np.full(n, np.nan)  # start of the current standstill outside a bay
         self.max_s = np.zeros(n)
@@ -195,6 +197,17 @@ class StandstillMeter:
 
     def step(self, t_s: float, speed_mps, in_buffer) -> None:
         """Speeds at time t_s and whether each vehicle stands parked in a bay."""
+        if not self.compiled:
+            return self._step_numpy(t_s, speed_mps, in_buffer)
+        from portsim.terminal import meter_kernel
+
+        meter_kernel.standstill_step(float(t_s), float(self._t_prev_s), np.ascontiguousarray(speed_mps, dtype=float),
+                                     np.ascontiguousarray(in_buffer, dtype=bool), self.speed_mps, self.since_s,
+                                     self.max_s, self.max_start_s)
+        self._t_prev_s = t_s
+
+    def _step_numpy(self, t_s: float, speed_mps, in_buffer) -> None:
+        """`step` in numpy: the reference of the kernel."""
         still = (np.abs(np.asarray(speed_mps, dtype=float)) < self.speed_mps) & ~np.asarray(in_buffer, dtype=bool)
         # a spell goes on (began before t_prev) or begins at t_prev (nan: none open); nan when not still
         self.since_s = np.where(still, np.fmin(self.since_s, self._t_prev_s), np.nan)
