@@ -31,7 +31,6 @@ from portsim.network.net import (BufferStretch, HandoverPoint, load_buffers, loa
                                  require_net_file)
 from portsim.network.routes import Router, conflict_junctions, route_path
 from portsim.network.zones import ZONE_PARAM, network_lanes, unzoned_lanes, zone_names
-from portsim.util.errors import PortsimInputError
 
 SMALL_AGV_WHEELBASE_M = 5.0  # [m] seed paper
 SMALL_AGV_STEER_MAX_DEG = 35.0  # [deg] seed paper's steering limit

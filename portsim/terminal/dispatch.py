@@ -12,7 +12,10 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 from functools import cached_property
-from typing import Callable, Mapping, Protocol, Sequence
+from typing import TYPE_CHECKING, Callable, Mapping, Protocol, Sequence
+
+if TYPE_CHECKING:  # numpy is imported where it is used (the CLI's start-up does not need it)
+    import numpy as np
 
 DistanceFn = Callable[[str, str], float]  # (carrier_id, point_id) -> route length [m]
 PointDistanceFn = Callable[[str, str], float]  # (from point_id, to point_id) -> route length [m]
@@ -219,8 +222,6 @@ class Assignment:
     def cost_matrix(self, requests: Sequence[Request], carriers: Sequence[str], distance_fn: DistanceFn,
                     soon: Mapping[str, float] | None = None):
         """[s], one row per carrier, one column per carrier slot (request r repeated r.n times)."""
-        import numpy as np
-
         points = list(dict.fromkeys(r.point_id for r in requests))
         return self._cost(requests, carriers, points, distance_matrix(distance_fn, carriers, points), soon)
 
