@@ -3,13 +3,14 @@ part of the loop is timed around it with the thread's CPU clock (`time.thread_ti
 machine the wall clock also counts the time other processes hold the core; about 1 us of timer
 cost per part and step).
 
-    python bench/profile_steps.py [--scenario terminal_a] [--duration 600] [--fleet dual|single]
+    python bench/profile_steps.py [--scenario terminal_a] [--duration 600] [--fleet dual|single] [--director]
     python bench/profile_steps.py --agvs 24 [--duration 120]
 
 Prints us per SUMO step and share for each part of the fleet loop (`Cosimulation`, either fleet). `--agvs N`: the benchmark's fleet instead (`bench_kernel.py`: N small
 AGVs in pairs cycling through handover points, the mission director), followed by the SUMO-side
-floor of the same run (its placements replayed without control). Timings only: compare shares
-within one run; report the load.
+floor of the same run (its placements replayed without control). `--director`: the director's
+own methods too (energy and standstill meters, waits, runs, ETA revisions, dispatch rounds), each
+with its nested calls. Timings only: compare shares within one run; report the load.
 """
 from __future__ import annotations
 
@@ -29,9 +30,10 @@ from portsim.terminal import run
 from portsim.terminal.scenario import load_terminal_scenario, resolve_scenario
 
 TOTALS: dict[str, float] = defaultdict(float)
+INSIDE: dict[str, float] = defaultdict(float)  # `--director`: the director's methods (inside its part)
 
 
-def _timed(owner, name: str, label: str) -> None:
+def _timed(owner, name: str, label: str, totals: dict[str, float] = TOTALS) -> None:
     fn = getattr(owner, name)
 
     def wrapper(*args, **kwargs):
@@ -39,9 +41,22 @@ def _timed(owner, name: str, label: str) -> None:
         try:
             return fn(*args, **kwargs)
         finally:
-            TOTALS[label] += time.thread_time() - t0
+            totals[label] += time.thread_time() - t0
 
     setattr(owner, name, wrapper)
+
+
+def _director_methods():
+    """(owner, method, label) inside `OpsDirector.update`, for `--director`."""
+    from portsim.terminal import ops
+    from portsim.terminal.dual_fleet import OpsDirector
+    from portsim.terminal.energy import EnergyMeter
+    from portsim.terminal.spots import StandstillMeter
+
+    return ([(OpsDirector, n, f"OpsDirector.{n}") for n in ("_meter_waits", "_advance", "_idle", "_units_valid",
+                                                          "_soon_free", "_reassign_faulty", "_send_to_buffer", "_start")]
+            + [(ops.TerminalOps, n, f"TerminalOps.{n}") for n in ("step", "revise_eta", "round_needed", "dispatch")]
+            + [(EnergyMeter, "advance", "EnergyMeter.advance"), (StandstillMeter, "step", "StandstillMeter.step")])
 
 
 COSIM_PARTS = [(AgvFleet, "advance", "control kernel (fleet.advance)"), (loop.Cosimulation, "_place", "placement (bridge.place)"),
@@ -87,6 +102,7 @@ def main() -> None:
     ap.add_argument("--duration", type=float, default=None, help="simulated seconds [default: 600, 120 with --agvs]")
     ap.add_argument("--fleet", choices=("dual", "single"), default="dual")
     ap.add_argument("--agvs", type=int, default=None, help="the benchmark's fleet of this many small AGVs instead")
+    ap.add_argument("--director", action="store_true", help="also the director's own methods (inside its part)")
     args = ap.parse_args()
     if args.agvs is not None:
         bench_fleet(args.agvs, 120.0 if args.duration is None else args.duration)
@@ -107,6 +123,8 @@ def main() -> None:
     OpsDirector.__init__ = keep
     for owner, name, label in parts:
         _timed(owner, name, label)
+    for owner, name, label in (_director_methods() if args.director else []):
+        _timed(owner, name, label, INSIDE)
     with tempfile.TemporaryDirectory() as tmp:
         t0, c0 = time.perf_counter(), time.thread_time()
         r = go(config, net, Path(tmp) / "sumo")
@@ -115,6 +133,10 @@ def main() -> None:
     _report(f"{args.scenario} {args.fleet}, {r.sim_time_s:g} s simulated ({r.sim_time_s / wall:.0f}x real time)", wall, cpu,
             steps)
     print(f"  dispatch rounds: {sum(d.rounds for d in directors)} in {steps:.0f} SUMO steps")
+    if INSIDE:
+        print("  inside the director (nested calls counted in each method that runs them):")
+        for label, t in sorted(INSIDE.items(), key=lambda kv: -kv[1]):
+            print(f"    {label:32s} {t / steps * 1e6:8.1f} us/step")
 
 
 if __name__ == "__main__":
