@@ -3,7 +3,8 @@ vehicle in one call each, arrays updated in place.
 
 Each mirrors its numpy reference (`EnergyMeter._advance_numpy`, `StandstillMeter._step_numpy`)
 operation for operation, in the same order and without fast-math, so the two give the same bits
-(test: `tests/test_energy.py`, `tests/test_kpis.py`, generated traces). Why compiled: the director
+(test: `tests/test_meter_kernel.py`, generated fleets; the meters' by-hand tests in
+`tests/test_energy.py` and `tests/test_kpis.py` run the compiled path). Why compiled: the director
 runs both every SUMO step, and on 20-40 vehicles their 20-odd numpy calls cost about 20 us a step
 of call overhead, about 0.7 s of each fleet's hour. Imported on the meters' first step (numba's
 import is not paid by the commands that never run a fleet).
