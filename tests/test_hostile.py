@@ -265,6 +265,64 @@ def test_signal_during_run_cleans_up(tmp_path, tmp_path_factory, sig, code, word
     assert os.listdir(tmp_path) == []
 
 
+# numba boxes a kernel's arrays through this Python function, called from C on every kernel call
+# (36 621 calls in 300 s of the loop fixture's run); the signal is raised inside its Nth call
+SIGNAL_IN_C_CALLBACK = """
+import runpy, signal, sys
+import portsim
+import numba.core.serialize as serialize
+unpickle, calls = serialize._numba_unpickle, [0]
+def signalling_unpickle(*args):
+    calls[0] += 1
+    if calls[0] == {nth_call}:
+        signal.raise_signal({signum})
+    return unpickle(*args)
+serialize._numba_unpickle = signalling_unpickle
+runpy.run_module("portsim", run_name="__main__")
+"""
+
+
+@pytest.mark.parametrize("processes", ["1", "2"])
+@pytest.mark.parametrize("sig,code,word", [(signal.SIGTERM, 143, "terminated (SIGTERM)"), (signal.SIGINT, 130, "interrupted")])
+def test_signal_inside_a_kernels_python_callback_ends_as_that_signal(tmp_path, sig, code, word, processes):
+    """Raised there, the signal's exception leaves the kernel as a SystemError caused by it (CI once
+    saw exit 1 and a traceback); it must still end the run as that signal, with nothing written.
+    With 2 processes the forked child (the single fleet) counts the same calls and may take it."""
+    out = tmp_path / "out"
+    script = SIGNAL_IN_C_CALLBACK.format(nth_call=5000, signum=int(sig))
+    proc = subprocess.run([sys.executable, "-c", script, "run", str(LOOP_OPS), "--duration", "3000", "--out", str(out),
+                           "--quiet", "--processes", processes], capture_output=True, text=True, cwd=tmp_path, timeout=300)
+    assert proc.returncode == code, proc.stderr
+    assert assert_one_line(proc.stderr) == f"portsim: {word}; nothing written"
+    assert os.listdir(tmp_path) == []
+
+
+def test_unwrap_finds_the_signal_behind_system_errors():
+    def chained(cause, via_context=False):
+        try:
+            try:
+                raise cause
+            except BaseException as inner:
+                if via_context:
+                    raise SystemError("returned a result with an exception set")
+                raise SystemError("returned a result with an exception set") from inner
+        except SystemError as outer:
+            return outer
+
+    term = signals.Terminated()
+    twice = chained(chained(term), via_context=True)
+    assert signals.unwrap(twice) is term
+    not_a_signal = chained(ValueError("x"))
+    assert signals.unwrap(not_a_signal) is not_a_signal
+    other = RuntimeError("y")
+    assert signals.unwrap(other) is other
+    with pytest.raises(signals.Terminated) as info, signals.unwrapped():
+        raise twice
+    assert info.value is term
+    with pytest.raises(SystemError), signals.unwrapped():
+        raise not_a_signal
+
+
 @pytest.mark.parametrize("lock", ["compiler", "llvm"])
 @pytest.mark.parametrize("sig,exc", [(signal.SIGINT, KeyboardInterrupt), (signal.SIGTERM, signals.Terminated)])
 def test_signal_while_numba_holds_its_lock_waits_for_the_release(sig, exc, lock):
@@ -371,3 +429,20 @@ def test_version_as_a_process():
     import portsim
 
     assert proc.returncode == 0 and proc.stdout == f"portsim {portsim.__version__}\n"
+
+
+def test_ctrl_c_while_the_network_parses_is_not_a_bad_file(monkeypatch):
+    """A bad network file is an input error (exit 2); Ctrl-C in the middle of parsing it is not."""
+    import sumolib
+
+    from portsim.network.net import load_net
+
+    def interrupted(*args, **kwargs):
+        try:
+            raise KeyboardInterrupt
+        except KeyboardInterrupt as exc:
+            raise SystemError("returned a result with an exception set") from exc
+
+    monkeypatch.setattr(sumolib.net, "readNet", interrupted)
+    with pytest.raises(KeyboardInterrupt):
+        load_net(FIXTURE_NETWORKS_DIR / "loop" / "loop.net.xml")

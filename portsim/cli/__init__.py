@@ -75,7 +75,8 @@ def main(argv: list[str] | None = None) -> int:
                 args = build_parser().parse_args(argv)
             except SystemExit as exc:  # --help, --version, a bad option: argparse has printed why
                 return exc.code if isinstance(exc.code, int) else EXIT_INPUT
-            return int(args.func(args) or 0)
+            with signals.unwrapped():
+                return int(args.func(args) or 0)
         except PortsimInputError as exc:
             one_line = str(exc).replace("\r", "\\r").replace("\n", "\\n")  # a key may hold a newline
             print(f"portsim: error: {one_line}", file=sys.stderr)

@@ -66,11 +66,12 @@ def cmd_sweep(args) -> int:
 
     runs = sweep.runs()
     try:
-        with dask_client(workers, args.scheduler) as client:
-            n_workers = len(client.scheduler_info(n_workers=-1)["workers"])
-            with progress(len(runs), f"{sweep.sweep_id} (runs)", args.quiet, unit="run") as bar:
-                counts = execute(sweep, out, client, bar)
-        runs_csv, summary, breakeven, sizing = write_results(sweep, out)
+        with signals.unwrapped():  # a signal raised inside a C callback comes as a SystemError
+            with dask_client(workers, args.scheduler) as client:
+                n_workers = len(client.scheduler_info(n_workers=-1)["workers"])
+                with progress(len(runs), f"{sweep.sweep_id} (runs)", args.quiet, unit="run") as bar:
+                    counts = execute(sweep, out, client, bar)
+            runs_csv, summary, breakeven, sizing = write_results(sweep, out)
     except (KeyboardInterrupt, signals.Terminated) as exc:
         store = RunStore(out)
         n = sum(store.done(r.key) for r in runs)

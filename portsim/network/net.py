@@ -17,6 +17,7 @@ import tomllib
 from dataclasses import dataclass
 from pathlib import Path
 
+from portsim.util import signals
 from portsim.util.errors import PortsimInputError
 from portsim.util.resources import find, search_dirs, shipped_dir
 
@@ -192,6 +193,8 @@ def load_net(path: Path | str):
     try:
         net = sumolib.net.readNet(str(path), withInternal=True)
     except Exception as exc:  # noqa: BLE001 - lxml / SAX parse errors, a wrong attribute in a hand-edited file
+        if signals.unwrap(exc) is not exc:  # Ctrl-C inside a SAX handler: not a bad file
+            raise signals.unwrap(exc) from None
         detail = " ".join(f"{type(exc).__name__}: {exc}".split())
         raise PortsimInputError(f"{path}: not a readable SUMO network ({detail})") from None
     if not net.getEdges(withInternal=False):

@@ -18,6 +18,8 @@ import signal
 import traceback
 from typing import Any, Callable
 
+from portsim.util import signals
+
 
 def available() -> bool:
     """fork exists here (Linux, macOS)."""
@@ -74,7 +76,7 @@ def _child(conn, fn, args) -> None:
     try:
         value = ("ok", fn(*args))
     except BaseException as exc:  # every way out goes back to the parent, KeyboardInterrupt included
-        value = ("error", exc)
+        value = ("error", signals.unwrap(exc))  # exceptions pickle without their cause
     for signum in (signal.SIGINT, signal.SIGTERM):  # nothing left to unwind: a signal now just ends the child
         signal.signal(signum, signal.SIG_DFL)
     try:

@@ -8,6 +8,11 @@ callbacks LLVM makes into Python there, where the exception is printed and dropp
 and the run writing its output, or numba left half-built. Blocking the signal instead does not
 work: any thread may take it (SUMO starts threads of its own) while Python raises it in the main
 thread.
+
+A signal's exception raised in Python code that C calls back outside those locks (numba boxes a
+kernel's arrays through `numba.core.serialize._numba_unpickle` on every call) leaves that C
+function as a SystemError caused by it. `unwrap` / `unwrapped()` give the signal's exception back,
+so the run ends as interrupted or terminated (exit 130 / 143), not as a crash (exit 1).
 """
 from __future__ import annotations
 
@@ -40,6 +45,34 @@ def _deliver(exc_type: type[BaseException]) -> None:
             _pending.append(exc_type)
         return
     raise exc_type()
+
+
+SIGNAL_EXCEPTIONS = (KeyboardInterrupt, Terminated)
+
+
+def unwrap(exc: BaseException) -> BaseException:
+    """The KeyboardInterrupt or Terminated that a chain of SystemErrors starting at `exc` was caused
+    by; otherwise `exc` itself."""
+    seen = set()
+    e: BaseException | None = exc
+    while isinstance(e, SystemError) and id(e) not in seen:
+        seen.add(id(e))
+        e = e.__cause__ if e.__cause__ is not None else e.__context__
+        if isinstance(e, SIGNAL_EXCEPTIONS):
+            return e
+    return exc
+
+
+@contextmanager
+def unwrapped():
+    """Inside the block, a SystemError caused by a signal's exception is raised as that exception."""
+    try:
+        yield
+    except SystemError as exc:
+        signal_exc = unwrap(exc)
+        if signal_exc is exc:
+            raise
+        raise signal_exc from None
 
 
 def _on_sigint(signum, frame):
