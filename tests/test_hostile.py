@@ -297,6 +297,84 @@ def test_signal_inside_a_kernels_python_callback_ends_as_that_signal(tmp_path, s
     assert os.listdir(tmp_path) == []
 
 
+# the signal is raised inside a finaliser (which Python can only print and drop), run at the Nth
+# call of the same callback
+SIGNAL_IN_A_FINALISER = SIGNAL_IN_C_CALLBACK.replace("""        signal.raise_signal({signum})
+""", """        class Finalised:
+            def __del__(self):
+                signal.raise_signal({signum})
+        Finalised()
+""")
+
+
+@pytest.mark.parametrize("sig,code,word", [(signal.SIGTERM, 143, "terminated (SIGTERM)"), (signal.SIGINT, 130, "interrupted")])
+def test_signal_dropped_in_a_finaliser_still_ends_the_run(tmp_path, sig, code, word):
+    """The whole program's path (the hook `main` installs, exit code, cleanup). Here a kernel
+    loaded later in the run may raise it first, at its `release()`; the next test pins the loop's
+    own `signals.check()`."""
+    out = tmp_path / "out"
+    script = SIGNAL_IN_A_FINALISER.format(nth_call=5000, signum=int(sig))
+    proc = subprocess.run([sys.executable, "-c", script, "run", str(LOOP_OPS), "--duration", "3000", "--out", str(out),
+                           "--quiet", "--processes", "1"], capture_output=True, text=True, cwd=tmp_path, timeout=300)
+    assert proc.returncode == code, proc.stderr
+    assert assert_one_line(proc.stderr) == f"portsim: {word}; nothing written"
+    assert os.listdir(tmp_path) == []
+
+
+def test_the_loop_raises_a_signal_dropped_in_a_finaliser_at_the_same_step():
+    """Without `signals.check()` in `Cosimulation.run` the run went on to its end."""
+    from fakes import FakeBridge
+    from fixture_paths import FIXTURE_SCENARIOS_DIR
+    from portsim.cosim.loop import Cosimulation
+    from portsim.terminal.scenario import load_terminal_scenario
+
+    config, net, _ = load_terminal_scenario(FIXTURE_SCENARIOS_DIR / "straight_pair.toml")
+
+    class Finalised:
+        def __del__(self):
+            raise signals.Terminated
+
+    class Bar:
+        updates = 0
+
+        def update(self, dt_s):
+            self.updates += 1
+            if self.updates == 40:
+                Finalised()
+
+    bar = Bar()
+    with signals.installed(), pytest.raises(signals.Terminated):
+        Cosimulation(config, net, FakeBridge()).run(progress=bar)
+    assert bar.updates == 40 < round(config.duration_s / config.sumo_step_s)
+
+
+def test_check_raises_a_dropped_signal_once_and_passes_other_unraisables_on(monkeypatch):
+    passed_on = []
+    monkeypatch.setattr(sys, "unraisablehook", lambda u: passed_on.append(u.exc_type))
+
+    class Finalised:
+        def __del__(self):
+            raise signals.Terminated
+
+    class Broken:
+        def __del__(self):
+            raise ValueError("a finaliser's own error")
+
+    with signals.installed():
+        signals.check()  # nothing dropped yet
+        Broken()
+        signals.check()
+        Finalised()
+        with pytest.raises(signals.Terminated):
+            signals.check()
+        signals.check()  # raised once
+        Finalised()
+    signals.check()  # left behind when the block ends
+    assert passed_on == [ValueError]
+    Finalised()  # outside the block: the host's hook again
+    assert passed_on == [ValueError, signals.Terminated]
+
+
 def test_unwrap_finds_the_signal_behind_system_errors():
     def chained(cause, via_context=False):
         try:
@@ -446,3 +524,23 @@ def test_ctrl_c_while_the_network_parses_is_not_a_bad_file(monkeypatch):
     monkeypatch.setattr(sumolib.net, "readNet", interrupted)
     with pytest.raises(KeyboardInterrupt):
         load_net(FIXTURE_NETWORKS_DIR / "loop" / "loop.net.xml")
+
+
+def test_the_docking_study_raises_a_dropped_signal_after_the_batch():
+    from portsim.paper.docking_study import SETTINGS, run_study
+
+    class Finalised:
+        def __del__(self):
+            raise KeyboardInterrupt
+
+    class Bar:
+        updates = 0
+
+        def update(self, n):
+            self.updates += n
+            Finalised()
+
+    bar = Bar()
+    with signals.installed(), pytest.raises(KeyboardInterrupt):
+        run_study(4, seed=1, settings=SETTINGS[:1], batch=2, progress=bar)
+    assert bar.updates == 1

@@ -33,6 +33,7 @@ from portsim.network.routes import Router, RoutePath, approach_of, conflict_junc
 from portsim.network.zones import network_lanes
 from portsim.sumo.bridge import SumoBridge
 from portsim.core.vehicle import SMALL_AGV, VehicleType
+from portsim.util import signals
 from portsim.cosim.traffic import (CompiledJunctionReservations, JunctionReservations, YieldSettings, body_overlaps,
                                    braking_cap_mps, traffic_caps)
 
@@ -657,6 +658,7 @@ class Cosimulation:
                 rec.lanes(t_s, self.bridge.lane_occupancy(self.lane_ids))
             if progress is not None:
                 progress.update(c.sumo_step_s)
+            signals.check()
         return rec.result(self.t_s, time.perf_counter() - wall0, self.director.stats(), ids=self.ids)
 
 

@@ -31,7 +31,7 @@ from portsim.paper.approaches import Approach, generate_approaches
 from portsim.paper.metrics import lateral_dev_from_leader_path
 from portsim.paper.scenario import PAPER_SCENARIO_DIR, load_paper_scenario
 from portsim.paper.simulation import PairConfig, PairSimulation
-from portsim.util import streams
+from portsim.util import signals, streams
 
 BASE_SCENARIO = "S3-literal"  # limits, geometry, rac settings (path mode) of the study
 TIGHT_TOL = (0.005, 0.005)  # [m, rad] the rac's own target
@@ -201,4 +201,5 @@ def run_study(n: int, seed: int, settings=SETTINGS, batch: int = 100, backend: s
             frames.append(run_setting(approaches[lo:lo + batch], st, seed, cfg, backend))
             if progress is not None:
                 progress.update(1)
+            signals.check()
     return pd.concat(frames, ignore_index=True)

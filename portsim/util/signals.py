@@ -12,11 +12,15 @@ thread.
 A signal's exception raised in Python code that C calls back outside those locks (numba boxes a
 kernel's arrays through `numba.core.serialize._numba_unpickle` on every call) leaves that C
 function as a SystemError caused by it. `unwrap` / `unwrapped()` give the signal's exception back,
-so the run ends as interrupted or terminated (exit 130 / 143), not as a crash (exit 1).
+so the run ends as interrupted or terminated (exit 130 / 143), not as a crash (exit 1). One
+raised where Python can only print and drop it (a finaliser, a weakref or ctypes callback:
+`sys.unraisablehook`) is noted instead, and `check()`, which the long loops call once a step,
+raises it.
 """
 from __future__ import annotations
 
 import signal
+import sys
 import threading
 from contextlib import contextmanager
 
@@ -26,7 +30,8 @@ class Terminated(BaseException):
 
 
 _held = threading.local()  # the depth of hold() in this thread (the compiler's locks nest)
-_pending: list[type[BaseException]] = []  # a signal noted while the main thread held
+_pending: list[type[BaseException]] = []  # a signal noted while the main thread held, or dropped
+_host_unraisablehook = sys.unraisablehook  # the hook `installed()` replaced
 
 
 def hold() -> None:
@@ -75,6 +80,20 @@ def unwrapped():
         raise signal_exc from None
 
 
+def check() -> None:
+    """Raise the signal's exception that Python dropped since (see the module's docstring)."""
+    if _pending and getattr(_held, "depth", 0) == 0 and threading.current_thread() is threading.main_thread():
+        raise _pending.pop()()
+
+
+def _dropped(unraisable) -> None:
+    if issubclass(unraisable.exc_type, SIGNAL_EXCEPTIONS) and threading.current_thread() is threading.main_thread():
+        if not _pending:
+            _pending.append(unraisable.exc_type)
+        return
+    _host_unraisablehook(unraisable)
+
+
 def _on_sigint(signum, frame):
     _deliver(KeyboardInterrupt)
 
@@ -94,9 +113,12 @@ def installed():
     except ValueError:  # not the main thread
         yield
         return
+    global _host_unraisablehook
+    _host_unraisablehook, sys.unraisablehook = sys.unraisablehook, _dropped
     try:
         yield
     finally:
+        sys.unraisablehook = _host_unraisablehook
         for signum, handler in previous.items():
             signal.signal(signum, handler)
         _pending.clear()
