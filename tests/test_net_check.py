@@ -230,3 +230,33 @@ def test_seed_draws_the_job_list():
     two, _, _ = load_terminal_scenario(path, seed=2)
     assert one.workload.jobs == again.workload.jobs and one.workload.jobs != two.workload.jobs
     assert (one.seed, two.seed) == (1, 2)
+
+
+@pytest.mark.parametrize("table", ["point", "buffer"])
+def test_a_point_or_bay_on_a_lane_other_than_0_is_refused(tmp_path, table):
+    """The routes run along lane 0 of every edge: a crane spot on lane 1 was docked at from lane 0,
+    4 m off, and its moves still counted."""
+    from portsim.util.errors import PortsimInputError
+
+    d = _broken_copy(tmp_path)
+    edge = "yard" if table == "point" else "west"
+    edg = d / "own_terminal.edg.xml"
+    edg.write_text(re.sub(rf'(id="{edge}"[^>]*?)numLanes="1"', r'\1numLanes="2"', edg.read_text()))
+    build_network(d)
+    hp = d / "handover_points.toml"
+    text = hp.read_text()
+    if table == "point":
+        text = text.replace('edge_id = "yard"\npos_m = 190.0', 'edge_id = "yard"\nlane_index = 1\npos_m = 190.0')
+        where = "point 'block_1'"
+    else:
+        # two lanes' wider junctions shorten the edge to 30.2 m
+        text = text.replace('edge_id = "west"\n', 'edge_id = "west"\nlane_index = 1\n').replace("end_m = 55.0", "end_m = 25.0")
+        where = "buffer #1"
+    hp.write_text(text)
+    load = load_handover_points if table == "point" else load_buffers
+    with pytest.raises(PortsimInputError) as info:
+        load(d)
+    assert str(info.value) == (f"{hp}: {where}: key 'lane_index': 1: portsim's AGVs drive lane 0 of every edge; "
+                               "model parallel lanes as parallel one-lane edges (as networks/terminal_a does)")
+    hp.write_text(text.replace("lane_index = 1", "lane_index = 0"))
+    assert len(load(d)) == (4 if table == "point" else 1)

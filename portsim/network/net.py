@@ -252,6 +252,10 @@ class BufferStretch:
         return row * self.sides  # the first side's bays, then the facing ones
 
 
+# the routes (`network.routes`) run along lane 0 of every edge: a point or bay on another lane
+# would be docked at from lane 0, metres off, and still counted
+ONLY_LANE_0 = ("portsim's AGVs drive lane 0 of every edge; model parallel lanes as parallel one-lane edges "
+               "(as networks/terminal_a does)")
 _POINT_KEYS = {"point_id", "kind", "edge_id", "lane_index", "pos_m", "station"}
 _BUFFER_KEYS = {"edge_id", "lane_index", "start_m", "end_m", "sides"}
 
@@ -298,8 +302,8 @@ def _number(where: str, raw: dict, key: str) -> float:
 
 def load_buffers(network_dir: Path | str, net=None) -> list[BufferStretch]:
     """The `[[buffer]]` stretches of a network folder's handover-point file (none: an empty list),
-    validated against its built net. Keys: edge_id, lane_index (default 0), start_m, end_m [m along
-    the lane], sides (1 or 2, default 1)."""
+    validated against its built net. Keys: edge_id, lane_index (0, the default: the only lane
+    portsim drives), start_m, end_m [m along the lane], sides (1 or 2, default 1)."""
     toml_file, data = _read_points_file(Path(network_dir))
     raw_list = data.get("buffer", [])
     if not isinstance(raw_list, list):
@@ -322,6 +326,8 @@ def load_buffers(network_dir: Path | str, net=None) -> list[BufferStretch]:
         lane_index = raw.get("lane_index", 0)
         if not isinstance(lane_index, int) or isinstance(lane_index, bool) or not 0 <= lane_index < edge.getLaneNumber():
             raise PortsimInputError(f"{where}: key 'lane_index': {lane_index!r} not in 0..{edge.getLaneNumber() - 1}")
+        if lane_index != 0:
+            raise PortsimInputError(f"{where}: key 'lane_index': {lane_index}: {ONLY_LANE_0}")
         start_m, end_m = _number(where, raw, "start_m"), _number(where, raw, "end_m")
         length_m = edge.getLane(lane_index).getLength()
         if not 0.0 <= start_m < end_m <= length_m:
@@ -337,9 +343,9 @@ def load_buffers(network_dir: Path | str, net=None) -> list[BufferStretch]:
 def load_handover_points(network_dir: Path | str, net=None) -> list[HandoverPoint]:
     """Handover points of a network folder, validated against its built net.
 
-    File layout: one `[[point]]` table per point with keys point_id, kind, edge_id,
-    lane_index (optional, default 0), pos_m and station (optional: the crane or block the spot
-    belongs to); optional `[[buffer]]` tables (`load_buffers`).
+    File layout: one `[[point]]` table per point with keys point_id, kind, edge_id, lane_index
+    (optional: 0, the only lane portsim drives), pos_m and station (optional: the crane or block
+    the spot belongs to); optional `[[buffer]]` tables (`load_buffers`).
     """
     network_dir = Path(network_dir)
     toml_file, data = _read_points_file(network_dir)
@@ -377,6 +383,8 @@ def load_handover_points(network_dir: Path | str, net=None) -> list[HandoverPoin
             raise PortsimInputError(
                 f"{where}: key 'lane_index': {lane_index!r} not in 0..{edge.getLaneNumber() - 1} of edge {edge_id!r}"
             )
+        if lane_index != 0:
+            raise PortsimInputError(f"{where}: key 'lane_index': {lane_index}: {ONLY_LANE_0}")
         pos_m = raw["pos_m"]
         if not isinstance(pos_m, (int, float)) or isinstance(pos_m, bool):
             raise PortsimInputError(f"{where}: key 'pos_m': expected a number of metres")
