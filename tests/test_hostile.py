@@ -14,7 +14,7 @@ from pathlib import Path
 import pytest
 
 from fixture_paths import FIXTURE_NETWORKS_DIR, ROOT
-from hostile import LOOP_OPS, assert_one_line, leftovers, run_main, scenario_copy
+from hostile import LOOP, LOOP_OPS, assert_one_line, leftovers, run_main, scenario_copy
 from portsim.cli import main
 from portsim.paper.scenario import PAPER_SCENARIO_DIR
 from portsim.util import signals
@@ -544,3 +544,68 @@ def test_the_docking_study_raises_a_dropped_signal_after_the_batch():
     with signals.installed(), pytest.raises(KeyboardInterrupt):
         run_study(4, seed=1, settings=SETTINGS[:1], batch=2, progress=bar)
     assert bar.updates == 1
+
+
+# ---- networks unfit for the fleets: `portsim run` refuses them as `net check` does --------------
+def _loop_copy(tmp_path: Path, edges: tuple[str, str] = ("", ""), points: tuple[str, str] = ("", "")) -> Path:
+    """The loop fixture with one edit to its edges (rebuilt) or its handover points."""
+    from portsim.network.net import build_network
+
+    d = tmp_path / "loop"
+    shutil.copytree(LOOP, d)
+    for name, (old, new) in (("loop.edg.xml", edges), ("handover_points.toml", points)):
+        if old:
+            f = d / name
+            assert f.read_text().count(old) == 1, old
+            f.write_text(f.read_text().replace(old, new))
+    if edges[0]:
+        build_network(d)
+    return d
+
+
+def test_run_refuses_lanes_narrower_than_the_widest_agv_and_its_margins(tmp_path, capsys):
+    d = _loop_copy(tmp_path, edges=('id="east" from="se" to="ne" numLanes="1" width="4"',
+                                    'id="east" from="se" to="ne" numLanes="1" width="3.2"'))
+    p = scenario_copy(tmp_path, network=d)
+    rc, err = run_main(capsys, "run", p, "--duration", "2", "--out", tmp_path / "out")
+    assert rc == 2
+    assert assert_one_line(err) == (f"portsim: error: {p}: network: {d / 'loop.net.xml'}: lane east_0 is 3.20 m wide, "
+                                    f"below 3.5 m (the widest AGV and 0.25 m each side); 1 more lane too narrow "
+                                    f"(`portsim net check {d}`)")
+    assert sorted(os.listdir(tmp_path)) == ["loop", "s.toml"]
+
+
+def test_run_refuses_a_corner_tighter_than_an_agv_steers(tmp_path, capsys):
+    # the east edge's 20 m arc into the yard replaced by a 3 m one
+    arc = ("300.00,100.00 299.83,102.61 299.32,105.18 298.48,107.65 297.32,110.00 295.87,112.18 294.14,114.14 "
+           "292.18,115.87 290.00,117.32 287.65,118.48 285.18,119.32 282.61,119.83 280.00,120.00")
+    d = _loop_copy(tmp_path, edges=(arc, "300.00,117.00 299.60,118.50 298.50,119.60 297.00,120.00 280.00,120.00"))
+    p = scenario_copy(tmp_path, network=d)
+    rc, err = run_main(capsys, "run", p, "--duration", "2", "--out", tmp_path / "out")
+    assert rc == 2
+    line = assert_one_line(err)
+    assert line.startswith(f"portsim: error: {p}: network: {d / 'loop.net.xml'}: edge east: radius ")
+    assert line.endswith(f"is below the small AGV's minimum 7.14 m (`portsim net check {d}`)")
+    # a 15 m AGV that steers less tightly than the small one is the one named
+    p = scenario_copy(tmp_path, "[fleets]", "[single_agv]\nsteer_max_deg = 20.0\n\n[fleets]", network=d, name="s2.toml")
+    rc, err = run_main(capsys, "run", p, "--duration", "2", "--out", tmp_path / "out")
+    assert rc == 2 and "is below the 15 m AGV's minimum 12.36 m" in assert_one_line(err)
+
+
+@pytest.mark.parametrize("pos_m, turn_rad", [(275.0, 0.91), (5.0, 0.21)], ids=["on-the-arc", "just-past-a-bend"])
+def test_run_refuses_a_handover_point_on_a_bend(tmp_path, capsys, pos_m, turn_rad):
+    """A pair docked 0.9 m off on the arc (0.47 of its dockings within tolerance, a 15 m AGV all),
+    every move counted; just past the corner, 24-27 mm off."""
+    d = _loop_copy(tmp_path, points=('edge_id = "quay"\nlane_index = 0\npos_m = 150.0',
+                                     f'edge_id = "quay"\nlane_index = 0\npos_m = {pos_m}'))
+    p = scenario_copy(tmp_path, network=d)
+    rc, err = run_main(capsys, "run", p, "--duration", "2", "--out", tmp_path / "out")
+    assert rc == 2
+    line = assert_one_line(err)
+    prefix = f"portsim: error: {p}: network: {d / 'handover_points.toml'}: point crane_0: the path from "
+    assert line.startswith(prefix)
+    turn = float(line.split(" turns ")[1].split(" rad")[0])
+    assert turn == pytest.approx(turn_rad, abs=0.01)
+    assert line.endswith(" rad under a docked carrier (18.4 m about pos_m); a handover needs a straight stretch: "
+                         f"move the point or straighten the lane (`portsim net check {d}`)")
+    assert sorted(os.listdir(tmp_path)) == ["loop", "s.toml"]

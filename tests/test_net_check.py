@@ -260,3 +260,67 @@ def test_a_point_or_bay_on_a_lane_other_than_0_is_refused(tmp_path, table):
                                "model parallel lanes as parallel one-lane edges (as networks/terminal_a does)")
     hp.write_text(text.replace("lane_index = 1", "lane_index = 0"))
     assert len(load(d)) == (4 if table == "point" else 1)
+
+
+def test_net_check_lists_a_point_on_a_bend_and_fails(tmp_path):
+    d = tmp_path / "loop"
+    shutil.copytree(FIXTURE_NETWORKS_DIR / "loop", d)
+    hp = d / "handover_points.toml"
+    hp.write_text(hp.read_text().replace('edge_id = "quay"\nlane_index = 0\npos_m = 150.0',
+                                         'edge_id = "quay"\nlane_index = 0\npos_m = 275.0'))
+    rep = check_network(d)
+    # every route into crane_0 comes along the quay: the same 0.91 rad under the 18.4 m carrier
+    assert {b.point for b in rep.bent} == {"crane_0"}
+    assert [round(b.turn_rad, 2) for b in rep.bent] == [0.91]
+    assert rep.fit_error().startswith("loop: point crane_0: the path from block_0 turns 0.91 rad under a docked carrier")
+    assert "handover footprints: BENT under a docked carrier (18.4 m, at most 0.02 rad); crane_0 0.91 rad" in rep.lines()
+    # the arc starts 260 m along the lane (x = 280), eased over the path's 3 m smoothing: the
+    # carrier's front 9.2 m ahead of pos_m = 251 is on it (0.035 rad), of 249 not
+    hp.write_text(hp.read_text().replace("pos_m = 275.0", "pos_m = 251.0"))
+    assert [round(b.turn_rad, 3) for b in check_network(d).bent] == [0.035]
+    hp.write_text(hp.read_text().replace("pos_m = 251.0", "pos_m = 249.0"))
+    assert check_network(d).bent == []
+
+
+@pytest.mark.parametrize("n_small, fits", [(10, True), (11, False)])
+def test_without_a_buffer_net_check_counts_the_depot_the_run_parks_in(tmp_path, n_small, fits):
+    """The loop has no [[buffer]]: a run parks its fleets in generated depot slots (10 for the
+    small AGVs), so net check counts those, and agrees with the scenario loader."""
+    from portsim.terminal.scenario import load_terminal_scenario
+    from portsim.util.errors import PortsimInputError
+
+    loop = FIXTURE_NETWORKS_DIR / "loop"
+    proc = _cli(str(loop), "--small-agvs", str(n_small), "--single-agvs", "2")
+    assert f"depot room (no [[buffer]]), small fleet: 10 generated slots for {n_small} AGVs: " in proc.stdout
+    scenario = tmp_path / "s.toml"
+    scenario.write_text(f'id = "s"\nnetwork = "{loop}"\n[simulation]\nduration_s = 60\n[workload]\nn_jobs = 4\n'
+                        f"[fleets]\nsmall_agvs = {n_small}\nsingle_agvs = 2\n")
+    if fits:
+        assert proc.returncode == 0 and proc.stdout.strip().endswith("result: ok")
+        load_terminal_scenario(scenario)
+    else:
+        assert proc.returncode == 2
+        assert proc.stderr.strip() == ("portsim: error: loop: the depot (no [[buffer]]: slots on the edges without a "
+                                       "handover point) holds 10 slots for the small fleet's 11 AGVs")
+        with pytest.raises(PortsimInputError, match="do not fit in the depot of loop"):
+            load_terminal_scenario(scenario)
+
+
+def test_a_depot_with_no_slot_says_to_add_a_buffer(tmp_path):
+    """Every edge of the loop carries a handover point once the west one does: no depot slot, and
+    no fleet size would help."""
+    from portsim.terminal.scenario import load_terminal_scenario
+    from portsim.util.errors import PortsimInputError
+
+    d = tmp_path / "loop"
+    shutil.copytree(FIXTURE_NETWORKS_DIR / "loop", d)
+    hp = d / "handover_points.toml"
+    hp.write_text(hp.read_text() + '\n[[point]]\npoint_id = "park_0"\nkind = "parking"\nedge_id = "west"\npos_m = 40.0\n'
+                  '\n[[point]]\npoint_id = "park_1"\nkind = "parking"\nedge_id = "east"\npos_m = 40.0\n')
+    scenario = tmp_path / "s.toml"
+    scenario.write_text(f'id = "s"\nnetwork = "{d}"\n[simulation]\nduration_s = 60\n[workload]\nn_jobs = 4\n')
+    with pytest.raises(PortsimInputError) as info:
+        load_terminal_scenario(scenario)
+    assert str(info.value) == (f"{scenario}: [fleets] single_agvs: the single fleet's 5 AGVs do not fit in the depot of "
+                               "loop (0 slots of 20 m on 0 edges without a handover point; give the network [[buffer]] "
+                               "stretches in loop/handover_points.toml)")

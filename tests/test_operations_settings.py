@@ -63,13 +63,13 @@ def test_a_fleet_that_does_not_fit_the_depot_is_refused_at_load_naming_its_key(t
     with pytest.raises(PortsimInputError) as exc:
         load_terminal_scenario(p)
     assert str(exc.value) == (f"{p}: [fleets] small_agvs: the small fleet's 40 AGVs do not fit in the depot of "
-                              "single_lane_terminal (26 slots of 20 m on 11 edges; the default, 10 per crane: set "
+                              "single_lane_terminal (26 slots of 20 m on 11 edges without a handover point; the default, 10 per crane: set "
                               "[fleets] small_agvs)")
     p.write_text(base + "[fleets]\nsmall_agvs = 27\n")
     with pytest.raises(PortsimInputError) as exc:
         load_terminal_scenario(p)
     assert str(exc.value) == (f"{p}: [fleets] small_agvs: the small fleet's 27 AGVs do not fit in the depot of "
-                              "single_lane_terminal (26 slots of 20 m on 11 edges)")
+                              "single_lane_terminal (26 slots of 20 m on 11 edges without a handover point)")
     p.write_text(base + "[fleets]\nsmall_agvs = 26\n")
     config, _, _ = load_terminal_scenario(p)
     assert (config.n_single_agvs, config.n_small_agvs) == (20, 26)

@@ -368,7 +368,7 @@ def test_a_point_that_does_not_fit_is_refused_before_any_run(tmp_path):
     line = sweep_refused(SWEEPS / "loop_overflow.toml", tmp_path / "overflow")
     assert line == (f"portsim: error: {SWEEPS / 'loop_overflow.toml'}: point 1: {FIXTURE_SCENARIOS_DIR / 'loop_ops.toml'} "
                     "(with fleets.single_agvs = 60): [fleets] single_agvs: the single fleet's 60 AGVs do not fit in "
-                    "the depot of loop (8 slots of 20 m on 2 edges)")
+                    "the depot of loop (8 slots of 20 m on 2 edges without a handover point)")
 
 
 def _raise_for_three(run: dict) -> dict:

@@ -24,13 +24,25 @@ def _check(args: argparse.Namespace) -> int:
     if args.wheelbase >= args.small_length:
         raise PortsimInputError(f"--wheelbase {args.wheelbase:g}: must be shorter than --small-length ({args.small_length:g} m)")
     net_dir = network.resolve_network_dir(args.name)
-    points = network.load_handover_points(net_dir)
+    points = network.load_handover_points(net_dir)  # (loads the net too: its errors first)
     n_cranes = len({p.station_id for p in points if p.kind == "crane"})
     n_small = args.small_agvs if args.small_agvs is not None else DEFAULT_SMALL_PER_CRANE * n_cranes
     n_single = args.single_agvs if args.single_agvs is not None else DEFAULT_SINGLE_PER_CRANE * n_cranes
     fleets = [FleetRoom("small", n_small, args.small_length, args.small_length + BUFFER_GAP_M),
               FleetRoom("single", n_single, args.single_length, args.single_length + BUFFER_GAP_M)]
-    report = check_network(net_dir, fleets, small_min_radius_m=small_agv_min_radius_m(args.wheelbase, args.steer_max_deg))
+    net = network.load_net(network.require_net_file(net_dir))
+    report = check_network(net_dir, fleets, small_min_radius_m=small_agv_min_radius_m(args.wheelbase, args.steer_max_deg),
+                           net=net, points=points)
+    if not report.n_buffer_stretches:  # where a run parks the fleets instead
+        from portsim.terminal.spots import DepotFull, depot_slots
+
+        by_id = {p.point_id: p for p in points}
+        report.room_where, report.room = "depot", []
+        for f in fleets:
+            try:  # asked for more than any network holds: DepotFull says how many there are
+                depot_slots(net, by_id, 2**62, f.vehicle_length_m)
+            except DepotFull as exc:
+                report.room.append((f, exc.slots))
     print("\n".join(report.lines()))
     err = report.first_error()
     if err is not None:

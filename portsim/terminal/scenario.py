@@ -56,8 +56,10 @@ def _check_buffer_room(fl: Table, net_dir: Path, net, points, sizes: dict[str, i
         try:  # where its run will park it (`terminal.run.fleet_bays`), checked now: one line naming the key
             room = len(fleet_parking(stretches, net, points, n, length_m, DRIVING_FLEETS[fleet]))
         except DepotFull as exc:
+            hint = (f"; give the network [[buffer]] stretches in {net_dir.name}/handover_points.toml" if exc.slots == 0
+                    else default)  # no fleet size fits in no slot
             raise fl.err(key, f"the {fleet} fleet's {n} AGVs do not fit in the depot of {net_dir.name} ({exc.room}"
-                              f"{default})") from None
+                              f"{hint})") from None
         if n > room:
             raise fl.err(key, f"the {fleet} fleet's {n} AGVs do not fit in the buffer of {net_dir.name} ({room} bays "
                               f"of {length_m:g} m{default})")
@@ -108,17 +110,31 @@ def read_driving(top: Table, limits, controller: str = "rac") -> dict[str, Drivi
     return out
 
 
-def _check_reachable(top: Table, net_dir: Path, net, points) -> None:
-    """`portsim net check`'s reachability, before anything runs: every handover point reaches every
-    other and a buffer stretch (a run would otherwise fail mid-way with no route)."""
-    from portsim.network.check import unreachable_pairs
-    from portsim.network.net import HANDOVER_FILE_NAME, load_buffers
+def _check_network_fit(top: Table, net_dir: Path, net, net_file: Path, points, small: VehicleType, single: VehicleType,
+                       spacing_m: float) -> None:
+    """`portsim net check`'s checks 1-4 (`network.check`) for this scenario's vehicles, before
+    anything runs: every handover point reaches every other and a buffer stretch (a run would fail
+    mid-way with no route); lanes as wide as the widest AGV and its margins; no corner tighter
+    than an AGV can steer; every point straight under a docked carrier. On a network that fails
+    them the run would go on with AGVs swinging into other lanes, colliding and docking metres
+    off, and report that as results."""
+    from portsim.network.check import LATERAL_MARGIN_M, check_network
+    from portsim.network.net import HANDOVER_FILE_NAME
 
-    bad = unreachable_pairs(net, points, load_buffers(net_dir, net))
-    if bad:
-        a, b = bad[0]
+    radius = {who: v.body.wheelbase_m / math.tan(v.steer_max_rad) for who, v in
+              (("the small AGV's", small), ("the 15 m AGV's", single))}
+    who = max(radius, key=radius.get)
+    rep = check_network(net_dir, net=net, points=points, small_min_radius_m=radius[who], min_radius_of=who,
+                        lane_width_needed_m=max(small.body.width_m, single.body.width_m) + 2 * LATERAL_MARGIN_M,
+                        docked_half_span_m=0.5 * max(spacing_m + small.length_m, single.length_m))
+    if rep.unreachable:
+        a, b = rep.unreachable[0]
         raise top.err("network", f"{net_dir / HANDOVER_FILE_NAME}: {a} cannot reach {b} along the network's lanes "
-                                 f"({len(bad)} unreachable pairs; `portsim net check {net_dir}` lists them)")
+                                 f"({len(rep.unreachable)} unreachable pairs; `portsim net check {net_dir}` lists them)")
+    error = rep.fit_error()
+    if error is not None:
+        where = net_dir / HANDOVER_FILE_NAME if rep.bent and not (rep.narrow_lanes or rep.too_tight) else net_file
+        raise top.err("network", f"{where}: {error.removeprefix(rep.network + ': ')} (`portsim net check {net_dir}`)")
 
 
 def read_dispatch(top: Table) -> DispatchSettings:
@@ -205,7 +221,6 @@ def load_terminal_scenario(path: Path, duration_s: float | None = None, seed: in
     except PortsimInputError as exc:
         raise top.err("network", str(exc)) from None
     points = {p.point_id: p for p in load_handover_points(net_dir, net)}
-    _check_reachable(top, net_dir, net, list(points.values()))
     lane_zones(net, str(net_file))  # a zone name the KPIs cannot carry: one line now, not after the run
 
     sim = top.sub("simulation")
@@ -249,6 +264,8 @@ def load_terminal_scenario(path: Path, duration_s: float | None = None, seed: in
     noise = read_noise(top, RIG_NOISE, control_step)  # on by default: the paper's rig-scale figures
 
     single_vehicle = read_single_agv(top)
+    _check_network_fit(top, net_dir, net, net_file, list(points.values()),
+                       replace(SMALL_AGV, body=geom, steer_max_rad=limits.steer_max_rad), single_vehicle, spacing)
     driving = read_driving(top, limits, name)
 
     yl = top.sub("yielding", {})

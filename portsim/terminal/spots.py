@@ -263,16 +263,17 @@ def depot_slots(net, points: Mapping[str, HandoverPoint], n: int, vehicle_length
         slots += [r[k] for r in per_edge if k < len(r)]
         k += 1
     if len(slots) < n:
-        raise DepotFull(fleet, n, f"{len(slots)} slots of {spacing_m:g} m on {len(per_edge)} edges")
+        raise DepotFull(fleet, n, f"{len(slots)} slots of {spacing_m:g} m on {len(per_edge)} edges without a handover "
+                                  "point", len(slots))
     return slots[:n]
 
 
 class DepotFull(PortsimInputError):
-    """More AGVs than a generated depot has slots; `room` says what it has."""
+    """More AGVs than a generated depot has slots; `room` says what it has, `slots` how many."""
 
-    def __init__(self, fleet: str, n: int, room: str):
+    def __init__(self, fleet: str, n: int, room: str, slots: int):
         super().__init__(f"{fleet} fleet: {n} AGVs do not fit in the depot ({room})")
-        self.room = room
+        self.room, self.slots = room, slots
 
 
 def fleet_parking(stretches: Sequence[BufferStretch], net, points: Mapping[str, HandoverPoint], n: int,
