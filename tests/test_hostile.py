@@ -609,3 +609,17 @@ def test_run_refuses_a_handover_point_on_a_bend(tmp_path, capsys, pos_m, turn_ra
     assert line.endswith(" rad under a docked carrier (18.4 m about pos_m); a handover needs a straight stretch: "
                          f"move the point or straighten the lane (`portsim net check {d}`)")
     assert sorted(os.listdir(tmp_path)) == ["loop", "s.toml"]
+
+
+def test_a_network_name_not_found_names_where_it_was_looked_for(tmp_path, capsys, monkeypatch):
+    from portsim.util.resources import search_dirs
+
+    monkeypatch.chdir(tmp_path)
+    p = scenario_copy(tmp_path, 'network = "' + str(LOOP) + '"', 'network = "mynet"')
+    rc, err = run_main(capsys, "run", p, "--duration", "2", "--out", tmp_path / "out")
+    looked = " or ".join(str(d) for d in search_dirs("networks"))
+    assert rc == 2 and assert_one_line(err) == f"portsim: error: {p}: network: network folder 'mynet' not found in {looked}"
+    shutil.copytree(LOOP, tmp_path / "mynet")  # beside the scenario: a bare name is not looked up there
+    rc, err = run_main(capsys, "run", p, "--duration", "2", "--out", tmp_path / "out")
+    assert rc == 2 and assert_one_line(err) == (f"portsim: error: {p}: network: network folder 'mynet' not found in "
+                                                f"{looked}; the folder beside the scenario is network = \"./mynet\"")

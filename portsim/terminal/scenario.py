@@ -19,7 +19,7 @@ from portsim.core.geometry import BodyGeometry
 from portsim.core.vehicle import SINGLE_AGV, SMALL_AGV, VehicleType
 from portsim.util import streams
 from portsim.util.errors import PortsimInputError
-from portsim.util.resources import find, resolve_toml, shipped_dir
+from portsim.util.resources import find, resolve_toml, search_dirs, shipped_dir
 from portsim.terminal.config import TerminalConfig
 from portsim.terminal.cost import DEFAULT_COST, read_cost
 from portsim.terminal.energy import read_energy
@@ -214,7 +214,12 @@ def load_terminal_scenario(path: Path, duration_s: float | None = None, seed: in
     else:
         net_dir = find("networks", network) or NETWORKS_DIR / network
     if not net_dir.is_dir():
-        raise top.err("network", f"network folder {net_dir} not found")
+        if "/" in network:
+            raise top.err("network", f"network folder {net_dir} not found")
+        beside = path.parent / network
+        hint = f"; the folder beside the scenario is network = \"./{network}\"" if beside.is_dir() else ""
+        raise top.err("network", f"network folder {network!r} not found in "
+                                 f"{' or '.join(str(d) for d in search_dirs('networks'))}{hint}")
     try:
         net_file = require_net_file(net_dir)
         net = load_net(net_file)
