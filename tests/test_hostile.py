@@ -623,3 +623,71 @@ def test_a_network_name_not_found_names_where_it_was_looked_for(tmp_path, capsys
     rc, err = run_main(capsys, "run", p, "--duration", "2", "--out", tmp_path / "out")
     assert rc == 2 and assert_one_line(err) == (f"portsim: error: {p}: network: network folder 'mynet' not found in "
                                                 f"{looked}; the folder beside the scenario is network = \"./mynet\"")
+
+
+# ---- output folders that would delete inputs or leave folders behind ------------------------------
+@pytest.mark.parametrize("inside", ["scenario", "jobs CSV", "network folder"])
+def test_an_output_folder_holding_the_runs_inputs_is_refused(tmp_path, capsys, inside):
+    """Replacing it would delete them: a scenario copied into an earlier run's folder was gone
+    after the next run with the same --out."""
+    prev = tmp_path / "prev"
+    rc, _ = run_main(capsys, "run", scenario_copy(tmp_path), "--duration", "2", "--processes", "1", "--quiet", "--out", prev)
+    assert rc == 0
+    network = LOOP
+    if inside == "network folder":
+        network = prev / "loop"
+        shutil.copytree(LOOP, network)
+    p = scenario_copy(prev if inside == "scenario" else tmp_path, network=network, name="mine.toml")
+    given = {"scenario": p, "network folder": network}
+    if inside == "jobs CSV":
+        jobs = prev / "jobs_in.csv"
+        jobs.write_text("job_id,kind,size_ft,crane_id,block_id\nJ1,discharge,40,crane_0,block_0\n")
+        text = p.read_text()
+        a, b = text.index("[workload]"), text.index("[[cranes]]")
+        p.write_text(text[:a] + f'[workload]\njobs_csv = "{jobs}"\n\n' + text[b:])
+        given["jobs CSV"] = jobs
+    before = sorted(os.listdir(prev))
+    rc, err = run_main(capsys, "run", p, "--duration", "2", "--processes", "1", "--quiet", "--out", prev)
+    assert rc == 2
+    assert assert_one_line(err) == (f"portsim: error: --out {prev}: holds the {inside} {given[inside]}, which replacing "
+                                    "the folder would delete; choose another output folder")
+    assert sorted(os.listdir(prev)) == before
+
+
+def test_paper_refuses_an_output_folder_holding_its_scenarios(tmp_path, capsys):
+    scen = tmp_path / "out" / "scen"
+    scen.mkdir(parents=True)
+    (tmp_path / "out" / MARKER_NAME).write_text("")  # an earlier output folder of portsim's
+    shutil.copy(PAPER_SCENARIO_DIR / "S1-feedback.toml", scen)
+    rc, err = run_main(capsys, "paper", "--scenarios", scen, "--out", tmp_path / "out", "--quiet")
+    assert rc == 2 and "holds the scenario folder" in assert_one_line(err)
+    assert os.listdir(scen) == ["S1-feedback.toml"]  # (it was deleted with the folder before)
+
+
+@pytest.mark.parametrize("how", ["input error", "interrupted"])
+def test_a_failed_run_removes_the_parent_folders_it_made_for_out(tmp_path, capsys, monkeypatch, how):
+    """`--out new1/new2/out` of a run that fails (or is interrupted) leaves no new1/."""
+    import portsim.terminal.run as terminal_run
+
+    out = tmp_path / "new1" / "new2" / "out"
+    if how == "input error":  # the out name too long for the file system once the temp suffix is added
+        out = tmp_path / "new1" / "new2" / ("o" * 250)
+    else:
+        def interrupted(*args, **kwargs):
+            raise KeyboardInterrupt
+
+        monkeypatch.setattr(terminal_run, "run_fleets", interrupted)
+    rc, err = run_main(capsys, "run", scenario_copy(tmp_path), "--duration", "2", "--processes", "1", "--quiet", "--out", out)
+    assert rc == (2 if how == "input error" else 130), err
+    assert sorted(os.listdir(tmp_path)) == ["s.toml"]
+
+
+@pytest.mark.parametrize("out, why", [("", "'': empty; give a folder name"), ("b" * 300, "File name too long")])
+def test_an_empty_or_overlong_out_is_one_line(tmp_path, capsys, monkeypatch, out, why):
+    monkeypatch.chdir(tmp_path)
+    p = scenario_copy(tmp_path)
+    rc, err = run_main(capsys, "run", p, "--duration", "2", "--out", out)
+    assert rc == 2
+    line = assert_one_line(err)
+    assert line.startswith("portsim: error: --out ") and line.endswith(why)
+    assert sorted(os.listdir(tmp_path)) == ["s.toml"]

@@ -4,7 +4,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from portsim.util.errors import PortsimInputError
-from portsim.util.output import check_output_dir
+from portsim.util.output import check_output_dir, refuse_inputs_inside
 
 
 def cmd_paper(args) -> int:
@@ -14,6 +14,7 @@ def cmd_paper(args) -> int:
 
     check_output_dir(args.out)  # refused before anything runs
     folder = PAPER_SCENARIO_DIR if args.scenarios is None else Path(args.scenarios)
+    refuse_inputs_inside(args.out, {"scenario folder": folder})
     scenarios = load_paper_scenarios(folder)  # all validated before anything runs
     if args.only:
         known = {s.scenario_id for s in scenarios}

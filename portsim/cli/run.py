@@ -13,7 +13,7 @@ from pathlib import Path
 
 from portsim.config.bounds import DURATION_MAX_S, SEED_MAX
 from portsim.util.errors import PortsimInputError
-from portsim.util.output import atomic_output_dir, check_output_dir, write_csv
+from portsim.util.output import atomic_output_dir, check_output_dir, refuse_inputs_inside, write_csv
 from portsim.util.progress import progress
 
 HANDOVER_POINTS_FILE = "handover_points.csv"  # the network's points, for `portsim replay`
@@ -125,6 +125,10 @@ def cmd_run(args) -> int:
     config, net, scenario_id = load_terminal_scenario(path, duration_s=args.duration, seed=args.seed)
     out = Path(args.out or f"out/{scenario_id}")
     check_output_dir(out)
+    inputs = {"scenario": path, "network folder": Path(config.net_file).parent}
+    if config.workload is not None and config.workload.source.startswith("csv:"):
+        inputs["jobs CSV"] = path.parent / config.workload.source.removeprefix("csv:")  # (an absolute name stays)
+    refuse_inputs_inside(out, inputs)
     if config.workload is None:
         if args.fleet != "both":
             raise PortsimInputError(f"{path}: --fleet needs a [workload] in the scenario")

@@ -63,7 +63,26 @@ def mark_output_dir(out_dir: Path) -> None:
 def check_output_dir(out_dir: Path | str, option: str = "--out") -> Path:
     """Raise PortsimInputError (one line naming `option`) unless `out_dir` can be written as a
     new folder or replaces one portsim wrote. Returns the absolute path. Writes nothing."""
-    raw = Path(out_dir)
+    if isinstance(out_dir, str) and not out_dir.strip():
+        raise PortsimInputError(f"{option} {out_dir!r}: empty; give a folder name")
+    try:
+        return _check_output_dir(Path(out_dir), option)
+    except OSError as exc:  # a name longer than the file system takes, ...
+        raise PortsimInputError(f"{option} {out_dir}: {exc.strerror or exc}") from None
+
+
+def refuse_inputs_inside(out_dir: Path | str, inputs: dict[str, Path | str], option: str = "--out") -> None:
+    """The output folder is replaced as a whole: refuse one that holds (or is) an input of the
+    run, which would be deleted with it. `inputs`: what -> path (the scenario file, ...)."""
+    out = Path(os.path.realpath(out_dir))
+    for what, path in inputs.items():
+        real = Path(os.path.realpath(path))
+        if real == out or out in real.parents:
+            raise PortsimInputError(f"{option} {out_dir}: holds the {what} {path}, which replacing the folder would "
+                                    "delete; choose another output folder")
+
+
+def _check_output_dir(raw: Path, option: str) -> Path:
     p = Path(os.path.abspath(raw))
     for parent in reversed(p.parents):
         if parent.exists() and not parent.is_dir():
@@ -90,10 +109,12 @@ def atomic_output_dir(out_dir: Path, option: str = "--out"):
     """Yield a temp folder; on success it replaces `out_dir`, on any error (also KeyboardInterrupt
     and the CLI's SIGTERM) it is removed. `out_dir` is checked first (`check_output_dir`)."""
     out_dir = check_output_dir(out_dir, option)
+    created = [d for d in reversed(out_dir.parents) if not d.exists()]  # made for it: removed again on failure
     try:
         out_dir.parent.mkdir(parents=True, exist_ok=True)
         tmp = Path(tempfile.mkdtemp(prefix=f".{out_dir.name}.tmp-", dir=out_dir.parent))
     except OSError as exc:
+        _remove_empty(created)
         raise PortsimInputError(f"{option} {out_dir}: cannot create the output folder ({exc.strerror or exc})") from None
     try:
         tmp.chmod(0o755)  # mkdtemp makes it private; an output folder is not
@@ -113,9 +134,19 @@ def atomic_output_dir(out_dir: Path, option: str = "--out"):
                                     f"({exc.strerror or exc}); nothing written") from None
     except BaseException:
         shutil.rmtree(tmp, ignore_errors=True)
+        _remove_empty(created)
         raise
     if old is not None:
         shutil.rmtree(old, ignore_errors=True)
+
+
+def _remove_empty(folders: list[Path]) -> None:
+    """Remove these folders (parents first in the list), deepest first, while they are empty."""
+    for d in reversed(folders):
+        try:
+            d.rmdir()
+        except OSError:  # something else was put there meanwhile: keep it
+            return
 
 
 def check_output_file(path: Path | str, option: str = "--out") -> Path:
