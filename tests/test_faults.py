@@ -234,7 +234,7 @@ def test_faults_in_a_terminal_scenario_are_drawn_by_the_seed(tmp_path):
     ('[[faults]]\nagv = "S01"\nfleet = "dual"\nstart_s = 1.0\nduration_s = 1.0\n', "[faults.0] agv", "no AGV 'S01' in the dual fleet"),
     ('[[faults]]\nagv = "random"\nfleet = "all"\nstart_s = 1.0\nduration_s = 1.0\n', "[faults.0] fleet", "'both'"),
     ('[[faults]]\nagv = "A01"\nstart_s = 4000.0\nduration_s = 1.0\n', "[faults.0] start_s", "duration_s"),
-    ('[[faults]]\nagv = "A01"\nstart_s = 1.0\nduration_s = 0.0\n', "[faults.0] duration_s", "> 0"),
+    ('[[faults]]\nagv = "A01"\nstart_s = 1.0\nduration_s = 0.0\n', "[faults.0] duration_s", "in (0, 1e+06]"),
     ('[[faults]]\nagv = "A01"\nstart_s = 1.0\nduration_s = 1.0\nwhen = 3\n', "[faults.0] when", "unknown key"),
     ('[fault_handling]\ndecel_mps2 = 7.0\n', "[fault_handling] decel_mps2", "accel_min_mps2"),
 ])

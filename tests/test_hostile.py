@@ -153,7 +153,7 @@ SHARED_EDITS = [  # (section, key, bad value, the message after "<file>: ")
     ("limits", "accel_min_mps2", "1.0", "[limits] accel_min_mps2: must be < 0 (got 1.0)"),
     ("limits", "ang_accel_max_radps2", "-1.0", "[limits] ang_accel_max_radps2: must be a finite number > 0"),  # paper: + ' or "implied"' 
     ("limits", "jerk_max", "3.0", "[limits] jerk_max: unknown key"),
-    ("vehicle", "width_m", "0.0", "[vehicle] width_m: must be > 0 (got 0.0)"),
+    ("vehicle", "width_m", "0.0", "[vehicle] width_m: must be in (0, 100] (got 0.0)"),
     ("vehicle", "front_overhang_m", '"0.6"', "[vehicle] front_overhang_m: expected a number, got str '0.6'"),
     ("supervisor", "feedback_accel_mps2", "-0.7", "[supervisor] feedback_accel_mps2: must be > 0 (got -0.7)"),
     ("supervisor", "posture_omega_scale", "2.0", "[supervisor] posture_omega_scale: must be in [0, 1] (got 2.0)"),
@@ -691,3 +691,133 @@ def test_an_empty_or_overlong_out_is_one_line(tmp_path, capsys, monkeypatch, out
     line = assert_one_line(err)
     assert line.startswith("portsim: error: --out ") and line.endswith(why)
     assert sorted(os.listdir(tmp_path)) == ["s.toml"]
+
+
+# ---- values the loader used to pass on to a traceback, a hang or a wrong result ---------------------
+OUT_OF_BOUNDS = [  # (old text, new text, the message after "<file>: "); each once a traceback or a hang
+    ("gross_rate_moves_per_h = 35.0", "gross_rate_moves_per_h = 1e-306",  # AssertionError (cycle inf)
+     "[cranes.0] gross_rate_moves_per_h: must be in [0.0036, 3600] (got 1e-306)"),
+    ("[fleets]", "[yard_crane]\ncv = 1e-170\n\n[fleets]",  # ZeroDivisionError mid-run
+     "[yard_crane] cv: must be 0 (deterministic) or in [1e-06, 10] (got 1e-170)"),
+    ("[fleets]", "[yard_crane]\ncv = 1e200\n\n[fleets]",  # OverflowError mid-run
+     "[yard_crane] cv: must be 0 (deterministic) or in [1e-06, 10] (got 1e+200)"),
+    ("[docking]", "[yielding]\nsample_step_m = 1e-9\n\n[docking]",  # MemoryError mid-run
+     "[yielding] sample_step_m: 1e-09 cuts lookahead_m (45) into more than 10000 samples"),
+    ("[docking]", "[yielding]\nlookahead_m = 1e300\n\n[docking]",  # ValueError mid-run
+     "[yielding] lookahead_m: must be in (0, 1000] (got 1e+300)"),
+    ("spacing_m = 12.2", "spacing_m = 1e300",  # ValueError mid-run
+     "[formation] spacing_m: must be in (0, 100] (got 1e+300)"),
+    ("sumo_step_s = 0.1\ncontrol_step_s = 0.01", "sumo_step_s = 0.0001\ncontrol_step_s = 0.0001",  # SUMO's error, a TraCI traceback
+     "[simulation] sumo_step_s: 0.0001: SUMO steps in whole milliseconds: give a multiple of 0.001 s"),
+    ("sumo_step_s = 0.1\ncontrol_step_s = 0.01", "sumo_step_s = 0.0125\ncontrol_step_s = 0.0125",  # SUMO rounded it: FCD to 13 s of 20
+     "[simulation] sumo_step_s: 0.0125: SUMO steps in whole milliseconds: give a multiple of 0.001 s"),
+    ("fcd_period_s = 1.0", "fcd_period_s = 1e300",  # a TraCI traceback
+     "[simulation] fcd_period_s: must be in (0, 1e+06] s (got 1e+300)"),
+    ("fcd_period_s = 1.0", "fcd_period_s = 0.25",  # SUMO's warnings on a finished run
+     "[simulation] fcd_period_s: 0.25: SUMO writes FCD at its steps: give a multiple of sumo_step_s (0.1)"),
+    ("lane_output_interval_s = 10.0", "lane_output_interval_s = 1e-9",
+     "[simulation] lane_output_interval_s: must be in [sumo_step_s (0.1), 1e+06] s (got 1e-09)"),
+    ("n_jobs = 6", "n_jobs = 100000000",  # 2.8 GB and still loading after 120 s
+     "[workload] n_jobs: must be in 1..1000000 (got 100000000)"),
+    ("width_m = 2.5", "width_m = 1e5", "[vehicle] width_m: must be in (0, 100] (got 100000.0)"),  # ran, 1 collision
+]
+
+
+@pytest.mark.parametrize("old,new,message", OUT_OF_BOUNDS, ids=[n.split("\n")[-1] if n.startswith("[") else n.split("\n")[0]
+                                                               for _o, n, _m in OUT_OF_BOUNDS])
+def test_out_of_bounds_values_are_refused_at_load(tmp_path, capsys, old, new, message):
+    p = scenario_copy(tmp_path, old, new)
+    rc, err = run_main(capsys, "run", p, "--duration", "20", "--processes", "1", "--out", tmp_path / "out")
+    assert rc == 2
+    assert assert_one_line(err) == f"portsim: error: {p}: {message}"
+    assert sorted(os.listdir(tmp_path)) == ["s.toml"]
+
+
+def _jobs_scenario(tmp_path: Path, csv_bytes: bytes) -> tuple[Path, Path]:
+    jobs = tmp_path / "jobs.csv"
+    jobs.write_bytes(csv_bytes)
+    text = scenario_copy(tmp_path).read_text()
+    a, b = text.index("[workload]"), text.index("[[cranes]]")
+    p = tmp_path / "s.toml"
+    p.write_text(text[:a] + '[workload]\njobs_csv = "jobs.csv"\n\n' + text[b:])
+    return p, jobs
+
+
+HEADER = b"job_id,kind,size_ft,crane_id,block_id\n"
+
+
+@pytest.mark.parametrize("body, message", [
+    (HEADER + b"J1,discharge," + b"2" * 140_000 + b",crane_0,block_0\n",  # _csv.Error traceback
+     "not a readable jobs CSV (field larger than field limit (131072))"),
+    (b"job_id,kind,size_ft,crane_id,block_id,job_id\nJ1,discharge,20,crane_0,block_0,J2\n",  # the second taken silently
+     "row 1: column 'job_id' twice"),
+    (HEADER + b"J1,discharge,+20,crane_0,block_0\n",  # int("+20") == 20
+     "row 2 column 'size_ft': '+20' is not one of 20, 40, 45"),
+    (HEADER + b'J1,discharge,20,crane_0,"block_0\n',  # an unclosed quote, accepted
+     "not a readable jobs CSV (unexpected end of data)"),
+])
+def test_jobs_csv_defects_are_one_line(tmp_path, capsys, body, message):
+    p, jobs = _jobs_scenario(tmp_path, body)
+    rc, err = run_main(capsys, "run", p, "--duration", "2", "--out", tmp_path / "out")
+    assert rc == 2
+    assert assert_one_line(err) == f"portsim: error: {jobs}: {message}"
+
+
+def test_a_jobs_csv_with_a_byte_order_mark_loads(tmp_path):
+    """Excel's "CSV UTF-8" starts with one; it was read into the first column's name."""
+    from portsim.terminal.scenario import load_terminal_scenario
+
+    p, _ = _jobs_scenario(tmp_path, b"\xef\xbb\xbf" + HEADER + b"J1,discharge,40,crane_0,block_0\n")
+    config, _, _ = load_terminal_scenario(p)
+    assert [(j.job_id, j.size_ft) for j in config.workload.jobs] == [("J1", 40)]
+
+
+def test_a_jobs_csv_name_with_a_nul_is_one_line(tmp_path, capsys):
+    text = scenario_copy(tmp_path).read_text()
+    a, b = text.index("[workload]"), text.index("[[cranes]]")
+    p = tmp_path / "s.toml"
+    p.write_text(text[:a] + '[workload]\njobs_csv = "a\\u0000b.csv"\n\n' + text[b:])
+    rc, err = run_main(capsys, "run", p, "--duration", "2", "--out", tmp_path / "out")
+    assert rc == 2 and assert_one_line(err).endswith("cannot read jobs CSV (embedded null byte)")
+
+
+@pytest.mark.parametrize("table, text, message", [
+    ("point", "point = [1, 2]\n", "key 'point': entry #1 is not a table (write [[point]] tables)"),
+    ("buffer", "buffer = [1]\n", "buffer #1: not a table (write [[buffer]] tables)"),
+])
+def test_handover_entries_that_are_not_tables_are_one_line(tmp_path, table, text, message):
+    from portsim.network.net import load_buffers, load_handover_points
+    from portsim.util.errors import PortsimInputError
+
+    d = tmp_path / "loop"
+    shutil.copytree(LOOP, d)
+    hp = d / "handover_points.toml"
+    hp.write_text(text if table == "point" else text + hp.read_text())
+    with pytest.raises(PortsimInputError) as info:
+        (load_handover_points if table == "point" else load_buffers)(d)  # AttributeError before
+    assert str(info.value) == f"{hp}: {message}"
+
+
+@pytest.mark.parametrize("missions", ["[{a = 1}]", "[[1]]", "[]"])
+def test_mission_lists_that_are_not_point_ids_are_one_line(tmp_path, missions):
+    import re
+
+    from portsim.terminal.scenario import load_terminal_scenario
+    from portsim.util.errors import PortsimInputError
+
+    src = ROOT / "scenarios" / "terminal_a_missions.toml"
+    text = src.read_text().replace('network = "terminal_a"', f'network = "{ROOT / "networks" / "terminal_a"}"')
+    first = re.search(r"missions = \[[^\]]*\]", text)
+    p = tmp_path / "m.toml"
+    p.write_text(text[:first.start()] + f"missions = {missions}" + text[first.end():])
+    with pytest.raises(PortsimInputError) as info:
+        load_terminal_scenario(p)  # TypeError (unhashable) before; [] docked nothing
+    assert str(info.value).startswith(f"{p}: [units.0] missions: must be a non-empty list of handover point ids (got ")
+
+
+def test_control_characters_in_an_error_line_are_escaped(tmp_path, capsys):
+    """A NUL in a network name was printed raw on stderr."""
+    p = scenario_copy(tmp_path, 'network = "' + str(LOOP) + '"', 'network = "lo\\u0000op\\u001b"')
+    rc, err = run_main(capsys, "run", p, "--duration", "2", "--out", tmp_path / "out")
+    line = assert_one_line(err)
+    assert rc == 2 and "lo\\x00op\\x1b" in line and all(c >= " " for c in line)

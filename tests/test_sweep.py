@@ -176,7 +176,7 @@ def test_sweep_file_plan():
 
 @pytest.mark.parametrize("old,new,expected", [
     ('id = "t"', 'id = "t"\nthreads = 2', ": threads: unknown key"),
-    ("seeds = 2", "seeds = 0", ": seeds: a count must be >= 1 (got 0)"),
+    ("seeds = 2", "seeds = 0", ": seeds: a count must be in 1..10000 (got 0)"),
     ("seeds = 2", "seeds = [1, 1]", ": seeds: repeated seed in [1, 1]"),
     ('id = "t"', 'id = "t"\nfleets = ["dual", "triple"]', ": fleets: expected a non-empty list of distinct fleets"),
     ("small_agvs = [2, 4]", "small_agvs = [2, 4, 6]",
@@ -453,3 +453,26 @@ def test_only_the_adapter_knows_the_terminal_layer():
             if any(n.startswith("portsim.terminal") or n.startswith("portsim.cosim") for n in names) and path.name != "adapter.py":
                 offenders.append(path.name)
     assert offenders == []
+
+
+SWEEP_BASE = (f'id = "s"\nscenario = "{FIXTURE_SCENARIOS_DIR / "loop_ops.toml"}"\nfleets = ["single"]\nseeds = 1\n'
+              'duration_s = 30.0\n\n[[axis]]\nfleets.single_agvs = [2, 3]\n')
+
+
+@pytest.mark.parametrize("old, new, message", [
+    ('id = "s"', 'id = "a\\u0000b"', "id: must be letters, digits, . _ - (not starting with '.'), at most 100 (got 'a\\x00b')"),
+    ('id = "s"', 'id = "a\\nb"', "id: must be letters, digits, . _ - (not starting with '.'), at most 100 (got 'a\\nb')"),
+    ('id = "s"', f'id = "{"x" * 300}"', "id: must be letters, digits, . _ - (not starting with '.'), at most 100 (got "
+                                       f"'{'x' * 300}')"),
+    ("seeds = 1", "seeds = 100000000", "seeds: a count must be in 1..10000 (got 100000000)"),
+    ("seeds = 1", "seeds = [4294967296]", "seeds: expected integers in 0..2147483647 (SUMO's seeds), got [4294967296]"),
+    ("duration_s = 30.0", "duration_s = 1e300", "duration_s: must be in (0, 1e+06] s (got 1e+300)"),
+])
+def test_sweep_file_values_out_of_bounds_are_refused(tmp_path, old, new, message):
+    """Each was a traceback (a NUL or a 300-character id as a folder name), a MemoryError, a sweep
+    of failed runs (a seed SUMO refuses) or a hang, with no line naming the key."""
+    f = tmp_path / "s.toml"
+    f.write_text(SWEEP_BASE.replace(old, new))
+    with pytest.raises(PortsimInputError) as info:
+        load_sweep(f, check_points=False)
+    assert str(info.value).replace("\n", "\\n") == f"{f}: {message}"

@@ -68,6 +68,10 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+# control characters as escapes: the error stays one printable line
+_ESCAPED = {c: f"\\x{c:02x}" for c in range(32)} | {ord("\n"): "\\n", ord("\r"): "\\r", ord("\t"): "\\t", 127: "\\x7f"}
+
+
 def main(argv: list[str] | None = None) -> int:
     with signals.installed():
         try:
@@ -78,7 +82,7 @@ def main(argv: list[str] | None = None) -> int:
             with signals.unwrapped():
                 return int(args.func(args) or 0)
         except PortsimInputError as exc:
-            one_line = str(exc).replace("\r", "\\r").replace("\n", "\\n")  # a key may hold a newline
+            one_line = str(exc).translate(_ESCAPED)  # a key or a name may hold a newline, a NUL, ...
             print(f"portsim: error: {one_line}", file=sys.stderr)
             return exc.exit_code
         except KeyboardInterrupt as exc:  # a command that keeps something says what in `exc.kept`

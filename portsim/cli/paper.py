@@ -14,8 +14,8 @@ def cmd_paper(args) -> int:
 
     check_output_dir(args.out)  # refused before anything runs
     folder = PAPER_SCENARIO_DIR if args.scenarios is None else Path(args.scenarios)
-    refuse_inputs_inside(args.out, {"scenario folder": folder})
     scenarios = load_paper_scenarios(folder)  # all validated before anything runs
+    refuse_inputs_inside(args.out, {"scenario folder": folder})
     if args.only:
         known = {s.scenario_id for s in scenarios}
         for sid in args.only:

@@ -11,6 +11,7 @@ import sys
 from pathlib import Path
 
 from portsim.cli.options import int_arg
+from portsim.config.bounds import SEEDS_MAX  # --seeds at most
 from portsim.cli.run import duration_arg  # the one --duration check, as for `portsim run`
 from portsim.util import signals
 from portsim.util.errors import PortsimInputError
@@ -18,7 +19,6 @@ from portsim.util.output import check_store_dir
 from portsim.util.progress import progress
 
 WORKERS_MAX = 1024  # --workers at most (and never more than the machine's cores: capped with a warning)
-SEEDS_MAX = 10_000  # --seeds at most
 
 
 def machine_cores() -> int:

@@ -24,8 +24,8 @@ from dataclasses import fields
 
 import numpy as np
 
-from portsim.config.bounds import DURATION_MAX_S, SEED_MAX  # noqa: F401 (here too: the scenario readers' checks)
-from portsim.config.tables import NON_NEG, POSITIVE, Table
+from portsim.config.bounds import BODY_MAX_M, DURATION_MAX_S, ID_MAX_CHARS, SEED_MAX  # noqa: F401 (here too: the scenario readers' checks)
+from portsim.config.tables import POSITIVE, Table, non_neg_upto, positive_upto
 from portsim.core.controllers import CONTROLLER_NAMES, REGISTRY
 from portsim.core.geometry import BodyGeometry
 from portsim.core.kinematics import ActuatorLimits
@@ -43,10 +43,10 @@ def read_vehicle(top: Table) -> BodyGeometry:
     """`[vehicle]`: the small AGV's body [m]."""
     veh = top.sub("vehicle", {})
     out = BodyGeometry(
-        wheelbase_m=veh.get("wheelbase_m", float, 5.0, *POSITIVE),
-        front_overhang_m=veh.get("front_overhang_m", float, 0.6, *NON_NEG),
-        rear_overhang_m=veh.get("rear_overhang_m", float, 0.6, *NON_NEG),
-        width_m=veh.get("width_m", float, 2.5, *POSITIVE),
+        wheelbase_m=veh.get("wheelbase_m", float, 5.0, *positive_upto(BODY_MAX_M)),
+        front_overhang_m=veh.get("front_overhang_m", float, 0.6, *non_neg_upto(BODY_MAX_M)),
+        rear_overhang_m=veh.get("rear_overhang_m", float, 0.6, *non_neg_upto(BODY_MAX_M)),
+        width_m=veh.get("width_m", float, 2.5, *positive_upto(BODY_MAX_M)),
     )
     veh.done()
     return out
@@ -159,8 +159,8 @@ def read_gains(table: Table, name: str) -> dict[str, float]:
 def read_id(top: Table) -> str:
     """The scenario's `id` (it names the default output folder): letters, digits, . _ -, not
     starting with a dot."""
-    return top.get("id", str, check=lambda v: bool(re.fullmatch(r"[A-Za-z0-9_-][A-Za-z0-9_.-]*", v)),
-                   what="letters, digits, . _ - (not starting with '.')")
+    return top.get("id", str, check=lambda v: bool(re.fullmatch(r"[A-Za-z0-9_-][A-Za-z0-9_.-]*", v)) and len(v) <= ID_MAX_CHARS,
+                   what=f"letters, digits, . _ - (not starting with '.'), at most {ID_MAX_CHARS}")
 
 
 def read_duration(table: Table, key: str = "duration_s") -> float:

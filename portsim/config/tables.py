@@ -116,3 +116,13 @@ class Table:
 
 POSITIVE = (lambda v: v > 0, "> 0")
 NON_NEG = (lambda v: v >= 0, ">= 0")
+
+
+def positive_upto(hi: float):
+    """A check for (0, hi]."""
+    return (lambda v: 0 < v <= hi, f"in (0, {hi:g}]")
+
+
+def non_neg_upto(hi: float):
+    """A check for [0, hi]."""
+    return (lambda v: 0 <= v <= hi, f"in [0, {hi:g}]")

@@ -313,6 +313,8 @@ def load_buffers(network_dir: Path | str, net=None) -> list[BufferStretch]:
     out: list[BufferStretch] = []
     for index, raw in enumerate(raw_list):
         where = f"{toml_file}: buffer #{index + 1}"
+        if not isinstance(raw, dict):
+            raise PortsimInputError(f"{where}: not a table (write [[buffer]] tables)")
         unknown = sorted(set(raw) - _BUFFER_KEYS)
         if unknown:
             raise PortsimInputError(f"{where}: unknown key {unknown[0]!r}")
@@ -358,6 +360,8 @@ def load_handover_points(network_dir: Path | str, net=None) -> list[HandoverPoin
     points: list[HandoverPoint] = []
     seen_ids: set[str] = set()
     for index, raw in enumerate(raw_points):
+        if not isinstance(raw, dict):
+            raise PortsimInputError(f"{toml_file}: key 'point': entry #{index + 1} is not a table (write [[point]] tables)")
         where = f"{toml_file}: point {raw.get('point_id', f'#{index}')!r}"
         unknown = sorted(set(raw) - _POINT_KEYS)
         if unknown:

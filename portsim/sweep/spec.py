@@ -41,6 +41,8 @@ from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
+from portsim.config.bounds import DURATION_MAX_S, SEED_MAX, SEEDS_MAX
+from portsim.config.sections import read_id
 from portsim.config.tables import Table
 from portsim.sweep import adapter
 from portsim.util.errors import PortsimInputError
@@ -143,10 +145,10 @@ class Sweep:
 
     def with_options(self, seeds: int | None = None, duration_s: float | None = None) -> "Sweep":
         """`--seeds N` (seeds 1..N) and `--duration S` in place of the file's."""
-        if seeds is not None and seeds < 1:
-            raise PortsimInputError(f"--seeds: must be >= 1 (got {seeds})")
-        if duration_s is not None and not duration_s > 0:
-            raise PortsimInputError(f"--duration: must be > 0 (got {duration_s})")
+        if seeds is not None and not 1 <= seeds <= SEEDS_MAX:
+            raise PortsimInputError(f"--seeds: must be in 1..{SEEDS_MAX} (got {seeds})")
+        if duration_s is not None and not 0 < duration_s <= DURATION_MAX_S:
+            raise PortsimInputError(f"--duration: must be in (0, {DURATION_MAX_S:g}] s (got {duration_s})")
         return replace(self, seeds=self.seeds if seeds is None else tuple(range(1, seeds + 1)),
                        duration_s=self.duration_s if duration_s is None else float(duration_s))
 
@@ -237,12 +239,14 @@ def _seeds(top: Table) -> tuple[int, ...]:
     top.seen.add("seeds")
     v = top.data.get("seeds", 1)
     if isinstance(v, int) and not isinstance(v, bool):
-        if v < 1:
-            raise top.err("seeds", f"a count must be >= 1 (got {v})")
+        if not 1 <= v <= SEEDS_MAX:
+            raise top.err("seeds", f"a count must be in 1..{SEEDS_MAX} (got {v})")
         return tuple(range(1, v + 1))
     if isinstance(v, list) and v:
-        if not all(isinstance(s, int) and not isinstance(s, bool) and s >= 0 for s in v):
-            raise top.err("seeds", f"expected integers >= 0, got {v!r}")
+        if len(v) > SEEDS_MAX:
+            raise top.err("seeds", f"{len(v)} seeds: at most {SEEDS_MAX}")
+        if not all(isinstance(s, int) and not isinstance(s, bool) and 0 <= s <= SEED_MAX for s in v):
+            raise top.err("seeds", f"expected integers in 0..{SEED_MAX} (SUMO's seeds), got {v!r}")
         if len(set(v)) != len(v):
             raise top.err("seeds", f"repeated seed in {v!r}")
         return tuple(v)
@@ -259,8 +263,7 @@ def load_sweep(path: Path, seeds: int | None = None, duration_s: float | None = 
     except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
         raise PortsimInputError(f"{path}: not valid TOML: {exc}") from None
     top = Table(path, raw, "")
-    sweep_id = top.get("id", str, check=lambda v: bool(v) and "/" not in v and not v.startswith("."),
-                       what="a non-empty name without '/'")
+    sweep_id = read_id(top)  # a folder's name, as a scenario's id
     description = top.get("description", str, "")
     scenario_name = top.get("scenario", str, check=bool, what="a scenario name or .toml path")
     try:
@@ -272,7 +275,7 @@ def load_sweep(path: Path, seeds: int | None = None, duration_s: float | None = 
         raise top.err("fleets", f"expected a non-empty list of distinct fleets from {', '.join(adapter.FLEETS)}, got {fleets!r}")
     fleets = [f for f in adapter.FLEETS if f in fleets]  # one order, whatever the file's
     seed_list = _seeds(top)
-    dur = top.get("duration_s", float, None, lambda v: v > 0, "> 0")
+    dur = top.get("duration_s", float, None, lambda v: 0 < v <= DURATION_MAX_S, f"in (0, {DURATION_MAX_S:g}] s")
     seen: set[str] = set()
     if "fleets" not in top.data and isinstance(top.data.get("sizes"), dict):
         fleets = [f for f in adapter.FLEETS if f in top.data["sizes"]] or fleets  # the fleets sized

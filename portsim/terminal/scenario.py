@@ -28,7 +28,8 @@ from portsim.terminal.workload import DispatchSettings
 from portsim.cosim.fleet import FleetSettings
 from portsim.network.net import NETWORKS_DIR, load_handover_points, load_net, require_net_file
 from portsim.network.zones import lane_zones
-from portsim.config.tables import NON_NEG, POSITIVE, Table, read_toml
+from portsim.config.bounds import BODY_MAX_M, DURATION_MAX_S, LENGTH_MAX_M, SUMO_TICK_S
+from portsim.config.tables import NON_NEG, POSITIVE, Table, non_neg_upto, positive_upto, read_toml
 from portsim.cosim.traffic import YieldSettings
 
 DEFAULT_CONTROLLER = "rac"  # a terminal scenario without [controller] name
@@ -65,6 +66,7 @@ def _check_buffer_room(fl: Table, net_dir: Path, net, points, sizes: dict[str, i
                               f"of {length_m:g} m{default})")
 
 
+LOOKAHEAD_SAMPLES_MAX = 10_000  # the yielding's samples along one unit's look-ahead, each step
 DRIVING_FLEETS = {"small": "dual", "single": "single"}  # [driving.<key>] -> fleet
 LIMIT_KIND = {"cruise_speed_mps": "speed", "accel_mps2": "accel", "decel_mps2": "decel",
               "yaw_accel_radps2": "yaw_accel"}  # [driving] key -> the [limits] bound it obeys (`check_within_limits`)
@@ -75,10 +77,10 @@ def read_single_agv(top: Table) -> VehicleType:
     all-wheel steering, `portsim.core.vehicle`) and its steering bound; defaults `SINGLE_AGV`."""
     d = SINGLE_AGV
     t = top.sub("single_agv", {})
-    body = BodyGeometry(t.get("wheelbase_m", float, d.body.wheelbase_m, *POSITIVE),
-                        t.get("front_overhang_m", float, d.body.front_overhang_m, *NON_NEG),
-                        t.get("rear_overhang_m", float, d.body.rear_overhang_m, *NON_NEG),
-                        t.get("width_m", float, d.body.width_m, *POSITIVE))
+    body = BodyGeometry(t.get("wheelbase_m", float, d.body.wheelbase_m, *positive_upto(BODY_MAX_M)),
+                        t.get("front_overhang_m", float, d.body.front_overhang_m, *non_neg_upto(BODY_MAX_M)),
+                        t.get("rear_overhang_m", float, d.body.rear_overhang_m, *non_neg_upto(BODY_MAX_M)),
+                        t.get("width_m", float, d.body.width_m, *positive_upto(BODY_MAX_M)))
     steer_deg = t.get("steer_max_deg", float, math.degrees(d.steer_max_rad), lambda v: 0 < v < 90, "in (0, 90)")
     twin = t.get("twin_20ft", bool, d.twin_20ft)
     t.done()
@@ -180,7 +182,7 @@ def read_faults(path: Path, raw: dict, top: Table, fleet_ids: dict[str, list[str
         fleet = t.get("fleet", str, "both" if agv == "random" else "", lambda v: v in FAULT_FLEETS or (v == "" and agv != "random"),
                       " or ".join(map(repr, FAULT_FLEETS)))
         start = t.get("start_s", float, check=lambda v: 0 <= v < duration_s, what=f"in [0, {duration_key} {duration_s:g}) (a start outside the run)")
-        dur = t.get("duration_s", float, check=POSITIVE[0], what="> 0")
+        dur = t.get("duration_s", float, ..., *positive_upto(DURATION_MAX_S))  # required
         t.done()
         if agv == "random":
             fleets = [f for f in ("dual", "single") if fleet in (f, "both")]
@@ -231,6 +233,8 @@ def load_terminal_scenario(path: Path, duration_s: float | None = None, seed: in
     sim = top.sub("simulation")
     dur = read_duration(sim)
     sumo_step = sim.get("sumo_step_s", float, 0.1, *POSITIVE)
+    if not sumo_step >= SUMO_TICK_S or abs(sumo_step / SUMO_TICK_S - round(sumo_step / SUMO_TICK_S)) > 1e-6:
+        raise sim.err("sumo_step_s", f"{sumo_step:g}: SUMO steps in whole milliseconds: give a multiple of {SUMO_TICK_S:g} s")
     control_step = sim.get("control_step_s", float, 0.01, *POSITIVE)
     substeps = sumo_step / control_step
     if not substeps <= MAX_CONTROL_SUBSTEPS:
@@ -240,8 +244,12 @@ def load_terminal_scenario(path: Path, duration_s: float | None = None, seed: in
     if sumo_step > dur:
         raise sim.err("sumo_step_s", f"longer than duration_s ({dur})")
     sd = read_seed(sim)
-    lane_interval = sim.get("lane_output_interval_s", float, 10.0, *POSITIVE)
-    fcd_period = sim.get("fcd_period_s", float, 1.0, *POSITIVE)
+    lane_interval = sim.get("lane_output_interval_s", float, 10.0, lambda v: sumo_step <= v <= DURATION_MAX_S,
+                            f"in [sumo_step_s ({sumo_step:g}), {DURATION_MAX_S:g}] s")
+    fcd_period = sim.get("fcd_period_s", float, 1.0, lambda v: 0 < v <= DURATION_MAX_S, f"in (0, {DURATION_MAX_S:g}] s")
+    if abs(fcd_period / sumo_step - round(fcd_period / sumo_step)) > 1e-6 or round(fcd_period / sumo_step) < 1:
+        raise sim.err("fcd_period_s", f"{fcd_period:g}: SUMO writes FCD at its steps: give a multiple of sumo_step_s "
+                                      f"({sumo_step:g})")
     sim.done()
 
     geom = read_vehicle(top)
@@ -256,7 +264,7 @@ def load_terminal_scenario(path: Path, duration_s: float | None = None, seed: in
     ctrl.done()
 
     form = top.sub("formation", {})
-    spacing = form.get("spacing_m", float, 12.2, *POSITIVE)
+    spacing = form.get("spacing_m", float, 12.2, *positive_upto(BODY_MAX_M))
     if spacing <= geom.length_m:
         raise form.err("spacing_m", f"{spacing:g} does not exceed the AGV's length from [vehicle] ({geom.length_m:g} m = "
                                     "wheelbase_m + front_overhang_m + rear_overhang_m): the pair's bodies would overlap")
@@ -274,16 +282,22 @@ def load_terminal_scenario(path: Path, duration_s: float | None = None, seed: in
     driving = read_driving(top, limits, name)
 
     yl = top.sub("yielding", {})
-    yielding = YieldSettings(**{k: yl.get(k, float, getattr(YieldSettings(), k), *POSITIVE) for k in YieldSettings.__dataclass_fields__})
+    yielding = YieldSettings(**{k: yl.get(k, float, getattr(YieldSettings(), k),
+                                          *(POSITIVE if k == "brake_mps2" else positive_upto(LENGTH_MAX_M)))
+                                for k in YieldSettings.__dataclass_fields__})
     check_within_limits(yl, limits, decel={"brake_mps2": yielding.brake_mps2})
     if yielding.sample_step_m > yielding.lookahead_m:
         raise yl.err("sample_step_m", f"{yielding.sample_step_m:g} exceeds lookahead_m ({yielding.lookahead_m:g})")
+    if yielding.lookahead_m / yielding.sample_step_m > LOOKAHEAD_SAMPLES_MAX:
+        raise yl.err("sample_step_m", f"{yielding.sample_step_m:g} cuts lookahead_m ({yielding.lookahead_m:g}) into more "
+                                      f"than {LOOKAHEAD_SAMPLES_MAX} samples")
     yl.done()
 
     dk = top.sub("docking", {})
+    seconds, at_most = positive_upto(DURATION_MAX_S), non_neg_upto(DURATION_MAX_S)
     docking = DockingSettings(dk.get("pos_tol_m", float, 0.02, *POSITIVE), dk.get("heading_tol_rad", float, 0.035, *POSITIVE),
-                              dk.get("settle_speed_mps", float, 0.005, *POSITIVE), dk.get("settle_timeout_s", float, 20.0, *POSITIVE),
-                              {"crane": dk.get("crane_dwell_s", float, 15.0, *NON_NEG), "block": dk.get("block_dwell_s", float, 10.0, *NON_NEG)})
+                              dk.get("settle_speed_mps", float, 0.005, *POSITIVE), dk.get("settle_timeout_s", float, 20.0, *seconds),
+                              {"crane": dk.get("crane_dwell_s", float, 15.0, *at_most), "block": dk.get("block_dwell_s", float, 10.0, *at_most)})
     check_within_limits(dk, limits, speed={"settle_speed_mps": docking.settle_speed_mps})
     dk.done()
 
@@ -333,7 +347,8 @@ def load_terminal_scenario(path: Path, duration_s: float | None = None, seed: in
             if min(turn, 2 * math.pi - turn) > 0.02:
                 raise t.err("start_pos_m", f"the pair would start on a bend of {edge!r} ({turn:.2f} rad between its AGVs); "
                                            "start it on a straight stretch")
-        missions = t.get("missions", list)
+        missions = t.get("missions", list, check=lambda v: bool(v) and all(isinstance(m, str) for m in v),
+                         what="a non-empty list of handover point ids")
         for m in missions:
             if m not in points:
                 raise t.err("missions", f"handover point {m!r} is not in {net_dir / 'handover_points.toml'}")

@@ -35,7 +35,6 @@ row and the column).
 from __future__ import annotations
 
 import csv
-import math
 from dataclasses import dataclass
 from functools import cached_property
 from pathlib import Path
@@ -45,7 +44,8 @@ import numpy as np
 
 from portsim.util import streams
 from portsim.util.errors import PortsimInputError
-from portsim.config.tables import Table
+from portsim.config.bounds import DURATION_MAX_S, JOBS_MAX
+from portsim.config.tables import Table, non_neg_upto
 from portsim.terminal.energy import EnergySettings
 
 KINDS = ("discharge", "load")
@@ -148,6 +148,9 @@ class YardCraneSettings:
         return rng.gamma(shape, self.mean_s / shape, size=n)
 
 
+CV_MIN, CV_MAX = 1e-6, 10.0  # a yard crane's coefficient of variation, when not 0
+
+
 def yard_service_s(jobs: Sequence["Job"], settings: YardCraneSettings, seed: int) -> dict[str, float] | None:
     """Each job's yard-crane service time [s] (job-list order, `streams.YARD_CRANE`), None when
     the yard cranes are off (blocks then serve any number of carriers at once)."""
@@ -165,8 +168,10 @@ def read_yard_crane(top: Table) -> YardCraneSettings:
     out = YardCraneSettings(yc.get("enabled", bool, d.enabled),
                             yc.get("distribution", str, d.distribution, lambda v: v in YARD_CRANE_DISTRIBUTIONS,
                                    " | ".join(f"{n!r}" for n in YARD_CRANE_DISTRIBUTIONS)),
-                            yc.get("mean_s", float, d.mean_s, lambda v: 0 < v < math.inf, "a number > 0"),
-                            yc.get("cv", float, d.cv, lambda v: 0 <= v < math.inf, "a number >= 0"))
+                            yc.get("mean_s", float, d.mean_s, lambda v: 0 < v <= DURATION_MAX_S, f"in (0, {DURATION_MAX_S:g}] s"),
+                            # gamma's shape 1 / cv^2: overflows below 1e-154, and cv > 10 is no crane
+                            yc.get("cv", float, d.cv, lambda v: v == 0 or CV_MIN <= v <= CV_MAX,
+                                   f"0 (deterministic) or in [{CV_MIN:g}, {CV_MAX:g}]"))
     yc.done()
     return out
 
@@ -228,12 +233,14 @@ def read_jobs_csv(path: str | Path, cranes: Sequence[CraneSpec | str], blocks: S
     crane_ids = [c if isinstance(c, str) else c.point_id for c in cranes]
     block_ids = [b if isinstance(b, str) else b.point_id for b in blocks]
     try:
-        with path.open(newline="", encoding="utf-8") as fh:
-            rows = list(csv.reader(fh))
+        with path.open(newline="", encoding="utf-8-sig") as fh:  # -sig: a spreadsheet's byte-order mark
+            rows = list(csv.reader(fh, strict=True))
     except FileNotFoundError:
         raise PortsimInputError(f"{path}: jobs CSV not found") from None
-    except (OSError, UnicodeDecodeError) as exc:
+    except (OSError, UnicodeDecodeError, ValueError) as exc:  # ValueError: a NUL in the name
         raise PortsimInputError(f"{path}: cannot read jobs CSV ({exc})") from None
+    except csv.Error as exc:  # an unclosed quote, a field over the csv module's limit
+        raise PortsimInputError(f"{path}: not a readable jobs CSV ({exc})") from None
     if not rows:
         raise PortsimInputError(f"{path}: empty jobs CSV (expected header {','.join(JOB_CSV_COLUMNS)})")
     header = [h.strip() for h in rows[0]]
@@ -243,6 +250,9 @@ def read_jobs_csv(path: str | Path, cranes: Sequence[CraneSpec | str], blocks: S
     extra = [h for h in header if h not in JOB_CSV_COLUMNS]
     if extra:
         raise PortsimInputError(f"{path}: row 1: unknown column {extra[0]!r}")
+    twice = [h for k, h in enumerate(header) if h in header[:k]]
+    if twice:
+        raise PortsimInputError(f"{path}: row 1: column {twice[0]!r} twice")
     idx = {h: header.index(h) for h in JOB_CSV_COLUMNS}
     jobs: list[Job] = []
     seen: set[str] = set()
@@ -263,10 +273,7 @@ def read_jobs_csv(path: str | Path, cranes: Sequence[CraneSpec | str], blocks: S
         seen.add(cell["job_id"])
         if cell["kind"] not in KINDS:
             raise bad("kind", f"{cell['kind']!r} is not one of {', '.join(KINDS)}")
-        try:
-            size = int(cell["size_ft"])
-        except ValueError:
-            size = None
+        size = int(cell["size_ft"]) if cell["size_ft"] in {str(s) for s in SIZES_FT} else None  # not int(): "+20", "2_0"
         if size not in SIZES_FT:
             raise bad("size_ft", f"{cell['size_ft']!r} is not one of {', '.join(map(str, SIZES_FT))}")
         if cell["crane_id"] not in crane_ids:
@@ -329,7 +336,9 @@ def parse_workload(path: str | Path, raw: dict, points, seed: int | None = None,
     kinds = _point_kinds(points)
     cranes: list[CraneSpec] = []
     for t in _equipment(path, raw, "cranes", "crane", kinds):
-        rate = t.get("gross_rate_moves_per_h", float, DEFAULT_GROSS_RATE_MOVES_PER_H, lambda v: v > 0, "> 0")
+        # a cycle (3600 / rate) of 1 s to the longest run
+        rate = t.get("gross_rate_moves_per_h", float, DEFAULT_GROSS_RATE_MOVES_PER_H,
+                     lambda v: 3600.0 / DURATION_MAX_S <= v <= 3600.0, f"in [{3600.0 / DURATION_MAX_S:g}, 3600]")
         handling = t.get("handling_s", float, DEFAULT_CRANE_HANDLING_S, lambda v: v >= 0, ">= 0")
         if handling > 3600.0 / rate:
             raise t.err("handling_s", f"{handling} s exceeds the crane cycle 3600 / gross_rate_moves_per_h = {3600.0 / rate:.6g} s")
@@ -339,7 +348,7 @@ def parse_workload(path: str | Path, raw: dict, points, seed: int | None = None,
         cranes = [CraneSpec(p) for p, k in kinds.items() if k == "crane"]
     blocks: list[BlockSpec] = []
     for t in _equipment(path, raw, "blocks", "block", kinds):
-        handover = t.get("handover_s", float, DEFAULT_BLOCK_HANDOVER_S, lambda v: v >= 0, ">= 0")
+        handover = t.get("handover_s", float, DEFAULT_BLOCK_HANDOVER_S, *non_neg_upto(DURATION_MAX_S))
         t.done()
         blocks.append(BlockSpec(t.data["point_id"], handover))
     if not blocks:
@@ -362,7 +371,7 @@ def parse_workload(path: str | Path, raw: dict, points, seed: int | None = None,
         jobs = read_jobs_csv(csv_path, cranes, blocks)
         source = f"csv:{name}"
     else:
-        n_jobs = wl.get("n_jobs", int, check=lambda v: v > 0, what="> 0")
+        n_jobs = wl.get("n_jobs", int, check=lambda v: 0 < v <= JOBS_MAX, what=f"in 1..{JOBS_MAX}")
         wl_seed = wl.get("seed", int, default_seed, check=lambda v: v >= 0, what=">= 0")
         seed = wl_seed if seed is None else int(seed)
         share = wl.get("discharge_share", float, 0.5, lambda v: 0.0 <= v <= 1.0, "in [0, 1]")
@@ -385,5 +394,4 @@ def parse_workload(path: str | Path, raw: dict, points, seed: int | None = None,
         source = f"generated:seed={seed}"
     if not jobs:
         raise PortsimInputError(f"{path}: workload: the job list is empty")
-    assert all(math.isfinite(c.cycle_s) for c in cranes)
     return Workload(tuple(cranes), tuple(blocks), jobs, source)

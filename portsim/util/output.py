@@ -76,7 +76,7 @@ def refuse_inputs_inside(out_dir: Path | str, inputs: dict[str, Path | str], opt
     run, which would be deleted with it. `inputs`: what -> path (the scenario file, ...)."""
     out = Path(os.path.realpath(out_dir))
     for what, path in inputs.items():
-        real = Path(os.path.realpath(path))
+        real = Path(os.path.realpath(path))  # (inputs are read by now: their names are valid)
         if real == out or out in real.parents:
             raise PortsimInputError(f"{option} {out_dir}: holds the {what} {path}, which replacing the folder would "
                                     "delete; choose another output folder")
