@@ -86,16 +86,23 @@ def test_merge_pairs_take_turns_at_the_junction():
 
 
 def test_deliberate_overlap_is_a_collision(tmp_path):
+    """Two lone AGVs placed 3 m apart (their bodies 6.2 m long): the loader refuses such a start,
+    so the units are moved together after it, to test the collision checks themselves."""
+    from dataclasses import replace
+
     text = (SCEN / "straight_pair.toml").read_text().replace('"../networks/straight"', f'"{FIXTURE_NETWORKS_DIR / "straight"}"')
     units = text[text.index("[[units]]"):]
     text = text[:text.index("[[units]]")] + (
         '[[units]]\nid = "A"\nkind = "lone"\nstart_edge = "road_0"\nstart_pos_m = 40.0\nmissions = ["end"]\n\n'
-        '[[units]]\nid = "B"\nkind = "lone"\nstart_edge = "road_0"\nstart_pos_m = 43.0\nmissions = ["end"]\n')
-    assert units  # the original had units; we replaced them with two overlapping lone AGVs
+        '[[units]]\nid = "B"\nkind = "lone"\nstart_edge = "road_0"\nstart_pos_m = 60.0\nmissions = ["end"]\n')
+    assert units  # the original had units; we replaced them with two lone AGVs
     p = tmp_path / "overlap.toml"
     p.write_text(text)
-    out = run_cli(tmp_path, str(p), "--duration", "5")
-    c = pd.read_csv(out / "collisions.csv")
+    config, net, _ = load_terminal_scenario(p, duration_s=5.0)
+    a, b = config.units
+    config = replace(config, units=(a, replace(b, start_pos_m=43.0)))
+    with SumoBridge(config.net_file, step_length_s=config.sumo_step_s, seed=config.seed) as bridge:
+        c = Cosimulation(config, net, bridge).run().collisions
     assert {"outline", "sumo"} <= set(c.source)
     assert set(c[c.source == "outline"][["vehicle_a", "vehicle_b"]].iloc[0]) == {"A", "B"}
 

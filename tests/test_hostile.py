@@ -821,3 +821,37 @@ def test_control_characters_in_an_error_line_are_escaped(tmp_path, capsys):
     rc, err = run_main(capsys, "run", p, "--duration", "2", "--out", tmp_path / "out")
     line = assert_one_line(err)
     assert rc == 2 and "lo\\x00op\\x1b" in line and all(c >= " " for c in line)
+
+
+@pytest.mark.parametrize("p2_pos_m, overlaps", [(150.0, True), (132.0, True), (131.5, False)])
+def test_units_that_would_start_on_top_of_each_other_are_refused(tmp_path, p2_pos_m, overlaps):
+    """P1's pair spans 132.2..150.6 m of bypass_0 (front axle at 150, follower 12.2 m behind, 5 m
+    wheelbase, 0.6 m overhangs): P2 there started in a SUMO collision at 0.1 s."""
+    from portsim.terminal.scenario import load_terminal_scenario
+    from portsim.util.errors import PortsimInputError
+
+    src = ROOT / "scenarios" / "terminal_a_missions.toml"
+    text = src.read_text().replace('network = "terminal_a"', f'network = "{ROOT / "networks" / "terminal_a"}"')
+    p = tmp_path / "m.toml"
+    p.write_text(text.replace('start_pos_m = 110.0', f'start_pos_m = {p2_pos_m}', 1))
+    if not overlaps:
+        load_terminal_scenario(p)
+        return
+    with pytest.raises(PortsimInputError) as info:
+        load_terminal_scenario(p)
+    lo = p2_pos_m - 12.2 - 5.0 - 0.6
+    assert str(info.value) == (f"{p}: [units.1] start_pos_m: unit 'P2' would start on top of unit 'P1' on 'bypass_0' "
+                               f"({lo:.1f}..{p2_pos_m + 0.6:.1f} m against 132.2..150.6 m)")
+
+
+@pytest.mark.parametrize("uid", ["P\\n1", "P\\u00e91", "P.1", ""])
+def test_a_unit_id_that_is_no_sumo_vehicle_id_is_refused(tmp_path, uid):
+    from portsim.terminal.scenario import load_terminal_scenario
+    from portsim.util.errors import PortsimInputError
+
+    src = ROOT / "scenarios" / "terminal_a_missions.toml"
+    text = src.read_text().replace('network = "terminal_a"', f'network = "{ROOT / "networks" / "terminal_a"}"')
+    p = tmp_path / "m.toml"
+    p.write_text(text.replace('id = "P1"', f'id = "{uid}"', 1))
+    with pytest.raises(PortsimInputError, match=r"\[units.0\] id: must be letters, digits, _ - \(a SUMO vehicle id"):
+        load_terminal_scenario(p)

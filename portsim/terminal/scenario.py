@@ -6,6 +6,7 @@ handover point that does not exist -> PortsimInputError, one line naming the fil
 from __future__ import annotations
 
 import math
+import re
 from dataclasses import replace
 from pathlib import Path
 
@@ -28,7 +29,7 @@ from portsim.terminal.workload import DispatchSettings
 from portsim.cosim.fleet import FleetSettings
 from portsim.network.net import NETWORKS_DIR, load_handover_points, load_net, require_net_file
 from portsim.network.zones import lane_zones
-from portsim.config.bounds import BODY_MAX_M, DURATION_MAX_S, LENGTH_MAX_M, SUMO_TICK_S
+from portsim.config.bounds import BODY_MAX_M, DURATION_MAX_S, ID_MAX_CHARS, LENGTH_MAX_M, SUMO_TICK_S
 from portsim.config.tables import NON_NEG, POSITIVE, Table, non_neg_upto, positive_upto, read_toml
 from portsim.cosim.traffic import YieldSettings
 
@@ -324,9 +325,11 @@ def load_terminal_scenario(path: Path, duration_s: float | None = None, seed: in
         raise top.err("units", "expected one or more [[units]] tables (or a [workload])")
     units = []
     seen = set()
+    starts: dict[str, tuple[str, float, float]] = {}  # unit id -> (start edge, rear, front [m])
     for i, row in enumerate(rows):
         t = Table(path, row, f"units.{i}")
-        uid = t.get("id", str, check=lambda v: bool(v) and "." not in v, what="a non-empty id without '.'")
+        uid = t.get("id", str, check=lambda v: bool(re.fullmatch(r"[A-Za-z0-9_-]+", v)) and len(v) <= ID_MAX_CHARS,
+                    what=f"letters, digits, _ - (a SUMO vehicle id; '.L' and '.F' are added), at most {ID_MAX_CHARS}")
         if uid in seen:
             raise t.err("id", f"duplicate unit id {uid!r}")
         seen.add(uid)
@@ -347,6 +350,14 @@ def load_terminal_scenario(path: Path, duration_s: float | None = None, seed: in
             if min(turn, 2 * math.pi - turn) > 0.02:
                 raise t.err("start_pos_m", f"the pair would start on a bend of {edge!r} ({turn:.2f} rad between its AGVs); "
                                            "start it on a straight stretch")
+        # the unit's extent along its start edge, front bumper to its last AGV's rear [m]
+        extent = (pos - (spacing if kind == "pair" else 0.0) - geom.wheelbase_m - geom.rear_overhang_m,
+                  pos + geom.front_overhang_m)
+        for other, (other_edge, lo, hi) in starts.items():
+            if other_edge == edge and extent[0] < hi and lo < extent[1]:
+                raise t.err("start_pos_m", f"unit {uid!r} would start on top of unit {other!r} on {edge!r} "
+                                           f"({extent[0]:.1f}..{extent[1]:.1f} m against {lo:.1f}..{hi:.1f} m)")
+        starts[uid] = (edge, *extent)
         missions = t.get("missions", list, check=lambda v: bool(v) and all(isinstance(m, str) for m in v),
                          what="a non-empty list of handover point ids")
         for m in missions:
