@@ -30,6 +30,7 @@ from portsim.cosim.director import Director
 from portsim.cosim.faults import FaultSettings, FaultSpec, active_faults, braking_distance_m
 from portsim.cosim.recorder import FleetResult, Recorder
 from portsim.network.routes import Router, RoutePath, approach_of, conflict_junctions, route_path
+from portsim.network.clearance import entry_setbacks
 from portsim.network.zones import network_lanes
 from portsim.sumo.bridge import SumoBridge
 from portsim.core.vehicle import SMALL_AGV, VehicleType
@@ -152,6 +153,12 @@ class Cosimulation:
         self.net = net
         self.bridge = bridge
         self.conflicts = conflict_junctions(net)
+        # where this fleet's units wait for a junction: clear of the bodies turning through it
+        g, y = config.geometry, config.yielding
+        bodies = [(g.front_overhang_m, g.wheelbase_m + g.rear_overhang_m)]  # a driver: its front axle on the path
+        if not config.vehicle.carries_40ft:  # pairs: a follower, its rear axle on the path
+            bodies.append((g.wheelbase_m + g.front_overhang_m, g.rear_overhang_m))
+        self.entry_setbacks_m = entry_setbacks(net, self.conflicts, bodies, g.width_m, y.corridor_margin_m, y.stop_line_m)
         self.router = router if router is not None else Router.for_points(net, config.points.values())
         spacing = config.fleet.spacing_m
         if director is None:
@@ -395,12 +402,26 @@ class Cosimulation:
         key = tuple(edges)
         hit = self._paths.get(key)
         if hit is None:
-            rp = route_path(self.net, edges, conflicts=self.conflicts, extend_m=20.0)
+            rp = self._spans_from_setbacks(route_path(self.net, edges, conflicts=self.conflicts, extend_m=20.0))
             bound = self._bound(rp)
             for a in (*vars(rp.path).values(), bound):
                 a.setflags(write=False)
             hit = self._paths[key] = (rp, bound)
         return hit
+
+    def _spans_from_setbacks(self, rp: RoutePath) -> RoutePath:
+        """The route with each junction's reserved span starting where this fleet's units must
+        wait for it (`network.clearance.entry_setbacks`) less the stop line: a unit holds the
+        junction before it enters the area the turning bodies sweep, and waits outside it."""
+        if not rp.junctions:
+            return rp
+        stop_line_m = self.cfg.yielding.stop_line_m
+        ends = [(rp.edge_start_s_m[k] + self.net.getEdge(e).getLength(), e) for k, e in enumerate(rp.edges[:-1])]
+        spans = []
+        for junction, s_in, s_out in rp.junctions:
+            _end, edge = min(ends, key=lambda ee: abs(ee[0] - s_in))  # the route's edge into it
+            spans.append((junction, s_in - (self.entry_setbacks_m.get((junction, edge), stop_line_m) - stop_line_m), s_out))
+        return replace(rp, junctions=tuple(spans))
 
     def _bound(self, rp: RoutePath) -> np.ndarray:
         """The envelope's static bound along the trip's path (`core.paths.speed_bound`)."""
