@@ -22,6 +22,10 @@
    unit does, so two units can never wait on each other's swing (with every body in the rule the
    default hour gridlocked the 15 m fleet: two AGVs at a merge each in the other's swept path,
    one of them holding the junction the other waited for).
+4. **Where to wait.** So a unit waiting for a junction is never in the way of the bodies turning
+   through it (which the rule above leaves out), each junction's span on a route starts where
+   the fleet's body waits clear of them (`network.clearance.entry_setbacks`, applied by
+   `Cosimulation._spans_from_setbacks`), less `stop_line_m`: the stop line moves back with it.
 
 Pure numpy and Python, each with a compiled twin in `portsim.core.kernel`; positions come in as arrays.
 """
