@@ -855,3 +855,18 @@ def test_a_unit_id_that_is_no_sumo_vehicle_id_is_refused(tmp_path, uid):
     p.write_text(text.replace('id = "P1"', f'id = "{uid}"', 1))
     with pytest.raises(PortsimInputError, match=r"\[units.0\] id: must be letters, digits, _ - \(a SUMO vehicle id"):
         load_terminal_scenario(p)
+
+
+@pytest.mark.parametrize("option, value", [("--duration", "1_0"), ("--seed", "\u0663"), ("--seed", "1_0"),
+                                           ("--duration", "\u0661\u0660")])
+def test_numbers_python_reads_but_a_user_does_not_write_are_refused(tmp_path, capsys, option, value):
+    """int() and float() take '1_0' and Arabic-Indic digits: a typo or a paste, not a number."""
+    rc, err = run_main(capsys, "run", scenario_copy(tmp_path), option, value, "--out", tmp_path / "out")
+    assert rc == 2 and f"argument {option}: expected " in assert_one_line(err)
+
+
+def test_a_network_path_that_is_a_file_says_so(tmp_path, capsys):
+    (tmp_path / "loop").write_text("not a folder")
+    p = scenario_copy(tmp_path, 'network = "' + str(LOOP) + '"', 'network = "./loop"')
+    rc, err = run_main(capsys, "run", p, "--duration", "2", "--out", tmp_path / "out")
+    assert rc == 2 and assert_one_line(err) == f"portsim: error: {p}: network: {tmp_path / 'loop'} is a file, not a network folder"

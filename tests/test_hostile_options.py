@@ -64,7 +64,7 @@ def plain_number(text: str) -> float | None:
         v = float(text)
     except ValueError:
         return None
-    return v if text == text.strip() and "_" not in text and math.isfinite(v) else None
+    return v if text == text.strip() and text.isascii() and "_" not in text and math.isfinite(v) else None
 
 
 def check_float_option(argv_head: list[str], prog: str, option: str, dest: str, ok) -> None:

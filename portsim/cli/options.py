@@ -7,12 +7,20 @@ import argparse
 import math
 
 
+def plain(text: str) -> bool:
+    """Written as a user writes a number: ASCII, no '_' (Python's int() and float() take "1_0"
+    and Arabic-Indic digits)."""
+    return text.isascii() and "_" not in text
+
+
 def number_arg(lo: float, hi: float, lo_open: bool = True, hi_open: bool = False, unit: str = ""):
     """A finite float in the interval lo..hi (open or closed at either end)."""
     interval = f"{'(' if lo_open else '['}{lo:g}, {hi:g}{')' if hi_open else ']'}" + (f" {unit}" if unit else "")
 
     def parse(text: str) -> float:
         try:
+            if not plain(text):
+                raise ValueError
             v = float(text)
         except ValueError:
             raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
@@ -30,6 +38,8 @@ def int_arg(lo: int, hi: int):
 
     def parse(text: str) -> int:
         try:
+            if not plain(text):
+                raise ValueError
             v = int(text)
         except ValueError:
             raise argparse.ArgumentTypeError(f"expected an integer, got {text!r}") from None

@@ -11,6 +11,7 @@ import argparse
 import math
 from pathlib import Path
 
+from portsim.cli.options import plain
 from portsim.config.bounds import DURATION_MAX_S, SEED_MAX
 from portsim.util.errors import PortsimInputError
 from portsim.util.output import atomic_output_dir, check_output_dir, refuse_inputs_inside, write_csv
@@ -23,6 +24,8 @@ CARRIERS_FILE = "carriers.csv"  # carrier state intervals (idle, empty, loaded, 
 def duration_arg(text: str) -> float:
     """--duration: simulated seconds, finite, in (0, DURATION_MAX_S]."""
     try:
+        if not plain(text):
+            raise ValueError
         v = float(text)
     except ValueError:
         raise argparse.ArgumentTypeError(f"expected seconds, got {text!r}") from None
@@ -34,6 +37,8 @@ def duration_arg(text: str) -> float:
 def seed_arg(text: str) -> int:
     """--seed: an integer SUMO accepts, 0 .. 2**31 - 1."""
     try:
+        if not plain(text):
+            raise ValueError
         v = int(text)
     except ValueError:
         raise argparse.ArgumentTypeError(f"expected an integer, got {text!r}") from None

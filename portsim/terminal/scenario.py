@@ -217,6 +217,8 @@ def load_terminal_scenario(path: Path, duration_s: float | None = None, seed: in
     else:
         net_dir = find("networks", network) or NETWORKS_DIR / network
     if not net_dir.is_dir():
+        if net_dir.exists():
+            raise top.err("network", f"{net_dir} is a file, not a network folder")
         if "/" in network:
             raise top.err("network", f"network folder {net_dir} not found")
         beside = path.parent / network
