@@ -107,3 +107,37 @@ def test_the_cosimulation_moves_a_junction_span_back_by_the_setback(tee):
         assert (j2, s_out2) == (j, s_out)
         assert s_in2 == pytest.approx(s_in - (setback - 1.0), abs=1e-9)
         assert setback == (2.5 if vehicle is wide else 1.0)
+
+
+def test_a_trip_starting_inside_a_moved_back_span_asks_for_the_junction(tee):
+    """Its front (docked, parked, placed) between the moved-back span's start and the junction:
+    taken as already in it, the unit had no stop line and drove into the junction another unit
+    held (inf below); now the span starts just ahead of it, and it stops where it is."""
+    from dataclasses import replace
+
+    from fakes import FakeBridge
+    from portsim.core.vehicle import SINGLE_AGV
+    from portsim.cosim.loop import CosimConfig, Cosimulation
+    from portsim.cosim.traffic import JunctionReservations, YieldSettings
+
+    net, _ = tee
+    wide = replace(SINGLE_AGV, body=replace(SINGLE_AGV.body, width_m=14.0))  # a 2.5 m setback on a
+    sim = Cosimulation(CosimConfig(net_file=net_file_of(TEE), points={}, vehicle=wide), net, FakeBridge(),
+                       agv_starts=[], couples=())
+    rp = sim._route_path(["a", "c"])[0]
+    (j, s_in, s_out), = rp.junctions
+    entry_m = s_in + 1.5  # the junction itself (setback 2.5 less the 1 m stop line)
+    settings = YieldSettings()
+
+    def stop_distance(route, s_front_m):
+        res = JunctionReservations()
+        res.holder[j] = 7  # another unit holds it
+        return res.update(0, route.junctions, s_front_m, s_front_m - 15.0, settings)
+
+    inside = s_in + 0.5
+    assert stop_distance(rp, inside) == float("inf")  # what the shifted span alone gave
+    started = sim._spans_ahead_of_start(rp, inside)
+    assert started.junctions == ((j, inside + 1e-6, s_out),)
+    assert stop_distance(started, inside) == pytest.approx(1e-6 - settings.stop_line_m)  # stop now
+    for front_m in (s_in - 3.0, entry_m + 0.5):  # before the span, or in the junction itself: as it was
+        assert sim._spans_ahead_of_start(rp, front_m) is rp

@@ -592,10 +592,11 @@ def test_run_refuses_a_corner_tighter_than_an_agv_steers(tmp_path, capsys):
     assert rc == 2 and "is below the 15 m AGV's minimum 12.36 m" in assert_one_line(err)
 
 
-@pytest.mark.parametrize("pos_m, turn_rad", [(275.0, 0.91), (5.0, 0.21)], ids=["on-the-arc", "just-past-a-bend"])
+@pytest.mark.parametrize("pos_m, turn_rad", [(275.0, 0.74), (5.0, 0.12)], ids=["on-the-arc", "just-past-a-bend"])
 def test_run_refuses_a_handover_point_on_a_bend(tmp_path, capsys, pos_m, turn_rad):
     """A pair docked 0.9 m off on the arc (0.47 of its dockings within tolerance, a 15 m AGV all),
-    every move counted; just past the corner, 24-27 mm off."""
+    every move counted; just past the corner, 24-27 mm off. The path turns under the 15 m AGV
+    (7.5 m either side of pos_m, the longest docked carrier)."""
     d = _loop_copy(tmp_path, points=('edge_id = "quay"\nlane_index = 0\npos_m = 150.0',
                                      f'edge_id = "quay"\nlane_index = 0\npos_m = {pos_m}'))
     p = scenario_copy(tmp_path, network=d)
@@ -606,7 +607,7 @@ def test_run_refuses_a_handover_point_on_a_bend(tmp_path, capsys, pos_m, turn_ra
     assert line.startswith(prefix)
     turn = float(line.split(" turns ")[1].split(" rad")[0])
     assert turn == pytest.approx(turn_rad, abs=0.01)
-    assert line.endswith(" rad under a docked carrier (18.4 m about pos_m); a handover needs a straight stretch: "
+    assert line.endswith(" rad under a docked carrier (15.0 m about pos_m); a handover needs a straight stretch: "
                          f"move the point or straighten the lane (`portsim net check {d}`)")
     assert sorted(os.listdir(tmp_path)) == ["loop", "s.toml"]
 
@@ -823,10 +824,10 @@ def test_control_characters_in_an_error_line_are_escaped(tmp_path, capsys):
     assert rc == 2 and "lo\\x00op\\x1b" in line and all(c >= " " for c in line)
 
 
-@pytest.mark.parametrize("p2_pos_m, overlaps", [(150.0, True), (132.0, True), (131.5, False)])
+@pytest.mark.parametrize("p2_pos_m, overlaps", [(150.0, True), (137.9, True), (136.5, False)])
 def test_units_that_would_start_on_top_of_each_other_are_refused(tmp_path, p2_pos_m, overlaps):
-    """P1's pair spans 132.2..150.6 m of bypass_0 (front axle at 150, follower 12.2 m behind, 5 m
-    wheelbase, 0.6 m overhangs): P2 there started in a SUMO collision at 0.1 s."""
+    """P1's pair spans 137.2..150.6 m of bypass_0 (leader's front axle at 150, the follower's rear
+    axle 12.2 m behind it, 0.6 m overhangs): P2 on P1's place started in a SUMO collision at 0.1 s."""
     from portsim.terminal.scenario import load_terminal_scenario
     from portsim.util.errors import PortsimInputError
 
@@ -839,9 +840,9 @@ def test_units_that_would_start_on_top_of_each_other_are_refused(tmp_path, p2_po
         return
     with pytest.raises(PortsimInputError) as info:
         load_terminal_scenario(p)
-    lo = p2_pos_m - 12.2 - 5.0 - 0.6
+    lo = p2_pos_m - 12.2 - 0.6
     assert str(info.value) == (f"{p}: [units.1] start_pos_m: unit 'P2' would start on top of unit 'P1' on 'bypass_0' "
-                               f"({lo:.1f}..{p2_pos_m + 0.6:.1f} m against 132.2..150.6 m)")
+                               f"({lo:.1f}..{p2_pos_m + 0.6:.1f} m against 137.2..150.6 m)")
 
 
 @pytest.mark.parametrize("uid", ["P\\n1", "P\\u00e91", "P.1", ""])
@@ -870,3 +871,50 @@ def test_a_network_path_that_is_a_file_says_so(tmp_path, capsys):
     p = scenario_copy(tmp_path, 'network = "' + str(LOOP) + '"', 'network = "./loop"')
     rc, err = run_main(capsys, "run", p, "--duration", "2", "--out", tmp_path / "out")
     assert rc == 2 and assert_one_line(err) == f"portsim: error: {p}: network: {tmp_path / 'loop'} is a file, not a network folder"
+
+
+@pytest.mark.parametrize("step_s, fcd_s", [("0.1", 1.0), ("0.4", 1.2), ("0.3", 1.2), ("0.15", 1.05), ("2.0", 2.0)])
+def test_the_default_fcd_period_is_a_whole_number_of_steps(tmp_path, step_s, fcd_s):
+    """Unset, it was 1.0 s whatever the step: a 0.3 or 0.4 s step was refused, naming a key the
+    user never wrote."""
+    from portsim.terminal.scenario import load_terminal_scenario
+
+    p = scenario_copy(tmp_path, "sumo_step_s = 0.1\ncontrol_step_s = 0.01\nseed = 1\nlane_output_interval_s = 10.0\n"
+                                "fcd_period_s = 1.0",
+                      f"sumo_step_s = {step_s}\ncontrol_step_s = 0.05\nseed = 1\nlane_output_interval_s = 10.0")
+    config, _, _ = load_terminal_scenario(p)
+    assert config.fcd_period_s == pytest.approx(fcd_s, abs=1e-12)
+
+
+def test_nested_signal_blocks_give_the_host_its_unraisable_hook_back(monkeypatch):
+    """The hook the outer block replaced was kept in a global that a nested block overwrote with
+    portsim's own: after both, portsim's hook called itself (RecursionError on any finaliser error)."""
+    def host(unraisable):
+        pass
+
+    monkeypatch.setattr(sys, "unraisablehook", host)
+    with signals.installed():
+        with signals.installed():
+            assert sys.unraisablehook is signals._dropped
+        assert sys.unraisablehook is signals._dropped and signals._host_unraisablehook is host
+    assert sys.unraisablehook is host
+
+
+def test_a_mission_scenario_is_checked_for_its_small_agvs_only(tmp_path):
+    """Only small AGVs run its [[units]]: a 3.2 m lane (too narrow for a 15 m AGV's 3 m and its
+    margins, wide enough for a 2.5 m AGV's) is no reason to refuse it."""
+    from portsim.network.net import build_network
+    from portsim.terminal.scenario import load_terminal_scenario
+
+    d = tmp_path / "straight"
+    shutil.copytree(FIXTURE_NETWORKS_DIR / "straight", d)
+    for f in d.glob("*.edg.xml"):
+        f.write_text(f.read_text().replace('width="4"', 'width="3.2"'))
+    build_network(d)
+    from fixture_paths import FIXTURE_SCENARIOS_DIR
+
+    text = (FIXTURE_SCENARIOS_DIR / "straight_pair.toml").read_text().replace('"../networks/straight"', f'"{d}"')
+    p = tmp_path / "s.toml"
+    p.write_text(text)
+    config, net, _ = load_terminal_scenario(p)
+    assert min(lane.getWidth() for e in net.getEdges() for lane in e.getLanes()) == pytest.approx(3.2)

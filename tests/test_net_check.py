@@ -269,16 +269,16 @@ def test_net_check_lists_a_point_on_a_bend_and_fails(tmp_path):
     hp.write_text(hp.read_text().replace('edge_id = "quay"\nlane_index = 0\npos_m = 150.0',
                                          'edge_id = "quay"\nlane_index = 0\npos_m = 275.0'))
     rep = check_network(d)
-    # every route into crane_0 comes along the quay: the same 0.91 rad under the 18.4 m carrier
+    # every route into crane_0 comes along the quay: the same 0.74 rad under the 15 m carrier
     assert {b.point for b in rep.bent} == {"crane_0"}
-    assert [round(b.turn_rad, 2) for b in rep.bent] == [0.91]
-    assert rep.fit_error().startswith("loop: point crane_0: the path from block_0 turns 0.91 rad under a docked carrier")
-    assert "handover footprints: BENT under a docked carrier (18.4 m, at most 0.02 rad); crane_0 0.91 rad" in rep.lines()
+    assert [round(b.turn_rad, 2) for b in rep.bent] == [0.74]
+    assert rep.fit_error().startswith("loop: point crane_0: the path from block_0 turns 0.74 rad under a docked carrier")
+    assert "handover footprints: BENT under a docked carrier (15.0 m, at most 0.02 rad); crane_0 0.74 rad" in rep.lines()
     # the arc starts 260 m along the lane (x = 280), eased over the path's 3 m smoothing: the
-    # carrier's front 9.2 m ahead of pos_m = 251 is on it (0.035 rad), of 249 not
-    hp.write_text(hp.read_text().replace("pos_m = 275.0", "pos_m = 251.0"))
-    assert [round(b.turn_rad, 3) for b in check_network(d).bent] == [0.035]
-    hp.write_text(hp.read_text().replace("pos_m = 251.0", "pos_m = 249.0"))
+    # carrier's front 7.5 m ahead of pos_m = 253 is on it (0.040 rad), of 251 not (0.0015)
+    hp.write_text(hp.read_text().replace("pos_m = 275.0", "pos_m = 253.0"))
+    assert [round(b.turn_rad, 3) for b in check_network(d).bent] == [0.04]
+    hp.write_text(hp.read_text().replace("pos_m = 253.0", "pos_m = 251.0"))
     assert check_network(d).bent == []
 
 

@@ -158,6 +158,7 @@ class Cosimulation:
         bodies = [(g.front_overhang_m, g.wheelbase_m + g.rear_overhang_m)]  # a driver: its front axle on the path
         if not config.vehicle.carries_40ft:  # pairs: a follower, its rear axle on the path
             bodies.append((g.wheelbase_m + g.front_overhang_m, g.rear_overhang_m))
+        self._span_shifts: dict[tuple[str, ...], tuple[float, ...]] = {}  # route -> each span's move back [m]
         self.entry_setbacks_m = entry_setbacks(net, self.conflicts, bodies, g.width_m, y.corridor_margin_m, y.stop_line_m)
         self.router = router if router is not None else Router.for_points(net, config.points.values())
         spacing = config.fleet.spacing_m
@@ -417,11 +418,28 @@ class Cosimulation:
             return rp
         stop_line_m = self.cfg.yielding.stop_line_m
         ends = [(rp.edge_start_s_m[k] + self.net.getEdge(e).getLength(), e) for k, e in enumerate(rp.edges[:-1])]
-        spans = []
+        spans, shifts = [], []
         for junction, s_in, s_out in rp.junctions:
             _end, edge = min(ends, key=lambda ee: abs(ee[0] - s_in))  # the route's edge into it
-            spans.append((junction, s_in - (self.entry_setbacks_m.get((junction, edge), stop_line_m) - stop_line_m), s_out))
+            shift_m = self.entry_setbacks_m.get((junction, edge), stop_line_m) - stop_line_m
+            spans.append((junction, s_in - shift_m, s_out))
+            shifts.append(shift_m)
+        self._span_shifts[rp.edges] = tuple(shifts)
         return replace(rp, junctions=tuple(spans))
+
+    def _spans_ahead_of_start(self, rp: RoutePath, s_front_m: float) -> RoutePath:
+        """A trip whose unit starts inside a junction's moved-back span but before the junction
+        itself (docked, parked or placed there): that span starts just ahead of its front. Taken
+        as already in it, the unit would get no stop line and drive into the junction another
+        unit holds; now it asks for it, and stays where it is while another holds it."""
+        shifts = self._span_shifts.get(rp.edges, ())
+        spans = list(rp.junctions)
+        moved = False
+        for k, ((junction, s_in, s_out), shift_m) in enumerate(zip(spans, shifts)):
+            if shift_m > 0.0 and s_in <= s_front_m < s_in + shift_m:
+                spans[k] = (junction, s_front_m + 1e-6, s_out)
+                moved = True
+        return replace(rp, junctions=tuple(spans)) if moved else rp
 
     def _bound(self, rp: RoutePath) -> np.ndarray:
         """The envelope's static bound along the trip's path (`core.paths.speed_bound`)."""
@@ -451,6 +469,7 @@ class Cosimulation:
         if routed is None:
             return False
         rp, s_start, s_stop = routed
+        rp = self._spans_ahead_of_start(rp, s_start + self.cfg.geometry.front_overhang_m)
         bound = self._route_path(rp.edges)[1]  # the profile is built on it, and every command is capped by it
         profile = self._profile(rp, s_start, s_stop, paired=self.fleet.follower_of(agv) is not None, bound_mps=bound)
         self.fleet.assign_path(agv, rp.path, profile, s_start, s_stop, bound)

@@ -16,8 +16,8 @@ Checks, in this order (the first failure of a kind is what the CLI names):
    controller keeps its errors small above about 15 m) is listed as a warning.
 4. **Handover footprints.** On every route to a handover point, the reference path is straight
    (it turns by at most `FOOTPRINT_TURN_MAX_RAD`) under the longest docked carrier, centred on the
-   container's set-down point: a pair (control points `spacing_m` apart plus one AGV's length)
-   or a 15 m AGV. On a bend a pair's two AGVs cannot both stand on the path, so it docks metres
+   container's set-down point: a pair (control points `spacing_m` apart and two overhangs)
+   or a 15 m AGV (7.5 m each side with the defaults). On a bend a pair's two AGVs cannot both stand on the path, so it docks metres
    off (0.9 m measured on a 20 m arc) while a 15 m AGV docks within tolerance.
 5. **Zones.** Every lane's edge names its zone (`portsim.network.zones`: the `zone` param); a
    lane without one would be counted apart from every zone in the KPIs.
@@ -45,9 +45,9 @@ SMALL_AGV_STEER_MAX_DEG = 35.0  # [deg] seed paper's steering limit
 PAIR_PREFERRED_RADIUS_M = 15.0  # [m] below this a pair's follower tracking errors grow (README)
 LATERAL_MARGIN_M = 0.25  # [m] each side of the widest vehicle
 MIN_LANE_WIDTH_M = 3.0 + 2 * LATERAL_MARGIN_M  # [m] the 15 m AGV's 3.0 m and the margins
-# [m] half the longest docked carrier with the defaults: a pair, control points 12.2 m apart plus
-# one 6.2 m AGV (the 15 m AGV: 7.5)
-DOCKED_HALF_SPAN_M = 0.5 * max(12.2 + 6.2, 15.0)
+# [m] half the longest docked carrier with the defaults: the 15 m AGV (a pair: its control points,
+# the leader's front axle and the follower's rear axle, 12.2 m apart, and two 0.6 m overhangs)
+DOCKED_HALF_SPAN_M = 0.5 * max(12.2 + 2 * 0.6, 15.0)
 FOOTPRINT_TURN_MAX_RAD = 0.02  # [rad] the bound a pair's start must meet (`terminal.scenario`)
 
 

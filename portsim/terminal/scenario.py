@@ -113,23 +113,24 @@ def read_driving(top: Table, limits, controller: str = "rac") -> dict[str, Drivi
     return out
 
 
-def _check_network_fit(top: Table, net_dir: Path, net, net_file: Path, points, small: VehicleType, single: VehicleType,
-                       spacing_m: float) -> None:
+def _check_network_fit(top: Table, net_dir: Path, net, net_file: Path, points, small: VehicleType,
+                       single: VehicleType | None, spacing_m: float) -> None:
     """`portsim net check`'s checks 1-4 (`network.check`) for this scenario's vehicles, before
     anything runs: every handover point reaches every other and a buffer stretch (a run would fail
     mid-way with no route); lanes as wide as the widest AGV and its margins; no corner tighter
     than an AGV can steer; every point straight under a docked carrier. On a network that fails
     them the run would go on with AGVs swinging into other lanes, colliding and docking metres
-    off, and report that as results."""
+    off, and report that as results. `single` None: only small AGVs run (a mission scenario)."""
     from portsim.network.check import LATERAL_MARGIN_M, check_network
     from portsim.network.net import HANDOVER_FILE_NAME
 
-    radius = {who: v.body.wheelbase_m / math.tan(v.steer_max_rad) for who, v in
-              (("the small AGV's", small), ("the 15 m AGV's", single))}
+    runs = [("the small AGV's", small)] + ([("the 15 m AGV's", single)] if single is not None else [])
+    radius = {who: v.body.wheelbase_m / math.tan(v.steer_max_rad) for who, v in runs}
     who = max(radius, key=radius.get)
     rep = check_network(net_dir, net=net, points=points, small_min_radius_m=radius[who], min_radius_of=who,
-                        lane_width_needed_m=max(small.body.width_m, single.body.width_m) + 2 * LATERAL_MARGIN_M,
-                        docked_half_span_m=0.5 * max(spacing_m + small.length_m, single.length_m))
+                        lane_width_needed_m=max(v.body.width_m for _, v in runs) + 2 * LATERAL_MARGIN_M,
+                        docked_half_span_m=0.5 * max(spacing_m + small.body.front_overhang_m + small.body.rear_overhang_m,
+                                                     single.length_m if single is not None else 0.0))
     if rep.unreachable:
         a, b = rep.unreachable[0]
         raise top.err("network", f"{net_dir / HANDOVER_FILE_NAME}: {a} cannot reach {b} along the network's lanes "
@@ -249,7 +250,9 @@ def load_terminal_scenario(path: Path, duration_s: float | None = None, seed: in
     sd = read_seed(sim)
     lane_interval = sim.get("lane_output_interval_s", float, 10.0, lambda v: sumo_step <= v <= DURATION_MAX_S,
                             f"in [sumo_step_s ({sumo_step:g}), {DURATION_MAX_S:g}] s")
-    fcd_period = sim.get("fcd_period_s", float, 1.0, lambda v: 0 < v <= DURATION_MAX_S, f"in (0, {DURATION_MAX_S:g}] s")
+    # unset: the fewest whole steps that make at least 1 s (SUMO writes FCD at its steps)
+    fcd_period = sim.get("fcd_period_s", float, sumo_step * max(1, math.ceil(1.0 / sumo_step - 1e-9)),
+                         lambda v: 0 < v <= DURATION_MAX_S, f"in (0, {DURATION_MAX_S:g}] s")
     if abs(fcd_period / sumo_step - round(fcd_period / sumo_step)) > 1e-6 or round(fcd_period / sumo_step) < 1:
         raise sim.err("fcd_period_s", f"{fcd_period:g}: SUMO writes FCD at its steps: give a multiple of sumo_step_s "
                                       f"({sumo_step:g})")
@@ -281,7 +284,8 @@ def load_terminal_scenario(path: Path, duration_s: float | None = None, seed: in
 
     single_vehicle = read_single_agv(top)
     _check_network_fit(top, net_dir, net, net_file, list(points.values()),
-                       replace(SMALL_AGV, body=geom, steer_max_rad=limits.steer_max_rad), single_vehicle, spacing)
+                       replace(SMALL_AGV, body=geom, steer_max_rad=limits.steer_max_rad),
+                       single_vehicle if "workload" in raw else None, spacing)  # missions: small AGVs only
     driving = read_driving(top, limits, name)
 
     yl = top.sub("yielding", {})
@@ -352,9 +356,9 @@ def load_terminal_scenario(path: Path, duration_s: float | None = None, seed: in
             if min(turn, 2 * math.pi - turn) > 0.02:
                 raise t.err("start_pos_m", f"the pair would start on a bend of {edge!r} ({turn:.2f} rad between its AGVs); "
                                            "start it on a straight stretch")
-        # the unit's extent along its start edge, front bumper to its last AGV's rear [m]
-        extent = (pos - (spacing if kind == "pair" else 0.0) - geom.wheelbase_m - geom.rear_overhang_m,
-                  pos + geom.front_overhang_m)
+        # the unit's extent along its start edge [m]: its front bumper to its rear bumper, or a
+        # pair's follower's (whose rear axle is spacing_m behind the leader's front axle)
+        extent = (pos - (spacing if kind == "pair" else geom.wheelbase_m) - geom.rear_overhang_m, pos + geom.front_overhang_m)
         for other, (other_edge, lo, hi) in starts.items():
             if other_edge == edge and extent[0] < hi and lo < extent[1]:
                 raise t.err("start_pos_m", f"unit {uid!r} would start on top of unit {other!r} on {edge!r} "

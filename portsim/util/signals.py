@@ -114,11 +114,13 @@ def installed():
         yield
         return
     global _host_unraisablehook
-    _host_unraisablehook, sys.unraisablehook = sys.unraisablehook, _dropped
+    outer_host, outer_hook = _host_unraisablehook, sys.unraisablehook  # (a nested block restores them)
+    if outer_hook is not _dropped:
+        _host_unraisablehook, sys.unraisablehook = outer_hook, _dropped
     try:
         yield
     finally:
-        sys.unraisablehook = _host_unraisablehook
+        _host_unraisablehook, sys.unraisablehook = outer_host, outer_hook
         for signum, handler in previous.items():
             signal.signal(signum, handler)
         _pending.clear()
