@@ -40,14 +40,18 @@ def hold() -> None:
 
 def release() -> None:
     _held.depth -= 1
-    if _held.depth == 0 and _pending and threading.current_thread() is threading.main_thread():
-        raise _pending.pop()()
+    check()  # the outermost release raises what was noted meanwhile
+
+
+def _note(exc_type: type[BaseException]) -> None:
+    """Keep the first signal noted until `check()` raises it."""
+    if not _pending:
+        _pending.append(exc_type)
 
 
 def _deliver(exc_type: type[BaseException]) -> None:
     if getattr(_held, "depth", 0) > 0:  # handlers run in the main thread: its depth
-        if not _pending:
-            _pending.append(exc_type)
+        _note(exc_type)
         return
     raise exc_type()
 
@@ -81,15 +85,15 @@ def unwrapped():
 
 
 def check() -> None:
-    """Raise the signal's exception that Python dropped since (see the module's docstring)."""
+    """Raise the signal's exception noted since: held back, or dropped by Python (see the module's
+    docstring); only in the main thread, outside every `hold()`."""
     if _pending and getattr(_held, "depth", 0) == 0 and threading.current_thread() is threading.main_thread():
         raise _pending.pop()()
 
 
 def _dropped(unraisable) -> None:
     if issubclass(unraisable.exc_type, SIGNAL_EXCEPTIONS) and threading.current_thread() is threading.main_thread():
-        if not _pending:
-            _pending.append(unraisable.exc_type)
+        _note(unraisable.exc_type)
         return
     _host_unraisablehook(unraisable)
 
