@@ -10,7 +10,8 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from fixture_paths import FIXTURE_NETWORKS_DIR
-from portsim.network.clearance import SAMPLE_STEP_M, entry_setbacks, segment_distance_m
+from portsim.core.geometry import segment_distance as segment_distance_m
+from portsim.network.clearance import SAMPLE_STEP_M, entry_setbacks
 from portsim.network.net import load_net, net_file_of
 from portsim.network.routes import conflict_junctions
 

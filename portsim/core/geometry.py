@@ -48,13 +48,25 @@ def body_corners(x_m, y_m, theta_rad, rear_ext_m, front_ext_m, width_m):
     return np.stack([xx + cx * lx - cy * ly, yy + cy * lx + cx * ly], axis=-1)
 
 
-def _point_segment_distance(p, a, b):
+def point_segment_distance(p, a, b):
     """Distance from points p (..., 2) to segments a-b (..., 2)."""
     ab = b - a
     t = np.einsum("...i,...i->...", p - a, ab) / np.maximum(np.einsum("...i,...i->...", ab, ab), 1e-300)
     t = np.clip(t, 0.0, 1.0)
     closest = a + t[..., None] * ab
     return np.linalg.norm(p - closest, axis=-1)
+
+
+def segment_distance(a0, a1, b0, b1):
+    """Distances between segments a0-a1 and b0-b1 (broadcast, (..., 2)): 0 where they cross."""
+    d = np.minimum(np.minimum(point_segment_distance(a0, b0, b1), point_segment_distance(a1, b0, b1)),
+                   np.minimum(point_segment_distance(b0, a0, a1), point_segment_distance(b1, a0, a1)))
+
+    def side(p, q, r):  # the sign of (q - p) x (r - p)
+        return np.sign((q[..., 0] - p[..., 0]) * (r[..., 1] - p[..., 1]) - (q[..., 1] - p[..., 1]) * (r[..., 0] - p[..., 0]))
+
+    crossing = (side(a0, a1, b0) * side(a0, a1, b1) < 0) & (side(b0, b1, a0) * side(b0, b1, a1) < 0)
+    return np.where(crossing, 0.0, d)
 
 
 def _sat_separation(poly_a, poly_b):
@@ -89,7 +101,7 @@ def polygon_clearance(poly_a, poly_b):
         a = q
         b = np.roll(q, -1, axis=-2)
         # every vertex of p against every edge of q
-        d = _point_segment_distance(p[..., :, None, :], a[..., None, :, :], b[..., None, :, :])
+        d = point_segment_distance(p[..., :, None, :], a[..., None, :, :], b[..., None, :, :])
         dists.append(d.reshape(*d.shape[:-2], -1).min(-1))
     exact = np.minimum(dists[0], dists[1])
     return np.where(sep > 0.0, exact, sep)

@@ -13,37 +13,19 @@ The bodies are centre lines about a control point on the path, along the path's 
 (as `cosim.traffic`'s swept-path prediction moves them): a driver's front axle (front extent =
 front overhang, rear extent = wheelbase + rear overhang) and, in a pair, a follower's rear axle.
 Two bodies of width w are clear when their centre lines are at least w + margin apart: the
-traffic layer's corridor (half of each width and the margin). Geometry from sumolib and numpy; no
+traffic layer's corridor (half of each width and the margin). Geometry from sumolib and `core.geometry`; no
 SUMO, no vehicle layer.
 """
 from __future__ import annotations
 
 import numpy as np
 
+from portsim.core.geometry import point_segment_distance, segment_distance
 from portsim.network.net import lane_pose_at
 from portsim.network.routes import route_path
 
 SAMPLE_STEP_M = 0.5  # [m] between the bodies along a movement, and between the waiting places tried
 SETBACK_MAX_M = 30.0  # [m] searched at most (the default request distance: a junction is asked for from there)
-
-
-def _point_segment_m(p, a, b):
-    """Distances [m] from points p (..., 2) to segments a-b (..., 2)."""
-    ab = b - a
-    t = np.clip(np.sum((p - a) * ab, axis=-1) / np.maximum(np.sum(ab * ab, axis=-1), 1e-300), 0.0, 1.0)
-    return np.hypot(*np.moveaxis(p - (a + t[..., None] * ab), -1, 0))
-
-
-def segment_distance_m(a0, a1, b0, b1):
-    """Distances [m] between segments a0-a1 and b0-b1 (broadcast, (..., 2)): 0 where they cross."""
-    d = np.minimum(np.minimum(_point_segment_m(a0, b0, b1), _point_segment_m(a1, b0, b1)),
-                   np.minimum(_point_segment_m(b0, a0, a1), _point_segment_m(b1, a0, a1)))
-
-    def side(p, q, r):  # the sign of (q - p) x (r - p)
-        return np.sign((q[..., 0] - p[..., 0]) * (r[..., 1] - p[..., 1]) - (q[..., 1] - p[..., 1]) * (r[..., 0] - p[..., 0]))
-
-    crossing = (side(a0, a1, b0) * side(a0, a1, b1) < 0) & (side(b0, b1, a0) * side(b0, b1, a1) < 0)
-    return np.where(crossing, 0.0, d)
 
 
 def _centre_lines(x, y, heading, front_m: float, rear_m: float) -> np.ndarray:
@@ -94,11 +76,11 @@ def entry_setbacks(net, conflicts: set[str], bodies, width_m: float, margin_m: f
             swept = np.concatenate(others)
             poses = np.array([lane_pose_at(lane, lane_m - k) for k in d])  # the front bumper's place
             waiting = _centre_lines(poses[:, 0], poses[:, 1], poses[:, 2], 0.0, length0)
-            near = _point_segment_m(poses[0, :2], swept[:, 0], swept[:, 1]) <= d[-1] + length0 + corridor_m
+            near = point_segment_distance(poses[0, :2], swept[:, 0], swept[:, 1]) <= d[-1] + length0 + corridor_m
             swept = swept[near]
             if not swept.size:
                 continue
-            gap = segment_distance_m(waiting[:, None, 0], waiting[:, None, 1], swept[None, :, 0], swept[None, :, 1])
+            gap = segment_distance(waiting[:, None, 0], waiting[:, None, 1], swept[None, :, 0], swept[None, :, 1])
             k = np.flatnonzero(gap.min(axis=1) >= corridor_m - 1e-9)  # (a touch of rounding: clear)
             out[(junction_id, e_in.getID())] = float(d[k[0]]) if k.size else float(d[-1])
     return out
