@@ -7,10 +7,12 @@ import argparse
 import math
 
 
-def plain(text: str) -> bool:
-    """Written as a user writes a number: ASCII, no '_' (Python's int() and float() take "1_0"
-    and Arabic-Indic digits)."""
-    return text.isascii() and "_" not in text
+def plain(text: str, kind=float):
+    """`kind(text)` of a number written as a user writes it: ValueError for anything else, also
+    for "1_0" and Arabic-Indic digits, which Python's int() and float() take."""
+    if not text.isascii() or "_" in text:
+        raise ValueError(text)
+    return kind(text)
 
 
 def number_arg(lo: float, hi: float, lo_open: bool = True, hi_open: bool = False, unit: str = ""):
@@ -19,9 +21,7 @@ def number_arg(lo: float, hi: float, lo_open: bool = True, hi_open: bool = False
 
     def parse(text: str) -> float:
         try:
-            if not plain(text):
-                raise ValueError
-            v = float(text)
+            v = plain(text, float)
         except ValueError:
             raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
         ok = math.isfinite(v) and (v > lo if lo_open else v >= lo) and (v < hi if hi_open else v <= hi)
@@ -38,9 +38,7 @@ def int_arg(lo: int, hi: int):
 
     def parse(text: str) -> int:
         try:
-            if not plain(text):
-                raise ValueError
-            v = int(text)
+            v = plain(text, int)
         except ValueError:
             raise argparse.ArgumentTypeError(f"expected an integer, got {text!r}") from None
         if not lo <= v <= hi:

@@ -24,9 +24,7 @@ CARRIERS_FILE = "carriers.csv"  # carrier state intervals (idle, empty, loaded, 
 def duration_arg(text: str) -> float:
     """--duration: simulated seconds, finite, in (0, DURATION_MAX_S]."""
     try:
-        if not plain(text):
-            raise ValueError
-        v = float(text)
+        v = plain(text, float)
     except ValueError:
         raise argparse.ArgumentTypeError(f"expected seconds, got {text!r}") from None
     if not (math.isfinite(v) and 0 < v <= DURATION_MAX_S):
@@ -37,9 +35,7 @@ def duration_arg(text: str) -> float:
 def seed_arg(text: str) -> int:
     """--seed: an integer SUMO accepts, 0 .. 2**31 - 1."""
     try:
-        if not plain(text):
-            raise ValueError
-        v = int(text)
+        v = plain(text, int)
     except ValueError:
         raise argparse.ArgumentTypeError(f"expected an integer, got {text!r}") from None
     if not 0 <= v <= SEED_MAX:
