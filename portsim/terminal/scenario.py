@@ -67,6 +67,12 @@ def _check_buffer_room(fl: Table, net_dir: Path, net, points, sizes: dict[str, i
                               f"of {length_m:g} m{default})")
 
 
+def _whole_steps(period_s: float, step_s: float, tol: float) -> bool:
+    """`period_s` is one or more whole `step_s` (within `tol` of a step)."""
+    n = period_s / step_s
+    return abs(n - round(n)) <= tol and round(n) >= 1
+
+
 LOOKAHEAD_SAMPLES_MAX = 10_000  # the yielding's samples along one unit's look-ahead, each step
 DRIVING_FLEETS = {"small": "dual", "single": "single"}  # [driving.<key>] -> fleet
 LIMIT_KIND = {"cruise_speed_mps": "speed", "accel_mps2": "accel", "decel_mps2": "decel",
@@ -237,13 +243,13 @@ def load_terminal_scenario(path: Path, duration_s: float | None = None, seed: in
     sim = top.sub("simulation")
     dur = read_duration(sim)
     sumo_step = sim.get("sumo_step_s", float, 0.1, *POSITIVE)
-    if not sumo_step >= SUMO_TICK_S or abs(sumo_step / SUMO_TICK_S - round(sumo_step / SUMO_TICK_S)) > 1e-6:
+    if not sumo_step >= SUMO_TICK_S or not _whole_steps(sumo_step, SUMO_TICK_S, 1e-6):
         raise sim.err("sumo_step_s", f"{sumo_step:g}: SUMO steps in whole milliseconds: give a multiple of {SUMO_TICK_S:g} s")
     control_step = sim.get("control_step_s", float, 0.01, *POSITIVE)
     substeps = sumo_step / control_step
     if not substeps <= MAX_CONTROL_SUBSTEPS:
         raise sim.err("control_step_s", f"at most {MAX_CONTROL_SUBSTEPS} control steps per sumo_step_s ({sumo_step})")
-    if abs(substeps - round(substeps)) > 1e-9 or round(substeps) < 1:
+    if not _whole_steps(sumo_step, control_step, 1e-9):
         raise sim.err("control_step_s", f"must divide sumo_step_s ({sumo_step}) into whole steps")
     if sumo_step > dur:
         raise sim.err("sumo_step_s", f"longer than duration_s ({dur})")
@@ -253,7 +259,7 @@ def load_terminal_scenario(path: Path, duration_s: float | None = None, seed: in
     # unset: the fewest whole steps that make at least 1 s (SUMO writes FCD at its steps)
     fcd_period = sim.get("fcd_period_s", float, sumo_step * max(1, math.ceil(1.0 / sumo_step - 1e-9)),
                          lambda v: 0 < v <= DURATION_MAX_S, f"in (0, {DURATION_MAX_S:g}] s")
-    if abs(fcd_period / sumo_step - round(fcd_period / sumo_step)) > 1e-6 or round(fcd_period / sumo_step) < 1:
+    if not _whole_steps(fcd_period, sumo_step, 1e-6):
         raise sim.err("fcd_period_s", f"{fcd_period:g}: SUMO writes FCD at its steps: give a multiple of sumo_step_s "
                                       f"({sumo_step:g})")
     sim.done()
@@ -282,9 +288,9 @@ def load_terminal_scenario(path: Path, duration_s: float | None = None, seed: in
     supervisor = read_supervisor(top, limits.speed_max_mps, limits)
     noise = read_noise(top, RIG_NOISE, control_step)  # on by default: the paper's rig-scale figures
 
+    small_vehicle = replace(SMALL_AGV, body=geom, steer_max_rad=limits.steer_max_rad)
     single_vehicle = read_single_agv(top)
-    _check_network_fit(top, net_dir, net, net_file, list(points.values()),
-                       replace(SMALL_AGV, body=geom, steer_max_rad=limits.steer_max_rad),
+    _check_network_fit(top, net_dir, net, net_file, list(points.values()), small_vehicle,
                        single_vehicle if "workload" in raw else None, spacing)  # missions: small AGVs only
     driving = read_driving(top, limits, name)
 
@@ -398,7 +404,6 @@ def load_terminal_scenario(path: Path, duration_s: float | None = None, seed: in
                              formation_mode=formation_mode, noise=noise, noise_seed=run_seed,
                              load_lever_m=body_centre_behind_front_axle_m(g))
 
-    small_vehicle = replace(SMALL_AGV, body=geom, steer_max_rad=limits.steer_max_rad)
     variants = (FleetVariant(single_vehicle, fleet_settings(single_vehicle), driving["single"]),)
     config = TerminalConfig(net_file=net_file, points=points, units=tuple(units),
                          duration_s=run_duration,
