@@ -127,8 +127,8 @@ def cmd_run(args) -> int:
     out = Path(args.out or f"out/{scenario_id}")
     check_output_dir(out)
     inputs = {"scenario": path, "network folder": Path(config.net_file).parent}
-    if config.workload is not None and config.workload.source.startswith("csv:"):
-        inputs["jobs CSV"] = path.parent / config.workload.source.removeprefix("csv:")  # (an absolute name stays)
+    if config.workload is not None and config.workload.jobs_csv is not None:
+        inputs["jobs CSV"] = config.workload.jobs_csv
     refuse_inputs_inside(out, inputs)
     if config.workload is None:
         if args.fleet != "both":

@@ -50,6 +50,7 @@ from portsim.terminal.energy import EnergySettings
 
 KINDS = ("discharge", "load")
 SIZES_FT = (20, 40, 45)
+SIZE_OF_TEXT = {str(s): s for s in SIZES_FT}  # a jobs CSV's size_ft as written -> the size
 DEFAULT_MIX = {20: 0.40, 40: 0.57, 45: 0.03}  # terminal.md (ConFlowGen, 45 ft rounded to 3 %)
 DEFAULT_GROSS_RATE_MOVES_PER_H = 35.0  # terminal.md: design target 35+ gross moves/h
 DEFAULT_CRANE_HANDLING_S = 15.0  # terminal.md: 15 s handling under the quay crane
@@ -185,6 +186,7 @@ class Workload:
     dispatch: DispatchSettings = DispatchSettings()
     energy: EnergySettings = EnergySettings()  # [energy]: masses and coefficients of both fleets
     yard_crane: YardCraneSettings = YardCraneSettings()  # [yard_crane]: a stacking crane at each block
+    jobs_csv: Path | None = None  # the job list's file, as read (None: generated)
 
 
 def _check_mix(mix: Mapping[int, float]) -> dict[int, float]:
@@ -273,7 +275,7 @@ def read_jobs_csv(path: str | Path, cranes: Sequence[CraneSpec | str], blocks: S
         seen.add(cell["job_id"])
         if cell["kind"] not in KINDS:
             raise bad("kind", f"{cell['kind']!r} is not one of {', '.join(KINDS)}")
-        size = int(cell["size_ft"]) if cell["size_ft"] in {str(s) for s in SIZES_FT} else None  # not int(): "+20", "2_0"
+        size = SIZE_OF_TEXT.get(cell["size_ft"])  # not int(): "+20", "2_0"
         if size not in SIZES_FT:
             raise bad("size_ft", f"{cell['size_ft']!r} is not one of {', '.join(map(str, SIZES_FT))}")
         if cell["crane_id"] not in crane_ids:
@@ -361,6 +363,7 @@ def parse_workload(path: str | Path, raw: dict, points, seed: int | None = None,
     if "workload" not in raw:
         raise PortsimInputError(f"{path}: workload: missing table")
     wl = Table(path, raw["workload"], "workload")
+    csv_path = None
     if "jobs_csv" in wl.data:
         generated = sorted(k for k in ("n_jobs", "seed", "discharge_share", "mix") if k in wl.data)
         if generated:
@@ -394,4 +397,4 @@ def parse_workload(path: str | Path, raw: dict, points, seed: int | None = None,
         source = f"generated:seed={seed}"
     if not jobs:
         raise PortsimInputError(f"{path}: workload: the job list is empty")
-    return Workload(tuple(cranes), tuple(blocks), jobs, source)
+    return Workload(tuple(cranes), tuple(blocks), jobs, source, jobs_csv=csv_path)
