@@ -16,9 +16,10 @@ Checks, in this order (the first failure of a kind is what the CLI names):
    controller keeps its errors small above about 15 m) is listed as a warning.
 4. **Handover footprints.** On every route to a handover point, the reference path is straight
    (it turns by at most `FOOTPRINT_TURN_MAX_RAD`) under the longest docked carrier, centred on the
-   container's set-down point: a pair (control points `spacing_m` apart and two overhangs)
-   or a 15 m AGV (7.5 m each side with the defaults). On a bend a pair's two AGVs cannot both stand on the path, so it docks metres
-   off (0.9 m measured on a 20 m arc) while a 15 m AGV docks within tolerance.
+   container's set-down point: a pair (control points `spacing_m` apart and two overhangs) or a
+   15 m AGV (7.5 m each side with the defaults). On a bend a pair's two AGVs cannot both stand on
+   the path, so it docks metres off (0.9 m measured on a 20 m arc) while a 15 m AGV docks within
+   tolerance.
 5. **Zones.** Every lane's edge names its zone (`portsim.network.zones`: the `zone` param); a
    lane without one would be counted apart from every zone in the KPIs.
 6. **Buffer room.** Bays in the `[[buffer]]` stretches for each fleet (spot pitch = vehicle length
